@@ -1,0 +1,71 @@
+"""Argument checks shared by every config: one wording for every error.
+
+Each check raises ``ValueError`` naming the field, the value it got and what is
+allowed, so a bad flag or keyword is caught where it enters, never deep inside
+the simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+
+def check_finite(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise if it is not a finite real number."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r} is not a number; expected a finite real") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name}={value!r} is not finite; expected a finite real")
+    return number
+
+
+def check_range(
+    name: str,
+    value: float,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> float:
+    """Return ``value`` as float, or raise if it lies outside the stated interval."""
+    number = check_finite(name, value)
+    below = number < low if low_inclusive else number <= low
+    above = number > high if high_inclusive else number >= high
+    if below or above:
+        left = "[" if low_inclusive else "("
+        right = "]" if high_inclusive else ")"
+        raise ValueError(f"{name}={value!r} is outside the allowed range {left}{low}, {high}{right}")
+    return number
+
+
+def check_positive(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise unless it is finite and > 0."""
+    return check_range(name, value, 0.0, math.inf, low_inclusive=False)
+
+
+def check_non_negative(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise unless it is finite and >= 0."""
+    return check_range(name, value, 0.0, math.inf)
+
+
+def check_choice(name: str, value: object, allowed: Iterable[object]) -> object:
+    """Return ``value``, or raise if it is not one of ``allowed``."""
+    options = tuple(allowed)
+    if value not in options:
+        listed = ", ".join(repr(option) for option in options)
+        raise ValueError(f"{name}={value!r} is not allowed; expected one of {listed}")
+    return value
+
+
+def check_int_range(name: str, value: int, low: int, high: int | None = None) -> int:
+    """Return ``value``, or raise unless it is an integer in [low, high]."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{name}={value!r} is not an integer")
+    if value < low or (high is not None and value > high):
+        upper = "inf" if high is None else str(high)
+        raise ValueError(f"{name}={value!r} is outside the allowed range [{low}, {upper}]")
+    return value
