@@ -70,7 +70,7 @@ class RecoveryBreakdown:
     p_j: float
     """Positive increments of potential energy, eq. (3) [J]."""
     k_f_j: float
-    """Positive increments of forward kinetic energy less the uniform share ``D / n``, eq. (4) [J]."""
+    """Positive increments of forward kinetic energy less the share ``D / n``, eq. (4) [J]."""
     w_star_j: float
     """Positive external work less the cycle's forward kinetic energy change ``D`` [J]."""
     delta_e_kf_cycle_j: float
@@ -252,7 +252,9 @@ def _power(power_w: object) -> np.ndarray:
     return power
 
 
-def cost_of_transport(work_j: float, mass_kg: float, gravity_mps2: float, distance_m: float) -> float:
+def cost_of_transport(
+    work_j: float, mass_kg: float, gravity_mps2: float, distance_m: float
+) -> float:
     """Eq. (5): energy consumed / (weight x distance walked) [-].
 
     Args:
