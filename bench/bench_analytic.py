@@ -1,0 +1,56 @@
+"""Benchmark: the whole Fig. 5 grid of the analytic walker, against the same walks one by one.
+
+    python bench/bench_analytic.py [--repeats 5]
+
+The requirement (issue 2): the grid (2 masses x 4 speeds x 25 accelerations = 200 walks,
+each 8 settling cycles and one measured cycle) in at most 2 s wall on one core.  The peer
+is the same code run walk by walk (batches of one), timed in the same process on a sample
+of walks and scaled to the grid, so the ratio says what the vectorised batch buys.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from tendon_walker_env import analytic, curves  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sample", type=int, default=8, help="walks timed one by one")
+    args = parser.parse_args()
+    grid = curves.Grid()
+    walks = grid.walks()
+    params = {m: analytic.WalkerParams.for_mass(m) for m in grid.masses_kg}
+    batch_s = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        curves.analytic_rows(grid)
+        batch_s.append(time.perf_counter() - start)
+    step = max(1, len(walks) // args.sample)
+    sample = walks[::step][: args.sample]
+    start = time.perf_counter()
+    for mass, speed, accel in sample:
+        analytic.simulate_walk(params[mass], speed, accel)
+    single_s = (time.perf_counter() - start) / len(sample) * len(walks)
+    best = min(batch_s)
+    print(
+        f"Fig. 5 grid, {len(walks)} walks: batch best {best:.3f} s, median "
+        f"{statistics.median(batch_s):.3f} s over {args.repeats} runs "
+        f"(requirement <= 2 s): {'PASS' if best <= 2.0 else 'FAIL'}"
+    )
+    print(
+        f"walk by walk (extrapolated from {len(sample)}): {single_s:.2f} s; "
+        f"batch is {single_s / best:.0f}x faster"
+    )
+
+
+if __name__ == "__main__":
+    main()
