@@ -38,7 +38,9 @@ def check_range(
     if below or above:
         left = "[" if low_inclusive else "("
         right = "]" if high_inclusive else ")"
-        raise ValueError(f"{name}={value!r} is outside the allowed range {left}{low}, {high}{right}")
+        raise ValueError(
+            f"{name}={value!r} is outside the allowed range {left}{low}, {high}{right}"
+        )
     return number
 
 

@@ -43,7 +43,7 @@ def test_energy_is_conserved_in_a_stance_without_damping_or_torque():
 
 def test_torque_work_changes_the_energy_by_exactly_that_work():
     params = _lossless(cp_tracking=0.4)
-    times, states, status = analytic.integrate_stance(params, 1.0, _start(params, 1.0), 5.0)
+    _, states, status = analytic.integrate_stance(params, 1.0, _start(params, 1.0), 5.0)
     assert status == analytic.STATUS_OK
     energy = analytic.stance_energy_j(params, states)
     net_work_j = params.mass_kg * (2.0 * states[4, -1] - states[5, -1])  # W+ - W- = 2 W+ - |W|
