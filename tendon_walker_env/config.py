@@ -1,0 +1,298 @@
+"""Frozen, keyword-only configuration of the walker, its gait, sensors and controller.
+
+Every field is in SI units (the name says which) or is a documented
+dimensionless ratio.  Fields left at ``None`` take a default that follows the
+walker's mass by dynamic similarity (``scaling.py``); the ``resolve_*`` helpers
+below turn them into numbers, so the model builder, the controller and the CLI
+agree on one value.  Bad values raise ``ValueError`` at construction, naming
+the field, the value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tendon_walker_env import scaling
+from tendon_walker_env._validate import (
+    check_choice,
+    check_int_range,
+    check_non_negative,
+    check_positive,
+    check_range,
+)
+
+ACTUATIONS = ("proximal", "direct")
+"""Allowed ``WalkerConfig.actuation`` values."""
+
+MASS_RANGE_KG = (0.1, 500.0)
+"""Masses the builder accepts [kg]: small animals to large humans."""
+
+ACCEL_RANGE_MPS2 = (-1.2, 1.2)
+"""Average accelerations over a walking cycle covered by the paper's Fig. 5 [m/s^2]."""
+
+REFERENCE_TIMESTEP_S = 0.002
+"""Physics timestep of the 30 kg walker [s]; other masses scale it with sqrt(L/g)."""
+
+_TIMESTEP_REFERENCE_MASS_KG = 30.0
+
+
+def _optional_positive(name: str, value: float | None) -> None:
+    if value is not None:
+        check_positive(name, value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WalkerConfig:
+    """The robot: size, elastic strings and actuation.
+
+    Attributes:
+        mass_kg: Total mass [kg], in [0.1, 500]; default 30 kg (the paper's large walker).
+            All lengths scale as ``(m / 80 kg)^(1/3)`` from a 1.0 m leg.
+        tendons: Whether the elastic strings (Achilles, knee and hip springs) exist.
+            ``False`` builds the same robot with zero string stiffness.
+        tendon_stiffness_scale: Multiplier [-] on every string's stiffness, in [0, 10];
+            0 is the same as ``tendons=False``.  Default 1.
+        actuation: ``"proximal"`` (default; the paper's choice): all motors on the trunk, the
+            knees and ankles driven by antagonistic cables that only pull.  ``"direct"``: a
+            motor on each joint, its mass carried by the segment it sits on.
+        hip_torque_limit_nm: Hip motor torque limit [N m]; ``None`` gives 1.0 m g L.
+        knee_torque_limit_nm: Knee torque limit [N m]; ``None`` gives 1.0 m g L.
+        ankle_torque_limit_nm: Ankle torque limit [N m]; ``None`` gives 0.5 m g L.
+        motor_mass_kg: Mass of each knee and ankle motor [kg] (four motors); ``None`` gives
+            2 % of ``mass_kg`` each.  The total mass stays ``mass_kg`` in both actuations;
+            only where the motor mass sits changes.
+        timestep_s: Physics timestep [s]; ``None`` gives 2 ms at 30 kg, scaled with sqrt(L/g)
+            (1.0 ms at 0.5 kg, 2.4 ms at 80 kg).
+        friction: Foot-ground sliding friction coefficient [-]; default 1.0 (rubber on floor).
+    """
+
+    mass_kg: float = 30.0
+    tendons: bool = True
+    tendon_stiffness_scale: float = 1.0
+    actuation: str = "proximal"
+    hip_torque_limit_nm: float | None = None
+    knee_torque_limit_nm: float | None = None
+    ankle_torque_limit_nm: float | None = None
+    motor_mass_kg: float | None = None
+    timestep_s: float | None = None
+    friction: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_range("mass_kg", self.mass_kg, *MASS_RANGE_KG)
+        if not isinstance(self.tendons, bool):
+            raise ValueError(f"tendons={self.tendons!r} is not allowed; expected True or False")
+        check_range("tendon_stiffness_scale", self.tendon_stiffness_scale, 0.0, 10.0)
+        check_choice("actuation", self.actuation, ACTUATIONS)
+        for name in ("hip_torque_limit_nm", "knee_torque_limit_nm", "ankle_torque_limit_nm"):
+            _optional_positive(name, getattr(self, name))
+        if self.motor_mass_kg is not None:
+            check_range("motor_mass_kg", self.motor_mass_kg, 0.0, 0.05 * self.mass_kg)
+        if self.timestep_s is not None:
+            check_range("timestep_s", self.timestep_s, 1e-5, 0.01)
+        check_range("friction", self.friction, 0.05, 5.0)
+
+    @property
+    def leg_length_m(self) -> float:
+        """Unloaded leg length, hip joint to sole [m]."""
+        return scaling.leg_length_m(self.mass_kg)
+
+    @property
+    def string_stiffness_factor(self) -> float:
+        """Factor [-] applied to every string's nominal stiffness (0 without tendons)."""
+        return self.tendon_stiffness_scale if self.tendons else 0.0
+
+    def torque_limit_nm(self, joint: str) -> float:
+        """Torque limit [N m] of ``joint`` in {"hip", "knee", "ankle"}, defaults resolved."""
+        check_choice("joint", joint, ("hip", "knee", "ankle"))
+        value = getattr(self, f"{joint}_torque_limit_nm")
+        if value is not None:
+            return float(value)
+        fraction = 0.5 if joint == "ankle" else 1.0
+        return fraction * self.mass_kg * scaling.STANDARD_GRAVITY_MPS2 * self.leg_length_m
+
+    def resolved_motor_mass_kg(self) -> float:
+        """Mass of one knee or ankle motor [kg], default resolved."""
+        return 0.02 * self.mass_kg if self.motor_mass_kg is None else float(self.motor_mass_kg)
+
+    def resolved_timestep_s(self) -> float:
+        """Physics timestep [s], default resolved (2 ms x sqrt(L / L_30kg))."""
+        if self.timestep_s is not None:
+            return float(self.timestep_s)
+        ratio = self.leg_length_m / scaling.leg_length_m(_TIMESTEP_REFERENCE_MASS_KG)
+        return REFERENCE_TIMESTEP_S * math.sqrt(ratio)
+
+
+@dataclass(frozen=True, kw_only=True)
+class GaitConfig:
+    """The target forward-speed profile and the shape of the nominal steps.
+
+    Schedule of the target speed v*(t): ``steady_cycles`` walking cycles (two steps each)
+    at ``speed_mps``, then a ramp at ``accel_mps2`` (the paper's a_aver, the average
+    acceleration over each cycle) until ``speed_max_mps`` (accel > 0) or ``speed_min_mps``
+    (accel < 0) is reached, then steady again.  The ramp is counted in time from the end of
+    the steady cycles.
+
+    Attributes:
+        speed_mps: Initial target speed [m/s], in [speed_min_mps, speed_max_mps]; default 0.8.
+        accel_mps2: Average acceleration over a cycle [m/s^2], in [-1.2, 1.2]; default 0.
+        speed_min_mps: Lowest target speed [m/s], > 0; default 0.5.
+        speed_max_mps: Highest target speed [m/s]; default 1.0.  Must stay a walk: at most
+            the walk-run transition sqrt(0.5 g L) of the walker (checked by ``check_walkable``,
+            which the controller calls, since the limit depends on the leg length).
+        steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts; default 2.
+        step_length_per_leg: Nominal step length at zero speed, as a fraction of leg length
+            [-]; default 0.45.  The step length grows with speed by ``step_length_per_froude``.
+        step_length_per_froude: Growth of step length per unit of v / sqrt(g L) [-]; 0.6.
+        swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
+        stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.15 (keeps the stance
+            leg away from its singular straight pose).
+        push_off_rad: Stance-ankle plantar-flexion at the end of stance [rad]; default 0.1.
+        trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.05.
+    """
+
+    speed_mps: float = 0.8
+    accel_mps2: float = 0.0
+    speed_min_mps: float = 0.5
+    speed_max_mps: float = 1.0
+    steady_cycles: int = 2
+    step_length_per_leg: float = 0.45
+    step_length_per_froude: float = 0.6
+    swing_knee_flexion_rad: float = 0.9
+    stance_knee_flexion_rad: float = 0.15
+    push_off_rad: float = 0.1
+    trunk_lean_rad: float = 0.05
+
+    def __post_init__(self) -> None:
+        check_range("accel_mps2", self.accel_mps2, *ACCEL_RANGE_MPS2)
+        check_positive("speed_min_mps", self.speed_min_mps)
+        check_range("speed_max_mps", self.speed_max_mps, self.speed_min_mps, math.inf)
+        check_range("speed_mps", self.speed_mps, self.speed_min_mps, self.speed_max_mps)
+        check_int_range("steady_cycles", self.steady_cycles, 0, 1000)
+        check_range("step_length_per_leg", self.step_length_per_leg, 0.1, 1.0)
+        check_range("step_length_per_froude", self.step_length_per_froude, 0.0, 2.0)
+        check_range("swing_knee_flexion_rad", self.swing_knee_flexion_rad, 0.2, 1.6)
+        check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
+        check_range("push_off_rad", self.push_off_rad, 0.0, 0.6)
+        check_range("trunk_lean_rad", self.trunk_lean_rad, -0.3, 0.3)
+
+    def check_walkable(self, leg_length_m: float, gravity_mps2: float) -> None:
+        """Raise ``ValueError`` if any target speed is above the walk-run transition."""
+        top = scaling.speed_at_froude(scaling.WALK_FROUDE_MAX, leg_length_m, gravity_mps2)
+        for name in ("speed_min_mps", "speed_mps", "speed_max_mps"):
+            check_range(name, getattr(self, name), 0.0, round(top, 4), low_inclusive=False)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """The measurement system (block d): what the controller sees.
+
+    Joint angles come from absolute magnetic encoders on the joints, the trunk's x, z and
+    pitch from the boom's encoders (a planar lab robot runs on a boom), the pitch rate from
+    a MEMS gyro, and foot contact from switches under heel and toe.  Velocities are not
+    measured: they are estimated by differencing successive encoder readings and passing
+    the result through a first-order low-pass filter.  Readings reach the controller
+    ``latency_s`` late (rounded to whole control periods).
+
+    Attributes:
+        ideal: If True the controller sees the true state, unfiltered and without delay.
+        encoder_counts_per_rev: Joint and boom-pitch encoder resolution [counts/rev]; default
+            16384 (14-bit magnetic encoders such as the AS5048, step 0.38 mrad).
+        boom_counts_per_m: Boom linear-encoder resolution [counts/m]; default 100000 (10 um).
+        angle_noise_std_rad: Gaussian noise on each angle reading [rad]; default 2e-4.
+        position_noise_std_m: Gaussian noise on boom x and z [m]; default 2e-5.
+        gyro_noise_std_radps: Gaussian noise on the pitch-rate gyro [rad/s]; default 0.01
+            (MEMS gyro, about 0.01 rad/s rms at 250 Hz bandwidth).
+        latency_s: Sensor-to-controller delay [s], in [0, 0.05]; default 4 ms (one bus
+            cycle plus processing at 250 Hz).
+        velocity_filter_hz: Cut-off of the velocity estimators' low-pass filter [Hz];
+            default 40.
+        contact_threshold_n_per_kg: Force per kg of walker that closes a foot switch
+            [N/kg]; default 0.5 (5 % of body weight).
+    """
+
+    ideal: bool = False
+    encoder_counts_per_rev: int = 16384
+    boom_counts_per_m: int = 100_000
+    angle_noise_std_rad: float = 2e-4
+    position_noise_std_m: float = 2e-5
+    gyro_noise_std_radps: float = 0.01
+    latency_s: float = 0.004
+    velocity_filter_hz: float = 40.0
+    contact_threshold_n_per_kg: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.ideal, bool):
+            raise ValueError(f"ideal={self.ideal!r} is not allowed; expected True or False")
+        check_int_range("encoder_counts_per_rev", self.encoder_counts_per_rev, 16, 2**24)
+        check_int_range("boom_counts_per_m", self.boom_counts_per_m, 100, 10**9)
+        check_range("angle_noise_std_rad", self.angle_noise_std_rad, 0.0, 0.05)
+        check_range("position_noise_std_m", self.position_noise_std_m, 0.0, 0.01)
+        check_range("gyro_noise_std_radps", self.gyro_noise_std_radps, 0.0, 1.0)
+        check_range("latency_s", self.latency_s, 0.0, 0.05)
+        check_range("velocity_filter_hz", self.velocity_filter_hz, 1.0, 1000.0)
+        check_non_negative("contact_threshold_n_per_kg", self.contact_threshold_n_per_kg)
+
+    @property
+    def angle_step_rad(self) -> float:
+        """Quantisation step of an angle reading [rad]."""
+        return 2.0 * math.pi / self.encoder_counts_per_rev
+
+    @property
+    def position_step_m(self) -> float:
+        """Quantisation step of a boom position reading [m]."""
+        return 1.0 / self.boom_counts_per_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """Blocks (b) and (c): inverse-dynamics feedforward and the tracking regulator.
+
+    Gains are dimensionless so they scale with the walker by dynamic similarity: a
+    stiffness ``kp`` in units of m g L per rad, a damping ``kd = kp * td * sqrt(L / g)``.
+
+    Attributes:
+        control_substeps: Physics steps per control tick (command held in between);
+            default 2, i.e. 250 Hz at 30 kg (4 ms), 500 Hz at 0.5 kg, 212 Hz at 80 kg.
+        inverse_dynamics: Whether to add the mj_inverse feedforward (block b); default True.
+        joint_kp: Joint tracking stiffness [m g L / rad]; default 1.5.
+        joint_td: Joint damping time [sqrt(L/g)]; default 0.12.
+        trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default 2.5.
+        trunk_td: Trunk-pitch damping time [sqrt(L/g)]; default 0.12.
+        stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 3.0 (it carries the body).
+        stance_ankle_kp: Stance-ankle stiffness [m g L / rad]; default 0.6 (a softer ankle
+            lets the foot stay flat and the centre of pressure move).
+        placement_cd: Foot-placement gain on the COM's distance ahead of the stance foot
+            [rad per L]; default 0.5 (SIMBICON's c_d).
+        placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
+            default 0.6 (SIMBICON's c_v, here on v - v*).
+        swing_time_s_per_ts: Nominal swing duration [sqrt(L/g)]; default 1.5 (0.41 s at 30 kg).
+    """
+
+    control_substeps: int = 2
+    inverse_dynamics: bool = True
+    joint_kp: float = 1.5
+    joint_td: float = 0.12
+    trunk_kp: float = 2.5
+    trunk_td: float = 0.12
+    stance_knee_kp: float = 3.0
+    stance_ankle_kp: float = 0.6
+    placement_cd: float = 0.5
+    placement_cv: float = 0.6
+    swing_time_s_per_ts: float = 1.5
+
+    def __post_init__(self) -> None:
+        check_int_range("control_substeps", self.control_substeps, 1, 50)
+        if not isinstance(self.inverse_dynamics, bool):
+            raise ValueError(
+                f"inverse_dynamics={self.inverse_dynamics!r} is not allowed; expected True or False"
+            )
+        check_range("joint_kp", self.joint_kp, 0.0, 100.0)
+        check_range("joint_td", self.joint_td, 0.0, 10.0)
+        check_range("trunk_kp", self.trunk_kp, 0.0, 100.0)
+        check_range("trunk_td", self.trunk_td, 0.0, 10.0)
+        check_range("stance_knee_kp", self.stance_knee_kp, 0.0, 100.0)
+        check_range("stance_ankle_kp", self.stance_ankle_kp, 0.0, 100.0)
+        check_range("placement_cd", self.placement_cd, -5.0, 5.0)
+        check_range("placement_cv", self.placement_cv, -5.0, 5.0)
+        check_range("swing_time_s_per_ts", self.swing_time_s_per_ts, 0.2, 5.0)

@@ -1,0 +1,531 @@
+"""Blocks (b) and (c) of the paper's Fig. 3: inverse-dynamics feedforward and tracking regulator.
+
+``NominalController`` runs once per control tick (every ``control_substeps`` physics
+steps; the command is held in between) and returns the actuator command:
+
+1. **Measurement** (block d, ``sensors.MeasurementSystem``): joint and boom encoders,
+   gyro, foot switches.
+2. **Phase**: a step begins when the swing foot's switch closes, after it has opened, with
+   the swing foot ahead of the stance foot and at least 40 % of the nominal swing time
+   gone (heel strike switches stance; toe scuffs do not); two steps make one cycle.
+3. **References** (block a, ``gait.NominalGait``): swing thigh (world angle), swing knee,
+   swing foot pitch (world), stance knee, stance-ankle push-off.  The swing thigh's final
+   angle is the nominal angle for the target speed plus SIMBICON foot placement
+   ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance ankle; v: measured
+   forward speed), which is how the walker balances and changes speed.
+4. **Feedforward** (block b): ``mj_inverse`` on the controller's internal model (the same
+   robot with contacts disabled) at the measured state, with the reference joint
+   accelerations and the target forward acceleration of the trunk.  The floating base is
+   unactuated: its generalised forces (x, z, pitch) are assigned to a planar wrench at the
+   stance foot's sole, ``f = (J_root^T)^-1 tau_root``, and ``-J_joints^T f`` is added to the
+   joint torques, i.e. the stance leg is given the torques that make the ground carry the
+   body.  The stance-ankle part is clipped to keep the centre of pressure under the foot.
+5. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
+   m g L (so they scale with the walker).  The stance hip does not track a joint angle: it
+   holds the trunk pitch, ``tau_stance_hip = tau_trunk - tau_swing_hip`` (SIMBICON).
+6. **Actuators**: joint torques are clipped to the torque limits and mapped onto the
+   actuators: hip motors directly; in proximal actuation each knee and ankle torque goes to
+   the one cable of its antagonistic pair that pulls the right way (tension = |tau| / r,
+   the other cable 0); in direct actuation to the joint motor.
+
+The returned command is already clipped to ``model.actuator_ctrlrange``; adding a zero
+residual and clipping again gives the same command.
+
+Exposed after each ``update`` (arrays are overwritten in place each tick; copy to keep):
+``q_meas`` and ``qd_meas`` (leg joints, ``LEG_JOINT_NAMES`` order) [rad, rad/s],
+``trunk_pitch_rad``, ``trunk_pitch_rate_radps``, ``forward_speed_mps`` (boom-x rate
+estimate), ``q_ref``, ``qd_ref``, ``qdd_ref`` [rad, rad/s, rad/s^2], ``tracking_error_rad``
+(``q_ref - q_meas``), ``tau_feedforward_nm``, ``tau_feedback_nm``, ``tau_command_nm`` (after
+limits), ``command_feedforward`` (the feedforward alone mapped to actuators),
+``phase`` in [0, 1) of the cycle, ``stance_side``, ``target_speed_mps``,
+``target_accel_mps2``, ``step_count``, ``cycle_count``, ``step_completed`` and
+``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import mujoco
+import numpy as np
+
+from tendon_walker_env import model as walker_model
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.gait import SWING_FOOT_PITCH_RAD, NominalGait, SpeedProfile
+from tendon_walker_env.model import LEG_JOINTS, SIDES
+from tendon_walker_env.sensors import MeasurementSystem
+
+LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
+"""Order of every per-joint array of the controller."""
+HIP, KNEE, ANKLE = 0, 1, 2
+TOUCHDOWN_MIN_TAU = 0.4
+"""Fraction of the nominal swing time before a foot switch may end the step [-]."""
+
+
+class NominalController:
+    """The paper's nominal controller (Fig. 3 a-d) for the planar tendon biped.
+
+    Args:
+        model: The walker, from ``model.build_model(walker_cfg)``.
+        walker_cfg: The config the model was built from.
+        gait_cfg: Speed profile and step shape; default ``GaitConfig()``.
+        sensor_cfg: Measurement system; default ``SensorConfig()`` (non-ideal).
+        controller_cfg: Gains and control period; default ``ControllerConfig()``.
+
+    Raises:
+        ValueError: if a target speed is not a walk for this leg length.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        walker_cfg: WalkerConfig,
+        gait_cfg: GaitConfig | None = None,
+        sensor_cfg: SensorConfig | None = None,
+        controller_cfg: ControllerConfig | None = None,
+    ) -> None:
+        self.model = model
+        self.walker_cfg = walker_cfg
+        self.gait_cfg = GaitConfig() if gait_cfg is None else gait_cfg
+        self.sensor_cfg = SensorConfig() if sensor_cfg is None else sensor_cfg
+        self.cfg = ControllerConfig() if controller_cfg is None else controller_cfg
+        self.gravity_mps2 = -float(model.opt.gravity[2])
+        self.mass_kg = float(mujoco.mj_getTotalmass(model))
+        self.leg_length_m = walker_cfg.leg_length_m
+        self.gait_cfg.check_walkable(self.leg_length_m, self.gravity_mps2)
+        self.time_scale_s = math.sqrt(self.leg_length_m / self.gravity_mps2)
+        self.control_period_s = self.cfg.control_substeps * float(model.opt.timestep)
+        self.swing_time_s = self.cfg.swing_time_s_per_ts * self.time_scale_s
+        self.gait = NominalGait(self.gait_cfg, self.leg_length_m, self.swing_time_s)
+        self.profile = SpeedProfile(self.gait_cfg)
+        self.sensors = MeasurementSystem(model, self.sensor_cfg, self.control_period_s)
+        self._lookup(model)
+        self._set_gains()
+        # The controller's internal dynamics model: the same robot, no contacts (their
+        # forces are what the stance-foot wrench stands for).
+        self.id_model = copy.deepcopy(model)
+        self.id_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self.id_data = mujoco.MjData(self.id_model)
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+        self._wrench = np.zeros(2)
+        n = len(LEG_JOINT_NAMES)
+        self.q_meas = np.zeros(n)
+        self.qd_meas = np.zeros(n)
+        self.q_ref = np.zeros(n)
+        self.qd_ref = np.zeros(n)
+        self.qdd_ref = np.zeros(n)
+        self.tracking_error_rad = np.zeros(n)
+        self.tau_feedforward_nm = np.zeros(n)
+        self.tau_feedback_nm = np.zeros(n)
+        self.tau_command_nm = np.zeros(n)
+        self.command = np.zeros(model.nu)
+        self.command_feedforward = np.zeros(model.nu)
+        self._qacc = np.zeros(model.nv)
+        self._reset_state()
+
+    # ----------------------------------------------------------------- construction
+    def _lookup(self, model: mujoco.MjModel) -> None:
+        def joint_id(name: str) -> int:
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        self.root_dofs = np.array([model.jnt_dofadr[joint_id(j)] for j in walker_model.ROOT_JOINTS])
+        self.leg_dofs = np.array([model.jnt_dofadr[joint_id(j)] for j in LEG_JOINT_NAMES])
+        self.leg_qpos = np.array([model.jnt_qposadr[joint_id(j)] for j in LEG_JOINT_NAMES])
+        self.root_qpos = np.array(
+            [model.jnt_qposadr[joint_id(j)] for j in walker_model.ROOT_JOINTS]
+        )
+        self.foot_body = [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot_{s}") for s in SIDES
+        ]
+        self.trunk_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        heel_x, toe_x = walker_model.foot_contact_offsets_m(self.walker_cfg)
+        geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "heel_left")
+        sole_z = float(model.geom_pos[geom][2]) - float(model.geom_size[geom][0])
+        self.sole_center_local = np.array([0.0, 0.0, sole_z])
+        lengths = walker_model
+        self.thigh_m = lengths.THIGH_LENGTH * self.leg_length_m
+        self.shank_m = lengths.SHANK_LENGTH * self.leg_length_m
+        self.torque_limit_nm = np.array(
+            [self.walker_cfg.torque_limit_nm(j) for _ in SIDES for j in LEG_JOINTS]
+        )
+        self._actuator_map(model)
+
+    def _actuator_map(self, model: mujoco.MjModel) -> None:
+        """For each leg joint: the actuator that pushes it positive and the one negative.
+
+        Moments come from MuJoCo's (sparse) actuator_moment at the neutral pose; they are
+        constant for joint motors and fixed-tendon cables.
+        """
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        moment = np.zeros((model.nu, model.nv))
+        mujoco.mju_sparse2dense(
+            moment,
+            data.actuator_moment,
+            data.moment_rownnz,
+            data.moment_rowadr,
+            data.moment_colind,
+        )
+        self.ctrl_low = model.actuator_ctrlrange[:, 0].copy()
+        self.ctrl_high = model.actuator_ctrlrange[:, 1].copy()
+        n = len(LEG_JOINT_NAMES)
+        self.positive_actuator = np.zeros(n, dtype=int)
+        self.negative_actuator = np.zeros(n, dtype=int)
+        self.positive_gain = np.zeros(n)  # joint torque per unit of control [N m / unit]
+        self.negative_gain = np.zeros(n)
+        for i, dof in enumerate(self.leg_dofs):
+            column = moment[:, dof]
+            for a in np.flatnonzero(np.abs(column) > 1e-12):
+                if (
+                    (self.ctrl_high[a] > 0
+                    and column[a] > 0)
+                    or (self.ctrl_low[a] < 0
+                    and column[a] < 0)
+                ):
+                    self.positive_actuator[i], self.positive_gain[i] = a, abs(column[a])
+                if (
+                    (self.ctrl_high[a] > 0
+                    and column[a] < 0)
+                    or (self.ctrl_low[a] < 0
+                    and column[a] > 0)
+                ):
+                    self.negative_actuator[i], self.negative_gain[i] = a, abs(column[a])
+            if self.positive_gain[i] == 0 or self.negative_gain[i] == 0:
+                raise ValueError(f"joint {LEG_JOINT_NAMES[i]} cannot be driven both ways")
+        self.signed_gain_pos = np.array(
+            [
+                np.sign(moment[a, d]) * g
+                for a, d, g in zip(
+                    self.positive_actuator, self.leg_dofs, self.positive_gain, strict=True
+                )
+            ]
+        )
+        self.signed_gain_neg = np.array(
+            [
+                np.sign(moment[a, d]) * g
+                for a, d, g in zip(
+                    self.negative_actuator, self.leg_dofs, self.negative_gain, strict=True
+                )
+            ]
+        )
+
+    def _set_gains(self) -> None:
+        c = self.cfg
+        mgl = self.mass_kg * self.gravity_mps2 * self.leg_length_m
+        self.kp = np.full(len(LEG_JOINT_NAMES), c.joint_kp * mgl)
+        self.kd = self.kp * c.joint_td * self.time_scale_s
+        self.kp_stance_knee = c.stance_knee_kp * mgl
+        self.kd_stance_knee = self.kp_stance_knee * c.joint_td * self.time_scale_s
+        self.stance_ankle_kp = c.stance_ankle_kp * mgl
+        self.stance_ankle_kd = self.stance_ankle_kp * c.joint_td * self.time_scale_s
+        self.trunk_kp = c.trunk_kp * mgl
+        self.trunk_kd = self.trunk_kp * c.trunk_td * self.time_scale_s
+        self.placement_cd_per_m = c.placement_cd / self.leg_length_m
+        self.placement_cv_per_mps = c.placement_cv / math.sqrt(
+            self.gravity_mps2 * self.leg_length_m
+        )
+
+    # ----------------------------------------------------------------- episode state
+    def _reset_state(self) -> None:
+        self.time_s = 0.0
+        self.stance_side = 1
+        self.step_time_s = 0.5 * self.swing_time_s
+        self.step_count = 0
+        self.cycle_count = 0
+        self.step_completed = False
+        self.cycle_completed = False
+        self._swing_lifted = False
+        self.phase = 0.0
+        self.target_speed_mps = self.gait_cfg.speed_mps
+        self.target_accel_mps2 = 0.0
+        self.trunk_pitch_rad = 0.0
+        self.trunk_pitch_rate_radps = 0.0
+        self.forward_speed_mps = 0.0
+        self._swing_start_rad = 0.0
+        self._swing_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
+        self._stance_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
+        self.profile.reset()
+
+    def reset(self, data: mujoco.MjData, rng: np.random.Generator) -> None:
+        """Start a walk from ``data`` (state set, ``mj_forward`` done); noise from ``rng``.
+
+        The stance foot is the one whose switches are closed (the right one if both or
+        neither are); the step timer starts at mid-swing, the state ``initial_state`` makes.
+        """
+        self._reset_state()
+        self.sensors.reset(data, rng)
+        contact = self.sensors.contact
+        left, right = bool(contact[0] or contact[1]), bool(contact[2] or contact[3])
+        self.stance_side = 0 if left and not right else 1
+        self._read_measurement()
+        swing = 1 - self.stance_side
+        start = self._thigh_forward_rad(swing)
+        end = self.gait.touchdown_thigh_angle_rad(self.target_speed_mps)
+        # Mid-swing: choose the start of the blend so that it passes the current angle now.
+        self._swing_start_rad = 2.0 * start - end
+        self._swing_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
+        self._stance_knee_start_rad = self.q_meas[3 * self.stance_side + KNEE]
+        self.command[:] = 0.0
+
+    # ----------------------------------------------------------------- per tick
+    def _read_measurement(self) -> None:
+        s = self.sensors
+        self.q_meas[:] = s.q[3:]
+        self.qd_meas[:] = s.qd[3:]
+        self.trunk_pitch_rad = float(s.q[2])
+        self.trunk_pitch_rate_radps = float(s.qd[2])
+        self.forward_speed_mps = float(s.qd[0])
+
+    def _thigh_forward_rad(self, side: int) -> float:
+        """World angle of a thigh ahead of vertical [rad], from measured angles."""
+        return float(self.q_meas[3 * side + HIP]) - self.trunk_pitch_rad
+
+    def _shank_rotation(self, side: int) -> tuple[float, float]:
+        """World rotation about +y of a shank [rad] and its rate [rad/s] (measured)."""
+        i = 3 * side
+        angle = self.trunk_pitch_rad - self.q_meas[i + HIP] + self.q_meas[i + KNEE]
+        rate = self.trunk_pitch_rate_radps - self.qd_meas[i + HIP] + self.qd_meas[i + KNEE]
+        return float(angle), float(rate)
+
+    def _hip_ahead_of_stance_ankle_m(self) -> float:
+        i = 3 * self.stance_side
+        thigh = self.trunk_pitch_rad - self.q_meas[i + HIP]
+        shank = thigh + self.q_meas[i + KNEE]
+        return self.thigh_m * math.sin(thigh) + self.shank_m * math.sin(shank)
+
+    def _swing_foot_ahead_m(self) -> float:
+        """How far the swing ankle is ahead of the stance ankle [m], from measured angles."""
+        offset = 0.0
+        for side, sign in ((1 - self.stance_side, 1.0), (self.stance_side, -1.0)):
+            i = 3 * side
+            thigh = self.trunk_pitch_rad - self.q_meas[i + HIP]
+            shank = thigh + self.q_meas[i + KNEE]
+            offset -= sign * (self.thigh_m * math.sin(thigh) + self.shank_m * math.sin(shank))
+        return offset
+
+    def _advance_phase(self) -> None:
+        self.time_s += self.control_period_s
+        self.step_time_s += self.control_period_s
+        self.step_completed = False
+        self.cycle_completed = False
+        swing = 1 - self.stance_side
+        contact = self.sensors.contact
+        touching = bool(contact[2 * swing] or contact[2 * swing + 1])
+        self._swing_lifted = self._swing_lifted or not touching
+        if (
+            touching
+            and self._swing_lifted
+            and self._swing_foot_ahead_m() > 0.0
+            and self.step_time_s >= TOUCHDOWN_MIN_TAU * self.swing_time_s
+        ):
+            self._swing_lifted = False
+            self._swing_start_rad = self._thigh_forward_rad(self.stance_side)
+            self._swing_knee_start_rad = float(self.q_meas[3 * self.stance_side + KNEE])
+            self._stance_knee_start_rad = float(self.q_meas[3 * swing + KNEE])
+            self.stance_side = swing
+            self.step_time_s = 0.0
+            self.step_count += 1
+            self.step_completed = True
+            if self.step_count % 2 == 0:
+                self.cycle_count += 1
+                self.cycle_completed = True
+                if self.cycle_count >= self.gait_cfg.steady_cycles:
+                    self.profile.start_ramp(self.time_s)
+        half = min(self.step_time_s / self.swing_time_s, 0.999)
+        self.phase = 0.5 * ((self.step_count % 2) + half)
+
+    def _references(self) -> None:
+        gait = self.gait
+        tau = self.step_time_s / self.swing_time_s
+        st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
+        pitch, pitch_rate = self.trunk_pitch_rad, self.trunk_pitch_rate_radps
+        q_ref, qd_ref, qdd_ref = self.q_ref, self.qd_ref, self.qdd_ref
+
+        placement = (
+            gait.touchdown_thigh_angle_rad(self.target_speed_mps)
+            + self.placement_cd_per_m * self._hip_ahead_of_stance_ankle_m()
+            + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
+        )
+        thigh, thigh_rate, thigh_acc = gait.swing_thigh(tau, self._swing_start_rad, placement)
+        q_ref[sw + HIP] = thigh + pitch
+        qd_ref[sw + HIP] = thigh_rate + pitch_rate
+        qdd_ref[sw + HIP] = thigh_acc
+        q_ref[sw + KNEE], qd_ref[sw + KNEE], qdd_ref[sw + KNEE] = gait.swing_knee(
+            tau, self._swing_knee_start_rad
+        )
+        shank, shank_rate = self._shank_rotation(1 - self.stance_side)
+        q_ref[sw + ANKLE], qd_ref[sw + ANKLE], qdd_ref[sw + ANKLE] = gait.swing_ankle(
+            shank, shank_rate
+        )
+
+        # Stance hip: the angle that would put the trunk at its target pitch.
+        q_ref[st + HIP] = self._thigh_forward_rad(self.stance_side) + self.gait_cfg.trunk_lean_rad
+        qd_ref[st + HIP] = self.qd_meas[st + HIP] - pitch_rate
+        qdd_ref[st + HIP] = 0.0
+        q_ref[st + KNEE], qd_ref[st + KNEE], qdd_ref[st + KNEE] = gait.stance_knee(
+            tau, self._stance_knee_start_rad
+        )
+        shank, shank_rate = self._shank_rotation(self.stance_side)
+        push, push_rate, push_acc = gait.push_off(tau)
+        q_ref[st + ANKLE] = shank - push  # flat foot, then plantar-flex to push off
+        qd_ref[st + ANKLE] = shank_rate - push_rate
+        qdd_ref[st + ANKLE] = -push_acc
+
+    def _feedback(self) -> None:
+        st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
+        error = self.tracking_error_rad
+        np.subtract(self.q_ref, self.q_meas, out=error)
+        rate_error = self.qd_ref - self.qd_meas
+        fb = self.tau_feedback_nm
+        np.multiply(self.kp, error, out=fb)
+        fb += self.kd * rate_error
+        fb[st + KNEE] = (
+            self.kp_stance_knee * error[st + KNEE] + self.kd_stance_knee * rate_error[st + KNEE]
+        )
+        fb[st + ANKLE] = (
+            self.stance_ankle_kp * error[st + ANKLE] + self.stance_ankle_kd * rate_error[st + ANKLE]
+        )
+        trunk = (
+            self.trunk_kp * (self.gait_cfg.trunk_lean_rad - self.trunk_pitch_rad)
+            - self.trunk_kd * self.trunk_pitch_rate_radps
+        )
+        # The hips' torques are the only ones on the trunk (hip axes are -y, so a hip torque
+        # pitches the trunk forward): the stance hip supplies what the swing hip does not.
+        fb[st + HIP] = trunk - fb[sw + HIP]
+
+    def _feedforward(self) -> None:
+        ff = self.tau_feedforward_nm
+        if not self.cfg.inverse_dynamics:
+            ff[:] = 0.0
+            return
+        m, d = self.id_model, self.id_data
+        s = self.sensors
+        d.qpos[self.root_qpos] = s.q[:3]
+        d.qpos[self.leg_qpos] = s.q[3:]
+        d.qvel[self.root_dofs] = s.qd[:3]
+        d.qvel[self.leg_dofs] = s.qd[3:]
+        qacc = self._qacc
+        qacc[self.root_dofs] = (self.target_accel_mps2, 0.0, 0.0)
+        qacc[self.leg_dofs] = self.qdd_ref
+        d.qacc[:] = qacc
+        mujoco.mj_inverse(m, d)
+        # Unactuated base: the stance foot carries it.  Its sole point (under the ankle)
+        # takes the vertical force the base needs, directed at the centre of mass as in an
+        # inverted pendulum (no moment about the COM); the base's remaining horizontal and
+        # pitch residuals are left to foot placement and the trunk regulator.
+        frc = d.qfrc_inverse
+        body = self.foot_body[self.stance_side]
+        point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ self.sole_center_local
+        com = d.subtree_com[self.trunk_body]
+        vertical_n = frc[self.root_dofs[1]]
+        horizontal_n = vertical_n * (com[0] - point[0]) / max(com[2] - point[2], 1e-6)
+        mujoco.mj_jac(m, d, self._jacp, self._jacr, point, body)
+        ff[:] = frc[self.leg_dofs]
+        ff -= (
+            self._jacp[0, self.leg_dofs] * horizontal_n + self._jacp[2, self.leg_dofs] * vertical_n
+        )
+
+    def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
+        out[:] = 0.0
+        for i in range(tau.shape[0]):
+            value = tau[i]
+            if value >= 0.0:
+                out[self.positive_actuator[i]] += value / self.signed_gain_pos[i]
+            else:
+                out[self.negative_actuator[i]] += value / self.signed_gain_neg[i]
+        np.clip(out, self.ctrl_low, self.ctrl_high, out=out)
+
+    def update(self, data: mujoco.MjData) -> np.ndarray:
+        """One control tick: measure ``data``, update phase and references, return the command.
+
+        Returns the actuator command (length ``model.nu``, actuator units: N m for motors,
+        N of tension for cables), already clipped to ``actuator_ctrlrange``.  The same
+        array is reused every tick.
+        """
+        self.sensors.measure(data)
+        self._read_measurement()
+        self._advance_phase()
+        self.target_speed_mps, self.target_accel_mps2 = self.profile.target(self.time_s)
+        self._references()
+        self._feedback()
+        self._feedforward()
+        np.add(self.tau_feedforward_nm, self.tau_feedback_nm, out=self.tau_command_nm)
+        np.clip(
+            self.tau_command_nm,
+            -self.torque_limit_nm,
+            self.torque_limit_nm,
+            out=self.tau_command_nm,
+        )
+        self._to_actuators(self.tau_command_nm, self.command)
+        self._to_actuators(self.tau_feedforward_nm, self.command_feedforward)
+        return self.command
+
+
+def initial_state(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    walker_cfg: WalkerConfig,
+    gait_cfg: GaitConfig,
+    rng: np.random.Generator | None = None,
+    noise_scale: float = 0.0,
+) -> None:
+    """Put ``data`` at mid-stance on the right foot, moving at ``gait_cfg.speed_mps``.
+
+    The right leg stands with the nominal stance-knee flexion and a flat foot under the
+    hip; the left leg is in mid-swing.  With ``noise_scale`` > 0, every joint angle gets
+    uniform noise of +- ``noise_scale`` x 0.02 rad and every velocity +- ``noise_scale``
+    x 0.05 sqrt(g L) (in m/s for the root, rad/s x L for the joints), drawn from ``rng``.
+    Ends with ``mj_forward``.
+    """
+    leg = walker_cfg.leg_length_m
+    g = -float(model.opt.gravity[2])
+    speed = gait_cfg.speed_mps
+    lean = gait_cfg.trunk_lean_rad
+    knee = gait_cfg.stance_knee_flexion_rad
+    thigh_m = walker_model.THIGH_LENGTH * leg
+    shank_m = walker_model.SHANK_LENGTH * leg
+
+    def qadr(name: str) -> int:
+        return int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)])
+
+    def dadr(name: str) -> int:
+        return int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)])
+
+    mujoco.mj_resetData(model, data)
+    # Stance thigh rotated so that the ankle sits under the hip (d = 0).
+    thigh_rot = -math.atan2(shank_m * math.sin(knee), thigh_m + shank_m * math.cos(knee))
+    shank_rot = thigh_rot + knee
+    hip_height = (
+        thigh_m * math.cos(thigh_rot)
+        + shank_m * math.cos(shank_rot)
+        + walker_model.ANKLE_HEIGHT * leg
+    )
+    data.qpos[qadr("root_z")] = hip_height - walker_model.standing_height_m(walker_cfg) + 1e-4 * leg
+    data.qpos[qadr("root_pitch")] = lean
+    data.qpos[qadr("hip_right")] = lean - thigh_rot
+    data.qpos[qadr("knee_right")] = knee
+    data.qpos[qadr("ankle_right")] = shank_rot
+    swing_knee = gait_cfg.swing_knee_flexion_rad
+    swing_thigh = 0.15
+    data.qpos[qadr("hip_left")] = lean + swing_thigh
+    data.qpos[qadr("knee_left")] = swing_knee
+    data.qpos[qadr("ankle_left")] = min(swing_knee - swing_thigh - SWING_FOOT_PITCH_RAD, 0.5)
+    # The stance leg rotates forward over its foot at about v / leg.
+    omega = speed / (thigh_m + shank_m)
+    data.qvel[dadr("root_x")] = speed
+    data.qvel[dadr("hip_right")] = -omega
+    data.qvel[dadr("ankle_right")] = omega
+    data.qvel[dadr("hip_left")] = 2.0 * omega
+    if noise_scale > 0.0:
+        if rng is None:
+            raise ValueError("initial_state needs an rng when noise_scale > 0")
+        joints = walker_model.ROOT_JOINTS[2:] + LEG_JOINT_NAMES
+        for name in joints:
+            data.qpos[qadr(name)] += noise_scale * 0.02 * rng.uniform(-1.0, 1.0)
+        speed_unit = math.sqrt(g * leg)
+        data.qvel[dadr("root_x")] += noise_scale * 0.05 * speed_unit * rng.uniform(-1.0, 1.0)
+        for name in joints:
+            data.qvel[dadr(name)] += noise_scale * 0.05 * speed_unit / leg * rng.uniform(-1, 1)
+    mujoco.mj_forward(model, data)

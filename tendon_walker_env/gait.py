@@ -1,0 +1,164 @@
+"""Block (a): the nominal joint-angle generator.
+
+The gait is indexed by contact events, not by one global clock: each step starts at the
+touchdown of the new stance foot, and the references are functions of the normalised time
+in the step ``tau = t_step / T_swing`` (``T_swing`` a fixed fraction of sqrt(L/g), so
+gaits of different masses are dynamically similar).  Swing-leg references are smooth
+minimum-jerk segments, so their velocities and accelerations are analytic and feed the
+inverse dynamics.
+
+Angles that matter for balance are set in the world frame (the swing thigh's angle to the
+vertical, the swing foot's pitch) and converted to joint angles with the measured trunk
+pitch, as SIMBICON (Yin et al. 2007) does; the swing thigh's final angle comes from the
+target speed (a symmetric step of length v* T) plus foot-placement feedback, see
+``NominalController``.
+
+The target speed follows ``SpeedProfile``: ``steady_cycles`` cycles at the initial speed,
+then a ramp at ``accel_mps2`` until a speed bound, then steady.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tendon_walker_env.config import GaitConfig
+
+SWING_KNEE_PEAK_TAU = 0.3
+"""Normalised swing time of peak knee flexion [-]."""
+SWING_KNEE_EXTENDED_TAU = 0.85
+"""Normalised swing time by which the knee has re-extended for touchdown [-]."""
+SWING_KNEE_TOUCHDOWN_RAD = 0.08
+"""Swing-knee flexion at touchdown [rad]: nearly straight, as in human heel strike."""
+SWING_FOOT_PITCH_RAD = -0.1
+"""World pitch of the swing foot, toe up [rad], for toe clearance and a heel-first strike."""
+SWING_ANKLE_MAX_RAD = 0.5
+"""Largest swing-ankle dorsiflexion the swing-foot target may ask for [rad]."""
+SWING_THIGH_TAU = 0.55
+"""Normalised swing time by which the swing thigh reaches its placement angle [-]."""
+PUSH_OFF_START_TAU = 0.55
+"""Normalised step time at which the stance ankle starts to push off [-]."""
+
+
+def min_jerk(tau: float) -> tuple[float, float, float]:
+    """Minimum-jerk blend s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, with ds/dtau, d2s/dtau2.
+
+    ``tau`` is clipped to [0, 1]; outside it the blend holds its end value at rest.
+    """
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    t2 = tau * tau
+    s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+    ds = 30.0 * t2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+def blend(start: float, end: float, tau: float, duration_s: float) -> tuple[float, float, float]:
+    """Angle, rate and acceleration of a minimum-jerk move from ``start`` to ``end``.
+
+    ``tau`` is the normalised time of the move and ``duration_s`` [s] its length, so the
+    returned rate [unit/s] and acceleration [unit/s^2] are time derivatives.
+    """
+    s, ds, dds = min_jerk(tau)
+    delta = end - start
+    return start + delta * s, delta * ds / duration_s, delta * dds / duration_s**2
+
+
+@dataclass
+class SpeedProfile:
+    """Target forward speed v*(t) [m/s] and target acceleration [m/s^2].
+
+    The ramp begins when the controller reports ``steady_cycles`` completed cycles (see
+    ``start_ramp``); it runs at ``accel_mps2`` until it reaches ``speed_max_mps`` or
+    ``speed_min_mps`` and then holds.
+    """
+
+    gait: GaitConfig
+    ramp_start_s: float | None = None
+
+    def reset(self) -> None:
+        """Forget the ramp start (a new walk)."""
+        self.ramp_start_s = None
+        if self.gait.steady_cycles == 0:
+            self.ramp_start_s = 0.0
+
+    def start_ramp(self, time_s: float) -> None:
+        """Start the ramp at ``time_s`` [s] if it has not started yet."""
+        if self.ramp_start_s is None:
+            self.ramp_start_s = time_s
+
+    def target(self, time_s: float) -> tuple[float, float]:
+        """(target speed [m/s], target acceleration [m/s^2]) at ``time_s`` [s]."""
+        g = self.gait
+        if self.ramp_start_s is None or g.accel_mps2 == 0.0:
+            return g.speed_mps, 0.0
+        speed = g.speed_mps + g.accel_mps2 * max(time_s - self.ramp_start_s, 0.0)
+        if speed >= g.speed_max_mps:
+            return g.speed_max_mps, 0.0
+        if speed <= g.speed_min_mps:
+            return g.speed_min_mps, 0.0
+        return speed, g.accel_mps2
+
+
+@dataclass(frozen=True)
+class NominalGait:
+    """Joint-space references of one step, given the normalised step time ``tau``.
+
+    Attributes:
+        gait: The gait configuration.
+        leg_length_m: Unloaded leg length L [m].
+        swing_time_s: Nominal swing duration T_swing [s].
+    """
+
+    gait: GaitConfig
+    leg_length_m: float
+    swing_time_s: float
+
+    def touchdown_thigh_angle_rad(self, speed_mps: float) -> float:
+        """Nominal swing-thigh angle ahead of vertical at touchdown [rad] for ``speed_mps``.
+
+        A symmetric step puts the foot half a step ahead of the hip; the step lasts
+        ``swing_time_s``, so half a step is v* T / 2 over a leg of about 0.95 L.
+        """
+        half_step_m = 0.5 * speed_mps * self.swing_time_s
+        return math.atan2(half_step_m, 0.95 * self.leg_length_m)
+
+    def swing_thigh(self, tau: float, start_rad: float, end_rad: float):
+        """World angle of the swing thigh ahead of vertical [rad], rate, acceleration."""
+        return blend(start_rad, end_rad, tau / SWING_THIGH_TAU, SWING_THIGH_TAU * self.swing_time_s)
+
+    def swing_knee(self, tau: float, liftoff_rad: float):
+        """Swing-knee flexion [rad], rate [rad/s], acceleration [rad/s^2]."""
+        peak = self.gait.swing_knee_flexion_rad
+        if tau < SWING_KNEE_PEAK_TAU:
+            duration = SWING_KNEE_PEAK_TAU * self.swing_time_s
+            return blend(liftoff_rad, peak, tau / SWING_KNEE_PEAK_TAU, duration)
+        span = SWING_KNEE_EXTENDED_TAU - SWING_KNEE_PEAK_TAU
+        local = (tau - SWING_KNEE_PEAK_TAU) / span
+        return blend(peak, SWING_KNEE_TOUCHDOWN_RAD, local, span * self.swing_time_s)
+
+    def swing_ankle(self, shank_rotation_rad: float, shank_rate_radps: float):
+        """Swing-ankle dorsiflexion [rad], rate, acceleration that keep the foot toe-up.
+
+        ``shank_rotation_rad`` is the shank's measured world rotation about +y (positive
+        with the foot behind the knee); the foot's world pitch is that minus the ankle angle.
+        """
+        angle = shank_rotation_rad - SWING_FOOT_PITCH_RAD
+        if angle > SWING_ANKLE_MAX_RAD:
+            return SWING_ANKLE_MAX_RAD, 0.0, 0.0
+        return angle, shank_rate_radps, 0.0
+
+    def stance_knee(self, tau: float, touchdown_rad: float):
+        """Stance-knee flexion [rad], rate, acceleration: from touchdown to the stance value."""
+        return blend(
+            touchdown_rad, self.gait.stance_knee_flexion_rad, tau / 0.3, 0.3 * self.swing_time_s
+        )
+
+    def push_off(self, tau: float):
+        """Extra stance-ankle plantar-flexion [rad], rate, acceleration (late stance)."""
+        span = 1.0 - PUSH_OFF_START_TAU
+        local = (tau - PUSH_OFF_START_TAU) / span
+        return blend(0.0, self.gait.push_off_rad, local, span * self.swing_time_s)

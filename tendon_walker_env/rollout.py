@@ -1,0 +1,280 @@
+"""Run the nominal controller alone on the walker and summarise the walk.
+
+``run_nominal_walk`` is what ``eval/nominal_walk.py`` and the tests call.  It logs one
+sample per control tick (uniform in time, so a walking cycle's samples feed the recovery
+ratio of ``energetics`` directly) and stops early at a fall.
+
+A fall is the hip joints dropping below ``FALL_HEIGHT_FRACTION`` of the leg length, or
+the trunk pitching beyond ``FALL_PITCH_RAD``, or a non-finite state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from tendon_walker_env import energetics
+from tendon_walker_env import model as walker_model
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController, initial_state
+
+FALL_HEIGHT_FRACTION = 0.6
+"""Hip height below which the walker has fallen, in leg lengths [-]."""
+FALL_PITCH_RAD = 0.8
+"""Trunk pitch beyond which the walker has fallen [rad]."""
+DEFAULT_NOISE_SCALE = 1.0
+"""Initial-state noise of the acceptance runs (see ``controller.initial_state``)."""
+
+
+@dataclass
+class WalkResult:
+    """Time series (one row per control tick) and summary of one walk.
+
+    ``series`` maps column name to array; columns: ``time_s``, ``x_m`` (trunk), ``com_x_m``,
+    ``com_height_m``, ``com_vx_mps``, ``com_vz_mps``, ``forward_speed_mps`` (COM),
+    ``target_speed_mps``, ``target_accel_mps2``, ``phase``, ``stance_side``,
+    ``err_<joint>_rad`` per leg joint, ``actuator_power_w`` (sum over actuators of force x
+    velocity), ``actuator_positive_power_w`` (sum of each actuator's positive part),
+    ``tendon_energy_j`` (elastic strings), ``tendon_power_w`` (rate of the strings'
+    energy), ``cycle_completed`` (1 on the tick a cycle ends).
+    """
+
+    walker: WalkerConfig
+    gait: GaitConfig
+    seconds: float
+    seed: int
+    series: dict[str, np.ndarray]
+    fell: bool
+    fall_time_s: float | None
+    cycle_ticks: list[int] = field(default_factory=list)
+    control_period_s: float = 0.0
+    mass_kg: float = 0.0
+    gravity_mps2: float = 0.0
+
+    @property
+    def distance_m(self) -> float:
+        """Forward distance of the COM [m] from start to end (or fall)."""
+        x = self.series["com_x_m"]
+        return float(x[-1] - x[0])
+
+    @property
+    def duration_s(self) -> float:
+        """Simulated time walked [s]."""
+        return float(self.series["time_s"][-1])
+
+    def rms_tracking_error_rad(self) -> float:
+        """RMS over time and leg joints of the joint tracking error [rad]."""
+        errors = np.stack([self.series[f"err_{j}_rad"] for j in LEG_JOINT_NAMES])
+        return float(np.sqrt(np.mean(errors**2)))
+
+    def recovery_ratios(self) -> list[float]:
+        """Generalised recovery ratio (eqs. 1-4) of every complete cycle [-]."""
+        out = []
+        s = self.series
+        for start, end in zip(self.cycle_ticks[:-1], self.cycle_ticks[1:], strict=True):
+            window = slice(start, end + 1)
+            e = energetics.com_energies(
+                s["com_height_m"][window],
+                s["com_vx_mps"][window],
+                s["com_vz_mps"][window],
+                self.mass_kg,
+                self.gravity_mps2,
+            )
+            try:
+                out.append(energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j).recovery_ratio)
+            except ValueError:
+                continue
+        return out
+
+    def positive_work_j(self) -> float:
+        """Actuators' positive mechanical work [J] (each actuator's positive part)."""
+        return float(np.sum(self.series["actuator_positive_power_w"]) * self.control_period_s)
+
+    def absolute_work_j(self) -> float:
+        """Actuators' absolute mechanical work [J]."""
+        return float(np.sum(self.series["actuator_absolute_power_w"]) * self.control_period_s)
+
+    def cost_of_transport(self, absolute: bool = False) -> float:
+        """Eq. (5): actuator work / (m g distance) [-]; positive work unless ``absolute``."""
+        work = self.absolute_work_j() if absolute else self.positive_work_j()
+        if self.distance_m <= 0.0:
+            return math.nan
+        return energetics.cost_of_transport(work, self.mass_kg, self.gravity_mps2, self.distance_m)
+
+    def summary(self) -> dict[str, float | bool | int]:
+        """The one-line summary's fields."""
+        ratios = self.recovery_ratios()
+        return {
+            "mass_kg": self.walker.mass_kg,
+            "speed_mps": self.gait.speed_mps,
+            "accel_mps2": self.gait.accel_mps2,
+            "seed": self.seed,
+            "seconds": self.duration_s,
+            "fell": self.fell,
+            "distance_m": self.distance_m,
+            "mean_speed_mps": self.distance_m / max(self.duration_s, 1e-9),
+            "rms_tracking_error_rad": self.rms_tracking_error_rad(),
+            "cycles": len(ratios),
+            "recovery_ratio_mean": float(np.mean(ratios)) if ratios else math.nan,
+            "cost_of_transport": self.cost_of_transport(),
+            "cost_of_transport_abs": self.cost_of_transport(absolute=True),
+        }
+
+
+def summary_line(result: WalkResult) -> str:
+    """One line: distance, fall, RMS tracking error, recovery ratio, cost of transport."""
+    s = result.summary()
+    fell = f"FELL at {result.fall_time_s:.2f} s" if s["fell"] else "no fall"
+    return (
+        f"mass {s['mass_kg']:g} kg, speed {s['speed_mps']:g} m/s, accel {s['accel_mps2']:+g} "
+        f"m/s^2, seed {s['seed']}: {s['seconds']:.1f} s, {fell}, distance {s['distance_m']:.2f} "
+        f"m (mean {s['mean_speed_mps']:.2f} m/s), RMS tracking error "
+        f"{s['rms_tracking_error_rad']:.4f} rad, recovery ratio {s['recovery_ratio_mean']:.3f} "
+        f"(mean of {s['cycles']} cycles), cost of transport {s['cost_of_transport']:.3f} "
+        f"(absolute work {s['cost_of_transport_abs']:.3f})"
+    )
+
+
+def run_nominal_walk(
+    walker: WalkerConfig | None = None,
+    gait: GaitConfig | None = None,
+    sensors: SensorConfig | None = None,
+    controller: ControllerConfig | None = None,
+    *,
+    seconds: float = 20.0,
+    seed: int = 0,
+    noise_scale: float = DEFAULT_NOISE_SCALE,
+) -> WalkResult:
+    """Walk for ``seconds`` [s] (or until a fall) under the nominal controller alone.
+
+    All randomness (initial-state noise, sensor noise) comes from
+    ``np.random.default_rng(seed)``.
+    """
+    walker = WalkerConfig() if walker is None else walker
+    gait = GaitConfig() if gait is None else gait
+    model = walker_model.build_model(walker)
+    data = mujoco.MjData(model)
+    ctrl = NominalController(model, walker, gait, sensors, controller)
+    rng = np.random.default_rng(seed)
+    initial_state(model, data, walker, gait, rng, noise_scale)
+    ctrl.reset(data, rng)
+
+    substeps = ctrl.cfg.control_substeps
+    ticks = int(round(seconds / ctrl.control_period_s))
+    columns = _Columns(ticks)
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    strings = np.array(
+        [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, n)
+            for n in walker_model.string_names()
+        ]
+    )
+    mass = float(mujoco.mj_getTotalmass(model))
+    gravity = -float(model.opt.gravity[2])
+    fall_height = FALL_HEIGHT_FRACTION * walker.leg_length_m
+    root_pitch = model.jnt_qposadr[
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "root_pitch")
+    ]
+    fell, fall_time, cycle_ticks = False, None, []
+    previous_energy = walker_model.string_energy_j(model, data, strings)
+    for tick in range(ticks):
+        data.ctrl[:] = ctrl.update(data)
+        power = np.zeros(model.nu)
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+            power += data.actuator_force * data.actuator_velocity
+        power /= substeps
+        mujoco.mj_subtreeVel(model, data)
+        energy = walker_model.string_energy_j(model, data, strings)
+        if ctrl.cycle_completed:
+            cycle_ticks.append(tick)
+        columns.add(
+            tick,
+            data,
+            ctrl,
+            trunk,
+            power,
+            energy,
+            (energy - previous_energy) / ctrl.control_period_s,
+        )
+        previous_energy = energy
+        hip_height = data.xpos[trunk][2]
+        if (
+            not np.all(np.isfinite(data.qpos))
+            or hip_height < fall_height
+            or abs(data.qpos[root_pitch]) > FALL_PITCH_RAD
+        ):
+            fell, fall_time = True, float(data.time)
+            columns.truncate(tick + 1)
+            break
+    return WalkResult(
+        walker=walker,
+        gait=gait,
+        seconds=seconds,
+        seed=seed,
+        series=columns.series,
+        fell=fell,
+        fall_time_s=fall_time,
+        cycle_ticks=cycle_ticks,
+        control_period_s=ctrl.control_period_s,
+        mass_kg=mass,
+        gravity_mps2=gravity,
+    )
+
+
+class _Columns:
+    """Preallocated columns of the time series."""
+
+    def __init__(self, ticks: int) -> None:
+        names = [
+            "time_s",
+            "x_m",
+            "com_x_m",
+            "com_height_m",
+            "com_vx_mps",
+            "com_vz_mps",
+            "forward_speed_mps",
+            "target_speed_mps",
+            "target_accel_mps2",
+            "phase",
+            "stance_side",
+            *(f"err_{j}_rad" for j in LEG_JOINT_NAMES),
+            "actuator_power_w",
+            "actuator_positive_power_w",
+            "actuator_absolute_power_w",
+            "tendon_energy_j",
+            "tendon_power_w",
+            "cycle_completed",
+        ]
+        self.series = {name: np.zeros(ticks) for name in names}
+
+    def add(self, tick, data, ctrl, trunk, power, energy, tendon_power) -> None:
+        s = self.series
+        com = data.subtree_com[trunk]
+        vel = data.subtree_linvel[trunk]
+        s["time_s"][tick] = data.time
+        s["x_m"][tick] = data.xpos[trunk][0]
+        s["com_x_m"][tick] = com[0]
+        s["com_height_m"][tick] = com[2]
+        s["com_vx_mps"][tick] = vel[0]
+        s["com_vz_mps"][tick] = vel[2]
+        s["forward_speed_mps"][tick] = vel[0]
+        s["target_speed_mps"][tick] = ctrl.target_speed_mps
+        s["target_accel_mps2"][tick] = ctrl.target_accel_mps2
+        s["phase"][tick] = ctrl.phase
+        s["stance_side"][tick] = ctrl.stance_side
+        for i, joint in enumerate(LEG_JOINT_NAMES):
+            s[f"err_{joint}_rad"][tick] = ctrl.tracking_error_rad[i]
+        s["actuator_power_w"][tick] = power.sum()
+        s["actuator_positive_power_w"][tick] = np.maximum(power, 0.0).sum()
+        s["actuator_absolute_power_w"][tick] = np.abs(power).sum()
+        s["tendon_energy_j"][tick] = energy
+        s["tendon_power_w"][tick] = tendon_power
+        s["cycle_completed"][tick] = float(ctrl.cycle_completed)
+
+    def truncate(self, ticks: int) -> None:
+        for name in self.series:
+            self.series[name] = self.series[name][:ticks]

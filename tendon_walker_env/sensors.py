@@ -1,0 +1,146 @@
+"""Block (d): the measurement system, i.e. what the controller sees instead of the true state.
+
+Readings come from the model's named MuJoCo sensors (``<joint>_pos`` joint and boom
+encoders, ``trunk_gyro``, ``<heel|toe>_<side>_touch`` foot switches), sampled once per
+control tick.  Non-ideal pipeline (``SensorConfig.ideal = False``), per tick:
+
+1. encoders: reading = round((true + noise) / step) * step, with step 2 pi / counts for
+   angles and 1 / counts for the boom's x and z; the gyro adds white noise; a foot switch
+   closes when its touch force exceeds ``contact_threshold_n_per_kg * mass``;
+2. latency: the controller gets the reading taken ``latency_ticks`` ticks earlier
+   (``latency_s`` rounded to whole control periods);
+3. velocities: backward difference of successive delayed encoder readings, through a
+   first-order low-pass filter with cut-off ``velocity_filter_hz``; the trunk pitch rate
+   is the gyro's.
+
+Ideal (``ideal = True``): true positions and velocities, no delay.  At ``reset`` the
+estimator's history is filled with the current reading and the filtered velocities start
+at the true initial velocities (the launch state is known, as on a boom-mounted robot).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from tendon_walker_env.config import SensorConfig
+from tendon_walker_env.model import LEG_JOINTS, ROOT_JOINTS, SIDES
+
+POSITION_JOINTS = ROOT_JOINTS + tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
+"""Order of the measured coordinates: root x [m], z [m], pitch [rad], then leg joints [rad]."""
+CONTACT_SWITCHES = tuple(f"{part}_{side}" for side in SIDES for part in ("heel", "toe"))
+"""Order of the foot switches."""
+
+
+def _sensor_slice(model: mujoco.MjModel, name: str) -> tuple[int, int]:
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+    if sid < 0:
+        raise ValueError(f"model has no sensor named {name!r}")
+    return int(model.sensor_adr[sid]), int(model.sensor_dim[sid])
+
+
+class MeasurementSystem:
+    """Encoders, gyro and foot switches with quantisation, noise, latency and filtering.
+
+    After ``measure`` the attributes below hold the controller's view (read-only by
+    convention; they are overwritten in place every tick):
+
+    * ``q`` (9,): measured coordinates in ``POSITION_JOINTS`` order [m or rad].
+    * ``qd`` (9,): estimated velocities in the same order [m/s or rad/s]; entry 2 (pitch
+      rate) is the gyro's.
+    * ``contact`` (4,) bool: foot switches in ``CONTACT_SWITCHES`` order.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        cfg: SensorConfig,
+        control_period_s: float,
+    ) -> None:
+        self.cfg = cfg
+        self.control_period_s = float(control_period_s)
+        self.latency_ticks = 0 if cfg.ideal else round(cfg.latency_s / self.control_period_s)
+        self.qpos_adr = np.array(
+            [
+                model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                for j in POSITION_JOINTS
+            ]
+        )
+        self.dof_adr = np.array(
+            [
+                model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                for j in POSITION_JOINTS
+            ]
+        )
+        self.pos_adr = np.array([_sensor_slice(model, f"{j}_pos")[0] for j in POSITION_JOINTS])
+        gyro_adr, _ = _sensor_slice(model, "trunk_gyro")
+        self.gyro_pitch_adr = gyro_adr + 1  # site y axis = the pitch axis
+        self.touch_adr = np.array(
+            [_sensor_slice(model, f"{name}_touch")[0] for name in CONTACT_SWITCHES]
+        )
+        self.contact_threshold_n = cfg.contact_threshold_n_per_kg * mujoco.mj_getTotalmass(model)
+        n = len(POSITION_JOINTS)
+        self.step = np.full(n, cfg.angle_step_rad)
+        self.step[:2] = cfg.position_step_m
+        self.noise_std = np.full(n, cfg.angle_noise_std_rad)
+        self.noise_std[:2] = cfg.position_noise_std_m
+        tau_filter_s = 1.0 / (2.0 * math.pi * cfg.velocity_filter_hz)
+        self.filter_alpha = self.control_period_s / (self.control_period_s + tau_filter_s)
+        depth = self.latency_ticks + 1
+        self._pos_history = np.zeros((depth, n))
+        self._gyro_history = np.zeros(depth)
+        self._contact_history = np.zeros((depth, len(CONTACT_SWITCHES)), dtype=bool)
+        self._head = 0
+        self._previous_q = np.zeros(n)
+        self.q = np.zeros(n)
+        self.qd = np.zeros(n)
+        self.contact = np.zeros(len(CONTACT_SWITCHES), dtype=bool)
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, data: mujoco.MjData, rng: np.random.Generator) -> None:
+        """Start a new walk from ``data`` (after ``mj_forward``); noise drawn from ``rng``."""
+        self._rng = rng
+        reading, gyro, contact = self._read(data)
+        self._pos_history[:] = reading
+        self._gyro_history[:] = gyro
+        self._contact_history[:] = contact
+        self._head = 0
+        self.q[:] = reading
+        self._previous_q[:] = reading
+        self.qd[:] = data.qvel[self.dof_adr]
+        self.contact[:] = contact
+
+    def _read(self, data: mujoco.MjData) -> tuple[np.ndarray, float, np.ndarray]:
+        sensordata = data.sensordata
+        true_pos = sensordata[self.pos_adr]
+        gyro = float(sensordata[self.gyro_pitch_adr])
+        contact = sensordata[self.touch_adr] > self.contact_threshold_n
+        if self.cfg.ideal:
+            return true_pos, gyro, contact
+        noisy = true_pos + self.noise_std * self._rng.standard_normal(true_pos.shape[0])
+        reading = np.round(noisy / self.step) * self.step
+        gyro += self.cfg.gyro_noise_std_radps * float(self._rng.standard_normal())
+        return reading, gyro, contact
+
+    def measure(self, data: mujoco.MjData) -> None:
+        """Sample the sensors of ``data`` once (one control tick) and update the estimates."""
+        reading, gyro, contact = self._read(data)
+        if self.cfg.ideal:
+            self.q[:] = reading
+            self.qd[:] = data.qvel[self.dof_adr]
+            self.contact[:] = contact
+            return
+        depth = self._pos_history.shape[0]
+        self._head = (self._head + 1) % depth
+        self._pos_history[self._head] = reading
+        self._gyro_history[self._head] = gyro
+        self._contact_history[self._head] = contact
+        oldest = (self._head + 1) % depth  # the reading taken latency_ticks ticks ago
+        self.q[:] = self._pos_history[oldest]
+        raw_rate = (self.q - self._previous_q) / self.control_period_s
+        self._previous_q[:] = self.q
+        self.qd += self.filter_alpha * (raw_rate - self.qd)
+        self.qd[2] = self._gyro_history[oldest]
+        self.contact[:] = self._contact_history[oldest]
