@@ -203,10 +203,11 @@ class SensorConfig:
         position_noise_std_m: Gaussian noise on boom x and z [m]; default 2e-5.
         gyro_noise_std_radps: Gaussian noise on the pitch-rate gyro [rad/s]; default 0.01
             (MEMS gyro, about 0.01 rad/s rms at 250 Hz bandwidth).
-        latency_s: Sensor-to-controller delay [s], in [0, 0.05]; default 4 ms (one bus
-            cycle plus processing at 250 Hz).
+        latency_s: Sensor-to-controller delay [s], in [0, 0.05]; ``None`` (default) gives
+            one control period (one bus cycle): 2 ms at 30 kg, 1 ms at 0.5 kg.  A small
+            walker's faster dynamics need proportionally faster electronics.
         velocity_filter_hz: Cut-off of the velocity estimators' low-pass filter [Hz];
-            default 40.
+            ``None`` (default) gives 0.2 x the control rate (100 Hz at 30 kg).
         contact_threshold_n_per_kg: Force per kg of walker that closes a foot switch
             [N/kg]; default 0.5 (5 % of body weight).
     """
@@ -217,8 +218,8 @@ class SensorConfig:
     angle_noise_std_rad: float = 2e-4
     position_noise_std_m: float = 2e-5
     gyro_noise_std_radps: float = 0.01
-    latency_s: float = 0.004
-    velocity_filter_hz: float = 40.0
+    latency_s: float | None = None
+    velocity_filter_hz: float | None = None
     contact_threshold_n_per_kg: float = 0.5
 
     def __post_init__(self) -> None:
@@ -229,9 +230,21 @@ class SensorConfig:
         check_range("angle_noise_std_rad", self.angle_noise_std_rad, 0.0, 0.05)
         check_range("position_noise_std_m", self.position_noise_std_m, 0.0, 0.01)
         check_range("gyro_noise_std_radps", self.gyro_noise_std_radps, 0.0, 1.0)
-        check_range("latency_s", self.latency_s, 0.0, 0.05)
-        check_range("velocity_filter_hz", self.velocity_filter_hz, 1.0, 1000.0)
+        if self.latency_s is not None:
+            check_range("latency_s", self.latency_s, 0.0, 0.05)
+        if self.velocity_filter_hz is not None:
+            check_range("velocity_filter_hz", self.velocity_filter_hz, 1.0, 5000.0)
         check_non_negative("contact_threshold_n_per_kg", self.contact_threshold_n_per_kg)
+
+    def resolved_latency_s(self, control_period_s: float) -> float:
+        """Latency [s], default resolved to one control period of ``control_period_s`` [s]."""
+        return control_period_s if self.latency_s is None else float(self.latency_s)
+
+    def resolved_velocity_filter_hz(self, control_period_s: float) -> float:
+        """Velocity-filter cut-off [Hz], default resolved to 0.2 x the control rate."""
+        if self.velocity_filter_hz is None:
+            return 0.2 / control_period_s
+        return float(self.velocity_filter_hz)
 
     @property
     def angle_step_rad(self) -> float:
@@ -253,31 +266,38 @@ class ControllerConfig:
 
     Attributes:
         control_substeps: Physics steps per control tick (command held in between);
-            default 2, i.e. 250 Hz at 30 kg (4 ms), 500 Hz at 0.5 kg, 212 Hz at 80 kg.
+            default 1, i.e. 500 Hz at 30 kg (2 ms), 990 Hz at 0.5 kg, 425 Hz at 80 kg.  The
+            loop tolerates about 5 ms of total sensing delay; 250 Hz with a 4 ms latency
+            makes the light distal joints chatter.
         inverse_dynamics: Whether to add the mj_inverse feedforward (block b); default True.
-        joint_kp: Joint tracking stiffness [m g L / rad]; default 1.5.
-        joint_td: Joint damping time [sqrt(L/g)]; default 0.12.
+        hip_kp: Swing-hip stiffness [m g L / rad]; default 1.5.
+        knee_kp: Swing-knee stiffness [m g L / rad]; default 1.5.
+        ankle_kp: Swing-ankle stiffness [m g L / rad]; default 1.5.
+        joint_td: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
         trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default 2.5.
         trunk_td: Trunk-pitch damping time [sqrt(L/g)]; default 0.12.
         stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 3.0 (it carries the body).
         stance_ankle_kp: Stance-ankle stiffness [m g L / rad]; default 0.6 (a softer ankle
             lets the foot stay flat and the centre of pressure move).
         placement_cd: Foot-placement gain on the COM's distance ahead of the stance foot
-            [rad per L]; default 0.5 (SIMBICON's c_d).
+            [rad per L]; default 0 (SIMBICON's c_d; applied continuously during swing a
+            positive c_d lengthens a late step further, which stalls the walk).
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
             default 0.6 (SIMBICON's c_v, here on v - v*).
         swing_time_s_per_ts: Nominal swing duration [sqrt(L/g)]; default 1.5 (0.41 s at 30 kg).
     """
 
-    control_substeps: int = 2
+    control_substeps: int = 1
     inverse_dynamics: bool = True
-    joint_kp: float = 1.5
+    hip_kp: float = 1.5
+    knee_kp: float = 1.5
+    ankle_kp: float = 1.5
     joint_td: float = 0.12
     trunk_kp: float = 2.5
     trunk_td: float = 0.12
     stance_knee_kp: float = 3.0
     stance_ankle_kp: float = 0.6
-    placement_cd: float = 0.5
+    placement_cd: float = 0.0
     placement_cv: float = 0.6
     swing_time_s_per_ts: float = 1.5
 
@@ -287,7 +307,9 @@ class ControllerConfig:
             raise ValueError(
                 f"inverse_dynamics={self.inverse_dynamics!r} is not allowed; expected True or False"
             )
-        check_range("joint_kp", self.joint_kp, 0.0, 100.0)
+        check_range("hip_kp", self.hip_kp, 0.0, 100.0)
+        check_range("knee_kp", self.knee_kp, 0.0, 100.0)
+        check_range("ankle_kp", self.ankle_kp, 0.0, 100.0)
         check_range("joint_td", self.joint_td, 0.0, 10.0)
         check_range("trunk_kp", self.trunk_kp, 0.0, 100.0)
         check_range("trunk_td", self.trunk_td, 0.0, 10.0)

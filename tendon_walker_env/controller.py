@@ -14,7 +14,7 @@ steps; the command is held in between) and returns the actuator command:
    ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance ankle; v: measured
    forward speed), which is how the walker balances and changes speed.
 4. **Feedforward** (block b): ``mj_inverse`` on the controller's internal model (the same
-   robot with contacts disabled) at the measured state, with the reference joint
+   robot with constraints (contacts, joint limits) disabled) at the measured state, with the reference joint
    accelerations and the target forward acceleration of the trunk.  The floating base is
    unactuated: its generalised forces (x, z, pitch) are assigned to a planar wrench at the
    stance foot's sole, ``f = (J_root^T)^-1 tau_root``, and ``-J_joints^T f`` is added to the
@@ -102,10 +102,11 @@ class NominalController:
         self.sensors = MeasurementSystem(model, self.sensor_cfg, self.control_period_s)
         self._lookup(model)
         self._set_gains()
-        # The controller's internal dynamics model: the same robot, no contacts (their
-        # forces are what the stance-foot wrench stands for).
+        # The controller's internal dynamics model: the same robot without constraints.
+        # Contact forces are what the stance-foot wrench stands for; joint-limit forces
+        # would turn measurement noise near a limit into huge torques.
         self.id_model = copy.deepcopy(model)
-        self.id_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self.id_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.id_data = mujoco.MjData(self.id_model)
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
@@ -178,18 +179,12 @@ class NominalController:
         for i, dof in enumerate(self.leg_dofs):
             column = moment[:, dof]
             for a in np.flatnonzero(np.abs(column) > 1e-12):
-                if (
-                    (self.ctrl_high[a] > 0
-                    and column[a] > 0)
-                    or (self.ctrl_low[a] < 0
-                    and column[a] < 0)
+                if (self.ctrl_high[a] > 0 and column[a] > 0) or (
+                    self.ctrl_low[a] < 0 and column[a] < 0
                 ):
                     self.positive_actuator[i], self.positive_gain[i] = a, abs(column[a])
-                if (
-                    (self.ctrl_high[a] > 0
-                    and column[a] < 0)
-                    or (self.ctrl_low[a] < 0
-                    and column[a] > 0)
+                if (self.ctrl_high[a] > 0 and column[a] < 0) or (
+                    self.ctrl_low[a] < 0 and column[a] > 0
                 ):
                     self.negative_actuator[i], self.negative_gain[i] = a, abs(column[a])
             if self.positive_gain[i] == 0 or self.negative_gain[i] == 0:
@@ -214,7 +209,7 @@ class NominalController:
     def _set_gains(self) -> None:
         c = self.cfg
         mgl = self.mass_kg * self.gravity_mps2 * self.leg_length_m
-        self.kp = np.full(len(LEG_JOINT_NAMES), c.joint_kp * mgl)
+        self.kp = np.tile([c.hip_kp, c.knee_kp, c.ankle_kp], len(SIDES)) * mgl
         self.kd = self.kp * c.joint_td * self.time_scale_s
         self.kp_stance_knee = c.stance_knee_kp * mgl
         self.kd_stance_knee = self.kp_stance_knee * c.joint_td * self.time_scale_s
@@ -420,7 +415,9 @@ class NominalController:
         point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ self.sole_center_local
         com = d.subtree_com[self.trunk_body]
         vertical_n = frc[self.root_dofs[1]]
-        horizontal_n = vertical_n * (com[0] - point[0]) / max(com[2] - point[2], 1e-6)
+        lean = (com[0] - point[0]) / max(com[2] - point[2], 1e-6)
+        friction = self.walker_cfg.friction  # the ground cannot push harder sideways
+        horizontal_n = vertical_n * min(max(lean, -friction), friction)
         mujoco.mj_jac(m, d, self._jacp, self._jacr, point, body)
         ff[:] = frc[self.leg_dofs]
         ff -= (

@@ -278,3 +278,10 @@ class _Columns:
     def truncate(self, ticks: int) -> None:
         for name in self.series:
             self.series[name] = self.series[name][:ticks]
+
+
+def write_csv(result: WalkResult, path) -> None:
+    """Write the time series of ``result`` to ``path`` (one row per control tick, SI units)."""
+    names = list(result.series)
+    table = np.column_stack([result.series[n] for n in names])
+    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.6g")

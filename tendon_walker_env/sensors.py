@@ -8,9 +8,10 @@ control tick.  Non-ideal pipeline (``SensorConfig.ideal = False``), per tick:
    angles and 1 / counts for the boom's x and z; the gyro adds white noise; a foot switch
    closes when its touch force exceeds ``contact_threshold_n_per_kg * mass``;
 2. latency: the controller gets the reading taken ``latency_ticks`` ticks earlier
-   (``latency_s`` rounded to whole control periods);
+   (``latency_s`` rounded to whole control periods; default one period);
 3. velocities: backward difference of successive delayed encoder readings, through a
-   first-order low-pass filter with cut-off ``velocity_filter_hz``; the trunk pitch rate
+   first-order low-pass filter with cut-off ``velocity_filter_hz`` (default 0.2 x the
+   control rate); the trunk pitch rate
    is the gyro's.
 
 Ideal (``ideal = True``): true positions and velocities, no delay.  At ``reset`` the
@@ -61,7 +62,8 @@ class MeasurementSystem:
     ) -> None:
         self.cfg = cfg
         self.control_period_s = float(control_period_s)
-        self.latency_ticks = 0 if cfg.ideal else round(cfg.latency_s / self.control_period_s)
+        latency_s = cfg.resolved_latency_s(self.control_period_s)
+        self.latency_ticks = 0 if cfg.ideal else round(latency_s / self.control_period_s)
         self.qpos_adr = np.array(
             [
                 model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
@@ -86,7 +88,8 @@ class MeasurementSystem:
         self.step[:2] = cfg.position_step_m
         self.noise_std = np.full(n, cfg.angle_noise_std_rad)
         self.noise_std[:2] = cfg.position_noise_std_m
-        tau_filter_s = 1.0 / (2.0 * math.pi * cfg.velocity_filter_hz)
+        cutoff_hz = cfg.resolved_velocity_filter_hz(self.control_period_s)
+        tau_filter_s = 1.0 / (2.0 * math.pi * cutoff_hz)
         self.filter_alpha = self.control_period_s / (self.control_period_s + tau_filter_s)
         depth = self.latency_ticks + 1
         self._pos_history = np.zeros((depth, n))

@@ -1,0 +1,130 @@
+"""Blocks (b) and (c): inverse dynamics, actuator mapping, phase events, determinism."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController, initial_state
+from tendon_walker_env.model import build_model
+
+
+def _walker(actuation="proximal", ideal=False, seed=0):
+    cfg = WalkerConfig(actuation=actuation)
+    model = build_model(cfg)
+    data = mujoco.MjData(model)
+    gait = GaitConfig()
+    ctrl = NominalController(model, cfg, gait, SensorConfig(ideal=ideal))
+    rng = np.random.default_rng(seed)
+    initial_state(model, data, cfg, gait, rng, noise_scale=1.0)
+    ctrl.reset(data, rng)
+    return model, data, ctrl
+
+
+def test_inverse_dynamics_round_trip_with_contacts():
+    model, data, _ = _walker()
+    rng = np.random.default_rng(3)
+    # Press the stance foot into the floor so that contacts are active.
+    data.qpos[1] -= 0.002
+    mujoco.mj_forward(model, data)
+    assert data.ncon > 0
+    wanted = rng.normal(0.0, 2.0, model.nv)
+    data.qacc[:] = wanted
+    mujoco.mj_inverse(model, data)
+    forces = data.qfrc_inverse.copy()
+    data.qfrc_applied[:] = forces - data.qfrc_actuator
+    mujoco.mj_forward(model, data)
+    np.testing.assert_allclose(data.qacc, wanted, atol=1e-6)
+
+
+def test_internal_model_round_trip_of_the_feedforward():
+    model, data, ctrl = _walker(ideal=True)
+    ctrl.update(data)
+    m, d = ctrl.id_model, ctrl.id_data  # the state and accelerations of the last tick
+    wanted = d.qacc.copy()
+    forces = d.qfrc_inverse.copy()
+    check = mujoco.MjData(m)
+    check.qpos[:], check.qvel[:] = d.qpos, d.qvel
+    check.qfrc_applied[:] = forces
+    mujoco.mj_forward(m, check)
+    np.testing.assert_allclose(check.qacc, wanted, atol=1e-8)
+    np.testing.assert_allclose(wanted[ctrl.leg_dofs], ctrl.qdd_ref)
+
+
+@pytest.mark.parametrize("actuation", ["proximal", "direct"])
+def test_joint_torques_reach_the_joints_through_the_actuators(actuation):
+    model, data, ctrl = _walker(actuation)
+    limit = ctrl.torque_limit_nm
+    rng = np.random.default_rng(1)
+    torques = rng.uniform(-0.9, 0.9, limit.shape) * limit
+    command = np.zeros(model.nu)
+    ctrl._to_actuators(torques, command)
+    data.ctrl[:] = command
+    mujoco.mj_forward(model, data)
+    np.testing.assert_allclose(data.qfrc_actuator[ctrl.leg_dofs], torques, rtol=1e-9, atol=1e-9)
+    if actuation == "proximal":
+        cables = model.actuator_ctrlrange[:, 0] == 0.0
+        assert np.all(command[cables] >= 0.0)
+        # Each antagonistic pair has one cable slack: the command never co-contracts.
+        pairs = command[cables].reshape(-1, 2)
+        assert np.all(pairs.min(axis=1) == 0.0)
+
+
+def test_update_returns_a_clipped_command_and_exposes_the_state():
+    model, data, ctrl = _walker()
+    command = ctrl.update(data)
+    assert command.shape == (model.nu,)
+    low, high = model.actuator_ctrlrange.T
+    np.testing.assert_array_equal(np.clip(command + 0.0, low, high), command)
+    assert 0.0 <= ctrl.phase < 1.0
+    for name in (
+        "q_meas",
+        "qd_meas",
+        "q_ref",
+        "qd_ref",
+        "tracking_error_rad",
+        "tau_feedforward_nm",
+        "tau_feedback_nm",
+    ):
+        assert getattr(ctrl, name).shape == (len(LEG_JOINT_NAMES),)
+    np.testing.assert_allclose(ctrl.tracking_error_rad, ctrl.q_ref - ctrl.q_meas)
+    assert ctrl.target_speed_mps == GaitConfig().speed_mps
+
+
+def _run(ctrl, model, data, seconds):
+    commands, steps, cycles = [], 0, 0
+    for _ in range(int(seconds / ctrl.control_period_s)):
+        data.ctrl[:] = ctrl.update(data)
+        commands.append(data.ctrl.copy())
+        steps += ctrl.step_completed
+        cycles += ctrl.cycle_completed
+        for _ in range(ctrl.cfg.control_substeps):
+            mujoco.mj_step(model, data)
+    return np.array(commands), steps, cycles
+
+
+def test_touchdowns_switch_stance_and_two_steps_make_a_cycle():
+    model, data, ctrl = _walker()
+    _, steps, cycles = _run(ctrl, model, data, 3.0)
+    assert steps >= 4
+    assert ctrl.step_count == steps
+    assert cycles == steps // 2 == ctrl.cycle_count
+
+
+def test_same_seed_same_walk_different_seed_different_walk():
+    first = _run(*_reorder(_walker(seed=4)), 0.5)[0]
+    again = _run(*_reorder(_walker(seed=4)), 0.5)[0]
+    other = _run(*_reorder(_walker(seed=5)), 0.5)[0]
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+
+
+def _reorder(walker):
+    model, data, ctrl = walker
+    return ctrl, model, data
+
+
+def test_speeds_beyond_a_walk_are_rejected_for_the_small_walker():
+    cfg = WalkerConfig(mass_kg=0.5)
+    with pytest.raises(ValueError, match="speed_max_mps"):
+        NominalController(build_model(cfg), cfg, GaitConfig())
