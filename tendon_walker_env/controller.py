@@ -14,12 +14,14 @@ steps; the command is held in between) and returns the actuator command:
    ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance ankle; v: measured
    forward speed), which is how the walker balances and changes speed.
 4. **Feedforward** (block b): ``mj_inverse`` on the controller's internal model (the same
-   robot with constraints (contacts, joint limits) disabled) at the measured state, with the reference joint
-   accelerations and the target forward acceleration of the trunk.  The floating base is
-   unactuated: its generalised forces (x, z, pitch) are assigned to a planar wrench at the
-   stance foot's sole, ``f = (J_root^T)^-1 tau_root``, and ``-J_joints^T f`` is added to the
-   joint torques, i.e. the stance leg is given the torques that make the ground carry the
-   body.  The stance-ankle part is clipped to keep the centre of pressure under the foot.
+   robot with its constraints, contacts and joint limits, disabled) at the measured state,
+   with the reference joint accelerations and the target forward acceleration of the
+   trunk.  The floating base is unactuated: its vertical generalised force is put on the
+   stance foot at the sole point under the ankle, as a ground force pointing at the centre
+   of mass (an inverted pendulum; its horizontal part limited by friction), and
+   ``-J_joints^T f`` is added to the joint torques, so the stance leg gets the torques that
+   let the ground carry the body.  What this leaves of the base's horizontal and pitch
+   equations is handled by feedback: foot placement and the trunk regulator.
 5. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
    m g L (so they scale with the walker).  The stance hip does not track a joint angle: it
    holds the trunk pitch, ``tau_stance_hip = tau_trunk - tau_swing_hip`` (SIMBICON).
@@ -36,7 +38,7 @@ Exposed after each ``update`` (arrays are overwritten in place each tick; copy t
 ``trunk_pitch_rad``, ``trunk_pitch_rate_radps``, ``forward_speed_mps`` (boom-x rate
 estimate), ``q_ref``, ``qd_ref``, ``qdd_ref`` [rad, rad/s, rad/s^2], ``tracking_error_rad``
 (``q_ref - q_meas``), ``tau_feedforward_nm``, ``tau_feedback_nm``, ``tau_command_nm`` (after
-limits), ``command_feedforward`` (the feedforward alone mapped to actuators),
+limits), ``command_feedforward`` (property: the feedforward alone mapped to actuators),
 ``phase`` in [0, 1) of the cycle, ``stance_side``, ``target_speed_mps``,
 ``target_accel_mps2``, ``step_count``, ``cycle_count``, ``step_completed`` and
 ``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle).
@@ -61,6 +63,14 @@ LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 HIP, KNEE, ANKLE = 0, 1, 2
 TOUCHDOWN_MIN_TAU = 0.4
 """Fraction of the nominal swing time before a foot switch may end the step [-]."""
+
+
+def _index(indices: np.ndarray) -> slice | np.ndarray:
+    """A slice when ``indices`` are consecutive (cheaper to index with), else the array."""
+    indices = np.asarray(indices)
+    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
+        return slice(int(indices[0]), int(indices[0]) + indices.size)
+    return indices
 
 
 class NominalController:
@@ -109,7 +119,6 @@ class NominalController:
         self.id_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.id_data = mujoco.MjData(self.id_model)
         self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
         self._wrench = np.zeros(2)
         n = len(LEG_JOINT_NAMES)
         self.q_meas = np.zeros(n)
@@ -122,8 +131,7 @@ class NominalController:
         self.tau_feedback_nm = np.zeros(n)
         self.tau_command_nm = np.zeros(n)
         self.command = np.zeros(model.nu)
-        self.command_feedforward = np.zeros(model.nu)
-        self._qacc = np.zeros(model.nv)
+        self._point = np.zeros(3)
         self._reset_state()
 
     # ----------------------------------------------------------------- construction
@@ -141,13 +149,16 @@ class NominalController:
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot_{s}") for s in SIDES
         ]
         self.trunk_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-        heel_x, toe_x = walker_model.foot_contact_offsets_m(self.walker_cfg)
         geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "heel_left")
         sole_z = float(model.geom_pos[geom][2]) - float(model.geom_size[geom][0])
-        self.sole_center_local = np.array([0.0, 0.0, sole_z])
-        lengths = walker_model
-        self.thigh_m = lengths.THIGH_LENGTH * self.leg_length_m
-        self.shank_m = lengths.SHANK_LENGTH * self.leg_length_m
+        self.sole_depth_m = sole_z  # the sole point under the ankle, in the foot frame
+        self.measured_qpos = _index(np.concatenate([self.root_qpos, self.leg_qpos]))
+        self.measured_dofs = _index(np.concatenate([self.root_dofs, self.leg_dofs]))
+        self.root_dofs_index = _index(self.root_dofs)
+        self.leg_dofs_index = _index(self.leg_dofs)
+        self.root_x_dof, self.root_z_dof = int(self.root_dofs[0]), int(self.root_dofs[1])
+        self.thigh_m = walker_model.THIGH_LENGTH * self.leg_length_m
+        self.shank_m = walker_model.SHANK_LENGTH * self.leg_length_m
         self.torque_limit_nm = np.array(
             [self.walker_cfg.torque_limit_nm(j) for _ in SIDES for j in LEG_JOINTS]
         )
@@ -224,6 +235,19 @@ class NominalController:
 
     # ----------------------------------------------------------------- episode state
     def _reset_state(self) -> None:
+        # Nothing of the previous walk may leak into the next (references, errors, commands).
+        for array in (
+            self.q_ref,
+            self.qd_ref,
+            self.qdd_ref,
+            self.tracking_error_rad,
+            self.tau_feedforward_nm,
+            self.tau_feedback_nm,
+            self.tau_command_nm,
+            self.command,
+            self.command_feedforward,
+        ):
+            array[:] = 0.0
         self.time_s = 0.0
         self.stance_side = 1
         self.step_time_s = 0.5 * self.swing_time_s
@@ -397,14 +421,12 @@ class NominalController:
             return
         m, d = self.id_model, self.id_data
         s = self.sensors
-        d.qpos[self.root_qpos] = s.q[:3]
-        d.qpos[self.leg_qpos] = s.q[3:]
-        d.qvel[self.root_dofs] = s.qd[:3]
-        d.qvel[self.leg_dofs] = s.qd[3:]
-        qacc = self._qacc
-        qacc[self.root_dofs] = (self.target_accel_mps2, 0.0, 0.0)
-        qacc[self.leg_dofs] = self.qdd_ref
-        d.qacc[:] = qacc
+        d.qpos[self.measured_qpos] = s.q
+        d.qvel[self.measured_dofs] = s.qd
+        qacc = d.qacc
+        qacc[self.root_dofs_index] = 0.0
+        qacc[self.root_x_dof] = self.target_accel_mps2
+        qacc[self.leg_dofs_index] = self.qdd_ref
         mujoco.mj_inverse(m, d)
         # Unactuated base: the stance foot carries it.  Its sole point (under the ankle)
         # takes the vertical force the base needs, directed at the centre of mass as in an
@@ -412,27 +434,37 @@ class NominalController:
         # pitch residuals are left to foot placement and the trunk regulator.
         frc = d.qfrc_inverse
         body = self.foot_body[self.stance_side]
-        point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ self.sole_center_local
+        pos, rot, point = d.xpos[body], d.xmat[body], self._point
+        point[0] = pos[0] + self.sole_depth_m * rot[2]
+        point[1] = pos[1] + self.sole_depth_m * rot[5]
+        point[2] = pos[2] + self.sole_depth_m * rot[8]
         com = d.subtree_com[self.trunk_body]
-        vertical_n = frc[self.root_dofs[1]]
+        vertical_n = frc[self.root_z_dof]
         lean = (com[0] - point[0]) / max(com[2] - point[2], 1e-6)
         friction = self.walker_cfg.friction  # the ground cannot push harder sideways
         horizontal_n = vertical_n * min(max(lean, -friction), friction)
-        mujoco.mj_jac(m, d, self._jacp, self._jacr, point, body)
-        ff[:] = frc[self.leg_dofs]
-        ff -= (
-            self._jacp[0, self.leg_dofs] * horizontal_n + self._jacp[2, self.leg_dofs] * vertical_n
-        )
+        mujoco.mj_jac(m, d, self._jacp, None, point, body)
+        jac = self._jacp[:, self.leg_dofs_index]
+        np.subtract(frc[self.leg_dofs_index], jac[0] * horizontal_n, out=ff)
+        ff -= jac[2] * vertical_n
+        np.clip(ff, -self.torque_limit_nm, self.torque_limit_nm, out=ff)
 
     def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
+        """Map joint torques [N m] onto ``out`` (actuator units), clipped to ctrlrange."""
+        positive = tau >= 0.0
         out[:] = 0.0
-        for i in range(tau.shape[0]):
-            value = tau[i]
-            if value >= 0.0:
-                out[self.positive_actuator[i]] += value / self.signed_gain_pos[i]
-            else:
-                out[self.negative_actuator[i]] += value / self.signed_gain_neg[i]
+        # Each joint's actuators are its own, so plain fancy assignment cannot collide.
+        out[np.where(positive, self.positive_actuator, self.negative_actuator)] = tau / np.where(
+            positive, self.signed_gain_pos, self.signed_gain_neg
+        )
         np.clip(out, self.ctrl_low, self.ctrl_high, out=out)
+
+    @property
+    def command_feedforward(self) -> np.ndarray:
+        """The feedforward torques alone mapped to actuator commands (a new array)."""
+        out = np.zeros(self.model.nu)
+        self._to_actuators(self.tau_feedforward_nm, out)
+        return out
 
     def update(self, data: mujoco.MjData) -> np.ndarray:
         """One control tick: measure ``data``, update phase and references, return the command.
@@ -456,7 +488,6 @@ class NominalController:
             out=self.tau_command_nm,
         )
         self._to_actuators(self.tau_command_nm, self.command)
-        self._to_actuators(self.tau_feedforward_nm, self.command_feedforward)
         return self.command
 
 

@@ -163,7 +163,7 @@ def run_nominal_walk(
     ctrl.reset(data, rng)
 
     substeps = ctrl.cfg.control_substeps
-    ticks = int(round(seconds / ctrl.control_period_s))
+    ticks = round(seconds / ctrl.control_period_s)
     columns = _Columns(ticks)
     trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
     strings = np.array(
@@ -285,3 +285,27 @@ def write_csv(result: WalkResult, path) -> None:
     names = list(result.series)
     table = np.column_stack([result.series[n] for n in names])
     np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.6g")
+
+
+@dataclass(frozen=True)
+class TendonCycleStats:
+    """Per walking cycle: the strings' peak elastic energy and the work they return [J]."""
+
+    peak_energy_j: np.ndarray
+    """Largest elastic energy stored in all strings together during each cycle [J]."""
+    returned_work_j: np.ndarray
+    """Work the strings do on the robot in each cycle (their energy's decreases) [J]."""
+    stored_work_j: np.ndarray
+    """Work done on the strings in each cycle (their energy's increases) [J]."""
+
+
+def tendon_cycle_stats(result: WalkResult) -> TendonCycleStats:
+    """Split the strings' energy series of ``result`` into its complete walking cycles."""
+    energy = result.series["tendon_energy_j"]
+    peaks, returned, stored = [], [], []
+    for start, end in zip(result.cycle_ticks[:-1], result.cycle_ticks[1:], strict=True):
+        increments = np.diff(energy[start : end + 1])
+        peaks.append(float(energy[start : end + 1].max()))
+        returned.append(float(-increments[increments < 0.0].sum()))
+        stored.append(float(increments[increments > 0.0].sum()))
+    return TendonCycleStats(np.array(peaks), np.array(returned), np.array(stored))

@@ -42,6 +42,14 @@ def _sensor_slice(model: mujoco.MjModel, name: str) -> tuple[int, int]:
     return int(model.sensor_adr[sid]), int(model.sensor_dim[sid])
 
 
+def _index(indices: list[int]) -> slice | np.ndarray:
+    """A slice when ``indices`` are consecutive (cheaper to index with), else an array."""
+    array = np.asarray(indices)
+    if np.array_equal(array, np.arange(array[0], array[0] + array.size)):
+        return slice(int(array[0]), int(array[0]) + array.size)
+    return array
+
+
 class MeasurementSystem:
     """Encoders, gyro and foot switches with quantisation, noise, latency and filtering.
 
@@ -70,18 +78,16 @@ class MeasurementSystem:
                 for j in POSITION_JOINTS
             ]
         )
-        self.dof_adr = np.array(
+        self.dof_adr = _index(
             [
                 model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
                 for j in POSITION_JOINTS
             ]
         )
-        self.pos_adr = np.array([_sensor_slice(model, f"{j}_pos")[0] for j in POSITION_JOINTS])
+        self.pos_adr = _index([_sensor_slice(model, f"{j}_pos")[0] for j in POSITION_JOINTS])
         gyro_adr, _ = _sensor_slice(model, "trunk_gyro")
         self.gyro_pitch_adr = gyro_adr + 1  # site y axis = the pitch axis
-        self.touch_adr = np.array(
-            [_sensor_slice(model, f"{name}_touch")[0] for name in CONTACT_SWITCHES]
-        )
+        self.touch_adr = _index([_sensor_slice(model, f"{n}_touch")[0] for n in CONTACT_SWITCHES])
         self.contact_threshold_n = cfg.contact_threshold_n_per_kg * mujoco.mj_getTotalmass(model)
         n = len(POSITION_JOINTS)
         self.step = np.full(n, cfg.angle_step_rad)

@@ -38,7 +38,7 @@ def test_inverse_dynamics_round_trip_with_contacts():
 
 
 def test_internal_model_round_trip_of_the_feedforward():
-    model, data, ctrl = _walker(ideal=True)
+    _, data, ctrl = _walker(ideal=True)
     ctrl.update(data)
     m, d = ctrl.id_model, ctrl.id_data  # the state and accelerations of the last tick
     wanted = d.qacc.copy()

@@ -1,0 +1,109 @@
+"""The nominal controller really walks; the CLI writes the time series and the summary."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tendon_walker_env.config import GaitConfig, WalkerConfig
+from tendon_walker_env.rollout import run_nominal_walk, tendon_cycle_stats
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_short_walk_under_default_sensors_moves_forward_without_a_fall():
+    result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(), seconds=4.0, seed=1)
+    assert not result.fell
+    assert result.distance_m > 1.0
+    assert len(result.recovery_ratios()) >= 3
+    assert all(0.0 < ratio < 1.0 for ratio in result.recovery_ratios())
+    assert result.rms_tracking_error_rad() < 0.3
+    stats = tendon_cycle_stats(result)
+    # The strings store energy every cycle and give it back.
+    assert np.all(stats.peak_energy_j > 0.0)
+    assert np.all(stats.returned_work_j > 0.0)
+
+
+def test_without_tendons_the_strings_hold_no_energy():
+    result = run_nominal_walk(WalkerConfig(tendons=False), GaitConfig(), seconds=1.0, seed=0)
+    assert np.all(result.series["tendon_energy_j"] == 0.0)
+
+
+def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
+    out = tmp_path / "walk"
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "eval" / "nominal_walk.py"),
+            "--mass",
+            "30",
+            "--speed",
+            "1.0",
+            "--accel",
+            "0.0",
+            "--seconds",
+            "1",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
+    assert "distance" in done.stdout and "recovery ratio" in done.stdout
+    with open(out / "nominal_walk.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 500  # one row per 2 ms control tick
+    for column in (
+        "x_m",
+        "com_height_m",
+        "forward_speed_mps",
+        "target_speed_mps",
+        "err_knee_left_rad",
+        "actuator_power_w",
+        "tendon_energy_j",
+    ):
+        assert column in rows[0]
+
+
+def test_cli_rejects_a_speed_beyond_a_walk(tmp_path):
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "eval" / "nominal_walk.py"),
+            "--mass",
+            "0.5",
+            "--speed",
+            "1.0",
+            "--seconds",
+            "1",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert done.returncode == 2
+    assert "speed_mps=1.0" in done.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("mass", "gait"),
+    [
+        (30.0, GaitConfig(speed_mps=1.0)),
+        (80.0, GaitConfig(speed_mps=0.5, accel_mps2=0.7)),
+        (0.5, GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6)),
+    ],
+)
+def test_twenty_seconds_without_a_fall(mass, gait):
+    result = run_nominal_walk(WalkerConfig(mass_kg=mass), gait, seconds=20.0, seed=3)
+    assert not result.fell
+    assert result.distance_m > 2.0
