@@ -141,9 +141,6 @@ class GaitConfig:
             the walk-run transition sqrt(0.5 g L) of the walker (checked by ``check_walkable``,
             which the controller calls, since the limit depends on the leg length).
         steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts; default 2.
-        step_length_per_leg: Nominal step length at zero speed, as a fraction of leg length
-            [-]; default 0.45.  The step length grows with speed by ``step_length_per_froude``.
-        step_length_per_froude: Growth of step length per unit of v / sqrt(g L) [-]; 0.6.
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
         stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.15 (keeps the stance
             leg away from its singular straight pose).
@@ -156,8 +153,6 @@ class GaitConfig:
     speed_min_mps: float = 0.5
     speed_max_mps: float = 1.0
     steady_cycles: int = 2
-    step_length_per_leg: float = 0.45
-    step_length_per_froude: float = 0.6
     swing_knee_flexion_rad: float = 0.9
     stance_knee_flexion_rad: float = 0.15
     push_off_rad: float = 0.1
@@ -169,8 +164,6 @@ class GaitConfig:
         check_range("speed_max_mps", self.speed_max_mps, self.speed_min_mps, math.inf)
         check_range("speed_mps", self.speed_mps, self.speed_min_mps, self.speed_max_mps)
         check_int_range("steady_cycles", self.steady_cycles, 0, 1000)
-        check_range("step_length_per_leg", self.step_length_per_leg, 0.1, 1.0)
-        check_range("step_length_per_froude", self.step_length_per_froude, 0.0, 2.0)
         check_range("swing_knee_flexion_rad", self.swing_knee_flexion_rad, 0.2, 1.6)
         check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
         check_range("push_off_rad", self.push_off_rad, 0.0, 0.6)
