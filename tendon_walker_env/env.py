@@ -1,0 +1,682 @@
+"""``TendonWalker-v0``: a residual policy on top of the paper's nominal controller."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces, utils
+
+from tendon_walker_env import energetics
+from tendon_walker_env import model as walker_model
+from tendon_walker_env._validate import (
+    check_choice,
+    check_int_range,
+    check_non_negative,
+    check_positive,
+    check_range,
+)
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.controller import NominalController, initial_state
+from tendon_walker_env.sensors import CONTACT_SWITCHES
+
+RENDER_MODES = ("human", "rgb_array", "depth_array")
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+MAX_RATE_RADPS = 100.0
+"""Bound of the angular-rate observations [rad/s]; a walking joint stays far below it."""
+MAX_SPEED_FROUDE_UNITS = 5.0
+"""Bound of the forward-speed observation [sqrt(g L)]: ten times the walk-run transition."""
+
+
+def _check_bool(name: str, value: object) -> None:
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name}={value!r} is not allowed; expected True or False")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvConfig:
+    """Every keyword of ``gymnasium.make("TendonWalker-v0", ...)`` (see the env's docstring).
+
+    Built from keyword arguments by :meth:`from_kwargs`, which rejects unknown names.
+    """
+
+    mass: float = 30.0
+    speed: float = 0.8
+    accel: float = 0.0
+    speed_min: float = 0.5
+    speed_max: float = 1.0
+    steady_cycles: int = 2
+    tendons: bool = True
+    tendon_stiffness_scale: float = 1.0
+    actuation: str = "proximal"
+    residual_scale: float = 0.2
+    tracking_reward_weight: float = 1.0
+    speed_reward_weight: float = 1.0
+    cost_of_transport_reward_weight: float = 1.0
+    recovery_reward_weight: float = 5.0
+    healthy_reward: float = 1.0
+    tracking_scale_rad: float = 0.1
+    speed_scale: float = 0.1
+    control_period: float | None = None
+    ideal_sensors: bool = False
+    sensor_latency: float | None = None
+    sensor_noise_scale: float = 1.0
+    domain_randomization: float = 0.0
+    reset_noise_scale: float = 1.0
+    terminate_when_unhealthy: bool = True
+    healthy_height_fraction: float = 0.6
+    healthy_pitch_range: tuple[float, float] = (-0.8, 0.8)
+    width: int = 480
+    height: int = 480
+
+    def __post_init__(self) -> None:
+        check_range("residual_scale", self.residual_scale, 0.0, 2.0)
+        for name in (
+            "tracking_reward_weight",
+            "speed_reward_weight",
+            "cost_of_transport_reward_weight",
+            "recovery_reward_weight",
+            "healthy_reward",
+        ):
+            check_range(name, getattr(self, name), 0.0, 1e3)
+        check_positive("tracking_scale_rad", self.tracking_scale_rad)
+        check_positive("speed_scale", self.speed_scale)
+        if self.control_period is not None:
+            check_range("control_period", self.control_period, 1e-4, 0.2)
+        for name in ("ideal_sensors", "terminate_when_unhealthy", "tendons"):
+            _check_bool(name, getattr(self, name))
+        if self.sensor_latency is not None:
+            check_range("sensor_latency", self.sensor_latency, 0.0, 0.05)
+        check_range("sensor_noise_scale", self.sensor_noise_scale, 0.0, 10.0)
+        check_range("domain_randomization", self.domain_randomization, 0.0, 0.5)
+        check_non_negative("reset_noise_scale", self.reset_noise_scale)
+        check_range("healthy_height_fraction", self.healthy_height_fraction, 0.0, 1.0)
+        low, high = self.healthy_pitch_range
+        check_range("healthy_pitch_range[0]", low, -math.pi / 2, 0.0)
+        check_range("healthy_pitch_range[1]", high, 0.0, math.pi / 2)
+        check_int_range("width", self.width, 16, 4096)
+        check_int_range("height", self.height, 16, 4096)
+
+    @classmethod
+    def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvConfig:
+        """The config of ``kwargs``; an unknown keyword raises ``ValueError`` listing the known."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(kwargs) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown keyword argument(s) {', '.join(unknown)} for TendonWalker-v0; "
+                f"allowed: {', '.join(sorted(known))}, render_mode"
+            )
+        return cls(**kwargs)
+
+    def walker(self) -> WalkerConfig:
+        return WalkerConfig(
+            mass_kg=self.mass,
+            tendons=self.tendons,
+            tendon_stiffness_scale=self.tendon_stiffness_scale,
+            actuation=check_choice("actuation", self.actuation, ("proximal", "direct")),
+        )
+
+    def gait(self) -> GaitConfig:
+        return GaitConfig(
+            speed_mps=self.speed,
+            accel_mps2=self.accel,
+            speed_min_mps=self.speed_min,
+            speed_max_mps=self.speed_max,
+            steady_cycles=self.steady_cycles,
+        )
+
+    def sensors(self) -> SensorConfig:
+        base = SensorConfig()
+        return SensorConfig(
+            ideal=self.ideal_sensors,
+            latency_s=base.latency_s if self.sensor_latency is None else self.sensor_latency,
+            angle_noise_std_rad=base.angle_noise_std_rad * self.sensor_noise_scale,
+            position_noise_std_m=base.position_noise_std_m * self.sensor_noise_scale,
+            gyro_noise_std_radps=base.gyro_noise_std_radps * self.sensor_noise_scale,
+        )
+
+
+class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
+    """## Description
+
+    A planar (boom-mounted) biped whose legs carry elastic strings (Achilles, knee and hip
+    springs) walks under the paper's nominal controller (Fig. 3: nominal joint-angle
+    generator, inverse-dynamics feedforward, tracking-error regulator, measurement system).
+    The agent only *corrects* it: each action is a residual added to the nominal actuator
+    command.  The target forward speed follows the profile of ``speed``, ``accel``,
+    ``speed_min`` and ``speed_max`` (steady cycles, then a ramp at ``accel`` until a bound).
+    The reward trades tracking of the nominal gait and of the target speed against the cost
+    of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
+
+    ## Action Space
+
+    ``Box(-1, 1, (n,), float32)`` with one element per actuator (``n = 10`` for
+    ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
+    Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
+    ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
+    tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
+    residual is held for the whole control period; the nominal controller itself ticks every
+    ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
+    are clipped to it; an action of the wrong shape or with a non-finite element raises
+    ``ValueError``.  A zero action gives exactly the nominal controller's walk.
+
+    | index | actuator (proximal)        | unit | MJCF name                 |
+    |-------|----------------------------|------|---------------------------|
+    | 0-1   | hip motors, left / right   | N m  | hip_{left,right}_motor    |
+    | 2-5   | knee cables (flexor, extensor) per side | N | knee_{side}_{flexor,extensor} |
+    | 6-9   | ankle cables (dorsi-, plantarflexor) per side | N | ankle_{side}_{dorsiflexor,plantarflexor} |
+
+    ## Observation Space
+
+    ``Box(low, high, (37 + n,), float64)``, the bounds physical (angles within +-pi, rates
+    within +-100 rad/s, speed within +-5 sqrt(g L), hip height in [0, 2 L], the command
+    normalised to [-1, 1]; the observation is clipped to them): what the robot's own
+    sensors and the controller know, through the measurement system (encoder quantisation, noise, latency, estimated
+    velocities), never the true state.  ``env.unwrapped.observation_structure`` gives each
+    block's slice.  At reset, the reference, error and command blocks are those of the
+    controller before its first tick (zeros).
+
+    | index        | observation                                      | unit    | MJCF name / source |
+    |--------------|--------------------------------------------------|---------|--------------------|
+    | 0-5          | leg joint angles (measured)                      | rad     | hip_left, knee_left, ankle_left, hip_right, knee_right, ankle_right (``*_pos`` sensors) |
+    | 6-11         | leg joint velocities (estimated)                 | rad/s   | same joints |
+    | 12           | trunk pitch (measured)                           | rad     | root_pitch |
+    | 13           | trunk pitch rate (gyro)                          | rad/s   | trunk_gyro |
+    | 14           | forward speed (estimated)                        | m/s     | root_x |
+    | 15           | hip height (boom encoder)                        | m       | root_z |
+    | 16-17        | gait phase sin, cos (2 pi phase of the cycle)    | -       | controller |
+    | 18           | stance side (-1 left, +1 right)                  | -       | controller |
+    | 19           | target forward speed                             | m/s     | controller |
+    | 20           | target forward acceleration                      | m/s^2   | controller |
+    | 21-26        | joint reference angles ``q_ref``                 | rad     | controller |
+    | 27-32        | tracking errors ``q_ref - q``                    | rad     | controller |
+    | 33-36        | foot switches heel/toe left, heel/toe right      | 0 or 1  | {heel,toe}_{side}_touch |
+    | 37-(36+n)    | nominal command / actuator limit                 | -       | controller, per actuator |
+
+    (The total is ``37 + n``; ``observation_structure`` is the authority and a test checks
+    this table against it.)
+
+    ## Rewards
+
+    ``reward = reward_tracking + reward_speed + reward_cost_of_transport + reward_recovery +
+    reward_alive``, each in ``info`` under that name:
+
+    - ``reward_tracking = -tracking_reward_weight * (rms(q_ref - q) / tracking_scale_rad)^2``
+      at the end of the step (the controller's measured joint tracking error);
+    - ``reward_speed = -speed_reward_weight * ((v - v*) / (speed_scale sqrt(g L)))^2`` with v
+      the trunk's mean forward speed over the step and v* the target speed;
+    - ``reward_cost_of_transport = -cost_of_transport_reward_weight * W+ / (m g v* dt)``: the
+      actuators' positive work in the step over the weight times the distance the target
+      speed covers in it (eq. 5 of the step; the target distance keeps it bounded when the
+      walker stands still);
+    - ``reward_recovery = recovery_reward_weight * RR`` on the step in which a walking cycle
+      (two steps, touchdown to touchdown) completes, 0 otherwise; RR is the generalised
+      recovery ratio of ``energetics`` over that cycle's COM samples (one per env step).
+      The partial cycle that the episode starts in is not credited;
+    - ``reward_alive = healthy_reward`` while healthy.
+
+    Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
+    equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
+    completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
+    positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
+    [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
+    [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
+    ``cycle_count``, ``step_count`` (walking steps), ``diverged``.
+
+    Energetic quantities use the simulation's true COM and actuator powers (the reward is a
+    training signal computed by the simulator); observations use only the sensors.
+
+    ## Starting State
+
+    Mid-stance on the right foot at the initial target speed (``controller.initial_state``),
+    with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
+    velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
+    friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
+    (the controller's internal model keeps the nominal values, as on hardware).
+
+    ## Episode End
+
+    Terminated when the hip height drops below ``healthy_height_fraction`` leg lengths or
+    the trunk pitch leaves ``healthy_pitch_range`` (a fall; only if
+    ``terminate_when_unhealthy``), or when the simulation diverges (a non-finite state or a
+    MuJoCo instability warning): then ``info["diverged"] = True`` and the observation is the
+    last finite one.  Truncated by ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
+
+    ## Arguments
+
+    ``gymnasium.make("TendonWalker-v0", **kwargs)``; every keyword is checked at
+    construction (``ValueError`` naming it, its value and the allowed range; unknown
+    keywords are an error):
+
+    | keyword | default | meaning |
+    |---|---|---|
+    | ``mass`` | 30.0 | total mass [kg], in [0.1, 500]; the robot scales by dynamic similarity |
+    | ``speed`` | 0.8 | initial target speed [m/s] |
+    | ``accel`` | 0.0 | average acceleration of the ramp [m/s^2], in [-1.2, 1.2] |
+    | ``speed_min``, ``speed_max`` | 0.5, 1.0 | target-speed bounds [m/s]; must be a walk (Froude <= 0.5) |
+    | ``steady_cycles`` | 2 | cycles at ``speed`` before the ramp |
+    | ``tendons``, ``tendon_stiffness_scale`` | True, 1.0 | elastic strings on/off, stiffness multiplier in [0, 10] |
+    | ``actuation`` | "proximal" | "proximal" (cables from trunk motors) or "direct" (joint motors) |
+    | ``residual_scale`` | 0.2 | residual range as a fraction of each actuator limit, in [0, 2] |
+    | ``tracking_reward_weight``, ``speed_reward_weight`` | 1.0, 1.0 | tracking terms, >= 0 |
+    | ``cost_of_transport_reward_weight`` | 1.0 | eq. (5) term, >= 0 |
+    | ``recovery_reward_weight`` | 5.0 | per completed cycle, >= 0 |
+    | ``healthy_reward`` | 1.0 | alive bonus per step, >= 0 |
+    | ``tracking_scale_rad``, ``speed_scale`` | 0.1, 0.1 | normalisers of the tracking terms [rad], [sqrt(g L)] |
+    | ``control_period`` | None | policy period [s]; None gives 10 physics steps (20 ms at 30 kg); a multiple of the controller tick |
+    | ``ideal_sensors`` | False | the controller and the observation see the true state |
+    | ``sensor_latency`` | None | sensor latency [s] in [0, 0.05]; None keeps 4 ms |
+    | ``sensor_noise_scale`` | 1.0 | multiplier on every sensor noise, in [0, 10] |
+    | ``domain_randomization`` | 0.0 | fraction f in [0, 0.5] (see Starting State) |
+    | ``reset_noise_scale`` | 1.0 | initial-state noise multiplier, >= 0 |
+    | ``terminate_when_unhealthy`` | True | end the episode at a fall |
+    | ``healthy_height_fraction`` | 0.6 | fall threshold on hip height [leg lengths] |
+    | ``healthy_pitch_range`` | (-0.8, 0.8) | fall threshold on trunk pitch [rad] |
+    | ``render_mode`` | None | "human", "rgb_array" or "depth_array" |
+    | ``width``, ``height`` | 480, 480 | render size [px] |
+
+    ## Version History
+
+    - v0: first release.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        utils.EzPickle.__init__(self, render_mode=render_mode, **kwargs)
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, RENDER_MODES)
+        self.config = EnvConfig.from_kwargs(kwargs)
+        self.render_mode = render_mode
+        self.walker_config = self.config.walker()
+        self.gait_config = self.config.gait()
+        self.sensor_config = self.config.sensors()
+        self.controller_config = ControllerConfig()
+        self.model = walker_model.build_model(self.walker_config)
+        self.data = mujoco.MjData(self.model)
+        self.controller = NominalController(
+            self.model,
+            self.walker_config,
+            self.gait_config,
+            self.sensor_config,
+            self.controller_config,
+        )
+        self._setup_timing()
+        self._lookup()
+        self._nominal_model_values = (
+            self.model.geom_friction.copy(),
+            self.model.tendon_stiffness.copy(),
+            self.model.body_mass.copy(),
+        )
+        n = self.model.nu
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.observation_structure = self._observation_structure(n)
+        self._obs_low, self._obs_high = self._observation_bounds()
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float64)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
+        self._renderer = None
+        self._episode_reset()
+
+    # ------------------------------------------------------------------ construction
+    def _setup_timing(self) -> None:
+        timestep = float(self.model.opt.timestep)
+        substeps = self.controller_config.control_substeps
+        tick_s = substeps * timestep
+        period = 10 * timestep if self.config.control_period is None else self.config.control_period
+        ticks = round(period / tick_s)
+        if ticks < 1 or abs(ticks * tick_s - period) > 1e-9 + 1e-6 * period:
+            raise ValueError(
+                f"control_period={self.config.control_period!r} must be a positive multiple of "
+                f"the controller tick {tick_s:g} s ({substeps} physics steps of {timestep:g} s)"
+            )
+        self.ticks_per_step = ticks
+        self.physics_substeps = substeps
+        self.dt = ticks * tick_s
+        """Simulated time per ``env.step`` [s]."""
+
+    def _lookup(self) -> None:
+        m = self.model
+        self.actuator_names = walker_model.actuator_names(self.walker_config.actuation)
+        low, high = m.actuator_ctrlrange[:, 0].copy(), m.actuator_ctrlrange[:, 1].copy()
+        self._ctrl_low, self._ctrl_high = low, high
+        limit = np.maximum(np.abs(low), np.abs(high))
+        self._actuator_limit = limit
+        self._residual_per_action = self.config.residual_scale * limit
+        self._ctrl = np.zeros(m.nu)
+        # Actuator power [W] at every physics step of one env step, for the work integrals.
+        self._power_w = np.zeros((self.ticks_per_step * self.physics_substeps, m.nu))
+        self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        self._root_x = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")]
+        self._root_z = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_z")]
+        self._root_pitch = m.jnt_qposadr[
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_pitch")
+        ]
+        self._strings = np.array(
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, n)
+                for n in walker_model.string_names()
+            ]
+        )
+        self.mass_kg = float(mujoco.mj_getTotalmass(m))
+        self.gravity_mps2 = -float(m.opt.gravity[2])
+        self.leg_length_m = self.walker_config.leg_length_m
+        self._speed_unit_mps = math.sqrt(self.gravity_mps2 * self.leg_length_m)
+        self._hip_height_min_m = self.config.healthy_height_fraction * self.leg_length_m
+        # root_z measures the trunk's displacement from its body position; hip height adds it.
+        self._root_z_offset_m = float(m.body_pos[self._trunk, 2])
+
+    @staticmethod
+    def _observation_structure(n_actuators: int) -> dict[str, slice]:
+        blocks = (
+            ("joint_angles", 6),
+            ("joint_velocities", 6),
+            ("trunk_pitch", 1),
+            ("trunk_pitch_rate", 1),
+            ("forward_speed", 1),
+            ("hip_height", 1),
+            ("phase_sin_cos", 2),
+            ("stance_side", 1),
+            ("target_speed", 1),
+            ("target_accel", 1),
+            ("joint_references", 6),
+            ("tracking_errors", 6),
+            ("foot_switches", len(CONTACT_SWITCHES)),
+            ("nominal_command", n_actuators),
+        )
+        structure, start = {}, 0
+        for name, size in blocks:
+            structure[name] = slice(start, start + size)
+            start += size
+        return structure
+
+    def _observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Physical bounds of every observation block (the observation is clipped to them)."""
+        leg, unit = self.leg_length_m, self._speed_unit_mps
+        bounds = {
+            "joint_angles": math.pi,
+            "joint_velocities": MAX_RATE_RADPS,
+            "trunk_pitch": math.pi,
+            "trunk_pitch_rate": MAX_RATE_RADPS,
+            "forward_speed": MAX_SPEED_FROUDE_UNITS * unit,
+            "hip_height": (0.0, 2.0 * leg),
+            "phase_sin_cos": 1.0,
+            "stance_side": 1.0,
+            "target_speed": (0.0, self.gait_config.speed_max_mps),
+            "target_accel": 1.2,
+            "joint_references": math.pi,
+            "tracking_errors": 2.0 * math.pi,
+            "foot_switches": (0.0, 1.0),
+            "nominal_command": 1.0,
+        }
+        size = max(s.stop for s in self.observation_structure.values())
+        low, high = np.empty(size), np.empty(size)
+        for name, block in self.observation_structure.items():
+            bound = bounds[name]
+            low[block], high[block] = bound if isinstance(bound, tuple) else (-bound, bound)
+        return low, high
+
+    # ------------------------------------------------------------------ episode
+    def _episode_reset(self) -> None:
+        self._com_samples: list[tuple[float, float, float]] = []
+        self._cycle_open = False
+        self._positive_work_j = 0.0
+        self._absolute_work_j = 0.0
+        self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
+        self._recovery: float | None = None
+        self._recovery_cavagna: float | None = None
+        self._fresh_recovery = False
+        self._last_obs = np.zeros(self.observation_space.shape)
+
+    def _randomize_model(self) -> None:
+        friction, stiffness, mass = self._nominal_model_values
+        self.model.geom_friction[:] = friction
+        self.model.tendon_stiffness[:] = stiffness
+        self.model.body_mass[:] = mass
+        f = self.config.domain_randomization
+        if f == 0.0:
+            return
+        factors = self.np_random.uniform(1.0 - f, 1.0 + f, size=3)
+        self.model.geom_friction[:, 0] = friction[:, 0] * factors[0]
+        self.model.tendon_stiffness[self._strings] = stiffness[self._strings] * factors[1]
+        self.model.body_mass[self._trunk] = mass[self._trunk] * factors[2]
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._randomize_model()
+        initial_state(
+            self.model,
+            self.data,
+            self.walker_config,
+            self.gait_config,
+            self.np_random,
+            self.config.reset_noise_scale,
+        )
+        self.controller.reset(self.data, self.np_random)
+        mujoco.mj_subtreeVel(self.model, self.data)
+        self._episode_reset()
+        self._record_com()
+        obs = self._observation()
+        self._last_obs = obs
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(0.0, {}, diverged=False)
+
+    # ------------------------------------------------------------------ step
+    def _check_action(self, action: Any) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(
+                f"action has shape {a.shape}; TendonWalker-v0 with actuation="
+                f"{self.walker_config.actuation!r} expects {self.action_space.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action has non-finite elements at {np.flatnonzero(~np.isfinite(a))}")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        residual = self._check_action(action) * self._residual_per_action
+        m, d, ctrl = self.model, self.data, self.controller
+        x_before = float(d.qpos[self._root_x])
+        cycle_done = False
+        warnings_before = self._instability_warnings()
+        power = self._power_w
+        row = 0
+        for _ in range(self.ticks_per_step):
+            command = ctrl.update(d)
+            np.add(command, residual, out=self._ctrl)
+            np.clip(self._ctrl, self._ctrl_low, self._ctrl_high, out=d.ctrl)
+            for _ in range(self.physics_substeps):
+                mujoco.mj_step(m, d)
+                np.multiply(d.actuator_force, d.actuator_velocity, out=power[row])
+                row += 1
+            cycle_done |= ctrl.cycle_completed
+        timestep = float(m.opt.timestep)
+        positive_j = float(np.maximum(power, 0.0).sum()) * timestep
+        absolute_j = float(np.abs(power).sum()) * timestep
+        diverged = (
+            not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+            or self._instability_warnings() > warnings_before
+        )
+        self._positive_work_j += positive_j
+        self._absolute_work_j += absolute_j
+        terms: dict[str, float]
+        if diverged:
+            obs = self._last_obs.copy()
+            terms = dict.fromkeys(REWARD_TERMS, 0.0)
+            terminated = True
+        else:
+            mujoco.mj_subtreeVel(m, d)
+            self._record_com()
+            if cycle_done:
+                self._close_cycle()
+            obs = self._observation()
+            self._last_obs = obs
+            speed = (float(d.qpos[self._root_x]) - x_before) / self.dt
+            healthy = self._healthy()
+            terms = self._reward_terms(speed, positive_j, cycle_done, healthy)
+            terminated = self.config.terminate_when_unhealthy and not healthy
+        reward = float(sum(terms.values()))
+        info = self._info(reward, terms, diverged=diverged)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, bool(terminated), False, info
+
+    def _instability_warnings(self) -> int:
+        """MuJoCo's count of bad qpos/qvel/qacc events (it resets the state when it sees one)."""
+        w = self.data.warning
+        return int(w[_BADQPOS].number + w[_BADQVEL].number + w[_BADQACC].number)
+
+    def _healthy(self) -> bool:
+        hip = float(self.data.qpos[self._root_z]) + self._root_z_offset_m
+        pitch = float(self.data.qpos[self._root_pitch])
+        low, high = self.config.healthy_pitch_range
+        return hip >= self._hip_height_min_m and low <= pitch <= high
+
+    def _record_com(self) -> None:
+        com = self.data.subtree_com[self._trunk]
+        vel = self.data.subtree_linvel[self._trunk]
+        self._com_samples.append((float(com[2]), float(vel[0]), float(vel[2])))
+
+    def _close_cycle(self) -> None:
+        """At a cycle's end: its recovery ratio (if it began at a cycle boundary)."""
+        samples = np.array(self._com_samples)
+        self._com_samples = [self._com_samples[-1]]
+        was_open, self._cycle_open = self._cycle_open, True
+        self._fresh_recovery = False
+        if not was_open or samples.shape[0] < energetics.MIN_SAMPLES:
+            return
+        e = energetics.com_energies(
+            samples[:, 0], samples[:, 1], samples[:, 2], self.mass_kg, self.gravity_mps2
+        )
+        try:
+            general = energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j)
+            classic = energetics.recovery_ratio_cavagna(e.e_kv_j, e.e_kf_j, e.e_p_j)
+        except ValueError:
+            return
+        self._recovery = general.recovery_ratio
+        self._recovery_cavagna = classic.recovery_ratio
+        self._fresh_recovery = True
+
+    def _reward_terms(
+        self, speed_mps: float, positive_j: float, cycle_done: bool, healthy: bool
+    ) -> dict[str, float]:
+        c, ctrl = self.config, self.controller
+        tracking_rms = float(np.sqrt(np.mean(ctrl.tracking_error_rad**2)))
+        target = float(ctrl.target_speed_mps)
+        speed_error = (speed_mps - target) / (c.speed_scale * self._speed_unit_mps)
+        cot_step = positive_j / (self.mass_kg * self.gravity_mps2 * max(target, 1e-6) * self.dt)
+        credited = cycle_done and self._fresh_recovery
+        return {
+            "reward_tracking": -c.tracking_reward_weight
+            * (tracking_rms / c.tracking_scale_rad) ** 2,
+            "reward_speed": -c.speed_reward_weight * speed_error**2,
+            "reward_cost_of_transport": -c.cost_of_transport_reward_weight * cot_step,
+            "reward_recovery": c.recovery_reward_weight * self._recovery if credited else 0.0,
+            "reward_alive": c.healthy_reward if healthy else 0.0,
+        }
+
+    def _observation(self) -> np.ndarray:
+        ctrl, s = self.controller, self.controller.sensors
+        phase = 2.0 * math.pi * float(ctrl.phase)
+        obs = np.concatenate(
+            (
+                ctrl.q_meas,
+                ctrl.qd_meas,
+                (
+                    ctrl.trunk_pitch_rad,
+                    ctrl.trunk_pitch_rate_radps,
+                    ctrl.forward_speed_mps,
+                    float(s.q[1]) + self._root_z_offset_m,
+                    math.sin(phase),
+                    math.cos(phase),
+                    1.0 if ctrl.stance_side == 1 else -1.0,
+                    ctrl.target_speed_mps,
+                    ctrl.target_accel_mps2,
+                ),
+                ctrl.q_ref,
+                ctrl.tracking_error_rad,
+                s.contact.astype(np.float64),
+                ctrl.command / self._actuator_limit,
+            )
+        )
+        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
+
+    def _info(self, reward: float, terms: dict[str, float], diverged: bool) -> dict[str, Any]:
+        d, ctrl = self.data, self.controller
+        distance = float(d.subtree_com[self._trunk, 0]) - self._x_start_m
+        cot = (
+            energetics.cost_of_transport(
+                self._positive_work_j, self.mass_kg, self.gravity_mps2, distance
+            )
+            if distance > 0.0 and not diverged
+            else None
+        )
+        info: dict[str, Any] = dict.fromkeys(REWARD_TERMS, 0.0)
+        info.update(terms)
+        info.update(
+            recovery_ratio=self._recovery,
+            recovery_ratio_cavagna=self._recovery_cavagna,
+            cost_of_transport=cot,
+            tracking_rms=float(np.sqrt(np.mean(ctrl.tracking_error_rad**2))),
+            x_position=float(d.qpos[self._root_x]),
+            x_velocity=float(d.qvel[self._root_x]) if not diverged else None,
+            target_velocity=float(ctrl.target_speed_mps),
+            target_accel=float(ctrl.target_accel_mps2),
+            tendon_elastic_energy=None
+            if diverged
+            else walker_model.string_energy_j(self.model, d, self._strings),
+            actuator_positive_work=self._positive_work_j,
+            actuator_absolute_work=self._absolute_work_j,
+            cycle_count=int(ctrl.cycle_count),
+            step_count=int(ctrl.step_count),
+            diverged=bool(diverged),
+        )
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(
+                self.model,
+                self.data,
+                default_cam_config={
+                    "trackbodyid": int(self._trunk),
+                    "distance": 3.0 * self.leg_length_m,
+                    "lookat": np.array([0.0, 0.0, 0.6 * self.leg_length_m]),
+                    "elevation": -10.0,
+                    "azimuth": 90.0,
+                },
+                width=self.config.width,
+                height=self.config.height,
+            )
+        return self._renderer.render(self.render_mode)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+REWARD_TERMS = (
+    "reward_tracking",
+    "reward_speed",
+    "reward_cost_of_transport",
+    "reward_recovery",
+    "reward_alive",
+)
+"""Names of the reward terms in ``info``; the reward is exactly their sum."""

@@ -1,0 +1,286 @@
+"""TendonWalker-v0: registration, arguments, spaces, residual semantics, reward, episode end."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import pickle
+import re
+import subprocess
+import sys
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+
+import tendon_walker_env
+from tendon_walker_env import env as env_module
+from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.rollout import run_nominal_walk
+
+ENV_ID = tendon_walker_env.ENV_ID
+
+
+def _rollout(env, steps: int, seed: int, action=None):
+    obs, info = env.reset(seed=seed)
+    observations, rewards, infos = [obs], [], [info]
+    for _ in range(steps):
+        a = np.zeros(env.action_space.shape) if action is None else action(env)
+        obs, reward, terminated, truncated, info = env.step(a)
+        observations.append(obs)
+        rewards.append(reward)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return observations, rewards, infos
+
+
+def test_make_without_importing_the_package_first():
+    code = (
+        "import gymnasium; env = gymnasium.make('tendon_walker_env:TendonWalker-v0', accel=0.7);"
+        "obs, _ = env.reset(seed=0); print(obs.shape, env.spec.max_episode_steps)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "1000" in done.stdout
+
+
+def test_keywords_reach_the_model_controller_and_reward():
+    env = gymnasium.make(
+        ENV_ID,
+        mass=80.0,
+        accel=-0.7,
+        speed=1.0,
+        speed_min=0.6,
+        speed_max=1.2,
+        actuation="direct",
+        tendons=False,
+        residual_scale=0.5,
+        ideal_sensors=True,
+    ).unwrapped
+    assert env.mass_kg == pytest.approx(80.0, rel=1e-6)
+    assert env.gait_config.accel_mps2 == -0.7
+    assert env.gait_config.speed_max_mps == 1.2
+    assert env.action_space.shape == (6,)
+    assert env.walker_config.string_stiffness_factor == 0.0
+    assert env.sensor_config.ideal
+    np.testing.assert_allclose(
+        env._residual_per_action, 0.5 * np.abs(env.model.actuator_ctrlrange).max(axis=1)
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"accel": 1.5}, r"accel_mps2=1.5 is outside the allowed range \[-1.2, 1.2\]"),
+        ({"mass": -3.0}, "mass_kg=-3.0"),
+        ({"actuation": "hydraulic"}, "actuation='hydraulic'"),
+        ({"residual_scale": -0.1}, "residual_scale=-0.1"),
+        ({"recovery_reward_weight": -1.0}, "recovery_reward_weight"),
+        ({"tendon_stiffness_scale": -1.0}, "tendon_stiffness_scale"),
+        ({"control_period": 0.003}, "control_period=0.003 must be a positive multiple"),
+        ({"sensor_latency": 0.5}, "sensor_latency"),
+        ({"domain_randomization": 0.9}, "domain_randomization"),
+        ({"render_mode": "ascii"}, "render_mode='ascii'"),
+        ({"ideal_sensors": "yes"}, "ideal_sensors='yes'"),
+        ({"speed_max": 3.0}, "speed_max_mps"),
+        ({"acel": 0.7}, "unknown keyword argument.*acel.*allowed: accel"),
+    ],
+)
+def test_bad_keywords_raise_value_error_naming_them(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gymnasium.make(ENV_ID, **kwargs)
+
+
+def test_gymnasium_and_sb3_env_checkers_pass_with_warnings_as_errors():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gymnasium.make(ENV_ID, accel=0.7).unwrapped, skip_render_check=True)
+        sb3_check_env(gymnasium.make(ENV_ID, accel=0.7).unwrapped, warn=True)
+
+
+def test_zero_action_is_exactly_the_nominal_controller_walk():
+    seed, steps = 3, 60
+    env = gymnasium.make(ENV_ID).unwrapped
+    env.reset(seed=seed)
+    x_env = []
+    for _ in range(steps):
+        env.step(np.zeros(env.action_space.shape))
+        x_env.append(float(env.data.xpos[env._trunk][0]))
+    alone = run_nominal_walk(
+        WalkerConfig(), GaitConfig(), SensorConfig(), seconds=steps * env.dt, seed=seed
+    )
+    ticks = env.ticks_per_step
+    x_alone = alone.series["x_m"][ticks - 1 :: ticks]  # the trunk at the end of each env step
+    assert x_alone.size == steps
+    np.testing.assert_array_equal(np.array(x_env), x_alone)
+    assert x_env[-1] > 0.3  # it really walked
+
+
+def test_residual_changes_the_walk_and_is_clipped_to_actuator_limits():
+    env = gymnasium.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    nominal = env.controller.command.copy()
+    env.step(np.ones(env.action_space.shape))
+    ctrl = env.data.ctrl
+    low, high = env.model.actuator_ctrlrange.T
+    assert np.all(ctrl >= low - 1e-12) and np.all(ctrl <= high + 1e-12)
+    expected = np.clip(env.controller.command + env._residual_per_action, low, high)
+    np.testing.assert_allclose(ctrl, expected)
+    assert not np.allclose(ctrl, np.clip(nominal, low, high))
+    # out-of-range actions are clipped to [-1, 1], not rejected
+    env.reset(seed=0)
+    env.step(5.0 * np.ones(env.action_space.shape))
+    np.testing.assert_allclose(env.data.ctrl, expected)
+
+
+@pytest.mark.parametrize("bad", [np.zeros(3), np.full(10, np.nan), np.r_[np.zeros(9), np.inf]])
+def test_bad_actions_raise_a_clear_error(bad):
+    env = gymnasium.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+
+
+def test_reward_is_exactly_the_sum_of_its_terms_and_info_has_the_metrics():
+    env = gymnasium.make(ENV_ID, accel=0.7).unwrapped
+    rng = np.random.default_rng(0)
+    _, rewards, infos = _rollout(
+        env, 200, 1, action=lambda e: rng.uniform(-0.2, 0.2, e.action_space.shape)
+    )
+    for reward, info in zip(rewards, infos[1:], strict=True):
+        assert reward == sum(info[t] for t in env_module.REWARD_TERMS)
+    last = infos[-1]
+    for key in (
+        "recovery_ratio",
+        "cost_of_transport",
+        "tracking_rms",
+        "x_velocity",
+        "target_velocity",
+        "tendon_elastic_energy",
+        "actuator_positive_work",
+        "cycle_count",
+        "diverged",
+    ):
+        assert key in last
+    credited = [i for i in infos if i["reward_recovery"] != 0.0]
+    assert credited, "no walking cycle completed in 200 steps"
+    for info in credited:
+        assert info["reward_recovery"] == pytest.approx(5.0 * info["recovery_ratio"])
+    assert last["cycle_count"] >= len(credited)
+    assert last["actuator_positive_work"] > 0.0 and math.isfinite(last["cost_of_transport"])
+    assert max(i["tendon_elastic_energy"] for i in infos) > 0.0
+
+
+def test_determinism_seeds_memory_and_no_constant_observation():
+    env = gymnasium.make(ENV_ID, accel=0.7).unwrapped
+    obs_a, rew_a, info_a = _rollout(env, 150, 7)
+    obs_b, rew_b, info_b = _rollout(env, 150, 7)
+    obs_c, _, _ = _rollout(env, 150, 8)
+    np.testing.assert_array_equal(np.array(obs_a), np.array(obs_b))
+    assert rew_a == rew_b
+    for a, b in zip(info_a, info_b, strict=True):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert a[key] == b[key]
+    assert not np.array_equal(np.array(obs_a[:50]), np.array(obs_c[:50]))
+    assert all(not np.shares_memory(x, y) for x, y in itertools.pairwise(obs_a))
+    stacked = np.array(obs_a)
+    constant = np.flatnonzero(np.ptp(stacked, axis=0) == 0.0)
+    assert constant.size == 0, f"constant observation elements {constant}"
+
+
+def test_docstring_observation_table_matches_the_observation():
+    env = gymnasium.make(ENV_ID).unwrapped
+    doc = env_module.TendonWalkerEnv.__doc__
+    table = doc.split("## Observation Space")[1].split("## Rewards")[0]
+    spans = []
+    for line in table.splitlines():
+        match = re.match(r"\s*\|\s*(\d+)(?:-(\d+|\(36\+n\)))?\s*\|", line)
+        if match:
+            start = int(match.group(1))
+            end = match.group(2)
+            stop = env.observation_space.shape[0] if end == "(36+n)" else int(end or start) + 1
+            spans.append((start, stop))
+    structure = list(env.observation_structure.values())
+    assert [(s.start, s.stop) for s in structure] == spans
+    assert env.observation_space.shape[0] == 37 + env.action_space.shape[0]
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(np.zeros(env.action_space.shape))
+    s, ctrl = env.observation_structure, env.controller
+    np.testing.assert_array_equal(obs[s["joint_angles"]], ctrl.q_meas)
+    np.testing.assert_array_equal(obs[s["tracking_errors"]], ctrl.tracking_error_rad)
+    assert obs[s["trunk_pitch"]][0] == ctrl.trunk_pitch_rad
+    assert obs[s["target_speed"]][0] == ctrl.target_speed_mps
+    hip = env.data.xpos[env._trunk][2]
+    assert abs(obs[s["hip_height"]][0] - hip) < 0.01 * env.leg_length_m
+
+
+def test_divergence_terminates_with_a_flag_instead_of_raising():
+    env = gymnasium.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    env.data.qvel[:] = 1e12
+    obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+    assert terminated and not truncated
+    assert info["diverged"] is True
+    assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+
+
+def test_a_fall_terminates_and_the_flag_can_be_turned_off():
+    def fall(env):
+        return -np.ones(env.action_space.shape)
+
+    env = gymnasium.make(ENV_ID, residual_scale=1.0).unwrapped
+    _, _, infos = _rollout(env, 500, 0, action=fall)
+    assert len(infos) < 500 and infos[-1]["reward_alive"] == 0.0
+    env = gymnasium.make(ENV_ID, residual_scale=1.0, terminate_when_unhealthy=False).unwrapped
+    _, _, infos = _rollout(env, 300, 0, action=fall)
+    assert len(infos) == 301
+
+
+def test_pickles_and_domain_randomization_changes_the_robot():
+    env = gymnasium.make(ENV_ID, domain_randomization=0.2).unwrapped
+    clone = pickle.loads(pickle.dumps(env))
+    a, _ = env.reset(seed=4)
+    b, _ = clone.reset(seed=4)
+    np.testing.assert_array_equal(a, b)
+    stiffness = env.model.tendon_stiffness.copy()
+    env.reset(seed=5)
+    assert not np.array_equal(stiffness, env.model.tendon_stiffness)
+    plain = gymnasium.make(ENV_ID).unwrapped
+    plain.reset(seed=5)
+    np.testing.assert_array_equal(plain.model.tendon_stiffness, plain._nominal_model_values[1])
+
+
+def test_rgb_array_renders_headless():
+    env = gymnasium.make(ENV_ID, render_mode="rgb_array", width=96, height=64)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (64, 96, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5.0
+    env.close()
+
+
+@pytest.mark.slow
+def test_vector_envs_gymnasium_and_sb3():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    for mode in ("sync", "async"):
+        vec = gymnasium.make_vec(
+            "tendon_walker_env:TendonWalker-v0", num_envs=2, vectorization_mode=mode
+        )
+        obs, _ = vec.reset(seed=0)
+        obs, reward, *_ = vec.step(np.zeros(vec.action_space.shape))
+        assert obs.shape == (2, 47) and reward.shape == (2,)
+        vec.close()
+    for cls in (DummyVecEnv, SubprocVecEnv):
+        vec = make_vec_env("tendon_walker_env:TendonWalker-v0", n_envs=2, vec_env_cls=cls)
+        obs = vec.reset()
+        obs, reward, _, _ = vec.step(np.zeros((2, 10)))
+        assert obs.shape == (2, 47)
+        vec.close()
