@@ -18,11 +18,21 @@ meets the COM's downward-forward momentum as compression: the collision, whose e
 spring stores and returns and the dashpot partly dissipates.  The total energy
 (kinetic + potential + elastic) is continuous across the transition.
 
-The torque law: ``tau`` is constant over each cycle and is solved for (secant iteration,
-all walks of a batch at once) so that the cycle's average forward acceleration
-``(vx_end - vx_start) / T`` equals the requested ``a_aver``.  A walk first settles on its
-periodic gait at the initial speed (``tau`` solved for ``a_aver = 0``), then walks one
-measured cycle at the requested acceleration.
+The torque law::
+
+    tau = tau_a (1 + sin(theta) / sin(alpha)) - c m g r sin(theta)
+
+The second term moves the centre of pressure with the COM across the support area (heel
+to toe, and across both feet in double support; ``c`` = ``cp_tracking``), as the paper
+motivates the contact torque.  ``tau_a`` is constant over each cycle and is solved for
+(secant iteration, all walks of a batch at once) so that the cycle's average forward
+acceleration ``(vx_end - vx_start) / T`` equals the requested ``a_aver``; its weight
+``1 + sin(theta) / sin(alpha)`` (0 at contact, 2 at lift-off) puts the push or the braking
+late in stance, where the trailing leg pushes off, so that braking does not stall the
+walker before mid-stance.  A walk first settles on its periodic gait at the initial speed
+(``tau_a`` solved for ``a_aver = 0``), then walks one measured cycle at the requested
+acceleration.  The step length follows the speed by Alexander's law (see
+:meth:`WalkerParams.touchdown_angle`).
 
 A walk that falls (the leg collapses or the COM stalls and falls back), lifts off (the
 leg would have to pull on the ground: running, not walking), or whose torque cannot be
@@ -214,11 +224,11 @@ class WalkResult:
     cycle_duration_s: float = float("nan")
     distance_m: float = float("nan")
     torque_nm: float = float("nan")
-    """The contact torque of the measured cycle [N m]."""
+    """``tau_a`` of the measured cycle [N m] (see the torque law in the module docstring)."""
     recovery: energetics.RecoveryBreakdown | None = None
     cavagna: energetics.CavagnaBreakdown | None = None
     cost_of_transport: float = float("nan")
-    """Positive torque work / (m g distance) [-] (eq. 5)."""
+    """Positive contact-torque work / (m g distance) [-] (eq. 5); the spring is passive."""
     cost_of_transport_absolute: float = float("nan")
     """Absolute torque work / (m g distance) [-]."""
     trajectory: CycleTrajectory | None = field(default=None, repr=False)
