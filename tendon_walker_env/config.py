@@ -263,13 +263,17 @@ class ControllerConfig:
             loop tolerates about 5 ms of total sensing delay; 250 Hz with a 4 ms latency
             makes the light distal joints chatter.
         inverse_dynamics: Whether to add the mj_inverse feedforward (block b); default True.
+        feedforward_substeps: Control ticks per inverse-dynamics update (the feedforward is
+            held in between); default 2, i.e. 250 Hz at 30 kg.  The feedforward varies
+            slowly and ``mj_inverse`` is the controller's costliest call.
         hip_kp: Swing-hip stiffness [m g L / rad]; default 1.5.
         knee_kp: Swing-knee stiffness [m g L / rad]; default 1.5.
         ankle_kp: Swing-ankle stiffness [m g L / rad]; default 1.5.
         joint_td: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
         trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default 2.5.
         trunk_td: Trunk-pitch damping time [sqrt(L/g)]; default 0.12.
-        stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 3.0 (it carries the body).
+        stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 1.5 (3.0 chatters through
+            the sensing delay and doubles the cost of transport).
         stance_ankle_kp: Stance-ankle stiffness [m g L / rad]; default 0.6 (a softer ankle
             lets the foot stay flat and the centre of pressure move).
         placement_cd: Foot-placement gain on the COM's distance ahead of the stance foot
@@ -278,24 +282,32 @@ class ControllerConfig:
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
             default 0.6 (SIMBICON's c_v, here on v - v*).
         swing_time_s_per_ts: Nominal swing duration [sqrt(L/g)]; default 1.5 (0.41 s at 30 kg).
+        speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
+            [rad]; default 1.0 (v_mean: the measured speed averaged over about a swing).
+        speed_push_gain: Extra stance-ankle push-off per unit of the same speed error [rad];
+            default 0 (larger values made the 1 m/s walks fall).
     """
 
     control_substeps: int = 1
     inverse_dynamics: bool = True
+    feedforward_substeps: int = 2
     hip_kp: float = 1.5
     knee_kp: float = 1.5
     ankle_kp: float = 1.5
     joint_td: float = 0.12
     trunk_kp: float = 2.5
     trunk_td: float = 0.12
-    stance_knee_kp: float = 3.0
+    stance_knee_kp: float = 1.5
     stance_ankle_kp: float = 0.6
     placement_cd: float = 0.0
     placement_cv: float = 0.6
     swing_time_s_per_ts: float = 1.5
+    speed_lean_gain: float = 1.0
+    speed_push_gain: float = 0.0
 
     def __post_init__(self) -> None:
         check_int_range("control_substeps", self.control_substeps, 1, 50)
+        check_int_range("feedforward_substeps", self.feedforward_substeps, 1, 50)
         if not isinstance(self.inverse_dynamics, bool):
             raise ValueError(
                 f"inverse_dynamics={self.inverse_dynamics!r} is not allowed; expected True or False"
@@ -310,4 +322,6 @@ class ControllerConfig:
         check_range("stance_ankle_kp", self.stance_ankle_kp, 0.0, 100.0)
         check_range("placement_cd", self.placement_cd, -5.0, 5.0)
         check_range("placement_cv", self.placement_cv, -5.0, 5.0)
+        check_range("speed_lean_gain", self.speed_lean_gain, -5.0, 5.0)
+        check_range("speed_push_gain", self.speed_push_gain, -5.0, 5.0)
         check_range("swing_time_s_per_ts", self.swing_time_s_per_ts, 0.2, 5.0)

@@ -61,6 +61,10 @@ from tendon_walker_env.sensors import MeasurementSystem
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 """Order of every per-joint array of the controller."""
 HIP, KNEE, ANKLE = 0, 1, 2
+MAX_LEAN_RAD = 0.25
+"""Largest trunk lean the speed regulator may ask for [rad]."""
+MAX_PUSH_OFF_RAD = 0.5
+"""Largest push-off the speed regulator may ask for [rad]."""
 TOUCHDOWN_MIN_TAU = 0.4
 """Fraction of the nominal swing time before a foot switch may end the step [-]."""
 
@@ -200,22 +204,16 @@ class NominalController:
                     self.negative_actuator[i], self.negative_gain[i] = a, abs(column[a])
             if self.positive_gain[i] == 0 or self.negative_gain[i] == 0:
                 raise ValueError(f"joint {LEG_JOINT_NAMES[i]} cannot be driven both ways")
-        self.signed_gain_pos = np.array(
-            [
-                np.sign(moment[a, d]) * g
-                for a, d, g in zip(
-                    self.positive_actuator, self.leg_dofs, self.positive_gain, strict=True
-                )
-            ]
-        )
-        self.signed_gain_neg = np.array(
-            [
-                np.sign(moment[a, d]) * g
-                for a, d, g in zip(
-                    self.negative_actuator, self.leg_dofs, self.negative_gain, strict=True
-                )
-            ]
-        )
+        # command = push @ max(tau, 0) + pull @ min(tau, 0): the matrices route each sign of
+        # each joint torque to the actuator that produces it, divided by its moment arm.
+        self._push = np.zeros((model.nu, n))
+        self._pull = np.zeros((model.nu, n))
+        for i, dof in enumerate(self.leg_dofs):
+            a, b = self.positive_actuator[i], self.negative_actuator[i]
+            self._push[a, i] = 1.0 / moment[a, dof]
+            self._pull[b, i] = 1.0 / moment[b, dof]
+        self._positive_part = np.zeros(n)
+        self._negative_part = np.zeros(n)
 
     def _set_gains(self) -> None:
         c = self.cfg
@@ -229,6 +227,10 @@ class NominalController:
         self.trunk_kp = c.trunk_kp * mgl
         self.trunk_kd = self.trunk_kp * c.trunk_td * self.time_scale_s
         self.placement_cd_per_m = c.placement_cd / self.leg_length_m
+        speed_unit = math.sqrt(self.gravity_mps2 * self.leg_length_m)
+        self.lean_per_mps = c.speed_lean_gain / speed_unit
+        self.push_per_mps = c.speed_push_gain / speed_unit
+        self._speed_alpha = self.control_period_s / (self.control_period_s + self.swing_time_s)
         self.placement_cv_per_mps = c.placement_cv / math.sqrt(
             self.gravity_mps2 * self.leg_length_m
         )
@@ -249,6 +251,7 @@ class NominalController:
         ):
             array[:] = 0.0
         self.time_s = 0.0
+        self._ticks_since_feedforward = self.cfg.feedforward_substeps
         self.stance_side = 1
         self.step_time_s = 0.5 * self.swing_time_s
         self.step_count = 0
@@ -262,6 +265,9 @@ class NominalController:
         self.trunk_pitch_rad = 0.0
         self.trunk_pitch_rate_radps = 0.0
         self.forward_speed_mps = 0.0
+        self.mean_speed_mps = self.gait_cfg.speed_mps
+        self.trunk_lean_ref_rad = self.gait_cfg.trunk_lean_rad
+        self.push_off_ref_rad = self.gait_cfg.push_off_rad
         self._swing_start_rad = 0.0
         self._swing_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
         self._stance_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
@@ -296,6 +302,8 @@ class NominalController:
         self.trunk_pitch_rad = float(s.q[2])
         self.trunk_pitch_rate_radps = float(s.qd[2])
         self.forward_speed_mps = float(s.qd[0])
+        # A step-long average: speed feedback acts on the gait, not on the sway within it.
+        self.mean_speed_mps += self._speed_alpha * (self.forward_speed_mps - self.mean_speed_mps)
 
     def _thigh_forward_rad(self, side: int) -> float:
         """World angle of a thigh ahead of vertical [rad], from measured angles."""
@@ -380,14 +388,19 @@ class NominalController:
         )
 
         # Stance hip: the angle that would put the trunk at its target pitch.
-        q_ref[st + HIP] = self._thigh_forward_rad(self.stance_side) + self.gait_cfg.trunk_lean_rad
+        speed_error = self.target_speed_mps - self.mean_speed_mps
+        lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error
+        self.trunk_lean_ref_rad = min(max(lean, -MAX_LEAN_RAD), MAX_LEAN_RAD)
+        push = self.gait_cfg.push_off_rad + self.push_per_mps * speed_error
+        self.push_off_ref_rad = min(max(push, 0.0), MAX_PUSH_OFF_RAD)
+        q_ref[st + HIP] = self._thigh_forward_rad(self.stance_side) + self.trunk_lean_ref_rad
         qd_ref[st + HIP] = self.qd_meas[st + HIP] - pitch_rate
         qdd_ref[st + HIP] = 0.0
         q_ref[st + KNEE], qd_ref[st + KNEE], qdd_ref[st + KNEE] = gait.stance_knee(
             tau, self._stance_knee_start_rad
         )
         shank, shank_rate = self._shank_rotation(self.stance_side)
-        push, push_rate, push_acc = gait.push_off(tau)
+        push, push_rate, push_acc = gait.push_off(tau, self.push_off_ref_rad)
         q_ref[st + ANKLE] = shank - push  # flat foot, then plantar-flex to push off
         qd_ref[st + ANKLE] = shank_rate - push_rate
         qdd_ref[st + ANKLE] = -push_acc
@@ -407,7 +420,7 @@ class NominalController:
             self.stance_ankle_kp * error[st + ANKLE] + self.stance_ankle_kd * rate_error[st + ANKLE]
         )
         trunk = (
-            self.trunk_kp * (self.gait_cfg.trunk_lean_rad - self.trunk_pitch_rad)
+            self.trunk_kp * (self.trunk_lean_ref_rad - self.trunk_pitch_rad)
             - self.trunk_kd * self.trunk_pitch_rate_radps
         )
         # The hips' torques are the only ones on the trunk (hip axes are -y, so a hip torque
@@ -451,12 +464,10 @@ class NominalController:
 
     def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
         """Map joint torques [N m] onto ``out`` (actuator units), clipped to ctrlrange."""
-        positive = tau >= 0.0
-        out[:] = 0.0
-        # Each joint's actuators are its own, so plain fancy assignment cannot collide.
-        out[np.where(positive, self.positive_actuator, self.negative_actuator)] = tau / np.where(
-            positive, self.signed_gain_pos, self.signed_gain_neg
-        )
+        np.maximum(tau, 0.0, out=self._positive_part)
+        np.minimum(tau, 0.0, out=self._negative_part)
+        np.dot(self._push, self._positive_part, out=out)
+        out += self._pull @ self._negative_part
         np.clip(out, self.ctrl_low, self.ctrl_high, out=out)
 
     @property
@@ -479,7 +490,11 @@ class NominalController:
         self.target_speed_mps, self.target_accel_mps2 = self.profile.target(self.time_s)
         self._references()
         self._feedback()
-        self._feedforward()
+        if self._ticks_since_feedforward >= self.cfg.feedforward_substeps - 1:
+            self._feedforward()
+            self._ticks_since_feedforward = 0
+        else:
+            self._ticks_since_feedforward += 1
         np.add(self.tau_feedforward_nm, self.tau_feedback_nm, out=self.tau_command_nm)
         np.clip(
             self.tau_command_nm,

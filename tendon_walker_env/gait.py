@@ -157,8 +157,8 @@ class NominalGait:
             touchdown_rad, self.gait.stance_knee_flexion_rad, tau / 0.3, 0.3 * self.swing_time_s
         )
 
-    def push_off(self, tau: float):
+    def push_off(self, tau: float, amplitude_rad: float):
         """Extra stance-ankle plantar-flexion [rad], rate, acceleration (late stance)."""
         span = 1.0 - PUSH_OFF_START_TAU
         local = (tau - PUSH_OFF_START_TAU) / span
-        return blend(0.0, self.gait.push_off_rad, local, span * self.swing_time_s)
+        return blend(0.0, amplitude_rad, local, span * self.swing_time_s)
