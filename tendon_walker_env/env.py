@@ -492,9 +492,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         power = self._power_w
         row = 0
         for _ in range(self.ticks_per_step):
-            command = ctrl.update(d)
-            np.add(command, residual, out=self._ctrl)
-            np.clip(self._ctrl, self._ctrl_low, self._ctrl_high, out=d.ctrl)
+            # clip(command + residual) with plain ufuncs: np.clip's dispatch costs more here.
+            np.add(ctrl.update(d), residual, out=self._ctrl)
+            np.maximum(self._ctrl, self._ctrl_low, out=self._ctrl)
+            np.minimum(self._ctrl, self._ctrl_high, out=d.ctrl)
             for _ in range(self.physics_substeps):
                 mujoco.mj_step(m, d)
                 np.multiply(d.actuator_force, d.actuator_velocity, out=power[row])
