@@ -656,6 +656,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
                 self.model,
                 self.data,
                 default_cam_config={
+                    "type": int(mujoco.mjtCamera.mjCAMERA_TRACKING),
                     "trackbodyid": int(self._trunk),
                     "distance": 3.0 * self.leg_length_m,
                     "lookat": np.array([0.0, 0.0, 0.6 * self.leg_length_m]),
@@ -665,6 +666,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
                 width=self.config.width,
                 height=self.config.height,
             )
+            # Gymnasium forces a free camera unless camera_id is None; keep the tracking one.
+            self._renderer.camera_id = None
         return self._renderer.render(self.render_mode)
 
     def close(self) -> None:
