@@ -91,3 +91,10 @@ def test_bad_flags_fail_cleanly_and_write_nothing(tmp_path, script, args, messag
     assert done.returncode == 2
     assert message in done.stderr
     assert not out.exists()
+
+
+def test_filmstrip_renders_the_walk_headless(tmp_path):
+    done = _run("filmstrip.py", "--out", str(tmp_path), "--seconds", "0.4", "--frames", "2")
+    assert done.returncode == 0, done.stderr
+    png = tmp_path / "filmstrip.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5_000
