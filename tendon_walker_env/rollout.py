@@ -309,3 +309,68 @@ def tendon_cycle_stats(result: WalkResult) -> TendonCycleStats:
         returned.append(float(-increments[increments < 0.0].sum()))
         stored.append(float(increments[increments > 0.0].sum()))
     return TendonCycleStats(np.array(peaks), np.array(returned), np.array(stored))
+
+
+@dataclass(frozen=True)
+class SpeedTracking:
+    """How well a walk followed its target-speed profile (COM speeds, SI units)."""
+
+    cycle_mid_s: np.ndarray
+    """Middle of each complete walking cycle [s]."""
+    cycle_speed_mps: np.ndarray
+    """Mean forward COM speed of each cycle (distance / duration) [m/s]."""
+    cycle_target_mps: np.ndarray
+    """Mean target speed over each cycle [m/s]."""
+    mean_speed_last_mps: float
+    """Mean forward COM speed over the last ``window_s`` of the walk [m/s]."""
+    target_last_mps: float
+    """Mean target speed over the same window [m/s]."""
+    rms_cycle_error_mps: float
+    """RMS over cycles of cycle speed minus cycle target [m/s]."""
+    ramp_accel_mps2: float
+    """Average acceleration achieved between the cycles where the per-cycle speed crosses
+    10 % and 90 % of the ramp's speed change [m/s^2]; NaN without a ramp or a crossing."""
+    lag_s: float
+    """Time by which the per-cycle speed crosses the ramp's mid speed after the target does
+    [s]; NaN without a ramp or a crossing."""
+
+
+def _first_crossing_s(times: np.ndarray, values: np.ndarray, level: float, rising: bool):
+    """First time [s] a piecewise-linear series crosses ``level`` (NaN if never)."""
+    above = values >= level if rising else values <= level
+    hits = np.flatnonzero(above)
+    if hits.size == 0:
+        return math.nan
+    k = int(hits[0])
+    if k == 0:
+        return float(times[0])
+    v0, v1 = values[k - 1], values[k]
+    frac = (level - v0) / (v1 - v0) if v1 != v0 else 0.0
+    return float(times[k - 1] + frac * (times[k] - times[k - 1]))
+
+
+def speed_tracking(result: WalkResult, window_s: float = 10.0) -> SpeedTracking:
+    """Per-cycle speeds of ``result`` against its target profile, and ramp lag/acceleration."""
+    s = result.series
+    t, x, target = s["time_s"], s["com_x_m"], s["target_speed_mps"]
+    mids, speeds, targets = [], [], []
+    for start, end in zip(result.cycle_ticks[:-1], result.cycle_ticks[1:], strict=True):
+        mids.append(0.5 * (t[start] + t[end]))
+        speeds.append((x[end] - x[start]) / (t[end] - t[start]))
+        targets.append(float(np.mean(target[start : end + 1])))
+    mids, speeds, targets = np.array(mids), np.array(speeds), np.array(targets)
+    k = int(np.searchsorted(t, t[-1] - window_s))
+    k = min(k, t.size - 2)
+    mean_last = float((x[-1] - x[k]) / (t[-1] - t[k]))
+    target_last = float(np.mean(target[k:]))
+    rms = float(np.sqrt(np.mean((speeds - targets) ** 2))) if speeds.size else math.nan
+    accel, lag = math.nan, math.nan
+    v0, v1 = float(target[0]), float(target[-1])
+    if result.gait.accel_mps2 != 0.0 and v1 != v0 and speeds.size >= 2:
+        rising = v1 > v0
+        levels = [v0 + f * (v1 - v0) for f in (0.1, 0.5, 0.9)]
+        t10, t50, t90 = (_first_crossing_s(mids, speeds, lv, rising) for lv in levels)
+        if math.isfinite(t10) and math.isfinite(t90) and t90 > t10:
+            accel = 0.8 * (v1 - v0) / (t90 - t10)
+        lag = t50 - _first_crossing_s(t, target, levels[1], rising)
+    return SpeedTracking(mids, speeds, targets, mean_last, target_last, rms, accel, lag)

@@ -107,3 +107,22 @@ def test_twenty_seconds_without_a_fall(mass, gait):
     result = run_nominal_walk(WalkerConfig(mass_kg=mass), gait, seconds=20.0, seed=3)
     assert not result.fell
     assert result.distance_m > 2.0
+
+
+def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
+    from tendon_walker_env.rollout import speed_tracking
+
+    result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(), seconds=4.0, seed=1)
+    track = speed_tracking(result, window_s=2.0)
+    cycles = len(result.cycle_ticks) - 1
+    assert track.cycle_speed_mps.shape == (cycles,) and cycles >= 2
+    # The cycles' mean speeds, weighted by duration, give the distance walked over them.
+    t, x = result.series["time_s"], result.series["com_x_m"]
+    first, last = result.cycle_ticks[0], result.cycle_ticks[-1]
+    ticks = np.array(result.cycle_ticks)
+    durations = np.diff(t[ticks])
+    assert np.sum(track.cycle_speed_mps * durations) == pytest.approx(x[last] - x[first])
+    np.testing.assert_allclose(track.cycle_target_mps, GaitConfig().speed_mps)
+    assert 0.0 < track.mean_speed_last_mps < 2.0
+    assert track.target_last_mps == pytest.approx(0.8)
+    assert np.isnan(track.ramp_accel_mps2) and np.isnan(track.lag_s)  # steady profile
