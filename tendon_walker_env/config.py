@@ -144,7 +144,9 @@ class GaitConfig:
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
         stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.15 (keeps the stance
             leg away from its singular straight pose).
-        push_off_rad: Stance-ankle plantar-flexion at the end of stance [rad]; default 0.1.
+        push_off_rad: Stance-ankle plantar-flexion at the end of stance [rad]; default 0 (a
+            plantar-flexed ankle moves the centre of pressure to the toe, which brakes: the
+            controller's centre-of-pressure shift is what propels the walker).
         trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.05.
     """
 
@@ -155,7 +157,7 @@ class GaitConfig:
     steady_cycles: int = 2
     swing_knee_flexion_rad: float = 0.9
     stance_knee_flexion_rad: float = 0.15
-    push_off_rad: float = 0.1
+    push_off_rad: float = 0.0
     trunk_lean_rad: float = 0.05
 
     def __post_init__(self) -> None:
@@ -280,12 +282,31 @@ class ControllerConfig:
             [rad per L]; default 0 (SIMBICON's c_d; applied continuously during swing a
             positive c_d lengthens a late step further, which stalls the walk).
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
-            default 0.6 (SIMBICON's c_v, here on v - v*).
+            default 0.3 (SIMBICON's c_v, here on v - v*; 0 loses balance, 0.6 shortens the
+            steps of a slow walker so much that its speed cannot recover).
         swing_time_s_per_ts: Nominal swing duration [sqrt(L/g)]; default 1.5 (0.41 s at 30 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
-            [rad]; default 1.0 (v_mean: the measured speed averaged over about a swing).
+            [rad]; default 1.5 (v_mean: the measured speed averaged over about a swing).
         speed_push_gain: Extra stance-ankle push-off per unit of the same speed error [rad];
             default 0 (larger values made the 1 m/s walks fall).
+        cop_speed_gain: Horizontal acceleration asked of the stance foot's centre of
+            pressure per unit of speed error, a = a* + c (v* - v_mean) / sqrt(L/g)
+            [1 / sqrt(L/g)]; default 3.0.  The feedforward shifts the centre of pressure by
+            -a h / g from under the ankle (h: COM height over the sole), within the foot.
+        cop_margin_per_l: How far the shifted centre of pressure stays inside the heel and
+            toe contacts [L]; default 0.01.
+        speed_ki: Once-per-step integral gain of the outer speed loop [-]: at each touchdown
+            the extra acceleration demand grows by ``speed_ki (v* - v_step) / sqrt(L/g)``
+            (v_step: the boom's x travel over the step / its duration); default 0.3.
+        speed_integral_max_g: Bound of that integral [g]; default 0.05 (about what the heel
+            side of the foot can give).
+        step_speed_ki: Once-per-step integral gain on the speed the step length is planned
+            for [-]: at each touchdown it grows by ``step_speed_ki (v* - v_step)``; default
+            0.3.  At the gait's near-constant cadence the speed follows the step length.  The
+            integral only lengthens steps (it stays in [0, step_speed_max_fraction v*]):
+            shorter steps do not slow this walker down, the centre of pressure does.
+        step_speed_max_fraction: Upper bound of that integral as a fraction of v* [-];
+            default 0.15 (0.3 makes too long steps that fall when the target drops).
     """
 
     control_substeps: int = 1
@@ -300,10 +321,16 @@ class ControllerConfig:
     stance_knee_kp: float = 1.5
     stance_ankle_kp: float = 0.6
     placement_cd: float = 0.0
-    placement_cv: float = 0.6
+    placement_cv: float = 0.3
     swing_time_s_per_ts: float = 1.5
-    speed_lean_gain: float = 1.0
+    speed_lean_gain: float = 1.5
     speed_push_gain: float = 0.0
+    cop_speed_gain: float = 3.0
+    cop_margin_per_l: float = 0.01
+    speed_ki: float = 0.3
+    speed_integral_max_g: float = 0.05
+    step_speed_ki: float = 0.3
+    step_speed_max_fraction: float = 0.15
 
     def __post_init__(self) -> None:
         check_int_range("control_substeps", self.control_substeps, 1, 50)
@@ -325,3 +352,9 @@ class ControllerConfig:
         check_range("speed_lean_gain", self.speed_lean_gain, -5.0, 5.0)
         check_range("speed_push_gain", self.speed_push_gain, -5.0, 5.0)
         check_range("swing_time_s_per_ts", self.swing_time_s_per_ts, 0.2, 5.0)
+        check_range("cop_speed_gain", self.cop_speed_gain, 0.0, 20.0)
+        check_range("cop_margin_per_l", self.cop_margin_per_l, 0.0, 0.1)
+        check_range("speed_ki", self.speed_ki, 0.0, 20.0)
+        check_range("speed_integral_max_g", self.speed_integral_max_g, 0.0, 1.0)
+        check_range("step_speed_ki", self.step_speed_ki, 0.0, 5.0)
+        check_range("step_speed_max_fraction", self.step_speed_max_fraction, 0.0, 1.0)

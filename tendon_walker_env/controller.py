@@ -7,25 +7,37 @@ steps; the command is held in between) and returns the actuator command:
    gyro, foot switches.
 2. **Phase**: a step begins when the swing foot's switch closes, after it has opened, with
    the swing foot ahead of the stance foot and at least 40 % of the nominal swing time
-   gone (heel strike switches stance; toe scuffs do not); two steps make one cycle.
+   gone (heel strike switches stance; toe scuffs do not); two steps make one cycle.  A
+   swing that is over (``SWING_RESTART_TAU``) with its foot still behind the stance foot
+   or on the ground starts again from the measured pose, so the walk cannot stall in
+   double support with the swing foot dragging behind.
 3. **References** (block a, ``gait.NominalGait``): swing thigh (world angle), swing knee,
    swing foot pitch (world), stance knee, stance-ankle push-off.  The swing thigh's final
-   angle is the nominal angle for the target speed plus SIMBICON foot placement
-   ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance ankle; v: measured
-   forward speed), which is how the walker balances and changes speed.
-4. **Feedforward** (block b): ``mj_inverse`` on the controller's internal model (the same
+   angle is the nominal angle for the planned step speed ``v* + dv_step`` plus SIMBICON
+   foot placement ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance
+   ankle; v: measured forward speed), which is how the walker balances.
+4. **Speed**: the target acceleration plus a proportional term on the speed error (v_mean:
+   the boom's x rate averaged over about a swing) plus a once-per-step integral of the
+   step-speed error (the boom's x travel over the step) is the acceleration demanded of
+   the stance foot's centre of pressure (below); the trunk leans with the same error; and
+   a second once-per-step integral ``dv_step`` (only >= 0) lengthens the planned steps
+   when the walker is too slow (at the gait's near-constant cadence speed follows step
+   length).
+5. **Feedforward** (block b): ``mj_inverse`` on the controller's internal model (the same
    robot with its constraints, contacts and joint limits, disabled) at the measured state,
-   with the reference joint accelerations and the target forward acceleration of the
+   with the reference joint accelerations and the demanded forward acceleration of the
    trunk.  The floating base is unactuated: its vertical generalised force is put on the
-   stance foot at the sole point under the ankle, as a ground force pointing at the centre
-   of mass (an inverted pendulum; its horizontal part limited by friction), and
+   stance foot at the centre of pressure, as a ground force pointing at the centre of
+   mass (an inverted pendulum; its horizontal part limited by friction), and
    ``-J_joints^T f`` is added to the joint torques, so the stance leg gets the torques that
-   let the ground carry the body.  What this leaves of the base's horizontal and pitch
-   equations is handled by feedback: foot placement and the trunk regulator.
-5. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
+   let the ground carry the body.  The centre of pressure sits under the ankle, shifted
+   along the sole by ``-a h / g`` (a: the demanded acceleration, h: COM height) within the
+   heel-toe support, which is the walker's direct horizontal-force actuator (the paper's
+   contact torque of eq. 7).  The base's pitch residual is left to the trunk regulator.
+6. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
    m g L (so they scale with the walker).  The stance hip does not track a joint angle: it
    holds the trunk pitch, ``tau_stance_hip = tau_trunk - tau_swing_hip`` (SIMBICON).
-6. **Actuators**: joint torques are clipped to the torque limits and mapped onto the
+7. **Actuators**: joint torques are clipped to the torque limits and mapped onto the
    actuators: hip motors directly; in proximal actuation each knee and ankle torque goes to
    the one cable of its antagonistic pair that pulls the right way (tension = |tau| / r,
    the other cable 0); in direct actuation to the joint motor.
@@ -40,7 +52,10 @@ estimate), ``q_ref``, ``qd_ref``, ``qdd_ref`` [rad, rad/s, rad/s^2], ``tracking_
 (``q_ref - q_meas``), ``tau_feedforward_nm``, ``tau_feedback_nm``, ``tau_command_nm`` (after
 limits), ``command_feedforward`` (property: the feedforward alone mapped to actuators),
 ``phase`` in [0, 1) of the cycle, ``stance_side``, ``target_speed_mps``,
-``target_accel_mps2``, ``step_count``, ``cycle_count``, ``step_completed`` and
+``target_accel_mps2``, ``accel_demand_mps2`` (asked of the centre of pressure),
+``cop_offset_m`` (its shift ahead of the ankle along the sole), ``speed_integral_mps2``,
+``step_speed_mps`` (boom x travel / duration of the last step), ``step_speed_offset_mps``,
+``swing_restarts``, ``step_count``, ``cycle_count``, ``step_completed`` and
 ``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle).
 """
 
@@ -67,6 +82,9 @@ MAX_PUSH_OFF_RAD = 0.5
 """Largest push-off the speed regulator may ask for [rad]."""
 TOUCHDOWN_MIN_TAU = 0.4
 """Fraction of the nominal swing time before a foot switch may end the step [-]."""
+SWING_RESTART_TAU = 1.0
+"""Fraction of the nominal swing time after which a swing that has not landed ahead of the
+stance foot starts again from the measured pose (lift, swing forward) [-]."""
 
 
 def _index(indices: np.ndarray) -> slice | np.ndarray:
@@ -156,6 +174,9 @@ class NominalController:
         geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "heel_left")
         sole_z = float(model.geom_pos[geom][2]) - float(model.geom_size[geom][0])
         self.sole_depth_m = sole_z  # the sole point under the ankle, in the foot frame
+        heel_m, toe_m = walker_model.foot_contact_offsets_m(self.walker_cfg)
+        margin_m = self.cfg.cop_margin_per_l * self.leg_length_m
+        self.cop_range_m = (heel_m + margin_m, toe_m - margin_m)
         self.measured_qpos = _index(np.concatenate([self.root_qpos, self.leg_qpos]))
         self.measured_dofs = _index(np.concatenate([self.root_dofs, self.leg_dofs]))
         self.root_dofs_index = _index(self.root_dofs)
@@ -231,6 +252,9 @@ class NominalController:
         self.lean_per_mps = c.speed_lean_gain / speed_unit
         self.push_per_mps = c.speed_push_gain / speed_unit
         self._speed_alpha = self.control_period_s / (self.control_period_s + self.swing_time_s)
+        self.cop_gain_per_s = c.cop_speed_gain / self.time_scale_s
+        self.speed_ki_per_s = c.speed_ki / self.time_scale_s
+        self.speed_integral_max_mps2 = c.speed_integral_max_g * self.gravity_mps2
         self.placement_cv_per_mps = c.placement_cv / math.sqrt(
             self.gravity_mps2 * self.leg_length_m
         )
@@ -254,6 +278,8 @@ class NominalController:
         self._ticks_since_feedforward = self.cfg.feedforward_substeps
         self.stance_side = 1
         self.step_time_s = 0.5 * self.swing_time_s
+        self.swing_clock_s = self.step_time_s
+        self.swing_restarts = 0
         self.step_count = 0
         self.cycle_count = 0
         self.step_completed = False
@@ -262,6 +288,12 @@ class NominalController:
         self.phase = 0.0
         self.target_speed_mps = self.gait_cfg.speed_mps
         self.target_accel_mps2 = 0.0
+        self.accel_demand_mps2 = 0.0
+        self.speed_integral_mps2 = 0.0
+        self.step_speed_offset_mps = 0.0
+        self.step_speed_mps = self.gait_cfg.speed_mps
+        self._step_start_x_m = 0.0
+        self.cop_offset_m = 0.0
         self.trunk_pitch_rad = 0.0
         self.trunk_pitch_rate_radps = 0.0
         self.forward_speed_mps = 0.0
@@ -292,6 +324,8 @@ class NominalController:
         self._swing_start_rad = 2.0 * start - end
         self._swing_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
         self._stance_knee_start_rad = self.q_meas[3 * self.stance_side + KNEE]
+        # The walk starts mid-step: where the boom would have been at the step's start.
+        self._step_start_x_m = float(self.sensors.q[0]) - self.step_time_s * self.gait_cfg.speed_mps
         self.command[:] = 0.0
 
     # ----------------------------------------------------------------- per tick
@@ -335,16 +369,18 @@ class NominalController:
     def _advance_phase(self) -> None:
         self.time_s += self.control_period_s
         self.step_time_s += self.control_period_s
+        self.swing_clock_s += self.control_period_s
         self.step_completed = False
         self.cycle_completed = False
         swing = 1 - self.stance_side
         contact = self.sensors.contact
         touching = bool(contact[2 * swing] or contact[2 * swing + 1])
         self._swing_lifted = self._swing_lifted or not touching
+        ahead = self._swing_foot_ahead_m() > 0.0
         if (
             touching
             and self._swing_lifted
-            and self._swing_foot_ahead_m() > 0.0
+            and ahead
             and self.step_time_s >= TOUCHDOWN_MIN_TAU * self.swing_time_s
         ):
             self._swing_lifted = False
@@ -352,7 +388,9 @@ class NominalController:
             self._swing_knee_start_rad = float(self.q_meas[3 * self.stance_side + KNEE])
             self._stance_knee_start_rad = float(self.q_meas[3 * swing + KNEE])
             self.stance_side = swing
+            self._integrate_step_speed()
             self.step_time_s = 0.0
+            self.swing_clock_s = 0.0
             self.step_count += 1
             self.step_completed = True
             if self.step_count % 2 == 0:
@@ -360,27 +398,53 @@ class NominalController:
                 self.cycle_completed = True
                 if self.cycle_count >= self.gait_cfg.steady_cycles:
                     self.profile.start_ramp(self.time_s)
+        elif self.swing_clock_s >= SWING_RESTART_TAU * self.swing_time_s and (
+            touching or not ahead
+        ):
+            # A swing foot left behind (or dragging) when the swing is over would stall the
+            # walk in double support: lift it and swing it forward again.
+            self._swing_lifted = False
+            self._swing_start_rad = self._thigh_forward_rad(swing)
+            self._swing_knee_start_rad = float(self.q_meas[3 * swing + KNEE])
+            self.swing_clock_s = 0.0
+            self.swing_restarts += 1
         half = min(self.step_time_s / self.swing_time_s, 0.999)
         self.phase = 0.5 * ((self.step_count % 2) + half)
+
+    def _integrate_step_speed(self) -> None:
+        """Outer speed loop, once per step: integrate the step's mean-speed error."""
+        x_m = float(self.sensors.q[0])
+        self.step_speed_mps = (x_m - self._step_start_x_m) / max(self.step_time_s, 1e-9)
+        self._step_start_x_m = x_m
+        grown = self.speed_integral_mps2 + self.speed_ki_per_s * (
+            self.target_speed_mps - self.step_speed_mps
+        )
+        bound = self.speed_integral_max_mps2
+        self.speed_integral_mps2 = min(max(grown, -bound), bound)
+        error = self.target_speed_mps - self.step_speed_mps
+        grown = self.step_speed_offset_mps + self.cfg.step_speed_ki * error
+        bound = self.cfg.step_speed_max_fraction * self.target_speed_mps
+        self.step_speed_offset_mps = min(max(grown, 0.0), bound)
 
     def _references(self) -> None:
         gait = self.gait
         tau = self.step_time_s / self.swing_time_s
+        swing_tau = self.swing_clock_s / self.swing_time_s
         st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
         pitch, pitch_rate = self.trunk_pitch_rad, self.trunk_pitch_rate_radps
         q_ref, qd_ref, qdd_ref = self.q_ref, self.qd_ref, self.qdd_ref
 
         placement = (
-            gait.touchdown_thigh_angle_rad(self.target_speed_mps)
+            gait.touchdown_thigh_angle_rad(self.target_speed_mps + self.step_speed_offset_mps)
             + self.placement_cd_per_m * self._hip_ahead_of_stance_ankle_m()
             + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
         )
-        thigh, thigh_rate, thigh_acc = gait.swing_thigh(tau, self._swing_start_rad, placement)
+        thigh, thigh_rate, thigh_acc = gait.swing_thigh(swing_tau, self._swing_start_rad, placement)
         q_ref[sw + HIP] = thigh + pitch
         qd_ref[sw + HIP] = thigh_rate + pitch_rate
         qdd_ref[sw + HIP] = thigh_acc
         q_ref[sw + KNEE], qd_ref[sw + KNEE], qdd_ref[sw + KNEE] = gait.swing_knee(
-            tau, self._swing_knee_start_rad
+            swing_tau, self._swing_knee_start_rad
         )
         shank, shank_rate = self._shank_rotation(1 - self.stance_side)
         q_ref[sw + ANKLE], qd_ref[sw + ANKLE], qdd_ref[sw + ANKLE] = gait.swing_ankle(
@@ -391,6 +455,9 @@ class NominalController:
         speed_error = self.target_speed_mps - self.mean_speed_mps
         lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error
         self.trunk_lean_ref_rad = min(max(lean, -MAX_LEAN_RAD), MAX_LEAN_RAD)
+        self.accel_demand_mps2 = (
+            self.target_accel_mps2 + self.cop_gain_per_s * speed_error + self.speed_integral_mps2
+        )
         push = self.gait_cfg.push_off_rad + self.push_per_mps * speed_error
         self.push_off_ref_rad = min(max(push, 0.0), MAX_PUSH_OFF_RAD)
         q_ref[st + HIP] = self._thigh_forward_rad(self.stance_side) + self.trunk_lean_ref_rad
@@ -438,20 +505,25 @@ class NominalController:
         d.qvel[self.measured_dofs] = s.qd
         qacc = d.qacc
         qacc[self.root_dofs_index] = 0.0
-        qacc[self.root_x_dof] = self.target_accel_mps2
+        qacc[self.root_x_dof] = self.accel_demand_mps2
         qacc[self.leg_dofs_index] = self.qdd_ref
         mujoco.mj_inverse(m, d)
-        # Unactuated base: the stance foot carries it.  Its sole point (under the ankle)
-        # takes the vertical force the base needs, directed at the centre of mass as in an
-        # inverted pendulum (no moment about the COM); the base's remaining horizontal and
-        # pitch residuals are left to foot placement and the trunk regulator.
+        # Unactuated base: the stance foot carries it.  The vertical force the base needs
+        # acts at the centre of pressure, directed at the centre of mass (no moment about
+        # it, as in an inverted pendulum; its horizontal part limited by friction).  The
+        # centre of pressure sits under the ankle, shifted within the foot so that the
+        # line of force gives the demanded extra horizontal acceleration (a = g d / h);
+        # the base's pitch residual is left to the trunk regulator.
         frc = d.qfrc_inverse
         body = self.foot_body[self.stance_side]
         pos, rot, point = d.xpos[body], d.xmat[body], self._point
-        point[0] = pos[0] + self.sole_depth_m * rot[2]
-        point[1] = pos[1] + self.sole_depth_m * rot[5]
-        point[2] = pos[2] + self.sole_depth_m * rot[8]
         com = d.subtree_com[self.trunk_body]
+        height_m = max(com[2] - pos[2] - self.sole_depth_m * rot[8], 1e-6)
+        shift = -self.accel_demand_mps2 * height_m / self.gravity_mps2
+        self.cop_offset_m = min(max(shift, self.cop_range_m[0]), self.cop_range_m[1])
+        point[0] = pos[0] + self.sole_depth_m * rot[2] + self.cop_offset_m * rot[0]
+        point[1] = pos[1] + self.sole_depth_m * rot[5] + self.cop_offset_m * rot[3]
+        point[2] = pos[2] + self.sole_depth_m * rot[8] + self.cop_offset_m * rot[6]
         vertical_n = frc[self.root_z_dof]
         lean = (com[0] - point[0]) / max(com[2] - point[2], 1e-6)
         friction = self.walker_cfg.friction  # the ground cannot push harder sideways

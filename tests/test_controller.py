@@ -128,3 +128,46 @@ def test_speeds_beyond_a_walk_are_rejected_for_the_small_walker():
     cfg = WalkerConfig(mass_kg=0.5)
     with pytest.raises(ValueError, match="speed_max_mps"):
         NominalController(build_model(cfg), cfg, GaitConfig())
+
+
+@pytest.mark.parametrize("demand_mps2", [-0.5, 0.3, 50.0, -50.0])
+def test_centre_of_pressure_shifts_against_the_demanded_acceleration(demand_mps2):
+    _, data, ctrl = _walker(ideal=True)
+    ctrl.update(data)
+    ctrl.accel_demand_mps2 = demand_mps2
+    ctrl._feedforward()
+    heel, toe = ctrl.cop_range_m
+    assert heel < 0.0 < toe
+    assert heel <= ctrl.cop_offset_m <= toe
+    com = ctrl.id_data.subtree_com[ctrl.trunk_body]
+    height = com[2] - ctrl._point[2]
+    wanted = -demand_mps2 * height / ctrl.gravity_mps2
+    assert ctrl.cop_offset_m == pytest.approx(min(max(wanted, heel), toe), rel=0.05)
+
+
+def test_centre_of_pressure_changes_the_stance_ankle_feedforward():
+    _, data, ctrl = _walker(ideal=True)
+    ctrl.update(data)
+    ankle = 3 * ctrl.stance_side + 2
+    torques = []
+    for demand in (-1.0, 1.0):
+        ctrl.accel_demand_mps2 = demand
+        ctrl._feedforward()
+        torques.append(ctrl.tau_feedforward_nm[ankle])
+    # Pushing forward puts the pressure on the heel: the ankle dorsiflexes against the load.
+    assert torques[1] > torques[0]
+
+
+def test_a_swing_left_behind_on_the_ground_starts_again():
+    _, data, ctrl = _walker(ideal=True)
+    ctrl.update(data)
+    swing = 1 - ctrl.stance_side
+    ctrl.q_meas[3 * swing] = ctrl.trunk_pitch_rad - 0.5  # thigh far behind the stance leg
+    ctrl.sensors.contact[2 * swing] = True  # its heel on the floor
+    assert ctrl._swing_foot_ahead_m() < 0.0
+    ctrl.swing_clock_s = 1.2 * ctrl.swing_time_s
+    steps = ctrl.step_count
+    ctrl._advance_phase()
+    assert ctrl.swing_restarts == 1
+    assert ctrl.swing_clock_s == 0.0
+    assert ctrl.step_count == steps  # a restart is not a step

@@ -126,3 +126,26 @@ def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
     assert 0.0 < track.mean_speed_last_mps < 2.0
     assert track.target_last_mps == pytest.approx(0.8)
     assert np.isnan(track.ramp_accel_mps2) and np.isnan(track.lag_s)  # steady profile
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("speed_mps", [0.6, 1.0])
+def test_thirty_kilogram_walker_tracks_a_steady_target(speed_mps):
+    from tendon_walker_env.rollout import speed_tracking
+
+    gait = GaitConfig(speed_mps=speed_mps)
+    result = run_nominal_walk(WalkerConfig(mass_kg=30.0), gait, seconds=20.0, seed=1)
+    assert not result.fell
+    track = speed_tracking(result)
+    assert track.mean_speed_last_mps == pytest.approx(speed_mps, rel=0.1)
+
+
+@pytest.mark.slow
+def test_the_stall_seed_keeps_walking():
+    # Before swing restarts and the centre-of-pressure speed control, this walk stalled
+    # in double support with its swing foot dragging behind: 0.095 m/s over the last 10 s.
+    from tendon_walker_env.rollout import speed_tracking
+
+    result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(speed_mps=0.6), seed=2)
+    assert not result.fell
+    assert speed_tracking(result).mean_speed_last_mps == pytest.approx(0.6, rel=0.15)
