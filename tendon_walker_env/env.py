@@ -29,10 +29,16 @@ RENDER_MODES = ("human", "rgb_array", "depth_array")
 _BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
+"""Default policy period in physics steps: 20 ms at 30 kg, scaled with sqrt(L/g) by the timestep."""
 MAX_RATE_RADPS = 100.0
 """Bound of the angular-rate observations [rad/s]; a walking joint stays far below it."""
 MAX_SPEED_FROUDE_UNITS = 5.0
 """Bound of the forward-speed observation [sqrt(g L)]: ten times the walk-run transition."""
+
+
+def _rms(values: np.ndarray) -> float:
+    return math.sqrt(float(np.dot(values, values)) / values.size)
 
 
 def _check_bool(name: str, value: object) -> None:
@@ -330,7 +336,11 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         timestep = float(self.model.opt.timestep)
         substeps = self.controller_config.control_substeps
         tick_s = substeps * timestep
-        period = 10 * timestep if self.config.control_period is None else self.config.control_period
+        period = (
+            DEFAULT_PHYSICS_STEPS_PER_ENV_STEP * timestep
+            if self.config.control_period is None
+            else self.config.control_period
+        )
         ticks = round(period / tick_s)
         if ticks < 1 or abs(ticks * tick_s - period) > 1e-9 + 1e-6 * period:
             raise ValueError(
@@ -572,7 +582,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self, speed_mps: float, positive_j: float, cycle_done: bool, healthy: bool
     ) -> dict[str, float]:
         c, ctrl = self.config, self.controller
-        tracking_rms = float(np.sqrt(np.mean(ctrl.tracking_error_rad**2)))
+        tracking_rms = _rms(ctrl.tracking_error_rad)
         target = float(ctrl.target_speed_mps)
         speed_error = (speed_mps - target) / (c.speed_scale * self._speed_unit_mps)
         cot_step = positive_j / (self.mass_kg * self.gravity_mps2 * max(target, 1e-6) * self.dt)
@@ -628,7 +638,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             recovery_ratio=self._recovery,
             recovery_ratio_cavagna=self._recovery_cavagna,
             cost_of_transport=cot,
-            tracking_rms=float(np.sqrt(np.mean(ctrl.tracking_error_rad**2))),
+            tracking_rms=_rms(ctrl.tracking_error_rad),
             x_position=float(d.qpos[self._root_x]),
             x_velocity=float(d.qvel[self._root_x]) if not diverged else None,
             target_velocity=float(ctrl.target_speed_mps),
