@@ -1,5 +1,8 @@
 """Blocks (b) and (c): inverse dynamics, actuator mapping, phase events, determinism."""
 
+import importlib.util
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -7,6 +10,12 @@ import pytest
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController, initial_state
 from tendon_walker_env.model import build_model
+
+_spec = importlib.util.spec_from_file_location(
+    "make_controller_reference", Path(__file__).parent / "data" / "make_controller_reference.py"
+)
+make_controller_reference = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(make_controller_reference)
 
 
 def _walker(actuation="proximal", ideal=False, seed=0):
@@ -171,3 +180,47 @@ def test_a_swing_left_behind_on_the_ground_starts_again():
     assert ctrl.swing_restarts == 1
     assert ctrl.swing_clock_s == 0.0
     assert ctrl.step_count == steps  # a restart is not a step
+
+
+REFERENCE = Path(__file__).parent / "data" / "controller_reference.npz"
+
+
+def _replay(case_index: int) -> tuple[float, int]:
+    """Feed the recorded states of one reference walk open-loop into a fresh controller.
+
+    Returns the largest relative command difference and the number of ticks replayed.
+    """
+    key = f"c{case_index}_"
+    with np.load(REFERENCE) as archive:
+        ref = {name: archive[name] for name in archive.files if name.startswith(key)}
+    case = tuple(float(v) for v in ref[key + "case"])
+    model, data, ctrl, rng = make_controller_reference.setup(case)
+    np.testing.assert_array_equal(data.qpos, ref[key + "start_qpos"])
+    np.testing.assert_array_equal(data.qvel, ref[key + "start_qvel"])
+    ctrl.reset(data, rng)
+    command = ref[key + "command"]
+    # Relative to the command, with a floor of 1e-6 of the actuator's range near zero.
+    floor = 1e-6 * np.max(np.abs(model.actuator_ctrlrange), axis=1)
+    worst = 0.0
+    for tick in range(command.shape[0]):
+        for name in ("qpos", "qvel", "act", "qacc_warmstart"):
+            getattr(data, name)[:] = ref[key + name][tick]
+        data.time = ref[key + "time"][tick]
+        data.ctrl[:] = command[tick - 1] if tick else 0.0
+        mujoco.mj_forward(model, data)
+        out = ctrl.update(data)
+        error = np.max(np.abs(out - command[tick]) / np.maximum(np.abs(command[tick]), floor))
+        worst = max(worst, float(error))
+        assert error <= 1e-9, f"tick {tick}: command {out} != recorded {command[tick]}"
+        assert ctrl.stance_side == ref[key + "stance_side"][tick]
+        assert ctrl.step_count == ref[key + "step_count"][tick]
+    return worst, command.shape[0]
+
+
+@pytest.mark.parametrize("case_index", range(len(make_controller_reference.CASES)))
+def test_commands_replay_the_recorded_reference(case_index):
+    # Recorded by tests/data/make_controller_reference.py; a refactor of the controller or
+    # its measurement system must give the same commands on the same states (open loop).
+    worst, ticks = _replay(case_index)
+    assert ticks > 1000
+    assert worst <= 1e-9
