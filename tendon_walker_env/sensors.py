@@ -99,10 +99,15 @@ class MeasurementSystem:
         self.filter_alpha = self.control_period_s / (self.control_period_s + tau_filter_s)
         depth = self.latency_ticks + 1
         self._pos_history = np.zeros((depth, n))
-        self._gyro_history = np.zeros(depth)
+        self._gyro_history = [0.0] * depth
         self._contact_history = np.zeros((depth, len(CONTACT_SWITCHES)), dtype=bool)
+        # Row views of the ring buffers and scratch space, so that a tick allocates nothing.
+        self._pos_rows = list(self._pos_history)
+        self._contact_rows = list(self._contact_history)
+        self._noise = np.zeros(n + 1)  # one tick's draws: the encoders', then the gyro's
+        self._encoder_noise = self._noise[:n]
+        self._rate = np.zeros(n)
         self._head = 0
-        self._previous_q = np.zeros(n)
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
         self.contact = np.zeros(len(CONTACT_SWITCHES), dtype=bool)
@@ -111,45 +116,65 @@ class MeasurementSystem:
     def reset(self, data: mujoco.MjData, rng: np.random.Generator) -> None:
         """Start a new walk from ``data`` (after ``mj_forward``); noise drawn from ``rng``."""
         self._rng = rng
-        reading, gyro, contact = self._read(data)
-        self._pos_history[:] = reading
-        self._gyro_history[:] = gyro
-        self._contact_history[:] = contact
         self._head = 0
-        self.q[:] = reading
-        self._previous_q[:] = reading
-        self.qd[:] = data.qvel[self.dof_adr]
-        self.contact[:] = contact
-
-    def _read(self, data: mujoco.MjData) -> tuple[np.ndarray, float, np.ndarray]:
-        sensordata = data.sensordata
-        true_pos = sensordata[self.pos_adr]
-        gyro = float(sensordata[self.gyro_pitch_adr])
-        contact = sensordata[self.touch_adr] > self.contact_threshold_n
         if self.cfg.ideal:
-            return true_pos, gyro, contact
-        noisy = true_pos + self.noise_std * self._rng.standard_normal(true_pos.shape[0])
-        reading = np.round(noisy / self.step) * self.step
-        gyro += self.cfg.gyro_noise_std_radps * float(self._rng.standard_normal())
-        return reading, gyro, contact
+            self.q[:] = data.sensordata[self.pos_adr]
+            np.greater(data.sensordata[self.touch_adr], self.contact_threshold_n, out=self.contact)
+        else:
+            gyro = self._sample(data, 0)
+            self._pos_history[:] = self._pos_rows[0]
+            self._gyro_history[:] = [gyro] * len(self._gyro_history)
+            self._contact_history[:] = self._contact_rows[0]
+            self.q[:] = self._pos_rows[0]
+            self.contact[:] = self._contact_rows[0]
+        self.qd[:] = data.qvel[self.dof_adr]
+
+    def _sample(self, data: mujoco.MjData, row: int) -> float:
+        """Non-ideal readings of ``data`` into history row ``row``; returns the gyro's.
+
+        Draws the encoders' noise, then the gyro's, from the rng (in that order).
+        """
+        sensordata = data.sensordata
+        noise = self._rng.standard_normal(out=self._noise)
+        reading = self._pos_rows[row]
+        np.multiply(self.noise_std, self._encoder_noise, out=reading)
+        np.add(sensordata[self.pos_adr], reading, out=reading)
+        # Quantise: round((true + noise) / step) * step.
+        np.divide(reading, self.step, out=reading)
+        np.rint(reading, out=reading)
+        np.multiply(reading, self.step, out=reading)
+        np.greater(
+            sensordata[self.touch_adr], self.contact_threshold_n, out=self._contact_rows[row]
+        )
+        return float(sensordata[self.gyro_pitch_adr]) + self.cfg.gyro_noise_std_radps * float(
+            noise[-1]
+        )
 
     def measure(self, data: mujoco.MjData) -> None:
         """Sample the sensors of ``data`` once (one control tick) and update the estimates."""
-        reading, gyro, contact = self._read(data)
         if self.cfg.ideal:
-            self.q[:] = reading
+            sensordata = data.sensordata
+            self.q[:] = sensordata[self.pos_adr]
             self.qd[:] = data.qvel[self.dof_adr]
-            self.contact[:] = contact
+            np.greater(sensordata[self.touch_adr], self.contact_threshold_n, out=self.contact)
             return
-        depth = self._pos_history.shape[0]
-        self._head = (self._head + 1) % depth
-        self._pos_history[self._head] = reading
-        self._gyro_history[self._head] = gyro
-        self._contact_history[self._head] = contact
-        oldest = (self._head + 1) % depth  # the reading taken latency_ticks ticks ago
-        self.q[:] = self._pos_history[oldest]
-        raw_rate = (self.q - self._previous_q) / self.control_period_s
-        self._previous_q[:] = self.q
-        self.qd += self.filter_alpha * (raw_rate - self.qd)
-        self.qd[2] = self._gyro_history[oldest]
-        self.contact[:] = self._contact_history[oldest]
+        depth = len(self._gyro_history)
+        head = self._head + 1
+        if head == depth:
+            head = 0
+        self._head = head
+        self._gyro_history[head] = self._sample(data, head)
+        oldest = head + 1  # the reading taken latency_ticks ticks ago
+        if oldest == depth:
+            oldest = 0
+        delayed, q, qd, rate = self._pos_rows[oldest], self.q, self.qd, self._rate
+        # Backward difference of the delayed readings (q still holds the previous one),
+        # low-passed: qd += alpha (rate - qd).
+        np.subtract(delayed, q, out=rate)
+        np.divide(rate, self.control_period_s, out=rate)
+        np.subtract(rate, qd, out=rate)
+        np.multiply(rate, self.filter_alpha, out=rate)
+        np.add(qd, rate, out=qd)
+        q[:] = delayed
+        qd[2] = self._gyro_history[oldest]
+        self.contact[:] = self._contact_rows[oldest]
