@@ -141,19 +141,23 @@ class NominalController:
         self.id_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.id_data = mujoco.MjData(self.id_model)
         self._jacp = np.zeros((3, model.nv))
-        self._wrench = np.zeros(2)
         n = len(LEG_JOINT_NAMES)
         self.q_meas = np.zeros(n)
         self.qd_meas = np.zeros(n)
-        self.q_ref = np.zeros(n)
-        self.qd_ref = np.zeros(n)
-        self.qdd_ref = np.zeros(n)
-        self.tracking_error_rad = np.zeros(n)
+        # The per-joint outputs are views of a few buffers, each filled by one assignment
+        # per tick: (q_ref, qd_ref, qdd_ref), (tracking error, feedback), (command torques,
+        # actuator command).
+        self._references_buffer = np.zeros(3 * n)
+        self.q_ref, self.qd_ref, self.qdd_ref = self._references_buffer.reshape(3, n)
+        self._feedback_buffer = np.zeros(2 * n)
+        self.tracking_error_rad, self.tau_feedback_nm = self._feedback_buffer.reshape(2, n)
         self.tau_feedforward_nm = np.zeros(n)
-        self.tau_feedback_nm = np.zeros(n)
-        self.tau_command_nm = np.zeros(n)
-        self.command = np.zeros(model.nu)
+        self._command_buffer = np.zeros(n + model.nu)
+        self.tau_command_nm = self._command_buffer[:n]
+        self.command = self._command_buffer[n:]
         self._point = np.zeros(3)
+        self._sensor_leg_q = self.sensors.q[3:]  # views: the sensors overwrite in place
+        self._sensor_leg_qd = self.sensors.qd[3:]
         self._reset_state()
 
     # ----------------------------------------------------------------- construction
@@ -187,6 +191,8 @@ class NominalController:
         self.torque_limit_nm = np.array(
             [self.walker_cfg.torque_limit_nm(j) for _ in SIDES for j in LEG_JOINTS]
         )
+        self._torque_limits = self.torque_limit_nm.tolist()
+        self._leg_dof_list = self.leg_dofs.tolist()
         self._actuator_map(model)
 
     def _actuator_map(self, model: mujoco.MjModel) -> None:
@@ -225,22 +231,25 @@ class NominalController:
                     self.negative_actuator[i], self.negative_gain[i] = a, abs(column[a])
             if self.positive_gain[i] == 0 or self.negative_gain[i] == 0:
                 raise ValueError(f"joint {LEG_JOINT_NAMES[i]} cannot be driven both ways")
-        # command = push @ max(tau, 0) + pull @ min(tau, 0): the matrices route each sign of
-        # each joint torque to the actuator that produces it, divided by its moment arm.
-        self._push = np.zeros((model.nu, n))
-        self._pull = np.zeros((model.nu, n))
-        for i, dof in enumerate(self.leg_dofs):
-            a, b = self.positive_actuator[i], self.negative_actuator[i]
-            self._push[a, i] = 1.0 / moment[a, dof]
-            self._pull[b, i] = 1.0 / moment[b, dof]
-        self._positive_part = np.zeros(n)
-        self._negative_part = np.zeros(n)
+        # Each sign of each joint torque goes to the actuator that produces it, divided by
+        # its moment arm: (positive actuator, 1 / arm, negative actuator, 1 / arm) per joint.
+        self._routes = [
+            (
+                int(self.positive_actuator[i]),
+                float(1.0 / moment[self.positive_actuator[i], dof]),
+                int(self.negative_actuator[i]),
+                float(1.0 / moment[self.negative_actuator[i], dof]),
+            )
+            for i, dof in enumerate(self.leg_dofs)
+        ]
+        self._ctrl_range = list(zip(self.ctrl_low.tolist(), self.ctrl_high.tolist(), strict=True))
 
     def _set_gains(self) -> None:
         c = self.cfg
         mgl = self.mass_kg * self.gravity_mps2 * self.leg_length_m
         self.kp = np.tile([c.hip_kp, c.knee_kp, c.ankle_kp], len(SIDES)) * mgl
         self.kd = self.kp * c.joint_td * self.time_scale_s
+        self._kp, self._kd = self.kp.tolist(), self.kd.tolist()
         self.kp_stance_knee = c.stance_knee_kp * mgl
         self.kd_stance_knee = self.kp_stance_knee * c.joint_td * self.time_scale_s
         self.stance_ankle_kp = c.stance_ankle_kp * mgl
@@ -297,6 +306,7 @@ class NominalController:
         self.trunk_pitch_rad = 0.0
         self.trunk_pitch_rate_radps = 0.0
         self.forward_speed_mps = 0.0
+        self._reach_m = (0.0, 0.0)
         self.mean_speed_mps = self.gait_cfg.speed_mps
         self.trunk_lean_ref_rad = self.gait_cfg.trunk_lean_rad
         self.push_off_ref_rad = self.gait_cfg.push_off_rad
@@ -329,13 +339,17 @@ class NominalController:
         self.command[:] = 0.0
 
     # ----------------------------------------------------------------- per tick
+    # The per-tick code works on Python floats (lists from ``tolist``): on arrays of six
+    # joints, numpy's per-call overhead costs more than the arithmetic.  Every expression
+    # keeps the operation order of the array version, so results are bit-identical.
     def _read_measurement(self) -> None:
         s = self.sensors
-        self.q_meas[:] = s.q[3:]
-        self.qd_meas[:] = s.qd[3:]
-        self.trunk_pitch_rad = float(s.q[2])
-        self.trunk_pitch_rate_radps = float(s.qd[2])
-        self.forward_speed_mps = float(s.qd[0])
+        self.q_meas[:] = self._sensor_leg_q
+        self.qd_meas[:] = self._sensor_leg_qd
+        q, qd = s.q.tolist(), s.qd.tolist()
+        self.trunk_pitch_rad = q[2]
+        self.trunk_pitch_rate_radps = qd[2]
+        self.forward_speed_mps = qd[0]
         # A step-long average: speed feedback acts on the gait, not on the sway within it.
         self.mean_speed_mps += self._speed_alpha * (self.forward_speed_mps - self.mean_speed_mps)
 
@@ -343,40 +357,34 @@ class NominalController:
         """World angle of a thigh ahead of vertical [rad], from measured angles."""
         return float(self.q_meas[3 * side + HIP]) - self.trunk_pitch_rad
 
-    def _shank_rotation(self, side: int) -> tuple[float, float]:
-        """World rotation about +y of a shank [rad] and its rate [rad/s] (measured)."""
-        i = 3 * side
-        angle = self.trunk_pitch_rad - self.q_meas[i + HIP] + self.q_meas[i + KNEE]
-        rate = self.trunk_pitch_rate_radps - self.qd_meas[i + HIP] + self.qd_meas[i + KNEE]
-        return float(angle), float(rate)
-
-    def _hip_ahead_of_stance_ankle_m(self) -> float:
-        i = 3 * self.stance_side
-        thigh = self.trunk_pitch_rad - self.q_meas[i + HIP]
-        shank = thigh + self.q_meas[i + KNEE]
-        return self.thigh_m * math.sin(thigh) + self.shank_m * math.sin(shank)
+    def _leg_reach_m(self, q: list[float]) -> tuple[float, float]:
+        """Per side: how far the hip is ahead of that leg's ankle [m], from angles ``q``."""
+        pitch, sin = self.trunk_pitch_rad, math.sin
+        reach = []
+        for i in (0, 3):
+            thigh = pitch - q[i + HIP]
+            shank = thigh + q[i + KNEE]
+            reach.append(self.thigh_m * sin(thigh) + self.shank_m * sin(shank))
+        return reach[0], reach[1]
 
     def _swing_foot_ahead_m(self) -> float:
         """How far the swing ankle is ahead of the stance ankle [m], from measured angles."""
-        offset = 0.0
-        for side, sign in ((1 - self.stance_side, 1.0), (self.stance_side, -1.0)):
-            i = 3 * side
-            thigh = self.trunk_pitch_rad - self.q_meas[i + HIP]
-            shank = thigh + self.q_meas[i + KNEE]
-            offset -= sign * (self.thigh_m * math.sin(thigh) + self.shank_m * math.sin(shank))
-        return offset
+        reach = self._leg_reach_m(self.q_meas.tolist())
+        return -reach[1 - self.stance_side] + reach[self.stance_side]
 
     def _advance_phase(self) -> None:
-        self.time_s += self.control_period_s
-        self.step_time_s += self.control_period_s
-        self.swing_clock_s += self.control_period_s
+        period = self.control_period_s
+        self.time_s += period
+        self.step_time_s += period
+        self.swing_clock_s += period
         self.step_completed = False
         self.cycle_completed = False
         swing = 1 - self.stance_side
-        contact = self.sensors.contact
-        touching = bool(contact[2 * swing] or contact[2 * swing + 1])
+        contact = self.sensors.contact.tolist()
+        touching = contact[2 * swing] or contact[2 * swing + 1]
         self._swing_lifted = self._swing_lifted or not touching
-        ahead = self._swing_foot_ahead_m() > 0.0
+        reach = self._reach_m = self._leg_reach_m(self.q_meas.tolist())
+        ahead = -reach[swing] + reach[self.stance_side] > 0.0
         if (
             touching
             and self._swing_lifted
@@ -427,16 +435,19 @@ class NominalController:
         self.step_speed_offset_mps = min(max(grown, 0.0), bound)
 
     def _references(self) -> None:
+        """Fill ``q_ref``, ``qd_ref``, ``qdd_ref`` (uses the leg reaches of ``_advance_phase``)."""
         gait = self.gait
         tau = self.step_time_s / self.swing_time_s
         swing_tau = self.swing_clock_s / self.swing_time_s
-        st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
+        stance = self.stance_side
+        st, sw = 3 * stance, 3 * (1 - stance)
         pitch, pitch_rate = self.trunk_pitch_rad, self.trunk_pitch_rate_radps
-        q_ref, qd_ref, qdd_ref = self.q_ref, self.qd_ref, self.qdd_ref
+        q, qd = self.q_meas.tolist(), self.qd_meas.tolist()
+        q_ref, qd_ref, qdd_ref = [0.0] * 6, [0.0] * 6, [0.0] * 6
 
         placement = (
             gait.touchdown_thigh_angle_rad(self.target_speed_mps + self.step_speed_offset_mps)
-            + self.placement_cd_per_m * self._hip_ahead_of_stance_ankle_m()
+            + self.placement_cd_per_m * self._reach_m[stance]
             + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
         )
         thigh, thigh_rate, thigh_acc = gait.swing_thigh(swing_tau, self._swing_start_rad, placement)
@@ -446,7 +457,9 @@ class NominalController:
         q_ref[sw + KNEE], qd_ref[sw + KNEE], qdd_ref[sw + KNEE] = gait.swing_knee(
             swing_tau, self._swing_knee_start_rad
         )
-        shank, shank_rate = self._shank_rotation(1 - self.stance_side)
+        # The shanks' world rotations and rates.
+        shank = pitch - q[sw + HIP] + q[sw + KNEE]
+        shank_rate = pitch_rate - qd[sw + HIP] + qd[sw + KNEE]
         q_ref[sw + ANKLE], qd_ref[sw + ANKLE], qdd_ref[sw + ANKLE] = gait.swing_ankle(
             shank, shank_rate
         )
@@ -454,32 +467,36 @@ class NominalController:
         # Stance hip: the angle that would put the trunk at its target pitch.
         speed_error = self.target_speed_mps - self.mean_speed_mps
         lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error
-        self.trunk_lean_ref_rad = min(max(lean, -MAX_LEAN_RAD), MAX_LEAN_RAD)
+        lean = self.trunk_lean_ref_rad = min(max(lean, -MAX_LEAN_RAD), MAX_LEAN_RAD)
         self.accel_demand_mps2 = (
             self.target_accel_mps2 + self.cop_gain_per_s * speed_error + self.speed_integral_mps2
         )
         push = self.gait_cfg.push_off_rad + self.push_per_mps * speed_error
         self.push_off_ref_rad = min(max(push, 0.0), MAX_PUSH_OFF_RAD)
-        q_ref[st + HIP] = self._thigh_forward_rad(self.stance_side) + self.trunk_lean_ref_rad
-        qd_ref[st + HIP] = self.qd_meas[st + HIP] - pitch_rate
-        qdd_ref[st + HIP] = 0.0
+        q_ref[st + HIP] = (q[st + HIP] - pitch) + lean
+        qd_ref[st + HIP] = qd[st + HIP] - pitch_rate
         q_ref[st + KNEE], qd_ref[st + KNEE], qdd_ref[st + KNEE] = gait.stance_knee(
             tau, self._stance_knee_start_rad
         )
-        shank, shank_rate = self._shank_rotation(self.stance_side)
+        shank = pitch - q[st + HIP] + q[st + KNEE]
+        shank_rate = pitch_rate - qd[st + HIP] + qd[st + KNEE]
         push, push_rate, push_acc = gait.push_off(tau, self.push_off_ref_rad)
         q_ref[st + ANKLE] = shank - push  # flat foot, then plantar-flex to push off
         qd_ref[st + ANKLE] = shank_rate - push_rate
         qdd_ref[st + ANKLE] = -push_acc
+        self._references_buffer[:] = q_ref + qd_ref + qdd_ref
 
-    def _feedback(self) -> None:
+    def _feedback(self) -> list[float]:
+        """Fill ``tracking_error_rad`` and ``tau_feedback_nm``; returns the latter as a list."""
         st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
-        error = self.tracking_error_rad
-        np.subtract(self.q_ref, self.q_meas, out=error)
-        rate_error = self.qd_ref - self.qd_meas
-        fb = self.tau_feedback_nm
-        np.multiply(self.kp, error, out=fb)
-        fb += self.kd * rate_error
+        q_ref, qd_ref = self.q_ref.tolist(), self.qd_ref.tolist()
+        q, qd = self.q_meas.tolist(), self.qd_meas.tolist()
+        error = [r - m for r, m in zip(q_ref, q, strict=True)]
+        rate_error = [r - m for r, m in zip(qd_ref, qd, strict=True)]
+        fb = [
+            kp * e + kd * de
+            for kp, e, kd, de in zip(self._kp, error, self._kd, rate_error, strict=True)
+        ]
         fb[st + KNEE] = (
             self.kp_stance_knee * error[st + KNEE] + self.kd_stance_knee * rate_error[st + KNEE]
         )
@@ -493,6 +510,8 @@ class NominalController:
         # The hips' torques are the only ones on the trunk (hip axes are -y, so a hip torque
         # pitches the trunk forward): the stance hip supplies what the swing hip does not.
         fb[st + HIP] = trunk - fb[sw + HIP]
+        self._feedback_buffer[:] = error + fb
+        return fb
 
     def _feedforward(self) -> None:
         ff = self.tau_feedforward_nm
@@ -514,33 +533,51 @@ class NominalController:
         # centre of pressure sits under the ankle, shifted within the foot so that the
         # line of force gives the demanded extra horizontal acceleration (a = g d / h);
         # the base's pitch residual is left to the trunk regulator.
-        frc = d.qfrc_inverse
+        frc = d.qfrc_inverse.tolist()
         body = self.foot_body[self.stance_side]
-        pos, rot, point = d.xpos[body], d.xmat[body], self._point
-        com = d.subtree_com[self.trunk_body]
-        height_m = max(com[2] - pos[2] - self.sole_depth_m * rot[8], 1e-6)
+        pos, rot = d.xpos[body].tolist(), d.xmat[body].tolist()
+        com = d.subtree_com[self.trunk_body].tolist()
+        sole = self.sole_depth_m
+        height_m = max(com[2] - pos[2] - sole * rot[8], 1e-6)
         shift = -self.accel_demand_mps2 * height_m / self.gravity_mps2
-        self.cop_offset_m = min(max(shift, self.cop_range_m[0]), self.cop_range_m[1])
-        point[0] = pos[0] + self.sole_depth_m * rot[2] + self.cop_offset_m * rot[0]
-        point[1] = pos[1] + self.sole_depth_m * rot[5] + self.cop_offset_m * rot[3]
-        point[2] = pos[2] + self.sole_depth_m * rot[8] + self.cop_offset_m * rot[6]
+        cop = self.cop_offset_m = min(max(shift, self.cop_range_m[0]), self.cop_range_m[1])
+        point = [
+            pos[0] + sole * rot[2] + cop * rot[0],
+            pos[1] + sole * rot[5] + cop * rot[3],
+            pos[2] + sole * rot[8] + cop * rot[6],
+        ]
+        self._point[:] = point
         vertical_n = frc[self.root_z_dof]
         lean = (com[0] - point[0]) / max(com[2] - point[2], 1e-6)
         friction = self.walker_cfg.friction  # the ground cannot push harder sideways
         horizontal_n = vertical_n * min(max(lean, -friction), friction)
-        mujoco.mj_jac(m, d, self._jacp, None, point, body)
-        jac = self._jacp[:, self.leg_dofs_index]
-        np.subtract(frc[self.leg_dofs_index], jac[0] * horizontal_n, out=ff)
-        ff -= jac[2] * vertical_n
-        np.clip(ff, -self.torque_limit_nm, self.torque_limit_nm, out=ff)
+        jacp = self._jacp
+        mujoco.mj_jac(m, d, jacp, None, self._point, body)
+        jac_x, jac_z = jacp[0].tolist(), jacp[2].tolist()
+        torques = []
+        for dof, limit in zip(self._leg_dof_list, self._torque_limits, strict=True):
+            tau = frc[dof] - jac_x[dof] * horizontal_n - jac_z[dof] * vertical_n
+            torques.append(-limit if tau < -limit else limit if tau > limit else tau)
+        ff[:] = torques
+
+    def _actuator_command(self, tau: list[float]) -> list[float]:
+        """Joint torques [N m] mapped onto actuator commands, clipped to ctrlrange."""
+        out = [0.0] * len(self._ctrl_range)
+        for t, (push, push_gain, pull, pull_gain) in zip(tau, self._routes, strict=True):
+            if t > 0.0:
+                out[push] += t * push_gain
+            elif t < 0.0:
+                out[pull] += t * pull_gain
+            elif t != t:  # NaN reaches both actuators of the joint
+                out[push] = out[pull] = t
+        return [
+            low if u < low else high if u > high else u
+            for u, (low, high) in zip(out, self._ctrl_range, strict=True)
+        ]
 
     def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
         """Map joint torques [N m] onto ``out`` (actuator units), clipped to ctrlrange."""
-        np.maximum(tau, 0.0, out=self._positive_part)
-        np.minimum(tau, 0.0, out=self._negative_part)
-        np.dot(self._push, self._positive_part, out=out)
-        out += self._pull @ self._negative_part
-        np.clip(out, self.ctrl_low, self.ctrl_high, out=out)
+        out[:] = self._actuator_command(np.asarray(tau, dtype=float).tolist())
 
     @property
     def command_feedforward(self) -> np.ndarray:
@@ -561,20 +598,19 @@ class NominalController:
         self._advance_phase()
         self.target_speed_mps, self.target_accel_mps2 = self.profile.target(self.time_s)
         self._references()
-        self._feedback()
+        feedback = self._feedback()
         if self._ticks_since_feedforward >= self.cfg.feedforward_substeps - 1:
             self._feedforward()
             self._ticks_since_feedforward = 0
         else:
             self._ticks_since_feedforward += 1
-        np.add(self.tau_feedforward_nm, self.tau_feedback_nm, out=self.tau_command_nm)
-        np.clip(
-            self.tau_command_nm,
-            -self.torque_limit_nm,
-            self.torque_limit_nm,
-            out=self.tau_command_nm,
-        )
-        self._to_actuators(self.tau_command_nm, self.command)
+        tau = []
+        for f, b, limit in zip(
+            self.tau_feedforward_nm.tolist(), feedback, self._torque_limits, strict=True
+        ):
+            t = f + b
+            tau.append(-limit if t < -limit else limit if t > limit else t)
+        self._command_buffer[:] = tau + self._actuator_command(tau)
         return self.command
 
 
