@@ -193,6 +193,7 @@ class NominalController:
         )
         self._torque_limits = self.torque_limit_nm.tolist()
         self._leg_dof_list = self.leg_dofs.tolist()
+        self._qacc_zero = [0.0] * model.nv
         self._actuator_map(model)
 
     def _actuator_map(self, model: mujoco.MjModel) -> None:
@@ -434,8 +435,11 @@ class NominalController:
         bound = self.cfg.step_speed_max_fraction * self.target_speed_mps
         self.step_speed_offset_mps = min(max(grown, 0.0), bound)
 
-    def _references(self) -> None:
-        """Fill ``q_ref``, ``qd_ref``, ``qdd_ref`` (uses the leg reaches of ``_advance_phase``)."""
+    def _references(self) -> tuple[list[float], list[float]]:
+        """Fill ``q_ref``, ``qd_ref``, ``qdd_ref``; returns the first two as lists.
+
+        Uses the leg reaches ``_advance_phase`` computed from this tick's measurement.
+        """
         gait = self.gait
         tau = self.step_time_s / self.swing_time_s
         swing_tau = self.swing_clock_s / self.swing_time_s
@@ -485,18 +489,18 @@ class NominalController:
         qd_ref[st + ANKLE] = shank_rate - push_rate
         qdd_ref[st + ANKLE] = -push_acc
         self._references_buffer[:] = q_ref + qd_ref + qdd_ref
+        return q_ref, qd_ref
 
-    def _feedback(self) -> list[float]:
-        """Fill ``tracking_error_rad`` and ``tau_feedback_nm``; returns the latter as a list."""
+    def _feedback(self, q_ref: list[float], qd_ref: list[float]) -> list[float]:
+        """Fill ``tracking_error_rad`` and ``tau_feedback_nm``; returns the latter as a list.
+
+        ``q_ref`` and ``qd_ref``: this tick's references, as ``_references`` returns them.
+        """
         st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
-        q_ref, qd_ref = self.q_ref.tolist(), self.qd_ref.tolist()
         q, qd = self.q_meas.tolist(), self.qd_meas.tolist()
-        error = [r - m for r, m in zip(q_ref, q, strict=True)]
-        rate_error = [r - m for r, m in zip(qd_ref, qd, strict=True)]
-        fb = [
-            kp * e + kd * de
-            for kp, e, kd, de in zip(self._kp, error, self._kd, rate_error, strict=True)
-        ]
+        error = [r - m for r, m in zip(q_ref, q)]  # noqa: B905 (all of length 6)
+        rate_error = [r - m for r, m in zip(qd_ref, qd)]  # noqa: B905
+        fb = [kp * e + kd * de for kp, e, kd, de in zip(self._kp, error, self._kd, rate_error)]  # noqa: B905
         fb[st + KNEE] = (
             self.kp_stance_knee * error[st + KNEE] + self.kd_stance_knee * rate_error[st + KNEE]
         )
@@ -522,10 +526,11 @@ class NominalController:
         s = self.sensors
         d.qpos[self.measured_qpos] = s.q
         d.qvel[self.measured_dofs] = s.qd
-        qacc = d.qacc
-        qacc[self.root_dofs_index] = 0.0
+        qacc = self._qacc_zero.copy()  # a list: the root at rest but for the demanded x
         qacc[self.root_x_dof] = self.accel_demand_mps2
-        qacc[self.leg_dofs_index] = self.qdd_ref
+        for dof, acc in zip(self._leg_dof_list, self.qdd_ref.tolist(), strict=True):
+            qacc[dof] = acc
+        d.qacc[:] = qacc
         mujoco.mj_inverse(m, d)
         # Unactuated base: the stance foot carries it.  The vertical force the base needs
         # acts at the centre of pressure, directed at the centre of mass (no moment about
@@ -597,8 +602,7 @@ class NominalController:
         self._read_measurement()
         self._advance_phase()
         self.target_speed_mps, self.target_accel_mps2 = self.profile.target(self.time_s)
-        self._references()
-        feedback = self._feedback()
+        feedback = self._feedback(*self._references())
         if self._ticks_since_feedforward >= self.cfg.feedforward_substeps - 1:
             self._feedforward()
             self._ticks_since_feedforward = 0
