@@ -308,6 +308,8 @@ class NominalController:
         self.trunk_pitch_rate_radps = 0.0
         self.forward_speed_mps = 0.0
         self._reach_m = (0.0, 0.0)
+        self._touchdown_speed_mps = math.nan  # the nominal touchdown angle's cache
+        self._touchdown_thigh_rad = math.nan
         self.mean_speed_mps = self.gait_cfg.speed_mps
         self.trunk_lean_ref_rad = self.gait_cfg.trunk_lean_rad
         self.push_off_ref_rad = self.gait_cfg.push_off_rad
@@ -360,13 +362,15 @@ class NominalController:
 
     def _leg_reach_m(self, q: list[float]) -> tuple[float, float]:
         """Per side: how far the hip is ahead of that leg's ankle [m], from angles ``q``."""
-        pitch, sin = self.trunk_pitch_rad, math.sin
-        reach = []
-        for i in (0, 3):
-            thigh = pitch - q[i + HIP]
-            shank = thigh + q[i + KNEE]
-            reach.append(self.thigh_m * sin(thigh) + self.shank_m * sin(shank))
-        return reach[0], reach[1]
+        pitch, sin, thigh_m, shank_m = self.trunk_pitch_rad, math.sin, self.thigh_m, self.shank_m
+        left = pitch - q[HIP]  # the thighs' and shanks' world angles
+        right = pitch - q[3 + HIP]
+        left_shank = left + q[KNEE]
+        right_shank = right + q[3 + KNEE]
+        return (
+            thigh_m * sin(left) + shank_m * sin(left_shank),
+            thigh_m * sin(right) + shank_m * sin(right_shank),
+        )
 
     def _swing_foot_ahead_m(self) -> float:
         """How far the swing ankle is ahead of the stance ankle [m], from measured angles."""
@@ -449,8 +453,12 @@ class NominalController:
         q, qd = self.q_meas.tolist(), self.qd_meas.tolist()
         q_ref, qd_ref, qdd_ref = [0.0] * 6, [0.0] * 6, [0.0] * 6
 
+        step_speed = self.target_speed_mps + self.step_speed_offset_mps
+        if step_speed != self._touchdown_speed_mps:  # it changes once per step or in a ramp
+            self._touchdown_speed_mps = step_speed
+            self._touchdown_thigh_rad = gait.touchdown_thigh_angle_rad(step_speed)
         placement = (
-            gait.touchdown_thigh_angle_rad(self.target_speed_mps + self.step_speed_offset_mps)
+            self._touchdown_thigh_rad
             + self.placement_cd_per_m * self._reach_m[stance]
             + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
         )

@@ -62,7 +62,16 @@ def blend(start: float, end: float, tau: float, duration_s: float) -> tuple[floa
     ``tau`` is the normalised time of the move and ``duration_s`` [s] its length, so the
     returned rate [unit/s] and acceleration [unit/s^2] are time derivatives.
     """
-    s, ds, dds = min_jerk(tau)
+    # min_jerk(tau), inlined (this runs several times per control tick).
+    if tau <= 0.0:
+        s, ds, dds = 0.0, 0.0, 0.0
+    elif tau >= 1.0:
+        s, ds, dds = 1.0, 0.0, 0.0
+    else:
+        t2 = tau * tau
+        s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+        ds = 30.0 * t2 * (1.0 - tau) ** 2
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
     delta = end - start
     return start + delta * s, delta * ds / duration_s, delta * dds / duration_s**2
 
