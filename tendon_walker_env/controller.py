@@ -250,11 +250,18 @@ class NominalController:
         mgl = self.mass_kg * self.gravity_mps2 * self.leg_length_m
         self.kp = np.tile([c.hip_kp, c.knee_kp, c.ankle_kp], len(SIDES)) * mgl
         self.kd = self.kp * c.joint_td * self.time_scale_s
-        self._kp, self._kd = self.kp.tolist(), self.kd.tolist()
         self.kp_stance_knee = c.stance_knee_kp * mgl
         self.kd_stance_knee = self.kp_stance_knee * c.joint_td * self.time_scale_s
         self.stance_ankle_kp = c.stance_ankle_kp * mgl
         self.stance_ankle_kd = self.stance_ankle_kp * c.joint_td * self.time_scale_s
+        # Per stance side: every joint's (kp, kd), the stance knee's and ankle's their own.
+        self._joint_gains = []
+        for stance in range(len(SIDES)):
+            kp, kd = self.kp.tolist(), self.kd.tolist()
+            kp[3 * stance + KNEE], kd[3 * stance + KNEE] = self.kp_stance_knee, self.kd_stance_knee
+            kp[3 * stance + ANKLE] = self.stance_ankle_kp
+            kd[3 * stance + ANKLE] = self.stance_ankle_kd
+            self._joint_gains.append((kp, kd))
         self.trunk_kp = c.trunk_kp * mgl
         self.trunk_kd = self.trunk_kp * c.trunk_td * self.time_scale_s
         self.placement_cd_per_m = c.placement_cd / self.leg_length_m
@@ -499,32 +506,6 @@ class NominalController:
         self._references_buffer[:] = q_ref + qd_ref + qdd_ref
         return q_ref, qd_ref
 
-    def _feedback(self, q_ref: list[float], qd_ref: list[float]) -> list[float]:
-        """Fill ``tracking_error_rad`` and ``tau_feedback_nm``; returns the latter as a list.
-
-        ``q_ref`` and ``qd_ref``: this tick's references, as ``_references`` returns them.
-        """
-        st, sw = 3 * self.stance_side, 3 * (1 - self.stance_side)
-        q, qd = self.q_meas.tolist(), self.qd_meas.tolist()
-        error = [r - m for r, m in zip(q_ref, q)]  # noqa: B905 (all of length 6)
-        rate_error = [r - m for r, m in zip(qd_ref, qd)]  # noqa: B905
-        fb = [kp * e + kd * de for kp, e, kd, de in zip(self._kp, error, self._kd, rate_error)]  # noqa: B905
-        fb[st + KNEE] = (
-            self.kp_stance_knee * error[st + KNEE] + self.kd_stance_knee * rate_error[st + KNEE]
-        )
-        fb[st + ANKLE] = (
-            self.stance_ankle_kp * error[st + ANKLE] + self.stance_ankle_kd * rate_error[st + ANKLE]
-        )
-        trunk = (
-            self.trunk_kp * (self.trunk_lean_ref_rad - self.trunk_pitch_rad)
-            - self.trunk_kd * self.trunk_pitch_rate_radps
-        )
-        # The hips' torques are the only ones on the trunk (hip axes are -y, so a hip torque
-        # pitches the trunk forward): the stance hip supplies what the swing hip does not.
-        fb[st + HIP] = trunk - fb[sw + HIP]
-        self._feedback_buffer[:] = error + fb
-        return fb
-
     def _feedforward(self) -> None:
         ff = self.tau_feedforward_nm
         if not self.cfg.inverse_dynamics:
@@ -588,6 +569,46 @@ class NominalController:
             for u, (low, high) in zip(out, self._ctrl_range, strict=True)
         ]
 
+    def _regulate(self, q_ref: list[float], qd_ref: list[float]) -> None:
+        """Regulator, torque limits and actuators: fill ``tracking_error_rad``,
+        ``tau_feedback_nm``, ``tau_command_nm`` (feedforward + feedback, clipped) and
+        ``command``.  ``q_ref``, ``qd_ref``: this tick's references (``_references``).
+        """
+        stance = self.stance_side
+        st, sw = 3 * stance, 3 * (1 - stance)
+        kp, kd = self._joint_gains[stance]  # the stance knee and ankle have their own
+        q, qd = self.q_meas.tolist(), self.qd_meas.tolist()
+        error = [r - m for r, m in zip(q_ref, q)]  # noqa: B905 (all of length 6)
+        rate_error = [r - m for r, m in zip(qd_ref, qd)]  # noqa: B905
+        fb = [p * e + d * de for p, e, d, de in zip(kp, error, kd, rate_error)]  # noqa: B905
+        trunk = (
+            self.trunk_kp * (self.trunk_lean_ref_rad - self.trunk_pitch_rad)
+            - self.trunk_kd * self.trunk_pitch_rate_radps
+        )
+        # The hips' torques are the only ones on the trunk (hip axes are -y, so a hip torque
+        # pitches the trunk forward): the stance hip supplies what the swing hip does not.
+        fb[st + HIP] = trunk - fb[sw + HIP]
+        self._feedback_buffer[:] = error + fb
+        tau = []
+        out = [0.0] * len(self._ctrl_range)
+        for f, b, limit, (push, push_gain, pull, pull_gain) in zip(  # noqa: B905
+            self.tau_feedforward_nm.tolist(), fb, self._torque_limits, self._routes
+        ):
+            t = f + b
+            t = -limit if t < -limit else limit if t > limit else t
+            tau.append(t)
+            if t > 0.0:  # as in _actuator_command
+                out[push] += t * push_gain
+            elif t < 0.0:
+                out[pull] += t * pull_gain
+            elif t != t:
+                out[push] = out[pull] = t
+        tau.extend(
+            low if u < low else high if u > high else u
+            for u, (low, high) in zip(out, self._ctrl_range)  # noqa: B905
+        )
+        self._command_buffer[:] = tau
+
     def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
         """Map joint torques [N m] onto ``out`` (actuator units), clipped to ctrlrange."""
         out[:] = self._actuator_command(np.asarray(tau, dtype=float).tolist())
@@ -610,19 +631,13 @@ class NominalController:
         self._read_measurement()
         self._advance_phase()
         self.target_speed_mps, self.target_accel_mps2 = self.profile.target(self.time_s)
-        feedback = self._feedback(*self._references())
+        q_ref, qd_ref = self._references()
         if self._ticks_since_feedforward >= self.cfg.feedforward_substeps - 1:
             self._feedforward()
             self._ticks_since_feedforward = 0
         else:
             self._ticks_since_feedforward += 1
-        tau = []
-        for f, b, limit in zip(
-            self.tau_feedforward_nm.tolist(), feedback, self._torque_limits, strict=True
-        ):
-            t = f + b
-            tau.append(-limit if t < -limit else limit if t > limit else t)
-        self._command_buffer[:] = tau + self._actuator_command(tau)
+        self._regulate(q_ref, qd_ref)
         return self.command
 
 
