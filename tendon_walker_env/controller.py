@@ -603,11 +603,10 @@ class NominalController:
                 out[pull] += t * pull_gain
             elif t != t:
                 out[push] = out[pull] = t
-        tau.extend(
+        self._command_buffer[:] = tau + [
             low if u < low else high if u > high else u
             for u, (low, high) in zip(out, self._ctrl_range)  # noqa: B905
-        )
-        self._command_buffer[:] = tau
+        ]
 
     def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
         """Map joint torques [N m] onto ``out`` (actuator units), clipped to ctrlrange."""
