@@ -2,9 +2,11 @@
 
 Prints steps per second of (1) raw ``mj_step`` and (2) ``mj_step`` plus the nominal
 controller at its control rate, while walking, the controller's own time per tick, and the
-ratio of controller time to physics time.  Example::
+ratio of controller time to physics time.  With ``--repeats N`` the walk is timed N times
+and the run with the smallest controller time per tick is reported (the machine's noise
+only ever adds time).  Example::
 
-    python bench/bench_controller.py --mass 30 --seconds 10
+    python bench/bench_controller.py --mass 30 --seconds 10 --repeats 3
 """
 
 from __future__ import annotations
@@ -67,8 +69,10 @@ def main() -> None:
     parser.add_argument("--mass", type=float, default=30.0, help="total mass [kg]")
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated time [s]")
     parser.add_argument("--ideal-sensors", action="store_true")
+    parser.add_argument("--repeats", type=int, default=1, help="timed walks; best is shown")
     args = parser.parse_args()
-    r = bench(args.mass, args.seconds, args.ideal_sensors)
+    runs = [bench(args.mass, args.seconds, args.ideal_sensors) for _ in range(args.repeats)]
+    r = min(runs, key=lambda run: run["controller_us_per_tick"])
     print(
         f"mass {args.mass:g} kg: raw mj_step {r['raw_steps_per_s']:.0f} steps/s; "
         f"mj_step + nominal controller {r['controlled_steps_per_s']:.0f} steps/s "
