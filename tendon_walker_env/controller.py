@@ -351,7 +351,8 @@ class NominalController:
     # ----------------------------------------------------------------- per tick
     # The per-tick code works on Python floats (lists from ``tolist``): on arrays of six
     # joints, numpy's per-call overhead costs more than the arithmetic.  Every expression
-    # keeps the operation order of the array version, so results are bit-identical.
+    # keeps the operation order of the earlier numpy code, so results are bit-identical
+    # (tests/test_controller.py replays a recorded reference).
     def _read_measurement(self) -> None:
         s = self.sensors
         self.q_meas[:] = self._sensor_leg_q
@@ -570,9 +571,11 @@ class NominalController:
         ]
 
     def _regulate(self, q_ref: list[float], qd_ref: list[float]) -> None:
-        """Regulator, torque limits and actuators: fill ``tracking_error_rad``,
-        ``tau_feedback_nm``, ``tau_command_nm`` (feedforward + feedback, clipped) and
-        ``command``.  ``q_ref``, ``qd_ref``: this tick's references (``_references``).
+        """Regulator (block c), torque limits and actuator mapping, in one pass.
+
+        Fills ``tracking_error_rad``, ``tau_feedback_nm``, ``tau_command_nm`` (feedforward
+        + feedback, clipped) and ``command``.  ``q_ref``, ``qd_ref``: this tick's references
+        as ``_references`` returns them.
         """
         stance = self.stance_side
         st, sw = 3 * stance, 3 * (1 - stance)
