@@ -26,9 +26,13 @@ from tendon_walker_env.controller import NominalController, initial_state
 from tendon_walker_env.sensors import CONTACT_SWITCHES
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
-_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
-_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_INSTABILITY_WARNINGS = np.array(
+    [
+        int(mujoco.mjtWarning.mjWARN_BADQPOS),
+        int(mujoco.mjtWarning.mjWARN_BADQVEL),
+        int(mujoco.mjtWarning.mjWARN_BADQACC),
+    ]
+)
 DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
 """Default policy period in physics steps: 20 ms at 30 kg, scaled with sqrt(L/g) by the timestep."""
 MAX_RATE_RADPS = 100.0
@@ -361,6 +365,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._actuator_limit = limit
         self._residual_per_action = self.config.residual_scale * limit
         self._ctrl = np.zeros(m.nu)
+        # Views into MjData's buffers, fetched once: each attribute access costs a wrapper.
+        self._data_ctrl = self.data.ctrl
+        self._actuator_force = self.data.actuator_force
+        self._actuator_velocity = self.data.actuator_velocity
         # Actuator power [W] at every physics step of one env step, for the work integrals.
         self._power_w = np.zeros((self.ticks_per_step * self.physics_substeps, m.nu))
         self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
@@ -489,9 +497,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
                 f"action has shape {a.shape}; TendonWalker-v0 with actuation="
                 f"{self.walker_config.actuation!r} expects {self.action_space.shape}"
             )
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action has non-finite elements at {np.flatnonzero(~np.isfinite(a))}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         residual = self._check_action(action) * self._residual_per_action
@@ -499,24 +507,32 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         x_before = float(d.qpos[self._root_x])
         cycle_done = False
         warnings_before = self._instability_warnings()
-        power = self._power_w
+        power, buffer, low, high = self._power_w, self._ctrl, self._ctrl_low, self._ctrl_high
+        ctrl_out, force, velocity = self._data_ctrl, self._actuator_force, self._actuator_velocity
+        update, step, add, maximum, minimum, multiply = (
+            ctrl.update,
+            mujoco.mj_step,
+            np.add,
+            np.maximum,
+            np.minimum,
+            np.multiply,
+        )
         row = 0
         for _ in range(self.ticks_per_step):
             # clip(command + residual) with plain ufuncs: np.clip's dispatch costs more here.
-            np.add(ctrl.update(d), residual, out=self._ctrl)
-            np.maximum(self._ctrl, self._ctrl_low, out=self._ctrl)
-            np.minimum(self._ctrl, self._ctrl_high, out=d.ctrl)
+            add(update(d), residual, out=buffer)
+            maximum(buffer, low, out=buffer)
+            minimum(buffer, high, out=ctrl_out)
             for _ in range(self.physics_substeps):
-                mujoco.mj_step(m, d)
-                np.multiply(d.actuator_force, d.actuator_velocity, out=power[row])
+                step(m, d)
+                multiply(force, velocity, out=power[row])
                 row += 1
             cycle_done |= ctrl.cycle_completed
         timestep = float(m.opt.timestep)
         positive_j = float(np.maximum(power, 0.0).sum()) * timestep
         absolute_j = float(np.abs(power).sum()) * timestep
-        diverged = (
-            not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-            or self._instability_warnings() > warnings_before
+        diverged = self._instability_warnings() > warnings_before or not (
+            np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
         )
         self._positive_work_j += positive_j
         self._absolute_work_j += absolute_j
@@ -544,8 +560,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     def _instability_warnings(self) -> int:
         """MuJoCo's count of bad qpos/qvel/qacc events (it resets the state when it sees one)."""
-        w = self.data.warning
-        return int(w[_BADQPOS].number + w[_BADQVEL].number + w[_BADQACC].number)
+        return int(self.data.warning.number[_INSTABILITY_WARNINGS].sum())
 
     def _healthy(self) -> bool:
         hip = float(self.data.qpos[self._root_z]) + self._root_z_offset_m
@@ -599,27 +614,25 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def _observation(self) -> np.ndarray:
         ctrl, s = self.controller, self.controller.sensors
         phase = 2.0 * math.pi * float(ctrl.phase)
-        obs = np.concatenate(
-            (
-                ctrl.q_meas,
-                ctrl.qd_meas,
-                (
-                    ctrl.trunk_pitch_rad,
-                    ctrl.trunk_pitch_rate_radps,
-                    ctrl.forward_speed_mps,
-                    float(s.q[1]) + self._root_z_offset_m,
-                    math.sin(phase),
-                    math.cos(phase),
-                    1.0 if ctrl.stance_side == 1 else -1.0,
-                    ctrl.target_speed_mps,
-                    ctrl.target_accel_mps2,
-                ),
-                ctrl.q_ref,
-                ctrl.tracking_error_rad,
-                s.contact.astype(np.float64),
-                ctrl.command / self._actuator_limit,
-            )
+        obs = np.empty(self._obs_low.shape[0])
+        block = self.observation_structure
+        obs[block["joint_angles"]] = ctrl.q_meas
+        obs[block["joint_velocities"]] = ctrl.qd_meas
+        obs[block["trunk_pitch"].start : block["target_accel"].stop] = (
+            ctrl.trunk_pitch_rad,
+            ctrl.trunk_pitch_rate_radps,
+            ctrl.forward_speed_mps,
+            float(s.q[1]) + self._root_z_offset_m,
+            math.sin(phase),
+            math.cos(phase),
+            1.0 if ctrl.stance_side == 1 else -1.0,
+            ctrl.target_speed_mps,
+            ctrl.target_accel_mps2,
         )
+        obs[block["joint_references"]] = ctrl.q_ref
+        obs[block["tracking_errors"]] = ctrl.tracking_error_rad
+        obs[block["foot_switches"]] = s.contact
+        np.divide(ctrl.command, self._actuator_limit, out=obs[block["nominal_command"]])
         return np.clip(obs, self._obs_low, self._obs_high, out=obs)
 
     def _info(self, reward: float, terms: dict[str, float], diverged: bool) -> dict[str, Any]:
