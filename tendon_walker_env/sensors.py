@@ -14,7 +14,16 @@ control tick.  Non-ideal pipeline (``SensorConfig.ideal = False``), per tick:
    control rate); the trunk pitch rate
    is the gyro's.
 
-Ideal (``ideal = True``): true positions and velocities, no delay.  At ``reset`` the
+Ideal (``ideal = True``): true positions and velocities, no added delay.
+
+Timing: the controller ticks right after ``mj_step``, and MuJoCo's ``sensordata`` (like
+``xpos``) is computed at the start of the step it has just taken, so every sensor reading
+is one physics timestep older than the state: the effective latency is ``latency_s`` plus
+one timestep (2 ms at 30 kg), and with ideal sensors the positions are one timestep old
+while the velocities (``qvel``) are current.  This is part of the model as tested and
+benchmarked; changing it changes the walk.
+
+At ``reset`` the
 estimator's history is filled with the current reading and the filtered velocities start
 at the true initial velocities (the launch state is known, as on a boom-mounted robot).
 """
