@@ -38,6 +38,14 @@ SWING_THIGH_TAU = 0.55
 """Normalised swing time by which the swing thigh reaches its placement angle [-]."""
 PUSH_OFF_START_TAU = 0.55
 """Normalised step time at which the stance ankle starts to push off [-]."""
+STANCE_KNEE_SETTLE_TAU = 0.15
+"""Normalised step time by which the stance knee has moved from its touchdown flexion to
+the stance flexion [-].  Settling within the loading response keeps the leg from
+rebounding off the ground in mid-stance: with 0.3 (the knee still moving at tau 0.2-0.6)
+no foot touched the floor in 16 % of the physics steps (30 kg 0.8 and 1.0 m/s, 80 kg 0.6
+and 0.8 m/s, 0.5 kg 0.5 m/s; zero residual, 10 s, 12 seeds), with 0.15 in 8 % (one of the 60
+walks, 30 kg at 1 m/s, falls either way); 0.1 and 0.05 bounce more again (the knee's fast
+acceleration through the feedforward)."""
 
 
 def min_jerk(tau: float) -> tuple[float, float, float]:
@@ -161,9 +169,13 @@ class NominalGait:
         return angle, shank_rate_radps, 0.0
 
     def stance_knee(self, tau: float, touchdown_rad: float):
-        """Stance-knee flexion [rad], rate, acceleration: from touchdown to the stance value."""
+        """Stance-knee flexion [rad], rate, acceleration: from touchdown to the stance value.
+
+        The blend takes ``STANCE_KNEE_SETTLE_TAU`` of the nominal swing time.
+        """
+        span = STANCE_KNEE_SETTLE_TAU
         return blend(
-            touchdown_rad, self.gait.stance_knee_flexion_rad, tau / 0.3, 0.3 * self.swing_time_s
+            touchdown_rad, self.gait.stance_knee_flexion_rad, tau / span, span * self.swing_time_s
         )
 
     def push_off(self, tau: float, amplitude_rad: float):
