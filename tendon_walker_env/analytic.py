@@ -79,7 +79,7 @@ STATUS_FLIGHT = "flight"
 STATUS_NO_TORQUE = "torque_not_found"
 STATUS_NOT_PERIODIC = "not_periodic"
 
-_STEP_TIME_UNITS = 0.02  # RK4 step / sqrt(l0/g): energy drifts < 1e-9 per cycle at this step
+_STEP_TIME_UNITS = 0.02  # RK4 step / sqrt(l0/g); a lossless stance keeps energy to 1e-8
 _MAX_CYCLE_TIME_UNITS = 12.0  # a cycle this long (in sqrt(l0/g)) has stalled
 _MIN_LEG_FRACTION = 0.5  # a leg compressed below this fraction of l0 has collapsed
 _ACCEL_TOL_G = 1e-5  # torque solve tolerance on a_aver, as a fraction of g
@@ -595,8 +595,10 @@ def _result(
 
 
 def _resample(i: int, params: WalkerParams, outcome: _StanceOutcome) -> CycleTrajectory:
-    """The recorded stance of walk ``i`` at ``_SAMPLES_PER_CYCLE`` uniform instants (cubic-exact
-    enough: the RK4 samples are 100 per pendulum time unit and are interpolated linearly)."""
+    """The recorded stance of walk ``i`` at ``_SAMPLES_PER_CYCLE`` uniform instants.
+
+    The RK4 samples (50 per pendulum time unit ``sqrt(l0 / g)``) are interpolated linearly.
+    """
     times = np.array([t[i] for t in outcome.sample_times])
     states = np.array([s[:, i] for s in outcome.samples])
     keep = np.concatenate([[True], np.diff(times) > 0.0])
