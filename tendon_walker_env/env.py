@@ -487,7 +487,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._last_obs = obs
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(0.0, {}, diverged=False)
+        return obs, self._info({}, diverged=False)
 
     # ------------------------------------------------------------------ step
     def _check_action(self, action: Any) -> np.ndarray:
@@ -553,7 +553,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             terms = self._reward_terms(speed, positive_j, cycle_done, healthy)
             terminated = self.config.terminate_when_unhealthy and not healthy
         reward = float(sum(terms.values()))
-        info = self._info(reward, terms, diverged=diverged)
+        info = self._info(terms, diverged=diverged)
         if self.render_mode == "human":
             self.render()
         return obs, reward, bool(terminated), False, info
@@ -635,7 +635,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         np.divide(ctrl.command, self._actuator_limit, out=obs[block["nominal_command"]])
         return np.clip(obs, self._obs_low, self._obs_high, out=obs)
 
-    def _info(self, reward: float, terms: dict[str, float], diverged: bool) -> dict[str, Any]:
+    def _info(self, terms: dict[str, float], diverged: bool) -> dict[str, Any]:
         d, ctrl = self.data, self.controller
         distance = float(d.subtree_com[self._trunk, 0]) - self._x_start_m
         cot = (

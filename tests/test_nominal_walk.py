@@ -32,30 +32,32 @@ def test_without_tendons_the_strings_hold_no_energy():
     assert np.all(result.series["tendon_energy_j"] == 0.0)
 
 
-def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
-    out = tmp_path / "walk"
-    done = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "eval" / "nominal_walk.py"),
-            "--mass",
-            "30",
-            "--speed",
-            "1.0",
-            "--accel",
-            "0.0",
-            "--seconds",
-            "1",
-            "--seed",
-            "2",
-            "--out",
-            str(out),
-        ],
+def _nominal_walk_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "eval" / "nominal_walk.py"), *args],
         capture_output=True,
         text=True,
-        check=True,
         cwd=ROOT,
     )
+
+
+def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
+    out = tmp_path / "walk"
+    done = _nominal_walk_cli(
+        "--mass",
+        "30",
+        "--speed",
+        "1.0",
+        "--accel",
+        "0.0",
+        "--seconds",
+        "1",
+        "--seed",
+        "2",
+        "--out",
+        str(out),
+    )
+    assert done.returncode == 0, done.stderr
     assert "distance" in done.stdout and "recovery ratio" in done.stdout
     with open(out / "nominal_walk.csv") as handle:
         rows = list(csv.DictReader(handle))
@@ -73,22 +75,8 @@ def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
 
 
 def test_cli_rejects_a_speed_beyond_a_walk(tmp_path):
-    done = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "eval" / "nominal_walk.py"),
-            "--mass",
-            "0.5",
-            "--speed",
-            "1.0",
-            "--seconds",
-            "1",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
+    done = _nominal_walk_cli(
+        "--mass", "0.5", "--speed", "1.0", "--seconds", "1", "--out", str(tmp_path)
     )
     assert done.returncode == 2
     assert "speed_mps=1.0" in done.stderr
