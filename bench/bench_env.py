@@ -2,15 +2,20 @@
 
     python bench/bench_env.py [--steps 3000] [--repeats 3]
 
-All three run in this one process, interleaved over ``--repeats`` rounds (best round
-kept), so the shared machine's noise hits them alike.  Reported:
+All runs share this one process, interleaved over ``--repeats`` rounds (best round kept),
+so the shared machine's noise hits them alike.  Reported:
 
-- steps per second of ``env.step`` with uniform random residual actions, for
-  TendonWalker-v0 (default keywords) and Walker2d-v5, and the real-time factor of each
-  (simulated seconds per wall second = steps/s x env dt);
+- steps per second of ``env.step`` (through ``gymnasium.make``'s wrappers) with uniform
+  random residual actions, for TendonWalker-v0 (default keywords, compiled controller) and
+  Walker2d-v5, and the real-time factor of each (simulated seconds per wall second =
+  steps/s x env dt);
 - raw ``mujoco.mj_step`` on TendonWalker's own model (from a walking state, with the
-  nominal command held), and from it the env's physics time per env.step; everything else
-  in env.step (the nominal controller, the residual, the reward) is the env's overhead.
+  nominal command held), and from it the env's physics time per env.step;
+- the time env.step spends inside the compiled ``NativeController.step_env`` (physics +
+  the nominal controller, which on the robot runs on its own processor); the rest of
+  env.step is the env's Python overhead (action check, observation, reward, info,
+  Gymnasium's wrappers);
+- the same env with the Python reference controller (``controller_backend="python"``).
 
 Targets (issue 4): real-time factor >= 0.8x Walker2d-v5's; Python overhead < 30 % of the
 env's own physics time.
@@ -26,13 +31,32 @@ import mujoco
 import numpy as np
 
 import tendon_walker_env  # noqa: F401
+from tendon_walker_env.native import NativeController
 
 
-def time_env(env: gymnasium.Env, steps: int, seed: int) -> float:
-    """Wall seconds per env.step with random actions (resets excluded from the timing)."""
+class _Timed:
+    """Wraps a callable and adds the wall time of its calls to ``seconds``."""
+
+    def __init__(self, function):
+        self.function, self.seconds = function, 0.0
+
+    def __call__(self, *args):
+        start = time.perf_counter()
+        result = self.function(*args)
+        self.seconds += time.perf_counter() - start
+        return result
+
+
+def time_env(env: gymnasium.Env, steps: int, seed: int) -> tuple[float, float]:
+    """Wall seconds per env.step with random actions (resets excluded from the timing), and
+    of it the seconds inside ``NativeController.step_env`` (0 for other envs)."""
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, *env.action_space.shape)).astype(np.float32)
     env.reset(seed=seed)
+    controller = getattr(env.unwrapped, "controller", None)
+    timed = None
+    if isinstance(controller, NativeController):
+        timed = controller.step_env = _Timed(controller.step_env)
     elapsed = 0.0
     for k in range(steps):
         start = time.perf_counter()
@@ -40,7 +64,9 @@ def time_env(env: gymnasium.Env, steps: int, seed: int) -> float:
         elapsed += time.perf_counter() - start
         if terminated or truncated:
             env.reset()
-    return elapsed / steps
+    if timed is not None:
+        del controller.step_env  # back to the method
+    return elapsed / steps, (timed.seconds / steps if timed else 0.0)
 
 
 def time_mj_step(env, steps: int) -> float:
@@ -65,35 +91,47 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    ours = gymnasium.make("TendonWalker-v0")
+    ours = gymnasium.make("TendonWalker-v0", controller_backend="native")
+    python = gymnasium.make("TendonWalker-v0", controller_backend="python")
     walker2d = gymnasium.make("Walker2d-v5")
     inner = ours.unwrapped
-    best = {"ours": np.inf, "walker2d": np.inf, "mj_step": np.inf}
+    best = dict.fromkeys(("ours", "compiled", "python", "walker2d", "mj_step"), np.inf)
     for r in range(args.repeats):
-        best["ours"] = min(best["ours"], time_env(ours, args.steps, r))
-        best["walker2d"] = min(best["walker2d"], time_env(walker2d, args.steps, r))
+        step_s, compiled_s = time_env(ours, args.steps, r)
+        if step_s < best["ours"]:
+            best["ours"], best["compiled"] = step_s, compiled_s
+        best["python"] = min(best["python"], time_env(python, args.steps // 3, r)[0])
+        best["walker2d"] = min(best["walker2d"], time_env(walker2d, args.steps, r)[0])
         best["mj_step"] = min(best["mj_step"], time_mj_step(inner, 10 * args.steps))
     dt_ours, dt_w2d = inner.dt, walker2d.unwrapped.dt
-    rtf_ours, rtf_w2d = dt_ours / best["ours"], dt_w2d / best["walker2d"]
-    physics_per_step = best["mj_step"] * inner.ticks_per_step * inner.physics_substeps
-    overhead = best["ours"] - physics_per_step
+    rtf = {name: dt_ours / best[name] for name in ("ours", "python")}
+    rtf_w2d = dt_w2d / best["walker2d"]
+    physics = best["mj_step"] * inner.ticks_per_step * inner.physics_substeps
+    controller = best["compiled"] - physics
+    python_overhead = best["ours"] - best["compiled"]
     print(
-        f"TendonWalker-v0: {1 / best['ours']:8.0f} steps/s, dt {dt_ours * 1e3:.1f} ms, "
-        f"real-time factor {rtf_ours:6.1f}"
+        f"TendonWalker-v0:          {1 / best['ours']:8.0f} steps/s, dt {dt_ours * 1e3:.1f} ms, "
+        f"real-time factor {rtf['ours']:6.1f}"
     )
     print(
-        f"Walker2d-v5:     {1 / best['walker2d']:8.0f} steps/s, dt {dt_w2d * 1e3:.1f} ms, "
+        f"  with Python controller: {1 / best['python']:8.0f} steps/s, "
+        f"real-time factor {rtf['python']:6.1f}"
+    )
+    print(
+        f"Walker2d-v5:              {1 / best['walker2d']:8.0f} steps/s, dt {dt_w2d * 1e3:.1f} ms, "
         f"real-time factor {rtf_w2d:6.1f}"
     )
     print(
-        f"raw mj_step (TendonWalker model): {best['mj_step'] * 1e6:.1f} us, "
-        f"physics per env.step {physics_per_step * 1e6:.0f} us, "
-        f"env.step {best['ours'] * 1e6:.0f} us"
+        f"per env.step: {best['ours'] * 1e6:.0f} us = physics {physics * 1e6:.0f} us "
+        f"({inner.ticks_per_step * inner.physics_substeps} x raw mj_step "
+        f"{best['mj_step'] * 1e6:.1f} us) + compiled nominal controller {controller * 1e6:.0f} us "
+        f"+ Python {python_overhead * 1e6:.0f} us"
     )
     print(
-        f"ratio: real-time factor {rtf_ours / rtf_w2d:.2f}x Walker2d-v5 (target >= 0.8); "
-        f"overhead {overhead / physics_per_step * 100:.0f} % of own physics time "
-        f"(target < 30 %)"
+        f"ratio: real-time factor {rtf['ours'] / rtf_w2d:.2f}x Walker2d-v5 (target >= 0.8); "
+        f"Python overhead {python_overhead / physics * 100:.0f} % of own physics time "
+        f"(target < 30 %); controller {controller / physics * 100:.0f} %, everything but "
+        f"physics {(best['ours'] - physics) / physics * 100:.0f} %"
     )
 
 

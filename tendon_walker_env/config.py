@@ -25,6 +25,9 @@ from tendon_walker_env._validate import (
 ACTUATIONS = ("proximal", "direct")
 """Allowed ``WalkerConfig.actuation`` values."""
 
+CONTROLLER_BACKENDS = ("auto", "native", "python")
+"""Allowed ``ControllerConfig.backend`` values."""
+
 MASS_RANGE_KG = (0.1, 500.0)
 """Masses the builder accepts [kg]: small animals to large humans."""
 
@@ -307,6 +310,10 @@ class ControllerConfig:
             shorter steps do not slow this walker down, the centre of pressure does.
         step_speed_max_fraction: Upper bound of that integral as a fraction of v* [-];
             default 0.15 (0.3 makes too long steps that fall when the target drops).
+        backend: Implementation of the per-tick code: ``"native"`` (compiled, see
+            ``native.py``), ``"python"`` (the reference in ``controller.py``; same numbers,
+            about 10x slower) or ``"auto"`` (default: native when it is built, else python
+            with a warning).
     """
 
     control_substeps: int = 1
@@ -331,6 +338,7 @@ class ControllerConfig:
     speed_integral_max_g: float = 0.05
     step_speed_ki: float = 0.3
     step_speed_max_fraction: float = 0.15
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         check_int_range("control_substeps", self.control_substeps, 1, 50)
@@ -358,3 +366,4 @@ class ControllerConfig:
         check_range("speed_integral_max_g", self.speed_integral_max_g, 0.0, 1.0)
         check_range("step_speed_ki", self.step_speed_ki, 0.0, 5.0)
         check_range("step_speed_max_fraction", self.step_speed_max_fraction, 0.0, 1.0)
+        check_choice("backend", self.backend, CONTROLLER_BACKENDS)

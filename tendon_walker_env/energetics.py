@@ -31,6 +31,7 @@ Every function checks its input and raises ``ValueError`` saying what is wrong.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -265,10 +266,10 @@ def cost_of_transport(
             has no cost of transport).
     """
     work = float(work_j)
-    if not np.isfinite(work) or work < 0.0:
+    if not math.isfinite(work) or work < 0.0:
         raise ValueError(f"work_j={work_j!r} must be finite and >= 0")
     weight_n = check_positive("mass_kg", mass_kg) * check_positive("gravity_mps2", gravity_mps2)
     distance = float(distance_m)
-    if not np.isfinite(distance) or distance <= 0.0:
+    if not math.isfinite(distance) or distance <= 0.0:
         raise ValueError(f"distance_m={distance_m!r} must be finite and > 0")
     return work / (weight_n * distance)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -21,18 +22,19 @@ from tendon_walker_env._validate import (
     check_positive,
     check_range,
 )
-from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import NominalController, initial_state
+from tendon_walker_env.config import (
+    CONTROLLER_BACKENDS,
+    ControllerConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+)
+from tendon_walker_env.controller import initial_state
+from tendon_walker_env.native import INSTABILITY_WARNINGS, NativeController, make_controller
 from tendon_walker_env.sensors import CONTACT_SWITCHES
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
-_INSTABILITY_WARNINGS = np.array(
-    [
-        int(mujoco.mjtWarning.mjWARN_BADQPOS),
-        int(mujoco.mjtWarning.mjWARN_BADQVEL),
-        int(mujoco.mjtWarning.mjWARN_BADQACC),
-    ]
-)
+_INSTABILITY_WARNINGS = np.array(INSTABILITY_WARNINGS)
 DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
 """Default policy period in physics steps: 20 ms at 30 kg, scaled with sqrt(L/g) by the timestep."""
 MAX_RATE_RADPS = 100.0
@@ -85,6 +87,7 @@ class EnvConfig:
     healthy_pitch_range: tuple[float, float] = (-0.8, 0.8)
     width: int = 480
     height: int = 480
+    controller_backend: str = "auto"
 
     def __post_init__(self) -> None:
         check_range("residual_scale", self.residual_scale, 0.0, 2.0)
@@ -113,6 +116,7 @@ class EnvConfig:
         check_range("healthy_pitch_range[1]", high, 0.0, math.pi / 2)
         check_int_range("width", self.width, 16, 4096)
         check_int_range("height", self.height, 16, 4096)
+        check_choice("controller_backend", self.controller_backend, CONTROLLER_BACKENDS)
 
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvConfig:
@@ -283,7 +287,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     | ``tracking_scale_rad``, ``speed_scale`` | 0.1, 0.1 | normalisers of the tracking terms [rad], [sqrt(g L)] |
     | ``control_period`` | None | policy period [s]; None gives 10 physics steps (20 ms at 30 kg); a multiple of the controller tick |
     | ``ideal_sensors`` | False | the controller and the observation see the true state |
-    | ``sensor_latency`` | None | sensor latency [s] in [0, 0.05]; None keeps 4 ms |
+    | ``sensor_latency`` | None | sensor latency [s] in [0, 0.05]; None gives one controller tick (2 ms at 30 kg) |
     | ``sensor_noise_scale`` | 1.0 | multiplier on every sensor noise, in [0, 10] |
     | ``domain_randomization`` | 0.0 | fraction f in [0, 0.5] (see Starting State) |
     | ``reset_noise_scale`` | 1.0 | initial-state noise multiplier, >= 0 |
@@ -292,6 +296,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     | ``healthy_pitch_range`` | (-0.8, 0.8) | fall threshold on trunk pitch [rad] |
     | ``render_mode`` | None | "human", "rgb_array" or "depth_array" |
     | ``width``, ``height`` | 480, 480 | render size [px] |
+    | ``controller_backend`` | "auto" | "native" (compiled), "python" (the reference, same numbers, ~5x slower env) or "auto" (native if built) |
 
     ## Version History
 
@@ -309,18 +314,21 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.walker_config = self.config.walker()
         self.gait_config = self.config.gait()
         self.sensor_config = self.config.sensors()
-        self.controller_config = ControllerConfig()
+        self.controller_config = ControllerConfig(backend=self.config.controller_backend)
         self.model = walker_model.build_model(self.walker_config)
         self.data = mujoco.MjData(self.model)
-        self.controller = NominalController(
+        self.controller = make_controller(
             self.model,
             self.walker_config,
             self.gait_config,
             self.sensor_config,
             self.controller_config,
         )
+        self._native = isinstance(self.controller, NativeController)
         self._setup_timing()
         self._lookup()
+        if self._native:
+            self.controller.set_residual_scale(self._residual_per_action)
         self._nominal_model_values = (
             self.model.geom_friction.copy(),
             self.model.tendon_stiffness.copy(),
@@ -331,6 +339,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.observation_structure = self._observation_structure(n)
         self._obs_low, self._obs_high = self._observation_bounds()
         self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float64)
+        self._gather = self._observation_gather()
+        self._phase_sin = self.observation_structure["phase_sin_cos"].start
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self._renderer = None
         self._episode_reset()
@@ -373,6 +383,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._power_w = np.zeros((self.ticks_per_step * self.physics_substeps, m.nu))
         self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
         self._root_x = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")]
+        self._root_x_dof = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")]
         self._root_z = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_z")]
         self._root_pitch = m.jnt_qposadr[
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_pitch")
@@ -482,50 +493,120 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.controller.reset(self.data, self.np_random)
         mujoco.mj_subtreeVel(self.model, self.data)
         self._episode_reset()
-        self._record_com()
+        self._com_samples.append(self._com_sample())
         obs = self._observation()
         self._last_obs = obs
         if self.render_mode == "human":
             self.render()
-        return obs, self._info({}, diverged=False)
+        d = self.data
+        return obs, self._info(
+            {},
+            False,
+            tracking_rms=_rms(self.controller.tracking_error_rad),
+            x_position_m=float(d.qpos[self._root_x]),
+            x_velocity_mps=float(d.qvel[self._root_x_dof]),
+            com_x_m=float(d.subtree_com[self._trunk, 0]),
+            string_energy_j=walker_model.string_energy_j(self.model, d, self._strings),
+        )
 
     # ------------------------------------------------------------------ step
     def _check_action(self, action: Any) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
+        """``action`` as a contiguous float64 array of the action space's shape."""
+        a = np.ascontiguousarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(
                 f"action has shape {a.shape}; TendonWalker-v0 with actuation="
                 f"{self.walker_config.actuation!r} expects {self.action_space.shape}"
             )
-        if not np.isfinite(a).all():
-            raise ValueError(f"action has non-finite elements at {np.flatnonzero(~np.isfinite(a))}")
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        return a
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        residual = self._check_action(action) * self._residual_per_action
+        a = self._check_action(action)
+        if self._native:  # the whole inner loop in one compiled call
+            result = self.controller.step_env(
+                self.data, a, self.ticks_per_step, self.physics_substeps
+            )
+        else:
+            result = self._step_python(a)
+        (
+            positive_j,
+            absolute_j,
+            cycle_done,
+            diverged,
+            x_before_m,
+            x_after_m,
+            root_z_m,
+            pitch_rad,
+            com_z_m,
+            com_vx_mps,
+            com_vz_mps,
+            string_energy_j,
+            com_x_m,
+            x_velocity_mps,
+        ) = result
+        diverged = bool(diverged)
+        self._positive_work_j += positive_j
+        self._absolute_work_j += absolute_j
+        ctrl = self.controller
+        tracking_rms = _rms(ctrl.tracking_error_rad)
+        terms: dict[str, float]
+        if diverged:
+            obs = self._last_obs.copy()
+            terms = dict.fromkeys(REWARD_TERMS, 0.0)
+            terminated = True
+        else:
+            self._com_samples.append((com_z_m, com_vx_mps, com_vz_mps))
+            if cycle_done:
+                self._close_cycle()
+            obs = self._observation()
+            self._last_obs = obs
+            healthy = self._healthy(root_z_m, pitch_rad)
+            speed = (x_after_m - x_before_m) / self.dt
+            terms = self._reward_terms(speed, positive_j, bool(cycle_done), healthy, tracking_rms)
+            terminated = self.config.terminate_when_unhealthy and not healthy
+        reward = float(sum(terms.values()))
+        info = self._info(
+            terms,
+            diverged,
+            tracking_rms=tracking_rms,
+            x_position_m=x_after_m,
+            x_velocity_mps=None if diverged else x_velocity_mps,
+            com_x_m=com_x_m,
+            string_energy_j=None if diverged else string_energy_j,
+        )
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, bool(terminated), False, info
+
+    def _step_python(self, action: np.ndarray) -> list[float]:
+        """The inner loop of ``step`` with the Python reference controller.
+
+        Returns what ``NativeController.step_env`` returns (``native.STEP_RESULT``),
+        computed the same way: the
+        residual, ``ticks_per_step`` controller ticks each followed by
+        ``physics_substeps`` physics steps with ``ctrl = clip(command + residual)``, the
+        divergence check, ``mj_subtreeVel``.
+        """
+        if not np.isfinite(action).all():
+            raise ValueError(
+                f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
+            )
+        residual = np.minimum(np.maximum(action, -1.0), 1.0) * self._residual_per_action
         m, d, ctrl = self.model, self.data, self.controller
-        x_before = float(d.qpos[self._root_x])
-        cycle_done = False
+        x_before_m = float(d.qpos[self._root_x])
         warnings_before = self._instability_warnings()
         power, buffer, low, high = self._power_w, self._ctrl, self._ctrl_low, self._ctrl_high
         ctrl_out, force, velocity = self._data_ctrl, self._actuator_force, self._actuator_velocity
-        update, step, add, maximum, minimum, multiply = (
-            ctrl.update,
-            mujoco.mj_step,
-            np.add,
-            np.maximum,
-            np.minimum,
-            np.multiply,
-        )
+        cycle_done = False
         row = 0
         for _ in range(self.ticks_per_step):
             # clip(command + residual) with plain ufuncs: np.clip's dispatch costs more here.
-            add(update(d), residual, out=buffer)
-            maximum(buffer, low, out=buffer)
-            minimum(buffer, high, out=ctrl_out)
+            np.add(ctrl.update(d), residual, out=buffer)
+            np.maximum(buffer, low, out=buffer)
+            np.minimum(buffer, high, out=ctrl_out)
             for _ in range(self.physics_substeps):
-                step(m, d)
-                multiply(force, velocity, out=power[row])
+                mujoco.mj_step(m, d)
+                np.multiply(force, velocity, out=power[row])
                 row += 1
             cycle_done |= ctrl.cycle_completed
         timestep = float(m.opt.timestep)
@@ -534,44 +615,33 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         diverged = self._instability_warnings() > warnings_before or not (
             np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
         )
-        self._positive_work_j += positive_j
-        self._absolute_work_j += absolute_j
-        terms: dict[str, float]
-        if diverged:
-            obs = self._last_obs.copy()
-            terms = dict.fromkeys(REWARD_TERMS, 0.0)
-            terminated = True
-        else:
+        root = [float(d.qpos[i]) for i in (self._root_x, self._root_z, self._root_pitch)]
+        after = [0.0] * 6
+        if not diverged:
             mujoco.mj_subtreeVel(m, d)
-            self._record_com()
-            if cycle_done:
-                self._close_cycle()
-            obs = self._observation()
-            self._last_obs = obs
-            speed = (float(d.qpos[self._root_x]) - x_before) / self.dt
-            healthy = self._healthy()
-            terms = self._reward_terms(speed, positive_j, cycle_done, healthy)
-            terminated = self.config.terminate_when_unhealthy and not healthy
-        reward = float(sum(terms.values()))
-        info = self._info(terms, diverged=diverged)
-        if self.render_mode == "human":
-            self.render()
-        return obs, reward, bool(terminated), False, info
+            after = [
+                *self._com_sample(),
+                walker_model.string_energy_j(m, d, self._strings),
+                float(d.subtree_com[self._trunk, 0]),
+                float(d.qvel[self._root_x_dof]),
+            ]
+        return [positive_j, absolute_j, cycle_done, diverged, x_before_m, *root, *after]
 
     def _instability_warnings(self) -> int:
         """MuJoCo's count of bad qpos/qvel/qacc events (it resets the state when it sees one)."""
         return int(self.data.warning.number[_INSTABILITY_WARNINGS].sum())
 
-    def _healthy(self) -> bool:
-        hip = float(self.data.qpos[self._root_z]) + self._root_z_offset_m
-        pitch = float(self.data.qpos[self._root_pitch])
+    def _healthy(self, root_z_m: float, pitch: float) -> bool:
+        """Hip high enough and trunk pitch in range, from the root's z and pitch coordinates."""
+        hip = root_z_m + self._root_z_offset_m
         low, high = self.config.healthy_pitch_range
         return hip >= self._hip_height_min_m and low <= pitch <= high
 
-    def _record_com(self) -> None:
+    def _com_sample(self) -> tuple[float, float, float]:
+        """The trunk subtree's COM height [m], x and z velocity [m/s] (after mj_subtreeVel)."""
         com = self.data.subtree_com[self._trunk]
         vel = self.data.subtree_linvel[self._trunk]
-        self._com_samples.append((float(com[2]), float(vel[0]), float(vel[2])))
+        return float(com[2]), float(vel[0]), float(vel[2])
 
     def _close_cycle(self) -> None:
         """At a cycle's end: its recovery ratio (if it began at a cycle boundary)."""
@@ -594,10 +664,14 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._fresh_recovery = True
 
     def _reward_terms(
-        self, speed_mps: float, positive_j: float, cycle_done: bool, healthy: bool
+        self,
+        speed_mps: float,
+        positive_j: float,
+        cycle_done: bool,
+        healthy: bool,
+        tracking_rms: float,
     ) -> dict[str, float]:
         c, ctrl = self.config, self.controller
-        tracking_rms = _rms(ctrl.tracking_error_rad)
         target = float(ctrl.target_speed_mps)
         speed_error = (speed_mps - target) / (c.speed_scale * self._speed_unit_mps)
         cot_step = positive_j / (self.mass_kg * self.gravity_mps2 * max(target, 1e-6) * self.dt)
@@ -611,7 +685,61 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "reward_alive": c.healthy_reward if healthy else 0.0,
         }
 
+    def _observation_gather(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """For the compiled controller: observation = state[index] / divisor + offset.
+
+        Every observation element but the phase's sine and cosine is an affine function of
+        one entry of the controller's state buffer; gathering them in one call gives the
+        same observation as ``_observation_python``, bit for bit (a test checks), at a third
+        of the cost.
+        ``None`` for the Python controller.
+        """
+        if not self._native:
+            return None
+        fields = self.controller.state_fields
+        size = self._obs_low.shape[0]
+        index, divisor, offset = np.zeros(size, dtype=np.intp), np.ones(size), np.zeros(size)
+        sources = {
+            "joint_angles": "q_meas",
+            "joint_velocities": "qd_meas",
+            "trunk_pitch": "trunk_pitch_rad",
+            "trunk_pitch_rate": "trunk_pitch_rate_radps",
+            "forward_speed": "forward_speed_mps",
+            "phase_sin_cos": "phase",  # overwritten by sin, cos after the gather
+            "stance_side": "stance_side",
+            "target_speed": "target_speed_mps",
+            "target_accel": "target_accel_mps2",
+            "joint_references": "q_ref",
+            "tracking_errors": "tracking_error_rad",
+            "foot_switches": "sensor_contact",
+            "nominal_command": "command",
+        }
+        for name, block in self.observation_structure.items():
+            if name == "hip_height":  # the boom's z reading, from the trunk's body position
+                index[block] = fields["sensor_q"][0] + 1
+                offset[block] = self._root_z_offset_m
+                continue
+            start = fields[sources[name]][0]
+            index[block] = np.arange(start, start + block.stop - block.start)
+        block = self.observation_structure["stance_side"]
+        divisor[block], offset[block] = 0.5, -1.0  # side 0 (left) -> -1, 1 (right) -> +1
+        divisor[self.observation_structure["nominal_command"]] = self._actuator_limit
+        return index, divisor, offset
+
     def _observation(self) -> np.ndarray:
+        if self._gather is None:
+            return self._observation_python()
+        index, divisor, offset = self._gather
+        obs = self.controller.state_buffer.take(index)
+        np.divide(obs, divisor, out=obs)
+        np.add(obs, offset, out=obs)
+        phase = 2.0 * math.pi * obs[self._phase_sin]  # the gather put the phase in both
+        obs[self._phase_sin] = math.sin(phase)
+        obs[self._phase_sin + 1] = math.cos(phase)
+        np.maximum(obs, self._obs_low, out=obs)
+        return np.minimum(obs, self._obs_high, out=obs)
+
+    def _observation_python(self) -> np.ndarray:
         ctrl, s = self.controller, self.controller.sensors
         phase = 2.0 * math.pi * float(ctrl.phase)
         obs = np.empty(self._obs_low.shape[0])
@@ -635,9 +763,20 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         np.divide(ctrl.command, self._actuator_limit, out=obs[block["nominal_command"]])
         return np.clip(obs, self._obs_low, self._obs_high, out=obs)
 
-    def _info(self, terms: dict[str, float], diverged: bool) -> dict[str, Any]:
-        d, ctrl = self.data, self.controller
-        distance = float(d.subtree_com[self._trunk, 0]) - self._x_start_m
+    def _info(
+        self,
+        terms: dict[str, float],
+        diverged: bool,
+        *,
+        tracking_rms: float,
+        x_position_m: float,
+        x_velocity_mps: float | None,
+        com_x_m: float,
+        string_energy_j: float | None,
+    ) -> dict[str, Any]:
+        """The info dict (see the class docstring) from this step's measurements."""
+        ctrl = self.controller
+        distance = com_x_m - self._x_start_m
         cot = (
             energetics.cost_of_transport(
                 self._positive_work_j, self.mass_kg, self.gravity_mps2, distance
@@ -651,19 +790,17 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             recovery_ratio=self._recovery,
             recovery_ratio_cavagna=self._recovery_cavagna,
             cost_of_transport=cot,
-            tracking_rms=_rms(ctrl.tracking_error_rad),
-            x_position=float(d.qpos[self._root_x]),
-            x_velocity=float(d.qvel[self._root_x]) if not diverged else None,
-            target_velocity=float(ctrl.target_speed_mps),
-            target_accel=float(ctrl.target_accel_mps2),
-            tendon_elastic_energy=None
-            if diverged
-            else walker_model.string_energy_j(self.model, d, self._strings),
+            tracking_rms=tracking_rms,
+            x_position=x_position_m,
+            x_velocity=x_velocity_mps,
+            target_velocity=ctrl.target_speed_mps,
+            target_accel=ctrl.target_accel_mps2,
+            tendon_elastic_energy=string_energy_j,
             actuator_positive_work=self._positive_work_j,
             actuator_absolute_work=self._absolute_work_j,
-            cycle_count=int(ctrl.cycle_count),
-            step_count=int(ctrl.step_count),
-            diverged=bool(diverged),
+            cycle_count=ctrl.cycle_count,
+            step_count=ctrl.step_count,
+            diverged=diverged,
         )
         return info
 
@@ -675,6 +812,16 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
+            if self.render_mode == "human":
+                import glfw
+
+                # Without a display, Gymnasium's viewer aborts the interpreter in a C assertion.
+                if not glfw.init() or not glfw.get_primary_monitor():
+                    raise RuntimeError(
+                        'render_mode="human" needs a display GLFW can open a window on '
+                        f"(DISPLAY={os.environ.get('DISPLAY')!r}); headless, use "
+                        'render_mode="rgb_array" or run under `xvfb-run -a`'
+                    )
             self._renderer = MujocoRenderer(
                 self.model,
                 self.data,

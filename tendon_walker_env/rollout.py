@@ -19,7 +19,8 @@ import numpy as np
 from tendon_walker_env import energetics
 from tendon_walker_env import model as walker_model
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController, initial_state
+from tendon_walker_env.controller import LEG_JOINT_NAMES, initial_state
+from tendon_walker_env.native import make_controller
 
 FALL_HEIGHT_FRACTION = 0.6
 """Hip height below which the walker has fallen, in leg lengths [-]."""
@@ -151,13 +152,14 @@ def run_nominal_walk(
     """Walk for ``seconds`` [s] (or until a fall) under the nominal controller alone.
 
     All randomness (initial-state noise, sensor noise) comes from
-    ``np.random.default_rng(seed)``.
+    ``np.random.default_rng(seed)``.  The controller's implementation follows
+    ``controller.backend`` (``native.make_controller``); both give the same walk.
     """
     walker = WalkerConfig() if walker is None else walker
     gait = GaitConfig() if gait is None else gait
     model = walker_model.build_model(walker)
     data = mujoco.MjData(model)
-    ctrl = NominalController(model, walker, gait, sensors, controller)
+    ctrl = make_controller(model, walker, gait, sensors, controller)
     rng = np.random.default_rng(seed)
     initial_state(model, data, walker, gait, rng, noise_scale)
     ctrl.reset(data, rng)

@@ -1,0 +1,743 @@
+/*
+ * Compiled per-tick core of the nominal controller (controller.NominalController) and of
+ * the environment's inner loop (env.TendonWalkerEnv.step).
+ *
+ * This file is a line-by-line port of the Python reference: every expression keeps the
+ * operation order of controller.py, gait.py and sensors.py, so that both give the same
+ * numbers bit for bit (tests/test_native.py runs them side by side).  Change one, change
+ * the other.
+ *
+ * No MuJoCo header is included: the caller passes opaque mjModel / mjData pointers, the
+ * addresses of the MjData arrays read or written here, and the addresses of mj_step,
+ * mj_inverse and mj_jac from the libmujoco the Python bindings loaded.  So this file does
+ * not depend on the layout of MuJoCo's structs and builds without MuJoCo.
+ *
+ * Memory layout: the caller owns every buffer.  Parameters (set once) and state (set at
+ * reset, advanced here) are flat double arrays whose fields are listed by the X-macros
+ * below; tw_layout() returns their names and sizes so the Python side builds its views
+ * from this one definition.  Integers and booleans are stored as doubles.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+#define TW_LEG 6    /* leg joints: hip, knee, ankle of the left, then the right leg */
+#define TW_MEAS 9   /* measured coordinates: root x, z, pitch, then the leg joints */
+#define TW_SWITCH 4 /* foot switches: heel, toe of the left, then the right foot */
+#define TW_NOISE 10 /* noise draws per tick: the encoders', then the gyro's */
+#define TW_MAX_NU 16
+#define TW_MAX_NV 64
+#define TW_MAX_STRINGS 16
+#define TW_WARNINGS 3 /* the MuJoCo warnings that mean a diverged simulation */
+#define HIP 0
+#define KNEE 1
+#define ANKLE 2
+
+/* Parameters: X(name, size). */
+#define TW_PARAMS(X)                                                                       \
+    X(ideal, 1)                                                                            \
+    X(depth, 1)                                                                            \
+    X(pos_adr, TW_MEAS)                                                                    \
+    X(dof_adr, TW_MEAS)                                                                    \
+    X(touch_adr, TW_SWITCH)                                                                \
+    X(gyro_pitch_adr, 1)                                                                   \
+    X(contact_threshold_n, 1)                                                              \
+    X(encoder_step, TW_MEAS)                                                               \
+    X(noise_std, TW_MEAS)                                                                  \
+    X(gyro_noise_std_radps, 1)                                                             \
+    X(filter_alpha, 1)                                                                     \
+    X(control_period_s, 1)                                                                 \
+    X(swing_time_s, 1)                                                                     \
+    X(leg_length_m, 1)                                                                     \
+    X(gravity_mps2, 1)                                                                     \
+    X(thigh_m, 1)                                                                          \
+    X(shank_m, 1)                                                                          \
+    X(speed_alpha, 1)                                                                      \
+    X(touchdown_min_tau, 1)                                                                \
+    X(swing_restart_tau, 1)                                                                \
+    X(steady_cycles, 1)                                                                    \
+    X(speed_mps, 1)                                                                        \
+    X(accel_mps2, 1)                                                                       \
+    X(speed_max_mps, 1)                                                                    \
+    X(speed_min_mps, 1)                                                                    \
+    X(speed_ki_per_s, 1)                                                                   \
+    X(speed_integral_max_mps2, 1)                                                          \
+    X(step_speed_ki, 1)                                                                    \
+    X(step_speed_max_fraction, 1)                                                          \
+    X(placement_cd_per_m, 1)                                                               \
+    X(placement_cv_per_mps, 1)                                                             \
+    X(swing_thigh_tau, 1)                                                                  \
+    X(swing_knee_peak_tau, 1)                                                              \
+    X(swing_knee_extended_tau, 1)                                                          \
+    X(swing_knee_touchdown_rad, 1)                                                         \
+    X(swing_knee_flexion_rad, 1)                                                           \
+    X(swing_foot_pitch_rad, 1)                                                             \
+    X(swing_ankle_max_rad, 1)                                                              \
+    X(stance_knee_settle_tau, 1)                                                           \
+    X(stance_knee_flexion_rad, 1)                                                          \
+    X(push_off_start_tau, 1)                                                               \
+    X(trunk_lean_rad, 1)                                                                   \
+    X(lean_per_mps, 1)                                                                     \
+    X(max_lean_rad, 1)                                                                     \
+    X(push_off_rad, 1)                                                                     \
+    X(push_per_mps, 1)                                                                     \
+    X(max_push_off_rad, 1)                                                                 \
+    X(cop_gain_per_s, 1)                                                                   \
+    X(inverse_dynamics, 1)                                                                 \
+    X(feedforward_substeps, 1)                                                             \
+    X(nv, 1)                                                                               \
+    X(nu, 1)                                                                               \
+    X(measured_qpos, TW_MEAS)                                                              \
+    X(measured_dofs, TW_MEAS)                                                              \
+    X(leg_dofs, TW_LEG)                                                                    \
+    X(root_x_dof, 1)                                                                       \
+    X(root_z_dof, 1)                                                                       \
+    X(foot_body, 2)                                                                        \
+    X(trunk_body, 1)                                                                       \
+    X(sole_depth_m, 1)                                                                     \
+    X(cop_range_m, 2)                                                                      \
+    X(friction, 1)                                                                         \
+    X(torque_limit_nm, TW_LEG)                                                             \
+    X(kp, 2 * TW_LEG)                                                                      \
+    X(kd, 2 * TW_LEG)                                                                      \
+    X(trunk_kp, 1)                                                                         \
+    X(trunk_kd, 1)                                                                         \
+    X(push_actuator, TW_LEG)                                                               \
+    X(push_gain, TW_LEG)                                                                   \
+    X(pull_actuator, TW_LEG)                                                               \
+    X(pull_gain, TW_LEG)                                                                   \
+    X(ctrl_low, TW_MAX_NU)                                                                 \
+    X(ctrl_high, TW_MAX_NU)                                                                \
+    X(timestep_s, 1)                                                                       \
+    X(nq, 1)                                                                               \
+    X(residual_per_action, TW_MAX_NU)                                                      \
+    X(instability_warnings, TW_WARNINGS)                                                   \
+    X(warning_stride, 1)                                                                   \
+    X(string_count, 1)                                                                     \
+    X(string_tendons, TW_MAX_STRINGS)
+
+/* State: X(name, size). */
+#define TW_STATE(X)                                                                        \
+    X(sensor_q, TW_MEAS)                                                                   \
+    X(sensor_qd, TW_MEAS)                                                                  \
+    X(sensor_contact, TW_SWITCH)                                                           \
+    X(sensor_head, 1)                                                                      \
+    X(time_s, 1)                                                                           \
+    X(step_time_s, 1)                                                                      \
+    X(swing_clock_s, 1)                                                                    \
+    X(stance_side, 1)                                                                      \
+    X(step_count, 1)                                                                       \
+    X(cycle_count, 1)                                                                      \
+    X(step_completed, 1)                                                                   \
+    X(cycle_completed, 1)                                                                  \
+    X(swing_restarts, 1)                                                                   \
+    X(swing_lifted, 1)                                                                     \
+    X(ticks_since_feedforward, 1)                                                          \
+    X(ramp_start_s, 1)                                                                     \
+    X(phase, 1)                                                                            \
+    X(target_speed_mps, 1)                                                                 \
+    X(target_accel_mps2, 1)                                                                \
+    X(accel_demand_mps2, 1)                                                                \
+    X(speed_integral_mps2, 1)                                                              \
+    X(step_speed_offset_mps, 1)                                                            \
+    X(step_speed_mps, 1)                                                                   \
+    X(step_start_x_m, 1)                                                                   \
+    X(cop_offset_m, 1)                                                                     \
+    X(trunk_pitch_rad, 1)                                                                  \
+    X(trunk_pitch_rate_radps, 1)                                                           \
+    X(forward_speed_mps, 1)                                                                \
+    X(mean_speed_mps, 1)                                                                   \
+    X(reach_m, 2)                                                                          \
+    X(touchdown_speed_mps, 1)                                                              \
+    X(touchdown_thigh_rad, 1)                                                              \
+    X(trunk_lean_ref_rad, 1)                                                               \
+    X(push_off_ref_rad, 1)                                                                 \
+    X(swing_start_rad, 1)                                                                  \
+    X(swing_knee_start_rad, 1)                                                             \
+    X(stance_knee_start_rad, 1)                                                            \
+    X(q_meas, TW_LEG)                                                                      \
+    X(qd_meas, TW_LEG)                                                                     \
+    X(q_ref, TW_LEG)                                                                       \
+    X(qd_ref, TW_LEG)                                                                      \
+    X(qdd_ref, TW_LEG)                                                                     \
+    X(tracking_error_rad, TW_LEG)                                                          \
+    X(tau_feedback_nm, TW_LEG)                                                             \
+    X(tau_feedforward_nm, TW_LEG)                                                          \
+    X(tau_command_nm, TW_LEG)                                                              \
+    X(command, TW_MAX_NU)
+
+/* Context: X(name), every one a pointer.  Buffers of the caller, MuJoCo's objects and
+ * arrays, and MuJoCo's functions. */
+#define TW_CONTEXT(X)                                                                      \
+    X(params)                                                                              \
+    X(state)                                                                               \
+    X(pos_history)     /* depth x TW_MEAS */                                               \
+    X(gyro_history)    /* depth */                                                         \
+    X(contact_history) /* depth x TW_SWITCH */                                             \
+    X(noise)           /* ticks x TW_NOISE standard normal draws */                        \
+    X(model)                                                                               \
+    X(data)                                                                                \
+    X(sensordata)                                                                          \
+    X(qpos)                                                                                \
+    X(qvel)                                                                                \
+    X(ctrl)                                                                                \
+    X(actuator_force)                                                                      \
+    X(actuator_velocity)                                                                   \
+    X(subtree_com)                                                                         \
+    X(subtree_linvel)                                                                      \
+    X(warning_number)  /* &data.warning[0].number (ints, warning_stride apart) */          \
+    X(residual)        /* nu: the last step's residual [actuator units] */                 \
+    X(ten_length)                                                                          \
+    X(tendon_stiffness)                                                                    \
+    X(tendon_lengthspring) /* ntendon x 2 */                                               \
+    X(id_model)                                                                            \
+    X(id_data)                                                                             \
+    X(id_qpos)                                                                             \
+    X(id_qvel)                                                                             \
+    X(id_qacc)                                                                             \
+    X(id_qfrc_inverse)                                                                     \
+    X(id_xpos)                                                                             \
+    X(id_xmat)                                                                             \
+    X(id_subtree_com)                                                                      \
+    X(mj_step)                                                                             \
+    X(mj_inverse)                                                                          \
+    X(mj_jac)                                                                              \
+    X(mj_subtreeVel)
+
+enum {
+#define X(name, size) P_##name, P_##name##_last = P_##name + (size)-1,
+    TW_PARAMS(X)
+#undef X
+        P_COUNT
+};
+enum {
+#define X(name, size) S_##name, S_##name##_last = S_##name + (size)-1,
+    TW_STATE(X)
+#undef X
+        S_COUNT
+};
+
+typedef struct {
+#define X(name) void *name;
+    TW_CONTEXT(X)
+#undef X
+} tw_context;
+
+typedef void (*mj_step_fn)(const void *m, void *d);
+typedef void (*mj_jac_fn)(const void *m, const void *d, double *jacp, double *jacr,
+                          const double point[3], int body);
+
+#define STR_(x) #x
+#define STR(x) STR_(x)
+
+/* "params:name:size,...;state:name:size,...;context:name,..." */
+static const char LAYOUT[] = "params:"
+#define X(name, size) #name ":" STR(size) ","
+    TW_PARAMS(X)
+#undef X
+        ";state:"
+#define X(name, size) #name ":" STR(size) ","
+            TW_STATE(X)
+#undef X
+                ";context:"
+#define X(name) #name ","
+                    TW_CONTEXT(X)
+#undef X
+    ;
+
+/* Python's min(a, b) / max(a, b): the first argument unless the second is strictly
+ * smaller / larger (so NaN and -0.0 behave as in the reference). */
+static inline double py_min(double a, double b) { return b < a ? b : a; }
+static inline double py_max(double a, double b) { return b > a ? b : a; }
+/* min(max(x, low), high) as written in the reference. */
+static inline double py_clamp(double x, double low, double high) {
+    return py_min(py_max(x, low), high);
+}
+/* ``low if x < low else high if x > high else x`` as written in the reference. */
+static inline double clip(double x, double low, double high) {
+    return x < low ? low : x > high ? high : x;
+}
+
+/* libm's pow, called as CPython's ``x ** 2`` calls it: through a pointer the compiler
+ * cannot see through, so that it does not fold pow(x, 2.0) into x * x (they differ in
+ * about one case in a thousand). */
+static double (*volatile libm_pow)(double, double) = pow;
+
+/* gait.blend: minimum-jerk move from start to end; returns angle, rate, acceleration. */
+static void blend(double start, double end, double tau, double duration_s, double out[3]) {
+    double s, ds, dds;
+    if (tau <= 0.0) {
+        s = 0.0, ds = 0.0, dds = 0.0;
+    } else if (tau >= 1.0) {
+        s = 1.0, ds = 0.0, dds = 0.0;
+    } else {
+        double t2 = tau * tau;
+        s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2);
+        ds = 30.0 * t2 * libm_pow(1.0 - tau, 2.0);
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau);
+    }
+    double delta = end - start;
+    out[0] = start + delta * s;
+    out[1] = delta * ds / duration_s;
+    out[2] = delta * dds / libm_pow(duration_s, 2.0);
+}
+
+/* sensors.MeasurementSystem.measure */
+static void measure(const tw_context *c, const double *noise) {
+    const double *p = c->params;
+    double *s = c->state;
+    const double *sensordata = c->sensordata;
+    double *q = s + S_sensor_q, *qd = s + S_sensor_qd, *contact = s + S_sensor_contact;
+    double threshold = p[P_contact_threshold_n];
+    if (p[P_ideal] != 0.0) {
+        const double *qvel = c->qvel;
+        for (int i = 0; i < TW_MEAS; i++) {
+            q[i] = sensordata[(int)p[P_pos_adr + i]];
+            qd[i] = qvel[(int)p[P_dof_adr + i]];
+        }
+        for (int i = 0; i < TW_SWITCH; i++)
+            contact[i] = sensordata[(int)p[P_touch_adr + i]] > threshold;
+        return;
+    }
+    int depth = (int)p[P_depth];
+    int head = (int)s[S_sensor_head] + 1;
+    if (head == depth) head = 0;
+    s[S_sensor_head] = head;
+    /* Sample into row `head`: round((true + noise) / step) * step. */
+    double *reading = (double *)c->pos_history + head * TW_MEAS;
+    for (int i = 0; i < TW_MEAS; i++) {
+        double r = p[P_noise_std + i] * noise[i];
+        r = sensordata[(int)p[P_pos_adr + i]] + r;
+        r = r / p[P_encoder_step + i];
+        r = rint(r);
+        reading[i] = r * p[P_encoder_step + i];
+    }
+    double *switches = (double *)c->contact_history + head * TW_SWITCH;
+    for (int i = 0; i < TW_SWITCH; i++)
+        switches[i] = sensordata[(int)p[P_touch_adr + i]] > threshold;
+    double *gyro = c->gyro_history;
+    gyro[head] =
+        sensordata[(int)p[P_gyro_pitch_adr]] + p[P_gyro_noise_std_radps] * noise[TW_NOISE - 1];
+    int oldest = head + 1; /* the reading taken latency_ticks ticks ago */
+    if (oldest == depth) oldest = 0;
+    const double *delayed = (const double *)c->pos_history + oldest * TW_MEAS;
+    double period = p[P_control_period_s], alpha = p[P_filter_alpha];
+    for (int i = 0; i < TW_MEAS; i++) {
+        double rate = delayed[i] - q[i];
+        rate = rate / period;
+        rate = rate - qd[i];
+        rate = rate * alpha;
+        qd[i] = qd[i] + rate;
+        q[i] = delayed[i];
+    }
+    qd[2] = gyro[oldest];
+    const double *delayed_switches = (const double *)c->contact_history + oldest * TW_SWITCH;
+    for (int i = 0; i < TW_SWITCH; i++) contact[i] = delayed_switches[i];
+}
+
+/* NominalController._read_measurement */
+static void read_measurement(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    for (int i = 0; i < TW_LEG; i++) {
+        s[S_q_meas + i] = s[S_sensor_q + 3 + i];
+        s[S_qd_meas + i] = s[S_sensor_qd + 3 + i];
+    }
+    s[S_trunk_pitch_rad] = s[S_sensor_q + 2];
+    s[S_trunk_pitch_rate_radps] = s[S_sensor_qd + 2];
+    s[S_forward_speed_mps] = s[S_sensor_qd + 0];
+    s[S_mean_speed_mps] += p[P_speed_alpha] * (s[S_forward_speed_mps] - s[S_mean_speed_mps]);
+}
+
+/* NominalController._leg_reach_m */
+static void leg_reach(const tw_context *c, const double *q, double reach[2]) {
+    const double *p = c->params;
+    double pitch = ((const double *)c->state)[S_trunk_pitch_rad], thigh_m = p[P_thigh_m], shank_m = p[P_shank_m];
+    double left = pitch - q[HIP];
+    double right = pitch - q[3 + HIP];
+    double left_shank = left + q[KNEE];
+    double right_shank = right + q[3 + KNEE];
+    reach[0] = thigh_m * sin(left) + shank_m * sin(left_shank);
+    reach[1] = thigh_m * sin(right) + shank_m * sin(right_shank);
+}
+
+/* NominalController._integrate_step_speed */
+static void integrate_step_speed(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    double x_m = s[S_sensor_q + 0];
+    s[S_step_speed_mps] = (x_m - s[S_step_start_x_m]) / py_max(s[S_step_time_s], 1e-9);
+    s[S_step_start_x_m] = x_m;
+    double grown = s[S_speed_integral_mps2] +
+                   p[P_speed_ki_per_s] * (s[S_target_speed_mps] - s[S_step_speed_mps]);
+    double bound = p[P_speed_integral_max_mps2];
+    s[S_speed_integral_mps2] = py_clamp(grown, -bound, bound);
+    double error = s[S_target_speed_mps] - s[S_step_speed_mps];
+    grown = s[S_step_speed_offset_mps] + p[P_step_speed_ki] * error;
+    bound = p[P_step_speed_max_fraction] * s[S_target_speed_mps];
+    s[S_step_speed_offset_mps] = py_clamp(grown, 0.0, bound);
+}
+
+/* NominalController._advance_phase */
+static void advance_phase(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    double period = p[P_control_period_s], swing_time = p[P_swing_time_s];
+    s[S_time_s] += period;
+    s[S_step_time_s] += period;
+    s[S_swing_clock_s] += period;
+    s[S_step_completed] = 0.0;
+    s[S_cycle_completed] = 0.0;
+    int stance = (int)s[S_stance_side], swing = 1 - stance;
+    const double *contact = s + S_sensor_contact;
+    int touching = contact[2 * swing] != 0.0 || contact[2 * swing + 1] != 0.0;
+    s[S_swing_lifted] = s[S_swing_lifted] != 0.0 || !touching;
+    double *reach = s + S_reach_m;
+    leg_reach(c, s + S_q_meas, reach);
+    int ahead = -reach[swing] + reach[stance] > 0.0;
+    double pitch = s[S_trunk_pitch_rad];
+    if (touching && s[S_swing_lifted] != 0.0 && ahead &&
+        s[S_step_time_s] >= p[P_touchdown_min_tau] * swing_time) {
+        s[S_swing_lifted] = 0.0;
+        s[S_swing_start_rad] = s[S_q_meas + 3 * stance + HIP] - pitch;
+        s[S_swing_knee_start_rad] = s[S_q_meas + 3 * stance + KNEE];
+        s[S_stance_knee_start_rad] = s[S_q_meas + 3 * swing + KNEE];
+        s[S_stance_side] = swing;
+        integrate_step_speed(c);
+        s[S_step_time_s] = 0.0;
+        s[S_swing_clock_s] = 0.0;
+        s[S_step_count] += 1.0;
+        s[S_step_completed] = 1.0;
+        if ((long long)s[S_step_count] % 2 == 0) {
+            s[S_cycle_count] += 1.0;
+            s[S_cycle_completed] = 1.0;
+            if (s[S_cycle_count] >= p[P_steady_cycles] && isnan(s[S_ramp_start_s]))
+                s[S_ramp_start_s] = s[S_time_s];
+        }
+    } else if (s[S_swing_clock_s] >= p[P_swing_restart_tau] * swing_time &&
+               (touching || !ahead)) {
+        s[S_swing_lifted] = 0.0;
+        s[S_swing_start_rad] = s[S_q_meas + 3 * swing + HIP] - pitch;
+        s[S_swing_knee_start_rad] = s[S_q_meas + 3 * swing + KNEE];
+        s[S_swing_clock_s] = 0.0;
+        s[S_swing_restarts] += 1.0;
+    }
+    double half = py_min(s[S_step_time_s] / swing_time, 0.999);
+    s[S_phase] = 0.5 * ((double)((long long)s[S_step_count] % 2) + half);
+}
+
+/* gait.SpeedProfile.target */
+static void speed_target(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    if (isnan(s[S_ramp_start_s]) || p[P_accel_mps2] == 0.0) {
+        s[S_target_speed_mps] = p[P_speed_mps], s[S_target_accel_mps2] = 0.0;
+        return;
+    }
+    double speed =
+        p[P_speed_mps] + p[P_accel_mps2] * py_max(s[S_time_s] - s[S_ramp_start_s], 0.0);
+    if (speed >= p[P_speed_max_mps]) {
+        s[S_target_speed_mps] = p[P_speed_max_mps], s[S_target_accel_mps2] = 0.0;
+    } else if (speed <= p[P_speed_min_mps]) {
+        s[S_target_speed_mps] = p[P_speed_min_mps], s[S_target_accel_mps2] = 0.0;
+    } else {
+        s[S_target_speed_mps] = speed, s[S_target_accel_mps2] = p[P_accel_mps2];
+    }
+}
+
+/* NominalController._references (with gait.NominalGait's segments). */
+static void references(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    double swing_time = p[P_swing_time_s];
+    double tau = s[S_step_time_s] / swing_time;
+    double swing_tau = s[S_swing_clock_s] / swing_time;
+    int stance = (int)s[S_stance_side];
+    int st = 3 * stance, sw = 3 * (1 - stance);
+    double pitch = s[S_trunk_pitch_rad], pitch_rate = s[S_trunk_pitch_rate_radps];
+    const double *q = s + S_q_meas, *qd = s + S_qd_meas;
+    double *q_ref = s + S_q_ref, *qd_ref = s + S_qd_ref, *qdd_ref = s + S_qdd_ref;
+    double out[3];
+    for (int i = 0; i < TW_LEG; i++) q_ref[i] = qd_ref[i] = qdd_ref[i] = 0.0;
+
+    double step_speed = s[S_target_speed_mps] + s[S_step_speed_offset_mps];
+    if (step_speed != s[S_touchdown_speed_mps]) {
+        s[S_touchdown_speed_mps] = step_speed;
+        double half_step_m = 0.5 * step_speed * swing_time;
+        s[S_touchdown_thigh_rad] = atan2(half_step_m, 0.95 * p[P_leg_length_m]);
+    }
+    double placement =
+        s[S_touchdown_thigh_rad] + p[P_placement_cd_per_m] * s[S_reach_m + stance] +
+        p[P_placement_cv_per_mps] * (s[S_forward_speed_mps] - s[S_target_speed_mps]);
+    double thigh_tau = p[P_swing_thigh_tau];
+    blend(s[S_swing_start_rad], placement, swing_tau / thigh_tau, thigh_tau * swing_time, out);
+    q_ref[sw + HIP] = out[0] + pitch;
+    qd_ref[sw + HIP] = out[1] + pitch_rate;
+    qdd_ref[sw + HIP] = out[2];
+    double peak_tau = p[P_swing_knee_peak_tau];
+    if (swing_tau < peak_tau) {
+        blend(s[S_swing_knee_start_rad], p[P_swing_knee_flexion_rad], swing_tau / peak_tau,
+              peak_tau * swing_time, out);
+    } else {
+        double span = p[P_swing_knee_extended_tau] - peak_tau;
+        double local = (swing_tau - peak_tau) / span;
+        blend(p[P_swing_knee_flexion_rad], p[P_swing_knee_touchdown_rad], local,
+              span * swing_time, out);
+    }
+    q_ref[sw + KNEE] = out[0], qd_ref[sw + KNEE] = out[1], qdd_ref[sw + KNEE] = out[2];
+    double shank = pitch - q[sw + HIP] + q[sw + KNEE];
+    double shank_rate = pitch_rate - qd[sw + HIP] + qd[sw + KNEE];
+    double angle = shank - p[P_swing_foot_pitch_rad];
+    if (angle > p[P_swing_ankle_max_rad]) {
+        q_ref[sw + ANKLE] = p[P_swing_ankle_max_rad], qd_ref[sw + ANKLE] = 0.0;
+    } else {
+        q_ref[sw + ANKLE] = angle, qd_ref[sw + ANKLE] = shank_rate;
+    }
+    qdd_ref[sw + ANKLE] = 0.0;
+
+    double speed_error = s[S_target_speed_mps] - s[S_mean_speed_mps];
+    double lean = p[P_trunk_lean_rad] + p[P_lean_per_mps] * speed_error;
+    lean = py_clamp(lean, -p[P_max_lean_rad], p[P_max_lean_rad]);
+    s[S_trunk_lean_ref_rad] = lean;
+    s[S_accel_demand_mps2] = s[S_target_accel_mps2] + p[P_cop_gain_per_s] * speed_error +
+                             s[S_speed_integral_mps2];
+    double push = p[P_push_off_rad] + p[P_push_per_mps] * speed_error;
+    s[S_push_off_ref_rad] = py_clamp(push, 0.0, p[P_max_push_off_rad]);
+    q_ref[st + HIP] = (q[st + HIP] - pitch) + lean;
+    qd_ref[st + HIP] = qd[st + HIP] - pitch_rate;
+    double settle = p[P_stance_knee_settle_tau];
+    blend(s[S_stance_knee_start_rad], p[P_stance_knee_flexion_rad], tau / settle,
+          settle * swing_time, out);
+    q_ref[st + KNEE] = out[0], qd_ref[st + KNEE] = out[1], qdd_ref[st + KNEE] = out[2];
+    shank = pitch - q[st + HIP] + q[st + KNEE];
+    shank_rate = pitch_rate - qd[st + HIP] + qd[st + KNEE];
+    double span = 1.0 - p[P_push_off_start_tau];
+    double local = (tau - p[P_push_off_start_tau]) / span;
+    blend(0.0, s[S_push_off_ref_rad], local, span * swing_time, out);
+    q_ref[st + ANKLE] = shank - out[0];
+    qd_ref[st + ANKLE] = shank_rate - out[1];
+    qdd_ref[st + ANKLE] = -out[2];
+}
+
+/* NominalController._feedforward */
+static void feedforward(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    double *ff = s + S_tau_feedforward_nm;
+    if (p[P_inverse_dynamics] == 0.0) {
+        for (int i = 0; i < TW_LEG; i++) ff[i] = 0.0;
+        return;
+    }
+    double *qpos = c->id_qpos, *qvel = c->id_qvel, *qacc = c->id_qacc;
+    for (int i = 0; i < TW_MEAS; i++) {
+        qpos[(int)p[P_measured_qpos + i]] = s[S_sensor_q + i];
+        qvel[(int)p[P_measured_dofs + i]] = s[S_sensor_qd + i];
+    }
+    int nv = (int)p[P_nv];
+    for (int i = 0; i < nv; i++) qacc[i] = 0.0;
+    qacc[(int)p[P_root_x_dof]] = s[S_accel_demand_mps2];
+    for (int i = 0; i < TW_LEG; i++) qacc[(int)p[P_leg_dofs + i]] = s[S_qdd_ref + i];
+    ((mj_step_fn)c->mj_inverse)(c->id_model, c->id_data);
+    const double *frc = c->id_qfrc_inverse;
+    int body = (int)p[P_foot_body + (int)s[S_stance_side]];
+    const double *pos = (const double *)c->id_xpos + 3 * body;
+    const double *rot = (const double *)c->id_xmat + 9 * body;
+    const double *com = (const double *)c->id_subtree_com + 3 * (int)p[P_trunk_body];
+    double sole = p[P_sole_depth_m];
+    double height_m = py_max(com[2] - pos[2] - sole * rot[8], 1e-6);
+    double shift = -s[S_accel_demand_mps2] * height_m / p[P_gravity_mps2];
+    double cop = py_clamp(shift, p[P_cop_range_m], p[P_cop_range_m + 1]);
+    s[S_cop_offset_m] = cop;
+    double point[3] = {
+        pos[0] + sole * rot[2] + cop * rot[0],
+        pos[1] + sole * rot[5] + cop * rot[3],
+        pos[2] + sole * rot[8] + cop * rot[6],
+    };
+    double vertical_n = frc[(int)p[P_root_z_dof]];
+    double lean = (com[0] - point[0]) / py_max(com[2] - point[2], 1e-6);
+    double friction = p[P_friction];
+    double horizontal_n = vertical_n * py_clamp(lean, -friction, friction);
+    double jacp[3 * TW_MAX_NV];
+    ((mj_jac_fn)c->mj_jac)(c->id_model, c->id_data, jacp, NULL, point, body);
+    const double *jac_x = jacp, *jac_z = jacp + 2 * nv;
+    for (int i = 0; i < TW_LEG; i++) {
+        int dof = (int)p[P_leg_dofs + i];
+        double limit = p[P_torque_limit_nm + i];
+        double tau = frc[dof] - jac_x[dof] * horizontal_n - jac_z[dof] * vertical_n;
+        ff[i] = tau < -limit ? -limit : tau > limit ? limit : tau;
+    }
+}
+
+/* NominalController._regulate */
+static void regulate(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    int stance = (int)s[S_stance_side];
+    int st = 3 * stance, sw = 3 * (1 - stance);
+    const double *kp = p + P_kp + TW_LEG * stance, *kd = p + P_kd + TW_LEG * stance;
+    const double *q = s + S_q_meas, *qd = s + S_qd_meas;
+    double *error = s + S_tracking_error_rad, *fb = s + S_tau_feedback_nm;
+    for (int i = 0; i < TW_LEG; i++) {
+        error[i] = s[S_q_ref + i] - q[i];
+        double rate_error = s[S_qd_ref + i] - qd[i];
+        fb[i] = kp[i] * error[i] + kd[i] * rate_error;
+    }
+    double trunk = p[P_trunk_kp] * (s[S_trunk_lean_ref_rad] - s[S_trunk_pitch_rad]) -
+                   p[P_trunk_kd] * s[S_trunk_pitch_rate_radps];
+    fb[st + HIP] = trunk - fb[sw + HIP];
+    int nu = (int)p[P_nu];
+    double out[TW_MAX_NU];
+    for (int a = 0; a < nu; a++) out[a] = 0.0;
+    for (int i = 0; i < TW_LEG; i++) {
+        double limit = p[P_torque_limit_nm + i];
+        double t = s[S_tau_feedforward_nm + i] + fb[i];
+        t = t < -limit ? -limit : t > limit ? limit : t;
+        s[S_tau_command_nm + i] = t;
+        int push = (int)p[P_push_actuator + i], pull = (int)p[P_pull_actuator + i];
+        if (t > 0.0) {
+            out[push] += t * p[P_push_gain + i];
+        } else if (t < 0.0) {
+            out[pull] += t * p[P_pull_gain + i];
+        } else if (t != t) { /* NaN reaches both actuators of the joint */
+            out[push] = out[pull] = t;
+        }
+    }
+    for (int a = 0; a < nu; a++)
+        s[S_command + a] = clip(out[a], p[P_ctrl_low + a], p[P_ctrl_high + a]);
+}
+
+/* NominalController.update after the noise is drawn: one control tick. */
+static void tick(const tw_context *c, const double *noise) {
+    const double *p = c->params;
+    double *s = c->state;
+    measure(c, noise);
+    read_measurement(c);
+    advance_phase(c);
+    speed_target(c);
+    references(c);
+    if (s[S_ticks_since_feedforward] >= p[P_feedforward_substeps] - 1.0) {
+        feedforward(c);
+        s[S_ticks_since_feedforward] = 0.0;
+    } else {
+        s[S_ticks_since_feedforward] += 1.0;
+    }
+    regulate(c);
+}
+
+/* Exported API (called through ctypes). */
+
+const char *tw_layout(void) { return LAYOUT; }
+
+int tw_sizes(int *out) {
+    out[0] = P_COUNT, out[1] = S_COUNT, out[2] = (int)(sizeof(tw_context) / sizeof(void *));
+    out[3] = TW_MAX_NU, out[4] = TW_MAX_NV, out[5] = TW_NOISE, out[6] = TW_WARNINGS;
+    return 0;
+}
+
+/* One control tick; the noise of this tick is the first TW_NOISE entries of context.noise. */
+void tw_tick(const tw_context *c) { tick(c, (const double *)c->noise); }
+
+static double instability_count(const tw_context *c) {
+    const double *p = c->params;
+    const int *number = c->warning_number;
+    double count = 0.0;
+    for (int i = 0; i < TW_WARNINGS; i++)
+        count += number[(int)p[P_instability_warnings + i] * (int)p[P_warning_stride]];
+    return count;
+}
+
+/* The residual of an action: residual = clip(action, -1, 1) * residual_per_action.
+ * Returns 0, or 1 + the index of the first non-finite element (then nothing is written). */
+int tw_set_action(const tw_context *c, const double *action) {
+    const double *p = c->params;
+    int nu = (int)p[P_nu];
+    for (int a = 0; a < nu; a++)
+        if (!isfinite(action[a])) return 1 + a;
+    double *residual = c->residual;
+    for (int a = 0; a < nu; a++) {
+        double u = action[a] < -1.0 ? -1.0 : action[a];
+        residual[a] = (u > 1.0 ? 1.0 : u) * p[P_residual_per_action + a];
+    }
+    return 0;
+}
+
+/* Everything of TendonWalkerEnv.step up to the reward, with the residual of tw_set_action:
+ *
+ * `ticks` control ticks, each followed by `substeps` mj_step calls with
+ * ctrl = clip(command + residual, ctrlrange) (tick k uses noise row k); then the divergence
+ * check and, if the state is sound, mj_subtreeVel.  Writes out[0] = sum over physics steps
+ * and actuators of max(force x velocity, 0) x timestep [J], out[1] = the same of
+ * |force x velocity| [J], out[2] = 1 if a walking cycle completed, out[3] = 1 if the
+ * simulation diverged (an instability warning or a non-finite qpos / qvel), out[4],
+ * out[5] = root x before and after [m], out[6], out[7] = root z [m] and pitch [rad] after,
+ * out[8..10] = the trunk subtree's COM height [m] and COM x, z velocity [m/s], out[11] =
+ * the elastic energy of the strings [J] (model.string_energy_j), out[12] = the trunk
+ * subtree's COM x [m], out[13] = root x velocity [m/s]; 8..13 are 0 if diverged.
+ * native.STEP_RESULT names these entries. */
+void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
+    const double *p = c->params;
+    double *s = c->state;
+    int nu = (int)p[P_nu];
+    const double *residual = c->residual;
+    double *ctrl = c->ctrl, *qpos = c->qpos;
+    const double *force = c->actuator_force, *velocity = c->actuator_velocity, *qvel = c->qvel;
+    int root_x = (int)p[P_measured_qpos], root_z = (int)p[P_measured_qpos + 1];
+    int root_pitch = (int)p[P_measured_qpos + 2];
+    double timestep = p[P_timestep_s], positive = 0.0, absolute = 0.0;
+    double warnings_before = instability_count(c);
+    out[4] = qpos[root_x];
+    int cycle_done = 0;
+    mj_step_fn step = (mj_step_fn)c->mj_step;
+    for (int k = 0; k < ticks; k++) {
+        tick(c, (const double *)c->noise + k * TW_NOISE);
+        for (int a = 0; a < nu; a++) {
+            double u = s[S_command + a] + residual[a];
+            u = u < p[P_ctrl_low + a] ? p[P_ctrl_low + a] : u;
+            ctrl[a] = u > p[P_ctrl_high + a] ? p[P_ctrl_high + a] : u;
+        }
+        for (int j = 0; j < substeps; j++) {
+            step(c->model, c->data);
+            for (int a = 0; a < nu; a++) {
+                double power = force[a] * velocity[a];
+                if (power > 0.0) positive += power;
+                absolute += fabs(power);
+            }
+        }
+        cycle_done |= s[S_cycle_completed] != 0.0;
+    }
+    int diverged = instability_count(c) > warnings_before;
+    for (int i = 0, nq = (int)p[P_nq]; i < nq; i++) diverged |= !isfinite(qpos[i]);
+    for (int i = 0, nv = (int)p[P_nv]; i < nv; i++) diverged |= !isfinite(qvel[i]);
+    out[0] = positive * timestep;
+    out[1] = absolute * timestep;
+    out[2] = cycle_done;
+    out[3] = diverged;
+    out[5] = qpos[root_x], out[6] = qpos[root_z], out[7] = qpos[root_pitch];
+    for (int i = 8; i < 14; i++) out[i] = 0.0;
+    if (!diverged) {
+        ((mj_step_fn)c->mj_subtreeVel)(c->model, c->data);
+        int trunk = (int)p[P_trunk_body];
+        out[8] = ((const double *)c->subtree_com)[3 * trunk + 2];
+        out[9] = ((const double *)c->subtree_linvel)[3 * trunk + 0];
+        out[10] = ((const double *)c->subtree_linvel)[3 * trunk + 2];
+        const double *length = c->ten_length, *stiffness = c->tendon_stiffness;
+        const double *spring = c->tendon_lengthspring;
+        double energy = 0.0;
+        for (int i = 0, n = (int)p[P_string_count]; i < n; i++) {
+            int t = (int)p[P_string_tendons + i];
+            double stretch = length[t] - spring[2 * t + 1]; /* only beyond the slack length */
+            if (stretch > 0.0) energy += stiffness[t] * stretch * stretch;
+        }
+        out[11] = 0.5 * energy;
+        out[12] = ((const double *)c->subtree_com)[3 * trunk + 0];
+        out[13] = qvel[(int)p[P_measured_dofs]];
+    }
+}
+
+/* A module object, so that the library can be found with importlib like any extension. */
+static struct PyModuleDef native_module = {
+    PyModuleDef_HEAD_INIT, "_native",
+    "Compiled controller tick and env inner loop; used through tendon_walker_env.native.", -1,
+    NULL, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__native(void) { return PyModule_Create(&native_module); }

@@ -1,0 +1,184 @@
+"""The compiled controller (native.py, _native.c) against the Python reference.
+
+The reference (controller.NominalController) is what the other controller tests test; the
+compiled core must give the same numbers bit for bit, at every tick, for every state
+variable, in every configuration that changes which code runs.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import mujoco
+import numpy as np
+import pytest
+
+import tendon_walker_env  # noqa: F401
+from tendon_walker_env import native
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.controller import NominalController, initial_state
+from tendon_walker_env.model import build_model
+
+pytestmark = pytest.mark.skipif(
+    not native.available(), reason="the compiled controller is not built"
+)
+
+CASES = {
+    "30kg-steady": (WalkerConfig(mass_kg=30), GaitConfig(speed_mps=0.8), SensorConfig(), {}),
+    "30kg-ramp-up": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.6, accel_mps2=0.7, steady_cycles=1),
+        SensorConfig(),
+        {},
+    ),
+    "80kg-ramp-down": (
+        WalkerConfig(mass_kg=80),
+        GaitConfig(speed_mps=1.0, accel_mps2=-0.7, steady_cycles=1),
+        SensorConfig(),
+        {},
+    ),
+    "0.5kg-ideal": (
+        WalkerConfig(mass_kg=0.5),
+        GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6),
+        SensorConfig(ideal=True),
+        {},
+    ),
+    "30kg-direct": (
+        WalkerConfig(mass_kg=30, actuation="direct"),
+        GaitConfig(speed_mps=0.8),
+        SensorConfig(),
+        {},
+    ),
+    "30kg-latency-no-feedforward": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.8),
+        SensorConfig(latency_s=0.006),
+        {"inverse_dynamics": False},
+    ),
+    "30kg-slow-ticks": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.8),
+        SensorConfig(),
+        {"control_substeps": 2, "feedforward_substeps": 1},
+    ),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_native_controller_matches_the_reference_bit_for_bit(case):
+    walker, gait, sensors, gains = CASES[case]
+    model = build_model(walker)
+    data = mujoco.MjData(model)
+    cfg = ControllerConfig(**gains)
+    reference = NominalController(model, walker, gait, sensors, cfg)
+    compiled = native.NativeController(model, walker, gait, sensors, cfg)
+    initial_state(model, data, walker, gait, np.random.default_rng(1), noise_scale=1.0)
+    reference.reset(data, np.random.default_rng(2))
+    compiled.reset(data, np.random.default_rng(2))
+    ticks = round(3.0 / reference.control_period_s)
+    for tick in range(ticks):
+        command = reference.update(data).copy()
+        np.testing.assert_array_equal(compiled.update(data), command, err_msg=f"tick {tick}")
+        expected, got = native.reference_state(reference), compiled.state()
+        for name, values in expected.items():
+            np.testing.assert_array_equal(got[name], values, err_msg=f"{name} at tick {tick}")
+        data.ctrl[:] = command
+        for _ in range(cfg.control_substeps):
+            mujoco.mj_step(model, data)
+    assert reference.step_count >= 4  # it walked: touchdowns, swings and cycles ran
+    np.testing.assert_array_equal(compiled.command_feedforward, reference.command_feedforward)
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"accel": 0.7}, {"actuation": "direct", "domain_randomization": 0.2}]
+)
+def test_env_gives_the_same_episode_with_either_backend(kwargs):
+    envs = [
+        gymnasium.make("TendonWalker-v0", controller_backend=b, **kwargs)
+        for b in ("native", "python")
+    ]
+    assert isinstance(envs[0].unwrapped.controller, native.NativeController)
+    assert isinstance(envs[1].unwrapped.controller, NominalController)
+    actions = np.random.default_rng(3).uniform(-1, 1, (150, *envs[0].action_space.shape))
+    (obs_n, info_n), (obs_p, info_p) = (env.reset(seed=4) for env in envs)
+    np.testing.assert_array_equal(obs_n, obs_p)
+    assert info_n == info_p
+    for k, action in enumerate(actions):
+        obs_n, reward_n, term_n, trunc_n, info_n = envs[0].step(action)
+        obs_p, reward_p, term_p, trunc_p, info_p = envs[1].step(action)
+        np.testing.assert_array_equal(obs_n, obs_p, err_msg=f"step {k}")
+        assert (term_n, trunc_n) == (term_p, trunc_p)
+        # Work sums add in a different order (C: one by one, numpy: pairwise).
+        assert reward_n == pytest.approx(reward_p, rel=1e-12, abs=1e-12)
+        assert info_n.keys() == info_p.keys()
+        for key, value in info_p.items():
+            if isinstance(value, float):
+                assert info_n[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+            else:
+                assert info_n[key] == value, key
+        if term_n:
+            break
+    assert info_n["cycle_count"] >= 2
+
+
+def test_a_non_finite_action_changes_nothing():
+    env = gymnasium.make("TendonWalker-v0", controller_backend="native").unwrapped
+    twin = gymnasium.make("TendonWalker-v0", controller_backend="native").unwrapped
+    action = np.full(env.action_space.shape, 0.3)
+    for e in (env, twin):
+        e.reset(seed=5)
+        e.step(action)
+    bad = action.copy()
+    bad[[2, 7]] = [np.nan, np.inf]
+    with pytest.raises(ValueError, match=r"non-finite elements at \[2 7\]"):
+        env.step(bad)
+    # The failed call drew no sensor noise and moved nothing: the walk goes on as the twin's.
+    for _ in range(5):
+        obs, _, _, _, _ = env.step(action)
+        obs_twin, _, _, _, _ = twin.step(action)
+        np.testing.assert_array_equal(obs, obs_twin)
+    np.testing.assert_array_equal(env.data.qpos, twin.data.qpos)
+
+
+def test_make_controller_picks_the_backend(monkeypatch):
+    walker, gait = WalkerConfig(), GaitConfig()
+    model = build_model(walker)
+
+    def make(backend):
+        return native.make_controller(model, walker, gait, None, ControllerConfig(backend=backend))
+
+    assert isinstance(make("python"), NominalController)
+    assert isinstance(make("native"), native.NativeController)
+    assert isinstance(make("auto"), native.NativeController)
+
+    def missing():
+        raise native.NativeUnavailableError("tendon_walker_env._native is not built")
+
+    monkeypatch.setattr(native, "_library", missing)
+    with pytest.warns(RuntimeWarning, match="using the Python reference controller"):
+        assert isinstance(make("auto"), NominalController)
+    with pytest.raises(native.NativeUnavailableError, match="not built"):
+        make("native")
+
+
+def test_a_bad_backend_is_rejected_by_name():
+    with pytest.raises(ValueError, match="backend='fortran'"):
+        ControllerConfig(backend="fortran")
+    with pytest.raises(ValueError, match="controller_backend='fortran'"):
+        gymnasium.make("TendonWalker-v0", controller_backend="fortran")
+
+
+def test_the_compiled_core_calls_the_bindings_mujoco():
+    """mj_step through the function pointer is the bindings' mj_step (same library)."""
+    env = gymnasium.make("TendonWalker-v0", controller_backend="native").unwrapped
+    env.reset(seed=6)
+    twin = mujoco.MjData(env.model)
+    twin.qpos[:], twin.qvel[:] = env.data.qpos, env.data.qvel
+    twin.act[:], twin.time = env.data.act, env.data.time
+    twin.qacc_warmstart[:] = env.data.qacc_warmstart
+    mujoco.mj_forward(env.model, twin)
+    controller = env.controller
+    controller.step_env(env.data, np.zeros(env.model.nu), 1, 1)  # one tick, one mj_step
+    twin.ctrl[:] = env.data.ctrl
+    mujoco.mj_step(env.model, twin)
+    np.testing.assert_array_equal(env.data.qpos, twin.qpos)
+    np.testing.assert_array_equal(env.data.qvel, twin.qvel)
