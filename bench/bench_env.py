@@ -1,9 +1,11 @@
 """Benchmark: TendonWalker-v0 env.step against Gymnasium's Walker2d-v5 and raw mj_step.
 
-    python bench/bench_env.py [--steps 3000] [--repeats 3]
+    python bench/bench_env.py [--steps 3000] [--repeats 5]
 
-All runs share this one process, interleaved over ``--repeats`` rounds (best round kept),
-so the shared machine's noise hits them alike.  Reported:
+All runs share this one process, interleaved over ``--repeats`` rounds; every ratio is
+taken within a round (whose timings share the shared machine's load at that moment), and
+the round with the median real-time-factor ratio is reported, with every round's ratios
+after it.  Reported:
 
 - steps per second of ``env.step`` (through ``gymnasium.make``'s wrappers) with uniform
   random residual actions, for TendonWalker-v0 (default keywords, compiled controller) and
@@ -11,10 +13,10 @@ so the shared machine's noise hits them alike.  Reported:
   steps/s x env dt);
 - raw ``mujoco.mj_step`` on TendonWalker's own model (from a walking state, with the
   nominal command held), and from it the env's physics time per env.step;
-- the time env.step spends inside the compiled ``NativeController.step_env`` (physics +
-  the nominal controller, which on the robot runs on its own processor); the rest of
-  env.step is the env's Python overhead (action check, observation, reward, info,
-  Gymnasium's wrappers);
+- the time env.step spends inside ``NativeController.step_env`` (the physics, the compiled
+  nominal controller, which on the robot runs on its own processor, and the draw of the
+  sensor noise); the rest of env.step is the env's Python overhead (action check,
+  observation, reward, info, Gymnasium's wrappers);
 - the same env with the Python reference controller (``controller_backend="python"``).
 
 Targets (issue 4): real-time factor >= 0.8x Walker2d-v5's; Python overhead < 30 % of the
@@ -89,49 +91,63 @@ def time_mj_step(env, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     ours = gymnasium.make("TendonWalker-v0", controller_backend="native")
     python = gymnasium.make("TendonWalker-v0", controller_backend="python")
     walker2d = gymnasium.make("Walker2d-v5")
     inner = ours.unwrapped
-    best = dict.fromkeys(("ours", "compiled", "python", "walker2d", "mj_step"), np.inf)
+    dt_ours, dt_w2d = inner.dt, walker2d.unwrapped.dt
+    physics_steps = inner.ticks_per_step * inner.physics_substeps
+    rounds = []
     for r in range(args.repeats):
         step_s, compiled_s = time_env(ours, args.steps, r)
-        if step_s < best["ours"]:
-            best["ours"], best["compiled"] = step_s, compiled_s
-        best["python"] = min(best["python"], time_env(python, args.steps // 3, r)[0])
-        best["walker2d"] = min(best["walker2d"], time_env(walker2d, args.steps, r)[0])
-        best["mj_step"] = min(best["mj_step"], time_mj_step(inner, 10 * args.steps))
-    dt_ours, dt_w2d = inner.dt, walker2d.unwrapped.dt
-    rtf = {name: dt_ours / best[name] for name in ("ours", "python")}
-    rtf_w2d = dt_w2d / best["walker2d"]
-    physics = best["mj_step"] * inner.ticks_per_step * inner.physics_substeps
-    controller = best["compiled"] - physics
-    python_overhead = best["ours"] - best["compiled"]
+        mj_step_s = time_mj_step(inner, physics_steps * args.steps // 3)
+        rounds.append(
+            {
+                "ours": step_s,
+                "compiled": compiled_s,
+                "python": time_env(python, args.steps // 3, r)[0],
+                "walker2d": time_env(walker2d, args.steps, r)[0],
+                "mj_step": mj_step_s,
+            }
+        )
+    for run in rounds:  # ratios within a round, whose timings share the machine's load
+        physics = run["mj_step"] * physics_steps
+        run["physics"] = physics
+        run["rtf_ratio"] = (dt_ours / run["ours"]) / (dt_w2d / run["walker2d"])
+        run["python_overhead"] = (run["ours"] - run["compiled"]) / physics
+        run["controller"] = (run["compiled"] - physics) / physics
+    # The round with the median real-time-factor ratio stands for the run.
+    r = sorted(rounds, key=lambda run: run["rtf_ratio"])[len(rounds) // 2]
     print(
-        f"TendonWalker-v0:          {1 / best['ours']:8.0f} steps/s, dt {dt_ours * 1e3:.1f} ms, "
-        f"real-time factor {rtf['ours']:6.1f}"
+        f"TendonWalker-v0:          {1 / r['ours']:8.0f} steps/s, dt {dt_ours * 1e3:.1f} ms, "
+        f"real-time factor {dt_ours / r['ours']:6.1f}"
     )
     print(
-        f"  with Python controller: {1 / best['python']:8.0f} steps/s, "
-        f"real-time factor {rtf['python']:6.1f}"
+        f"  with Python controller: {1 / r['python']:8.0f} steps/s, "
+        f"real-time factor {dt_ours / r['python']:6.1f}"
     )
     print(
-        f"Walker2d-v5:              {1 / best['walker2d']:8.0f} steps/s, dt {dt_w2d * 1e3:.1f} ms, "
-        f"real-time factor {rtf_w2d:6.1f}"
+        f"Walker2d-v5:              {1 / r['walker2d']:8.0f} steps/s, dt {dt_w2d * 1e3:.1f} ms, "
+        f"real-time factor {dt_w2d / r['walker2d']:6.1f}"
     )
     print(
-        f"per env.step: {best['ours'] * 1e6:.0f} us = physics {physics * 1e6:.0f} us "
-        f"({inner.ticks_per_step * inner.physics_substeps} x raw mj_step "
-        f"{best['mj_step'] * 1e6:.1f} us) + compiled nominal controller {controller * 1e6:.0f} us "
-        f"+ Python {python_overhead * 1e6:.0f} us"
+        f"per env.step: {r['ours'] * 1e6:.0f} us = physics {r['physics'] * 1e6:.0f} us "
+        f"({physics_steps} x raw mj_step {r['mj_step'] * 1e6:.1f} us) + compiled nominal "
+        f"controller {(r['compiled'] - r['physics']) * 1e6:.0f} us + Python "
+        f"{(r['ours'] - r['compiled']) * 1e6:.0f} us"
     )
     print(
-        f"ratio: real-time factor {rtf['ours'] / rtf_w2d:.2f}x Walker2d-v5 (target >= 0.8); "
-        f"Python overhead {python_overhead / physics * 100:.0f} % of own physics time "
-        f"(target < 30 %); controller {controller / physics * 100:.0f} %, everything but "
-        f"physics {(best['ours'] - physics) / physics * 100:.0f} %"
+        f"ratio (median round of {len(rounds)}): real-time factor {r['rtf_ratio']:.2f}x "
+        f"Walker2d-v5 (target >= 0.8); Python overhead {r['python_overhead'] * 100:.0f} % of "
+        f"own physics time (target < 30 %); controller {r['controller'] * 100:.0f} %"
+    )
+    print(
+        "every round: real-time factor ratio "
+        + ", ".join(f"{run['rtf_ratio']:.2f}" for run in rounds)
+        + "; Python overhead "
+        + ", ".join(f"{run['python_overhead'] * 100:.0f} %" for run in rounds)
     )
 
 

@@ -268,7 +268,14 @@ def cost_of_transport(
     work = float(work_j)
     if not math.isfinite(work) or work < 0.0:
         raise ValueError(f"work_j={work_j!r} must be finite and >= 0")
-    weight_n = check_positive("mass_kg", mass_kg) * check_positive("gravity_mps2", gravity_mps2)
+    try:
+        mass, gravity = float(mass_kg), float(gravity_mps2)
+    except (TypeError, ValueError):
+        mass = gravity = math.nan  # check_positive below names the bad one
+    if not (0.0 < mass < math.inf and 0.0 < gravity < math.inf):  # fast path: once per env step
+        check_positive("mass_kg", mass_kg)
+        check_positive("gravity_mps2", gravity_mps2)
+    weight_n = mass * gravity
     distance = float(distance_m)
     if not math.isfinite(distance) or distance <= 0.0:
         raise ValueError(f"distance_m={distance_m!r} must be finite and > 0")

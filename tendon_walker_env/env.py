@@ -511,8 +511,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     # ------------------------------------------------------------------ step
     def _check_action(self, action: Any) -> np.ndarray:
-        """``action`` as a contiguous float64 array of the action space's shape."""
-        a = np.ascontiguousarray(action, dtype=np.float64)
+        """``action`` as an array, after checking its shape."""
+        a = np.asarray(action)
         if a.shape != self.action_space.shape:
             raise ValueError(
                 f"action has shape {a.shape}; TendonWalker-v0 with actuation="
@@ -523,11 +523,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = self._check_action(action)
         if self._native:  # the whole inner loop in one compiled call
-            result = self.controller.step_env(
-                self.data, a, self.ticks_per_step, self.physics_substeps
-            )
+            self.controller.action[:] = a
+            result = self.controller.step_env(self.data, self.ticks_per_step, self.physics_substeps)
         else:
-            result = self._step_python(a)
+            result = self._step_python(np.asarray(a, dtype=np.float64))
         (
             positive_j,
             absolute_j,
@@ -784,8 +783,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             if distance > 0.0 and not diverged
             else None
         )
-        info: dict[str, Any] = dict.fromkeys(REWARD_TERMS, 0.0)
-        info.update(terms)
+        info: dict[str, Any] = {**dict.fromkeys(REWARD_TERMS, 0.0), **terms}
         info.update(
             recovery_ratio=self._recovery,
             recovery_ratio_cavagna=self._recovery_cavagna,

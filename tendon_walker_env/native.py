@@ -195,6 +195,11 @@ class _Sensors:
         self.q, self.qd, self.contact = q, qd, contact
 
 
+_NO_COPY = (
+    "a NativeController holds addresses of its own buffers and cannot be pickled or copied; "
+    "build a new one (TendonWalkerEnv pickles and copies by its arguments)"
+)
+
 _FLOAT_FIELDS = (
     "time_s",
     "step_time_s",
@@ -290,6 +295,8 @@ class NativeController:
         self._contact_history = np.zeros((depth, ref.sensors._contact_history.shape[1]))
         self._noise = np.zeros((1, layout["noise_per_tick"]))
         self._ideal = ref.sensor_cfg.ideal
+        self.action = np.zeros(model.nu)
+        """The action ``step_env`` reads (in [-1, 1] after clipping); write it in place."""
         self.residual = np.zeros(model.nu)
         """The residual of the last ``step_env`` [actuator units]."""
         self._work = np.zeros(len(STEP_RESULT))
@@ -320,9 +327,16 @@ class NativeController:
         c.residual = self.residual.ctypes.data
         self._context_address = ctypes.addressof(c)
         self._work_address = self._work.ctypes.data
+        self._action_address = self.action.ctypes.data
         self._data: mujoco.MjData | None = None
         self._rng = ref.sensors._rng
         self._pack_state()
+
+    def __getstate__(self) -> None:
+        raise TypeError(_NO_COPY)
+
+    def __deepcopy__(self, memo: dict) -> NativeController:
+        raise TypeError(_NO_COPY)
 
     # ----------------------------------------------------------------- set-up
     def _pack_params(self, ref: reference.NominalController) -> None:
@@ -480,24 +494,23 @@ class NativeController:
         offset, _ = self._layout["params"]["residual_per_action"]
         self._params[offset : offset + self.model.nu] = per_action
 
-    def step_env(
-        self, data: mujoco.MjData, action: np.ndarray, ticks: int, substeps: int
-    ) -> list[float]:
+    def step_env(self, data: mujoco.MjData, ticks: int, substeps: int) -> list[float]:
         """Everything of an environment step up to the reward, in one compiled call.
 
-        ``action`` (float64, contiguous, length nu) is clipped to [-1, 1] and scaled by
-        ``set_residual_scale`` into ``residual``; then ``ticks`` control ticks, each
-        followed by ``substeps`` physics steps of ``data`` with ``ctrl = clip(command +
-        residual, ctrlrange)``; then the divergence check and ``mj_subtreeVel``.  Returns
-        the values ``STEP_RESULT`` names (see ``tw_env_step`` in ``_native.c``).
+        Reads the ``action`` buffer (write the step's action there first; length nu,
+        unclipped): clips it to [-1, 1] and scales it by ``set_residual_scale`` into
+        ``residual``; then ``ticks`` control ticks, each followed by ``substeps`` physics
+        steps of ``data`` with ``ctrl = clip(command + residual, ctrlrange)``; then the
+        divergence check and ``mj_subtreeVel``.  Returns the values ``STEP_RESULT`` names
+        (see ``tw_env_step`` in ``_native.c``).
 
         Raises:
-            ValueError: if ``action`` has a non-finite element (nothing is stepped).
+            ValueError: if the action has a non-finite element (nothing is changed, no
+                noise is drawn).
         """
-        if self._lib.tw_set_action(self._context_address, action.ctypes.data):
-            raise ValueError(
-                f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
-            )
+        if self._lib.tw_set_action(self._context_address, self._action_address):
+            bad = np.flatnonzero(~np.isfinite(self.action))
+            raise ValueError(f"action has non-finite elements at {bad}")
         if data is not self._data:
             self._bind(data)
         self._draw_noise(ticks)

@@ -177,8 +177,26 @@ def test_the_compiled_core_calls_the_bindings_mujoco():
     twin.qacc_warmstart[:] = env.data.qacc_warmstart
     mujoco.mj_forward(env.model, twin)
     controller = env.controller
-    controller.step_env(env.data, np.zeros(env.model.nu), 1, 1)  # one tick, one mj_step
+    controller.action[:] = 0.0
+    controller.step_env(env.data, 1, 1)  # one tick, one mj_step
     twin.ctrl[:] = env.data.ctrl
     mujoco.mj_step(env.model, twin)
     np.testing.assert_array_equal(env.data.qpos, twin.qpos)
     np.testing.assert_array_equal(env.data.qvel, twin.qvel)
+
+
+def test_copies_are_refused_but_the_env_copies_and_pickles_by_its_arguments():
+    import copy
+    import pickle
+
+    env = gymnasium.make("TendonWalker-v0", controller_backend="native", accel=0.7).unwrapped
+    with pytest.raises(TypeError, match="cannot be pickled or copied"):
+        copy.deepcopy(env.controller)
+    with pytest.raises(TypeError, match="cannot be pickled or copied"):
+        pickle.dumps(env.controller)
+    for twin in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        assert twin.controller is not env.controller
+        obs, _ = twin.reset(seed=7)
+        np.testing.assert_array_equal(obs, env.reset(seed=7)[0])
+        action = np.full(env.action_space.shape, 0.1)
+        np.testing.assert_array_equal(twin.step(action)[0], env.step(action)[0])
