@@ -581,10 +581,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """The inner loop of ``step`` with the Python reference controller.
 
         Returns what ``NativeController.step_env`` returns (``native.STEP_RESULT``),
-        computed the same way: the
-        residual, ``ticks_per_step`` controller ticks each followed by
-        ``physics_substeps`` physics steps with ``ctrl = clip(command + residual)``, the
-        divergence check, ``mj_subtreeVel``.
+        computed the same way: the residual, ``ticks_per_step`` controller ticks each
+        followed by ``physics_substeps`` physics steps with ``ctrl = clip(command +
+        residual)``, the divergence check, ``mj_subtreeVel``.
         """
         if not np.isfinite(action).all():
             raise ValueError(
@@ -690,8 +689,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         Every observation element but the phase's sine and cosine is an affine function of
         one entry of the controller's state buffer; gathering them in one call gives the
         same observation as ``_observation_python``, bit for bit (a test checks), at a third
-        of the cost.
-        ``None`` for the Python controller.
+        of the cost.  ``None`` for the Python controller.
         """
         if not self._native:
             return None

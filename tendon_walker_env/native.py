@@ -1,25 +1,27 @@
 """The compiled nominal controller: ``_native.c`` behind the ``NominalController`` interface.
 
 ``NominalController`` (controller.py) is the reference, written for reading; it costs about
-three times the physics it drives.  ``NativeController`` runs the same per-tick code
-compiled (``tendon_walker_env/_native.c``, built by ``pip install``) and gives the same
-numbers bit for bit; ``tests/test_native.py`` runs both side by side and compares every
-state variable at every tick.  Construction and ``reset`` are not ported: a
-``NativeController`` builds a reference controller, lets it set everything up, and copies
-its parameters and state into the compiled core's buffers.
+3.3 times the physics it drives, the compiled one 0.5 times (``bench/bench_controller.py``).
+``NativeController`` runs the same per-tick code compiled (``tendon_walker_env/_native.c``,
+built by ``pip install``) and gives the same numbers bit for bit; ``tests/test_native.py``
+runs both side by side and compares every state variable at every tick.  Construction and
+``reset`` are not ported: a ``NativeController`` builds a reference controller, lets it
+set everything up, and copies its parameters and state into the compiled core's buffers.
 
-``step_env`` runs a whole environment step (control ticks, residual, physics steps,
-actuator work) in one call; the environment uses it.
+``step_env`` runs everything of an environment step up to the reward (residual, control
+ticks, physics steps, actuator work, divergence check, COM velocity, string energy) in one
+call; the environment uses it.
 
 ``make_controller`` picks the implementation from ``ControllerConfig.backend``:
 ``"native"``, ``"python"`` or ``"auto"`` (native when the extension is built, else the
 reference with a warning).
 
-The compiled core calls ``mj_step``, ``mj_inverse`` and ``mj_jac`` of the libmujoco that
-the ``mujoco`` Python bindings loaded, through function pointers, and reads MjData arrays
-through their addresses; it includes no MuJoCo header, so it does not depend on the layout
-of MuJoCo's structs.  A MuJoCo *error* (not a warning) inside a compiled ``mj_step`` aborts
-the process instead of raising; the Python backend raises.
+The compiled core calls ``mj_step``, ``mj_inverse``, ``mj_jac`` and ``mj_subtreeVel`` of
+the libmujoco that the ``mujoco`` Python bindings loaded, through function pointers, and
+reads MjData arrays through their addresses; it includes no MuJoCo header, so it does not
+depend on the layout of MuJoCo's structs.  A MuJoCo *error* (not a warning; the walker's
+model raises none in normal use) inside a compiled call cannot become a Python exception
+and may abort the process; the Python backend raises it.
 """
 
 from __future__ import annotations
