@@ -45,6 +45,11 @@ steps; the command is held in between) and returns the actuator command:
 The returned command is already clipped to ``model.actuator_ctrlrange``; adding a zero
 residual and clipping again gives the same command.
 
+This module is the reference implementation.  ``native.NativeController`` runs the same
+per-tick code compiled (``_native.c``) and is what ``native.make_controller``, the env and
+``rollout`` use by default; ``tests/test_native.py`` holds the two equal bit for bit, so a
+change to the per-tick code here must be made there too.
+
 Exposed after each ``update`` (arrays are overwritten in place each tick; copy to keep):
 ``q_meas`` and ``qd_meas`` (leg joints, ``LEG_JOINT_NAMES`` order) [rad, rad/s],
 ``trunk_pitch_rad``, ``trunk_pitch_rate_radps``, ``forward_speed_mps`` (boom-x rate
