@@ -312,7 +312,7 @@ class ControllerConfig:
             default 0.15 (0.3 makes too long steps that fall when the target drops).
         backend: Implementation of the per-tick code: ``"native"`` (compiled, see
             ``native.py``), ``"python"`` (the reference in ``controller.py``; same numbers,
-            about 10x slower) or ``"auto"`` (default: native when it is built, else python
+            about 7x slower per tick) or ``"auto"`` (default: native when it is built, else python
             with a warning).
     """
 

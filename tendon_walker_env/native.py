@@ -118,6 +118,11 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
     }
     if sizes[2] != len(layout["context"]):
         raise NativeUnavailableError("tendon_walker_env._native: context layout mismatch")
+    layout["context_type"] = type(  # tw_context: one pointer per name, in order
+        "Context",
+        (ctypes.Structure,),
+        {"_fields_": [(name, ctypes.c_void_p) for name in layout["context"]]},
+    )
     return lib, layout
 
 
@@ -139,14 +144,19 @@ def _mujoco_functions() -> dict[str, int]:
     }
 
 
-def available() -> bool:
-    """Whether the compiled controller can be used here."""
+def _load_error() -> NativeUnavailableError | OSError | None:
+    """Why the compiled controller cannot be used here, or None if it can."""
     try:
         _library()
         _mujoco_functions()
-    except (NativeUnavailableError, OSError):
-        return False
-    return True
+    except (NativeUnavailableError, OSError) as error:
+        return error
+    return None
+
+
+def available() -> bool:
+    """Whether the compiled controller can be used here."""
+    return _load_error() is None
 
 
 def _indices(index: slice | np.ndarray | int) -> np.ndarray:
@@ -303,12 +313,7 @@ class NativeController:
         """The residual of the last ``step_env`` [actuator units]."""
         self._work = np.zeros(len(STEP_RESULT))
         self._pack_params(ref)
-        context_type = type(
-            "Context",
-            (ctypes.Structure,),
-            {"_fields_": [(n, ctypes.c_void_p) for n in layout["context"]]},
-        )
-        self._context = context_type()
+        self._context = layout["context_type"]()
         c = self._context
         c.params, c.state = self._params.ctypes.data, self._state.ctypes.data
         c.pos_history = self._pos_history.ctypes.data
@@ -437,9 +442,9 @@ class NativeController:
         for name, value in values.items():
             offset, size = fields[name]
             array = np.asarray(value, dtype=float).ravel()
-            self._params[offset : offset + array.size] = array
             if array.size > size:
                 raise NativeUnavailableError(f"parameter {name} has {array.size} > {size} values")
+            self._params[offset : offset + array.size] = array
 
     def _pack_state(self) -> None:
         """Copy the reference controller's state (after its construction or reset) in."""
@@ -593,16 +598,14 @@ def make_controller(
     args = (model, walker_cfg, gait_cfg, sensor_cfg, cfg)
     if cfg.backend == "python":
         return reference.NominalController(*args)
-    try:
-        _library()
-        _mujoco_functions()
-    except (NativeUnavailableError, OSError) as error:
-        if cfg.backend == "native":
-            raise NativeUnavailableError(str(error)) from error
-        warnings.warn(
-            f"{error}; using the Python reference controller (about 10x slower)",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-        return reference.NominalController(*args)
-    return NativeController(*args)
+    error = _load_error()
+    if error is None:
+        return NativeController(*args)
+    if cfg.backend == "native":
+        raise NativeUnavailableError(str(error)) from error
+    warnings.warn(
+        f"{error}; using the Python reference controller (same numbers, about 7x slower)",
+        RuntimeWarning,
+        stacklevel=2,
+    )
+    return reference.NominalController(*args)
