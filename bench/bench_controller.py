@@ -1,11 +1,13 @@
 """Nominal-controller cost against the physics it drives, on the same model, per backend.
 
 Prints, for the compiled controller (``backend="native"``) and the Python reference
-(``backend="python"``) walking the same walk: the controller's time per tick, the physics
-time per step, their ratio, and the real-time factor of physics + controller; then the
-speed-up of native over python.  With ``--repeats N`` each backend walks N times
-(interleaved) and the run with the smallest controller time per tick is reported (the
-machine's noise only ever adds time).  Example::
+(``backend="python"``) walking the same walk through ``simulation.Simulation.step`` (one
+control tick per step, zero residual, as ``rollout.run_nominal_walk`` does): the
+controller's time per tick (the step's time minus the raw ``mj_step`` time of the same
+model, measured in the same run), the physics time per step, their ratio, and the
+real-time factor of physics + controller; then the speed-up of native over python.  With
+``--repeats N`` each backend walks N times (interleaved) and the run with the smallest
+controller time per tick is reported (the machine's noise only ever adds time).  Example::
 
     python bench/bench_controller.py --mass 30 --seconds 10 --repeats 3
 """
@@ -19,41 +21,48 @@ import mujoco
 import numpy as np
 
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import initial_state
-from tendon_walker_env.model import build_model
-from tendon_walker_env.native import make_controller
+from tendon_walker_env.simulation import Simulation
 
 BACKENDS = ("native", "python")
 
 
-def bench(mass_kg: float, seconds: float, ideal: bool, backend: str) -> dict[str, float]:
-    walker = WalkerConfig(mass_kg=mass_kg)
-    gait = GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6)
-    model = build_model(walker)
-    data = mujoco.MjData(model)
-    ctrl = make_controller(
-        model, walker, gait, SensorConfig(ideal=ideal), ControllerConfig(backend=backend)
-    )
-    rng = np.random.default_rng(0)
-    initial_state(model, data, walker, gait, rng)
-    ctrl.reset(data, rng)
-    steps = round(seconds / model.opt.timestep)
-    substeps = ctrl.cfg.control_substeps
-    controller_s = physics_s = 0.0
-    for i in range(steps):
-        if i % substeps == 0:
-            start = time.perf_counter()
-            data.ctrl[:] = ctrl.update(data)
-            controller_s += time.perf_counter() - start
-        start = time.perf_counter()
+def time_mj_step(sim: Simulation, steps: int) -> float:
+    """Wall seconds per raw ``mj_step`` of ``sim``'s model, from its current (walking) state
+    with its current command held, restarted every 50 steps so it stays in contact."""
+    model, data = sim.model, mujoco.MjData(sim.model)
+    start_state = (sim.data.qpos.copy(), sim.data.qvel.copy(), sim.data.ctrl.copy())
+    start = time.perf_counter()
+    for k in range(steps):
+        if k % 50 == 0:
+            data.qpos[:], data.qvel[:], data.ctrl[:] = start_state
         mujoco.mj_step(model, data)
-        physics_s += time.perf_counter() - start
-    ticks = steps / substeps
+    return (time.perf_counter() - start) / steps
+
+
+def bench(mass_kg: float, seconds: float, ideal: bool, backend: str) -> dict[str, float]:
+    """Walk ``seconds`` [s] of simulated time with ``backend``; the timings of the walk."""
+    sim = Simulation(
+        WalkerConfig(mass_kg=mass_kg),
+        GaitConfig(),
+        SensorConfig(ideal=ideal),
+        ControllerConfig(backend=backend),
+        ticks_per_step=1,
+    )
+    sim.reset(np.random.default_rng(0), noise_scale=1.0)
+    ticks = round(seconds / sim.dt_s)
+    zero = np.zeros(sim.model.nu)
+    start = time.perf_counter()
+    for _ in range(ticks):
+        sim.step(zero)
+    step_s = time.perf_counter() - start
+    physics_steps = ticks * sim.physics_substeps
+    physics_s = time_mj_step(sim, physics_steps) * physics_steps
+    controller_s = step_s - physics_s
     return {
         "controller_us_per_tick": 1e6 * controller_s / ticks,
-        "physics_us_per_step": 1e6 * physics_s / steps,
+        "physics_us_per_step": 1e6 * physics_s / physics_steps,
         "controller_to_physics": controller_s / physics_s,
-        "real_time_factor": seconds / (physics_s + controller_s),
+        "real_time_factor": seconds / step_s,
     }
 
 

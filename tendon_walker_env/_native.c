@@ -1,21 +1,29 @@
 /*
  * Compiled per-tick core of the nominal controller (controller.NominalController) and of
- * the environment's inner loop (env.TendonWalkerEnv.step).
+ * the one stepping loop (simulation.Simulation.step, which the env, the rollouts and the
+ * benchmarks all call).
  *
  * This file is a line-by-line port of the Python reference: every expression keeps the
  * operation order of controller.py, gait.py and sensors.py, so that both give the same
  * numbers bit for bit (tests/test_native.py runs them side by side).  Change one, change
- * the other.
+ * the other.  Every constant of the reference arrives here as a parameter (its value is
+ * written once, in Python); the only literals left are the minimum-jerk polynomial's
+ * coefficients and divide-by-zero guards.
  *
  * No MuJoCo header is included: the caller passes opaque mjModel / mjData pointers, the
- * addresses of the MjData arrays read or written here, and the addresses of mj_step,
- * mj_inverse and mj_jac from the libmujoco the Python bindings loaded.  So this file does
- * not depend on the layout of MuJoCo's structs and builds without MuJoCo.
+ * addresses of the MjData arrays read or written here, and the addresses of the four
+ * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel) from the
+ * libmujoco the Python bindings loaded.  So this file does not depend on the layout of
+ * MuJoCo's structs and builds without MuJoCo.
  *
  * Memory layout: the caller owns every buffer.  Parameters (set once) and state (set at
  * reset, advanced here) are flat double arrays whose fields are listed by the X-macros
- * below; tw_layout() returns their names and sizes so the Python side builds its views
- * from this one definition.  Integers and booleans are stored as doubles.
+ * below, as is the result of tw_env_step; tw_layout() returns their names, sizes and kinds
+ * so that the Python side builds every name table from this one definition.  Integers and
+ * booleans are stored as doubles.
+ *
+ * Not thread-safe: one context (one controller, one MjData) must not be used from two
+ * threads at once (MuJoCo's mj_step on one MjData is not either).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -55,6 +63,7 @@
     X(speed_alpha, 1)                                                                      \
     X(touchdown_min_tau, 1)                                                                \
     X(swing_restart_tau, 1)                                                                \
+    X(phase_fraction_max, 1)                                                               \
     X(steady_cycles, 1)                                                                    \
     X(speed_mps, 1)                                                                        \
     X(accel_mps2, 1)                                                                       \
@@ -71,6 +80,7 @@
     X(swing_knee_extended_tau, 1)                                                          \
     X(swing_knee_touchdown_rad, 1)                                                         \
     X(swing_knee_flexion_rad, 1)                                                           \
+    X(touchdown_leg_fraction, 1)                                                           \
     X(swing_foot_pitch_rad, 1)                                                             \
     X(swing_ankle_max_rad, 1)                                                              \
     X(stance_knee_settle_tau, 1)                                                           \
@@ -116,55 +126,57 @@
     X(string_count, 1)                                                                     \
     X(string_tendons, TW_MAX_STRINGS)
 
-/* State: X(name, size). */
+/* State: X(name, size, kind).  The kind says how NativeController exposes the field, as
+ * NominalController does: F a float, I an int, B a bool, A an array of the field's size,
+ * U an array of one value per actuator (the first nu entries), P not at all (internal). */
 #define TW_STATE(X)                                                                        \
-    X(sensor_q, TW_MEAS)                                                                   \
-    X(sensor_qd, TW_MEAS)                                                                  \
-    X(sensor_contact, TW_SWITCH)                                                           \
-    X(sensor_head, 1)                                                                      \
-    X(time_s, 1)                                                                           \
-    X(step_time_s, 1)                                                                      \
-    X(swing_clock_s, 1)                                                                    \
-    X(stance_side, 1)                                                                      \
-    X(step_count, 1)                                                                       \
-    X(cycle_count, 1)                                                                      \
-    X(step_completed, 1)                                                                   \
-    X(cycle_completed, 1)                                                                  \
-    X(swing_restarts, 1)                                                                   \
-    X(swing_lifted, 1)                                                                     \
-    X(ticks_since_feedforward, 1)                                                          \
-    X(ramp_start_s, 1)                                                                     \
-    X(phase, 1)                                                                            \
-    X(target_speed_mps, 1)                                                                 \
-    X(target_accel_mps2, 1)                                                                \
-    X(accel_demand_mps2, 1)                                                                \
-    X(speed_integral_mps2, 1)                                                              \
-    X(step_speed_offset_mps, 1)                                                            \
-    X(step_speed_mps, 1)                                                                   \
-    X(step_start_x_m, 1)                                                                   \
-    X(cop_offset_m, 1)                                                                     \
-    X(trunk_pitch_rad, 1)                                                                  \
-    X(trunk_pitch_rate_radps, 1)                                                           \
-    X(forward_speed_mps, 1)                                                                \
-    X(mean_speed_mps, 1)                                                                   \
-    X(reach_m, 2)                                                                          \
-    X(touchdown_speed_mps, 1)                                                              \
-    X(touchdown_thigh_rad, 1)                                                              \
-    X(trunk_lean_ref_rad, 1)                                                               \
-    X(push_off_ref_rad, 1)                                                                 \
-    X(swing_start_rad, 1)                                                                  \
-    X(swing_knee_start_rad, 1)                                                             \
-    X(stance_knee_start_rad, 1)                                                            \
-    X(q_meas, TW_LEG)                                                                      \
-    X(qd_meas, TW_LEG)                                                                     \
-    X(q_ref, TW_LEG)                                                                       \
-    X(qd_ref, TW_LEG)                                                                      \
-    X(qdd_ref, TW_LEG)                                                                     \
-    X(tracking_error_rad, TW_LEG)                                                          \
-    X(tau_feedback_nm, TW_LEG)                                                             \
-    X(tau_feedforward_nm, TW_LEG)                                                          \
-    X(tau_command_nm, TW_LEG)                                                              \
-    X(command, TW_MAX_NU)
+    X(sensor_q, TW_MEAS, P)                                                                \
+    X(sensor_qd, TW_MEAS, P)                                                               \
+    X(sensor_contact, TW_SWITCH, P)                                                        \
+    X(sensor_head, 1, P)                                                                   \
+    X(time_s, 1, F)                                                                        \
+    X(step_time_s, 1, F)                                                                   \
+    X(swing_clock_s, 1, F)                                                                 \
+    X(stance_side, 1, I)                                                                   \
+    X(step_count, 1, I)                                                                    \
+    X(cycle_count, 1, I)                                                                   \
+    X(step_completed, 1, B)                                                                \
+    X(cycle_completed, 1, B)                                                               \
+    X(swing_restarts, 1, I)                                                                \
+    X(swing_lifted, 1, P)                                                                  \
+    X(ticks_since_feedforward, 1, P)                                                       \
+    X(ramp_start_s, 1, P)                                                                  \
+    X(phase, 1, F)                                                                         \
+    X(target_speed_mps, 1, F)                                                              \
+    X(target_accel_mps2, 1, F)                                                             \
+    X(accel_demand_mps2, 1, F)                                                             \
+    X(speed_integral_mps2, 1, F)                                                           \
+    X(step_speed_offset_mps, 1, F)                                                         \
+    X(step_speed_mps, 1, F)                                                                \
+    X(step_start_x_m, 1, P)                                                                \
+    X(cop_offset_m, 1, F)                                                                  \
+    X(trunk_pitch_rad, 1, F)                                                               \
+    X(trunk_pitch_rate_radps, 1, F)                                                        \
+    X(forward_speed_mps, 1, F)                                                             \
+    X(mean_speed_mps, 1, F)                                                                \
+    X(reach_m, 2, P)                                                                       \
+    X(touchdown_speed_mps, 1, P)                                                           \
+    X(touchdown_thigh_rad, 1, P)                                                           \
+    X(trunk_lean_ref_rad, 1, F)                                                            \
+    X(push_off_ref_rad, 1, F)                                                              \
+    X(swing_start_rad, 1, P)                                                               \
+    X(swing_knee_start_rad, 1, P)                                                          \
+    X(stance_knee_start_rad, 1, P)                                                         \
+    X(q_meas, TW_LEG, A)                                                                   \
+    X(qd_meas, TW_LEG, A)                                                                  \
+    X(q_ref, TW_LEG, A)                                                                    \
+    X(qd_ref, TW_LEG, A)                                                                   \
+    X(qdd_ref, TW_LEG, A)                                                                  \
+    X(tracking_error_rad, TW_LEG, A)                                                       \
+    X(tau_feedback_nm, TW_LEG, A)                                                          \
+    X(tau_feedforward_nm, TW_LEG, A)                                                       \
+    X(tau_command_nm, TW_LEG, A)                                                           \
+    X(command, TW_MAX_NU, U)
 
 /* Context: X(name), every one a pointer.  Buffers of the caller, MuJoCo's objects and
  * arrays, and MuJoCo's functions. */
@@ -204,6 +216,28 @@
     X(mj_jac)                                                                              \
     X(mj_subtreeVel)
 
+/* Result of tw_env_step: X(name), one double each, in this order (simulation.StepResult
+ * holds the same names in the same order; the Python side checks it at load).  Sums run
+ * over every physics step of the env step and every actuator; positions are of the floating
+ * base's root coordinates; COM values are the trunk subtree's (the whole walker) after
+ * mj_subtreeVel.  The last six are 0 when the step diverged. */
+#define TW_RESULT(X)                                                                       \
+    X(positive_work_j)   /* sum of max(force x velocity, 0) x timestep [J] */              \
+    X(absolute_work_j)   /* sum of |force x velocity| x timestep [J] */                    \
+    X(net_work_j)        /* sum of force x velocity x timestep [J] */                      \
+    X(cycle_completed)   /* 1 if a walking cycle completed during the step */              \
+    X(diverged)          /* 1 on an instability warning or a non-finite qpos / qvel */     \
+    X(x_before_m)        /* root x before the step [m] */                                  \
+    X(x_after_m)         /* root x after [m] */                                            \
+    X(root_z_m)          /* root z after [m] */                                            \
+    X(root_pitch_rad)    /* root pitch after [rad] */                                      \
+    X(com_z_m)           /* COM height [m] */                                              \
+    X(com_vx_mps)        /* COM forward velocity [m/s] */                                  \
+    X(com_vz_mps)        /* COM vertical velocity [m/s] */                                 \
+    X(string_energy_j)   /* elastic energy of the strings (model.string_energy_j) [J] */   \
+    X(com_x_m)           /* COM forward position [m] */                                    \
+    X(x_velocity_mps)    /* root x velocity [m/s] */
+
 enum {
 #define X(name, size) P_##name, P_##name##_last = P_##name + (size)-1,
     TW_PARAMS(X)
@@ -211,10 +245,16 @@ enum {
         P_COUNT
 };
 enum {
-#define X(name, size) S_##name, S_##name##_last = S_##name + (size)-1,
+#define X(name, size, kind) S_##name, S_##name##_last = S_##name + (size)-1,
     TW_STATE(X)
 #undef X
         S_COUNT
+};
+enum {
+#define X(name) R_##name,
+    TW_RESULT(X)
+#undef X
+        R_COUNT
 };
 
 typedef struct {
@@ -230,18 +270,22 @@ typedef void (*mj_jac_fn)(const void *m, const void *d, double *jacp, double *ja
 #define STR_(x) #x
 #define STR(x) STR_(x)
 
-/* "params:name:size,...;state:name:size,...;context:name,..." */
+/* "params:name:size,...;state:name:size:kind,...;context:name,...;result:name,..." */
 static const char LAYOUT[] = "params:"
 #define X(name, size) #name ":" STR(size) ","
     TW_PARAMS(X)
 #undef X
         ";state:"
-#define X(name, size) #name ":" STR(size) ","
+#define X(name, size, kind) #name ":" STR(size) ":" #kind ","
             TW_STATE(X)
 #undef X
                 ";context:"
 #define X(name) #name ","
                     TW_CONTEXT(X)
+#undef X
+                        ";result:"
+#define X(name) #name ","
+                            TW_RESULT(X)
 #undef X
     ;
 
@@ -422,7 +466,7 @@ static void advance_phase(const tw_context *c) {
         s[S_swing_clock_s] = 0.0;
         s[S_swing_restarts] += 1.0;
     }
-    double half = py_min(s[S_step_time_s] / swing_time, 0.999);
+    double half = py_min(s[S_step_time_s] / swing_time, p[P_phase_fraction_max]);
     s[S_phase] = 0.5 * ((double)((long long)s[S_step_count] % 2) + half);
 }
 
@@ -464,7 +508,7 @@ static void references(const tw_context *c) {
     if (step_speed != s[S_touchdown_speed_mps]) {
         s[S_touchdown_speed_mps] = step_speed;
         double half_step_m = 0.5 * step_speed * swing_time;
-        s[S_touchdown_thigh_rad] = atan2(half_step_m, 0.95 * p[P_leg_length_m]);
+        s[S_touchdown_thigh_rad] = atan2(half_step_m, p[P_touchdown_leg_fraction] * p[P_leg_length_m]);
     }
     double placement =
         s[S_touchdown_thigh_rad] + p[P_placement_cd_per_m] * s[S_reach_m + stance] +
@@ -631,6 +675,7 @@ const char *tw_layout(void) { return LAYOUT; }
 int tw_sizes(int *out) {
     out[0] = P_COUNT, out[1] = S_COUNT, out[2] = (int)(sizeof(tw_context) / sizeof(void *));
     out[3] = TW_MAX_NU, out[4] = TW_MAX_NV, out[5] = TW_NOISE, out[6] = TW_WARNINGS;
+    out[7] = R_COUNT;
     return 0;
 }
 
@@ -661,19 +706,11 @@ int tw_set_action(const tw_context *c, const double *action) {
     return 0;
 }
 
-/* Everything of TendonWalkerEnv.step up to the reward, with the residual of tw_set_action:
- *
+/* One env step of simulation.Simulation.step, with the residual of tw_set_action:
  * `ticks` control ticks, each followed by `substeps` mj_step calls with
  * ctrl = clip(command + residual, ctrlrange) (tick k uses noise row k); then the divergence
- * check and, if the state is sound, mj_subtreeVel.  Writes out[0] = sum over physics steps
- * and actuators of max(force x velocity, 0) x timestep [J], out[1] = the same of
- * |force x velocity| [J], out[2] = 1 if a walking cycle completed, out[3] = 1 if the
- * simulation diverged (an instability warning or a non-finite qpos / qvel), out[4],
- * out[5] = root x before and after [m], out[6], out[7] = root z [m] and pitch [rad] after,
- * out[8..10] = the trunk subtree's COM height [m] and COM x, z velocity [m/s], out[11] =
- * the elastic energy of the strings [J] (model.string_energy_j), out[12] = the trunk
- * subtree's COM x [m], out[13] = root x velocity [m/s]; 8..13 are 0 if diverged.
- * native.STEP_RESULT names these entries. */
+ * check and, if the state is sound, mj_subtreeVel.  Writes the R_COUNT values TW_RESULT
+ * names into `out`. */
 void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
     const double *p = c->params;
     double *s = c->state;
@@ -683,9 +720,9 @@ void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
     const double *force = c->actuator_force, *velocity = c->actuator_velocity, *qvel = c->qvel;
     int root_x = (int)p[P_measured_qpos], root_z = (int)p[P_measured_qpos + 1];
     int root_pitch = (int)p[P_measured_qpos + 2];
-    double timestep = p[P_timestep_s], positive = 0.0, absolute = 0.0;
+    double timestep = p[P_timestep_s], positive = 0.0, absolute = 0.0, net = 0.0;
     double warnings_before = instability_count(c);
-    out[4] = qpos[root_x];
+    out[R_x_before_m] = qpos[root_x];
     int cycle_done = 0;
     mj_step_fn step = (mj_step_fn)c->mj_step;
     for (int k = 0; k < ticks; k++) {
@@ -699,8 +736,10 @@ void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
             step(c->model, c->data);
             for (int a = 0; a < nu; a++) {
                 double power = force[a] * velocity[a];
+                if (!isfinite(power)) continue; /* a diverged step counts finite powers */
                 if (power > 0.0) positive += power;
                 absolute += fabs(power);
+                net += power;
             }
         }
         cycle_done |= s[S_cycle_completed] != 0.0;
@@ -708,18 +747,22 @@ void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
     int diverged = instability_count(c) > warnings_before;
     for (int i = 0, nq = (int)p[P_nq]; i < nq; i++) diverged |= !isfinite(qpos[i]);
     for (int i = 0, nv = (int)p[P_nv]; i < nv; i++) diverged |= !isfinite(qvel[i]);
-    out[0] = positive * timestep;
-    out[1] = absolute * timestep;
-    out[2] = cycle_done;
-    out[3] = diverged;
-    out[5] = qpos[root_x], out[6] = qpos[root_z], out[7] = qpos[root_pitch];
-    for (int i = 8; i < 14; i++) out[i] = 0.0;
+    out[R_positive_work_j] = positive * timestep;
+    out[R_absolute_work_j] = absolute * timestep;
+    out[R_net_work_j] = net * timestep;
+    out[R_cycle_completed] = cycle_done;
+    out[R_diverged] = diverged;
+    out[R_x_after_m] = qpos[root_x], out[R_root_z_m] = qpos[root_z];
+    out[R_root_pitch_rad] = qpos[root_pitch];
+    for (int i = R_com_z_m; i < R_COUNT; i++) out[i] = 0.0;
     if (!diverged) {
         ((mj_step_fn)c->mj_subtreeVel)(c->model, c->data);
         int trunk = (int)p[P_trunk_body];
-        out[8] = ((const double *)c->subtree_com)[3 * trunk + 2];
-        out[9] = ((const double *)c->subtree_linvel)[3 * trunk + 0];
-        out[10] = ((const double *)c->subtree_linvel)[3 * trunk + 2];
+        const double *com = (const double *)c->subtree_com + 3 * trunk;
+        const double *com_velocity = (const double *)c->subtree_linvel + 3 * trunk;
+        out[R_com_z_m] = com[2];
+        out[R_com_vx_mps] = com_velocity[0];
+        out[R_com_vz_mps] = com_velocity[2];
         const double *length = c->ten_length, *stiffness = c->tendon_stiffness;
         const double *spring = c->tendon_lengthspring;
         double energy = 0.0;
@@ -728,9 +771,9 @@ void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
             double stretch = length[t] - spring[2 * t + 1]; /* only beyond the slack length */
             if (stretch > 0.0) energy += stiffness[t] * stretch * stretch;
         }
-        out[11] = 0.5 * energy;
-        out[12] = ((const double *)c->subtree_com)[3 * trunk + 0];
-        out[13] = qvel[(int)p[P_measured_dofs]];
+        out[R_string_energy_j] = 0.5 * energy;
+        out[R_com_x_m] = com[0];
+        out[R_x_velocity_mps] = qvel[(int)p[P_measured_dofs]];
     }
 }
 

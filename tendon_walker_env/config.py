@@ -34,6 +34,12 @@ MASS_RANGE_KG = (0.1, 500.0)
 ACCEL_RANGE_MPS2 = (-1.2, 1.2)
 """Average accelerations over a walking cycle covered by the paper's Fig. 5 [m/s^2]."""
 
+HEALTHY_HEIGHT_FRACTION = 0.6
+"""Hip height [leg lengths] below which the walker has fallen (env and rollouts)."""
+
+HEALTHY_PITCH_RANGE_RAD = (-0.8, 0.8)
+"""Trunk pitch range [rad] outside which the walker has fallen (env and rollouts)."""
+
 REFERENCE_TIMESTEP_S = 0.002
 """Physics timestep of the 30 kg walker [s]; other masses scale it with sqrt(L/g)."""
 

@@ -72,10 +72,11 @@ import math
 import mujoco
 import numpy as np
 
+from tendon_walker_env import gait as nominal_gait
 from tendon_walker_env import model as walker_model
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.gait import SWING_FOOT_PITCH_RAD, NominalGait, SpeedProfile
-from tendon_walker_env.model import LEG_JOINTS, SIDES
+from tendon_walker_env.gait import NominalGait, SpeedProfile
+from tendon_walker_env.model import LEG_JOINTS, SIDES, contiguous_index
 from tendon_walker_env.sensors import MeasurementSystem
 
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
@@ -90,14 +91,68 @@ TOUCHDOWN_MIN_TAU = 0.4
 SWING_RESTART_TAU = 1.0
 """Fraction of the nominal swing time after which a swing that has not landed ahead of the
 stance foot starts again from the measured pose (lift, swing forward) [-]."""
+PHASE_FRACTION_MAX = 0.999
+"""Largest fraction of a step the gait phase may show before the touchdown ends it [-]
+(a late step holds its phase just short of the next step's instead of overrunning it)."""
 
 
-def _index(indices: np.ndarray) -> slice | np.ndarray:
-    """A slice when ``indices`` are consecutive (cheaper to index with), else the array."""
-    indices = np.asarray(indices)
-    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
-        return slice(int(indices[0]), int(indices[0]) + indices.size)
-    return indices
+STATE_OUTPUTS = (
+    "time_s",
+    "step_time_s",
+    "swing_clock_s",
+    "stance_side",
+    "step_count",
+    "cycle_count",
+    "step_completed",
+    "cycle_completed",
+    "swing_restarts",
+    "phase",
+    "target_speed_mps",
+    "target_accel_mps2",
+    "accel_demand_mps2",
+    "speed_integral_mps2",
+    "step_speed_offset_mps",
+    "step_speed_mps",
+    "cop_offset_m",
+    "trunk_pitch_rad",
+    "trunk_pitch_rate_radps",
+    "forward_speed_mps",
+    "mean_speed_mps",
+    "trunk_lean_ref_rad",
+    "push_off_ref_rad",
+    "q_meas",
+    "qd_meas",
+    "q_ref",
+    "qd_ref",
+    "qdd_ref",
+    "tracking_error_rad",
+    "tau_feedback_nm",
+    "tau_feedforward_nm",
+    "tau_command_nm",
+    "command",
+)
+"""The controller's public state variables (attributes of the same name)."""
+STATE_INTERNAL = (
+    "swing_lifted",
+    "ticks_since_feedforward",
+    "step_start_x_m",
+    "reach_m",
+    "touchdown_speed_mps",
+    "touchdown_thigh_rad",
+    "swing_start_rad",
+    "swing_knee_start_rad",
+    "stance_knee_start_rad",
+)
+"""Its internal state variables (attributes with a leading underscore)."""
+
+
+def check_same_model(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Raise ``ValueError`` unless ``data`` was made from ``model``."""
+    if data.model is not model:
+        raise ValueError(
+            "data belongs to another model than the controller's; pass an MjData made "
+            "from the model the controller was built with"
+        )
 
 
 class NominalController:
@@ -167,29 +222,21 @@ class NominalController:
 
     # ----------------------------------------------------------------- construction
     def _lookup(self, model: mujoco.MjModel) -> None:
-        def joint_id(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-
-        self.root_dofs = np.array([model.jnt_dofadr[joint_id(j)] for j in walker_model.ROOT_JOINTS])
-        self.leg_dofs = np.array([model.jnt_dofadr[joint_id(j)] for j in LEG_JOINT_NAMES])
-        self.leg_qpos = np.array([model.jnt_qposadr[joint_id(j)] for j in LEG_JOINT_NAMES])
-        self.root_qpos = np.array(
-            [model.jnt_qposadr[joint_id(j)] for j in walker_model.ROOT_JOINTS]
-        )
-        self.foot_body = [
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot_{s}") for s in SIDES
-        ]
-        self.trunk_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-        geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "heel_left")
-        sole_z = float(model.geom_pos[geom][2]) - float(model.geom_size[geom][0])
-        self.sole_depth_m = sole_z  # the sole point under the ankle, in the foot frame
+        self.root_dofs = np.array([model.joint(j).dofadr[0] for j in walker_model.ROOT_JOINTS])
+        self.leg_dofs = np.array([model.joint(j).dofadr[0] for j in LEG_JOINT_NAMES])
+        self.leg_qpos = np.array([model.joint(j).qposadr[0] for j in LEG_JOINT_NAMES])
+        self.root_qpos = np.array([model.joint(j).qposadr[0] for j in walker_model.ROOT_JOINTS])
+        self.foot_body = [model.body(f"foot_{s}").id for s in SIDES]
+        self.trunk_body = model.body("trunk").id
+        heel = model.geom("heel_left")
+        self.sole_depth_m = float(heel.pos[2]) - float(heel.size[0])  # under the ankle, foot frame
         heel_m, toe_m = walker_model.foot_contact_offsets_m(self.walker_cfg)
         margin_m = self.cfg.cop_margin_per_l * self.leg_length_m
         self.cop_range_m = (heel_m + margin_m, toe_m - margin_m)
-        self.measured_qpos = _index(np.concatenate([self.root_qpos, self.leg_qpos]))
-        self.measured_dofs = _index(np.concatenate([self.root_dofs, self.leg_dofs]))
-        self.root_dofs_index = _index(self.root_dofs)
-        self.leg_dofs_index = _index(self.leg_dofs)
+        self.measured_qpos = contiguous_index(np.concatenate([self.root_qpos, self.leg_qpos]))
+        self.measured_dofs = contiguous_index(np.concatenate([self.root_dofs, self.leg_dofs]))
+        self.root_dofs_index = contiguous_index(self.root_dofs)
+        self.leg_dofs_index = contiguous_index(self.leg_dofs)
         self.root_x_dof, self.root_z_dof = int(self.root_dofs[0]), int(self.root_dofs[1])
         self.thigh_m = walker_model.THIGH_LENGTH * self.leg_length_m
         self.shank_m = walker_model.SHANK_LENGTH * self.leg_length_m
@@ -281,6 +328,100 @@ class NominalController:
             self.gravity_mps2 * self.leg_length_m
         )
 
+    # ----------------------------------------------------------------- export
+    def export_parameters(self) -> dict[str, object]:
+        """Every constant the per-tick code reads, by the compiled core's parameter names.
+
+        Values are numbers or sequences of numbers (indices, gains, limits, the gait's and
+        the controller's module constants); ``native.NativeController`` copies them into
+        the compiled core, which checks that the names are exactly its parameters.
+        """
+        cfg, gait_cfg = self.cfg, self.gait_cfg
+        routes = np.array(self._routes)
+        kp_left, kd_left = self._joint_gains[0]
+        kp_right, kd_right = self._joint_gains[1]
+        return {
+            **self.sensors.export_parameters(),
+            "control_period_s": self.control_period_s,
+            "swing_time_s": self.swing_time_s,
+            "leg_length_m": self.gait.leg_length_m,
+            "gravity_mps2": self.gravity_mps2,
+            "thigh_m": self.thigh_m,
+            "shank_m": self.shank_m,
+            "speed_alpha": self._speed_alpha,
+            "touchdown_min_tau": TOUCHDOWN_MIN_TAU,
+            "swing_restart_tau": SWING_RESTART_TAU,
+            "phase_fraction_max": PHASE_FRACTION_MAX,
+            "steady_cycles": gait_cfg.steady_cycles,
+            "speed_mps": gait_cfg.speed_mps,
+            "accel_mps2": gait_cfg.accel_mps2,
+            "speed_max_mps": gait_cfg.speed_max_mps,
+            "speed_min_mps": gait_cfg.speed_min_mps,
+            "speed_ki_per_s": self.speed_ki_per_s,
+            "speed_integral_max_mps2": self.speed_integral_max_mps2,
+            "step_speed_ki": cfg.step_speed_ki,
+            "step_speed_max_fraction": cfg.step_speed_max_fraction,
+            "placement_cd_per_m": self.placement_cd_per_m,
+            "placement_cv_per_mps": self.placement_cv_per_mps,
+            "swing_thigh_tau": nominal_gait.SWING_THIGH_TAU,
+            "swing_knee_peak_tau": nominal_gait.SWING_KNEE_PEAK_TAU,
+            "swing_knee_extended_tau": nominal_gait.SWING_KNEE_EXTENDED_TAU,
+            "swing_knee_touchdown_rad": nominal_gait.SWING_KNEE_TOUCHDOWN_RAD,
+            "swing_knee_flexion_rad": gait_cfg.swing_knee_flexion_rad,
+            "touchdown_leg_fraction": nominal_gait.TOUCHDOWN_LEG_FRACTION,
+            "swing_foot_pitch_rad": nominal_gait.SWING_FOOT_PITCH_RAD,
+            "swing_ankle_max_rad": nominal_gait.SWING_ANKLE_MAX_RAD,
+            "stance_knee_settle_tau": nominal_gait.STANCE_KNEE_SETTLE_TAU,
+            "stance_knee_flexion_rad": gait_cfg.stance_knee_flexion_rad,
+            "push_off_start_tau": nominal_gait.PUSH_OFF_START_TAU,
+            "trunk_lean_rad": gait_cfg.trunk_lean_rad,
+            "lean_per_mps": self.lean_per_mps,
+            "max_lean_rad": MAX_LEAN_RAD,
+            "push_off_rad": gait_cfg.push_off_rad,
+            "push_per_mps": self.push_per_mps,
+            "max_push_off_rad": MAX_PUSH_OFF_RAD,
+            "cop_gain_per_s": self.cop_gain_per_s,
+            "inverse_dynamics": cfg.inverse_dynamics,
+            "feedforward_substeps": cfg.feedforward_substeps,
+            "nv": self.model.nv,
+            "nu": self.model.nu,
+            "measured_qpos": np.concatenate([self.root_qpos, self.leg_qpos]),
+            "measured_dofs": np.concatenate([self.root_dofs, self.leg_dofs]),
+            "leg_dofs": self.leg_dofs,
+            "root_x_dof": self.root_x_dof,
+            "root_z_dof": self.root_z_dof,
+            "foot_body": self.foot_body,
+            "trunk_body": self.trunk_body,
+            "sole_depth_m": self.sole_depth_m,
+            "cop_range_m": self.cop_range_m,
+            "friction": self.walker_cfg.friction,
+            "torque_limit_nm": self._torque_limits,
+            "kp": kp_left + kp_right,
+            "kd": kd_left + kd_right,
+            "trunk_kp": self.trunk_kp,
+            "trunk_kd": self.trunk_kd,
+            "push_actuator": routes[:, 0],
+            "push_gain": routes[:, 1],
+            "pull_actuator": routes[:, 2],
+            "pull_gain": routes[:, 3],
+            "ctrl_low": self.ctrl_low,
+            "ctrl_high": self.ctrl_high,
+        }
+
+    def export_state(self) -> dict[str, np.ndarray]:
+        """Every state variable of the per-tick code (copies, as float arrays), by the
+        compiled core's state names: the outputs listed in the module docstring, the
+        internal variables (``STATE_INTERNAL``) and the measurement system's outputs
+        (``sensor_*``).  ``ramp_start_s`` is NaN before the ramp has started.
+        """
+        state = {name: getattr(self, name) for name in STATE_OUTPUTS}
+        state.update({name: getattr(self, "_" + name) for name in STATE_INTERNAL})
+        start = self.profile.ramp_start_s
+        state["ramp_start_s"] = math.nan if start is None else start
+        sensors = self.sensors.export_state()
+        state.update({f"sensor_{name}": sensors[name] for name in ("q", "qd", "contact", "head")})
+        return {name: np.array(value, dtype=float).ravel() for name, value in state.items()}
+
     # ----------------------------------------------------------------- episode state
     def _reset_state(self) -> None:
         # Nothing of the previous walk may leak into the next (references, errors, commands).
@@ -293,7 +434,6 @@ class NominalController:
             self.tau_feedback_nm,
             self.tau_command_nm,
             self.command,
-            self.command_feedforward,
         ):
             array[:] = 0.0
         self.time_s = 0.0
@@ -336,6 +476,7 @@ class NominalController:
         The stance foot is the one whose switches are closed (the right one if both or
         neither are); the step timer starts at mid-swing, the state ``initial_state`` makes.
         """
+        check_same_model(self.model, data)
         self._reset_state()
         self.sensors.reset(data, rng)
         contact = self.sensors.contact
@@ -385,11 +526,6 @@ class NominalController:
             thigh_m * sin(right) + shank_m * sin(right_shank),
         )
 
-    def _swing_foot_ahead_m(self) -> float:
-        """How far the swing ankle is ahead of the stance ankle [m], from measured angles."""
-        reach = self._leg_reach_m(self.q_meas.tolist())
-        return -reach[1 - self.stance_side] + reach[self.stance_side]
-
     def _advance_phase(self) -> None:
         period = self.control_period_s
         self.time_s += period
@@ -434,7 +570,7 @@ class NominalController:
             self._swing_knee_start_rad = float(self.q_meas[3 * swing + KNEE])
             self.swing_clock_s = 0.0
             self.swing_restarts += 1
-        half = min(self.step_time_s / self.swing_time_s, 0.999)
+        half = min(self.step_time_s / self.swing_time_s, PHASE_FRACTION_MAX)
         self.phase = 0.5 * ((self.step_count % 2) + half)
 
     def _integrate_step_speed(self) -> None:
@@ -560,8 +696,9 @@ class NominalController:
             torques.append(-limit if tau < -limit else limit if tau > limit else tau)
         ff[:] = torques
 
-    def _actuator_command(self, tau: list[float]) -> list[float]:
-        """Joint torques [N m] mapped onto actuator commands, clipped to ctrlrange."""
+    def actuator_command(self, tau: list[float]) -> list[float]:
+        """Joint torques [N m] (``LEG_JOINT_NAMES`` order) mapped onto actuator commands,
+        clipped to ctrlrange (each torque's sign goes to the actuator that produces it)."""
         out = [0.0] * len(self._ctrl_range)
         for t, (push, push_gain, pull, pull_gain) in zip(tau, self._routes, strict=True):
             if t > 0.0:
@@ -598,34 +735,17 @@ class NominalController:
         fb[st + HIP] = trunk - fb[sw + HIP]
         self._feedback_buffer[:] = error + fb
         tau = []
-        out = [0.0] * len(self._ctrl_range)
-        for f, b, limit, (push, push_gain, pull, pull_gain) in zip(  # noqa: B905
-            self.tau_feedforward_nm.tolist(), fb, self._torque_limits, self._routes
+        for f, b, limit in zip(
+            self.tau_feedforward_nm.tolist(), fb, self._torque_limits, strict=True
         ):
             t = f + b
-            t = -limit if t < -limit else limit if t > limit else t
-            tau.append(t)
-            if t > 0.0:  # as in _actuator_command
-                out[push] += t * push_gain
-            elif t < 0.0:
-                out[pull] += t * pull_gain
-            elif t != t:
-                out[push] = out[pull] = t
-        self._command_buffer[:] = tau + [
-            low if u < low else high if u > high else u
-            for u, (low, high) in zip(out, self._ctrl_range)  # noqa: B905
-        ]
-
-    def _to_actuators(self, tau: np.ndarray, out: np.ndarray) -> None:
-        """Map joint torques [N m] onto ``out`` (actuator units), clipped to ctrlrange."""
-        out[:] = self._actuator_command(np.asarray(tau, dtype=float).tolist())
+            tau.append(-limit if t < -limit else limit if t > limit else t)
+        self._command_buffer[:] = tau + self.actuator_command(tau)
 
     @property
     def command_feedforward(self) -> np.ndarray:
         """The feedforward torques alone mapped to actuator commands (a new array)."""
-        out = np.zeros(self.model.nu)
-        self._to_actuators(self.tau_feedforward_nm, out)
-        return out
+        return np.array(self.actuator_command(self.tau_feedforward_nm.tolist()))
 
     def update(self, data: mujoco.MjData) -> np.ndarray:
         """One control tick: measure ``data``, update phase and references, return the command.
@@ -634,6 +754,7 @@ class NominalController:
         N of tension for cables), already clipped to ``actuator_ctrlrange``.  The same
         array is reused every tick.
         """
+        check_same_model(self.model, data)
         self.sensors.measure(data)
         self._read_measurement()
         self._advance_phase()
@@ -646,71 +767,3 @@ class NominalController:
             self._ticks_since_feedforward += 1
         self._regulate(q_ref, qd_ref)
         return self.command
-
-
-def initial_state(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    walker_cfg: WalkerConfig,
-    gait_cfg: GaitConfig,
-    rng: np.random.Generator | None = None,
-    noise_scale: float = 0.0,
-) -> None:
-    """Put ``data`` at mid-stance on the right foot, moving at ``gait_cfg.speed_mps``.
-
-    The right leg stands with the nominal stance-knee flexion and a flat foot under the
-    hip; the left leg is in mid-swing.  With ``noise_scale`` > 0, every joint angle gets
-    uniform noise of +- ``noise_scale`` x 0.02 rad and every velocity +- ``noise_scale``
-    x 0.05 sqrt(g L) (in m/s for the root, rad/s x L for the joints), drawn from ``rng``.
-    Ends with ``mj_forward``.
-    """
-    leg = walker_cfg.leg_length_m
-    g = -float(model.opt.gravity[2])
-    speed = gait_cfg.speed_mps
-    lean = gait_cfg.trunk_lean_rad
-    knee = gait_cfg.stance_knee_flexion_rad
-    thigh_m = walker_model.THIGH_LENGTH * leg
-    shank_m = walker_model.SHANK_LENGTH * leg
-
-    def qadr(name: str) -> int:
-        return int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)])
-
-    def dadr(name: str) -> int:
-        return int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)])
-
-    mujoco.mj_resetData(model, data)
-    # Stance thigh rotated so that the ankle sits under the hip (d = 0).
-    thigh_rot = -math.atan2(shank_m * math.sin(knee), thigh_m + shank_m * math.cos(knee))
-    shank_rot = thigh_rot + knee
-    hip_height = (
-        thigh_m * math.cos(thigh_rot)
-        + shank_m * math.cos(shank_rot)
-        + walker_model.ANKLE_HEIGHT * leg
-    )
-    data.qpos[qadr("root_z")] = hip_height - walker_model.standing_height_m(walker_cfg) + 1e-4 * leg
-    data.qpos[qadr("root_pitch")] = lean
-    data.qpos[qadr("hip_right")] = lean - thigh_rot
-    data.qpos[qadr("knee_right")] = knee
-    data.qpos[qadr("ankle_right")] = shank_rot
-    swing_knee = gait_cfg.swing_knee_flexion_rad
-    swing_thigh = 0.15
-    data.qpos[qadr("hip_left")] = lean + swing_thigh
-    data.qpos[qadr("knee_left")] = swing_knee
-    data.qpos[qadr("ankle_left")] = min(swing_knee - swing_thigh - SWING_FOOT_PITCH_RAD, 0.5)
-    # The stance leg rotates forward over its foot at about v / leg.
-    omega = speed / (thigh_m + shank_m)
-    data.qvel[dadr("root_x")] = speed
-    data.qvel[dadr("hip_right")] = -omega
-    data.qvel[dadr("ankle_right")] = omega
-    data.qvel[dadr("hip_left")] = 2.0 * omega
-    if noise_scale > 0.0:
-        if rng is None:
-            raise ValueError("initial_state needs an rng when noise_scale > 0")
-        joints = walker_model.ROOT_JOINTS[2:] + LEG_JOINT_NAMES
-        for name in joints:
-            data.qpos[qadr(name)] += noise_scale * 0.02 * rng.uniform(-1.0, 1.0)
-        speed_unit = math.sqrt(g * leg)
-        data.qvel[dadr("root_x")] += noise_scale * 0.05 * speed_unit * rng.uniform(-1.0, 1.0)
-        for name in joints:
-            data.qvel[dadr(name)] += noise_scale * 0.05 * speed_unit / leg * rng.uniform(-1, 1)
-    mujoco.mj_forward(model, data)

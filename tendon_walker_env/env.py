@@ -29,12 +29,14 @@ from tendon_walker_env.config import (
     SensorConfig,
     WalkerConfig,
 )
-from tendon_walker_env.controller import initial_state
-from tendon_walker_env.native import INSTABILITY_WARNINGS, NativeController, make_controller
 from tendon_walker_env.sensors import CONTACT_SWITCHES
+from tendon_walker_env.simulation import Simulation, StepResult
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
-_INSTABILITY_WARNINGS = np.array(INSTABILITY_WARNINGS)
+_NEEDS_RESET = (
+    "TendonWalker-v0: call reset() before step(): the env is new, was copied or unpickled "
+    "(copies start a fresh episode), or its simulation diverged"
+)
 DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
 """Default policy period in physics steps: 20 ms at 30 kg, scaled with sqrt(L/g) by the timestep."""
 MAX_RATE_RADPS = 100.0
@@ -250,7 +252,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     ## Starting State
 
-    Mid-stance on the right foot at the initial target speed (``controller.initial_state``),
+    Mid-stance on the right foot at the initial target speed (``simulation.initial_state``),
     with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
     velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
     friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
@@ -261,8 +263,16 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     Terminated when the hip height drops below ``healthy_height_fraction`` leg lengths or
     the trunk pitch leaves ``healthy_pitch_range`` (a fall; only if
     ``terminate_when_unhealthy``), or when the simulation diverges (a non-finite state or a
-    MuJoCo instability warning): then ``info["diverged"] = True`` and the observation is the
-    last finite one.  Truncated by ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
+    MuJoCo instability warning): then ``info["diverged"] = True``, the observation is the
+    last finite one, and ``step`` raises ``RuntimeError`` until ``reset``.  Truncated by
+    ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
+
+    ## Copies, pickles and threads
+
+    ``copy.deepcopy(env)`` and a pickle round trip give a new env with the same arguments
+    that starts a fresh episode: it must be ``reset`` before ``step`` (``RuntimeError``
+    otherwise, as for a new env); the episode state is not copied.  One env must not be
+    stepped from two threads at once (MuJoCo crashes on a shared ``MjData``).
 
     ## Arguments
 
@@ -285,7 +295,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     | ``recovery_reward_weight`` | 5.0 | per completed cycle, >= 0 |
     | ``healthy_reward`` | 1.0 | alive bonus per step, >= 0 |
     | ``tracking_scale_rad``, ``speed_scale`` | 0.1, 0.1 | normalisers of the tracking terms [rad], [sqrt(g L)] |
-    | ``control_period`` | None | policy period [s]; None gives 10 physics steps (20 ms at 30 kg); a multiple of the controller tick |
+    | ``control_period`` | None | policy period [s] in [1e-4, 0.2], rounded to the nearest whole number of controller ticks (at least one; the period used is ``env.unwrapped.control_period_s``); None gives 10 physics steps (20 ms at 30 kg) |
     | ``ideal_sensors`` | False | the controller and the observation see the true state |
     | ``sensor_latency`` | None | sensor latency [s] in [0, 0.05]; None gives one controller tick (2 ms at 30 kg) |
     | ``sensor_noise_scale`` | 1.0 | multiplier on every sensor noise, in [0, 10] |
@@ -315,20 +325,23 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.gait_config = self.config.gait()
         self.sensor_config = self.config.sensors()
         self.controller_config = ControllerConfig(backend=self.config.controller_backend)
-        self.model = walker_model.build_model(self.walker_config)
-        self.data = mujoco.MjData(self.model)
-        self.controller = make_controller(
-            self.model,
+        self._simulation = Simulation(
             self.walker_config,
             self.gait_config,
             self.sensor_config,
             self.controller_config,
+            ticks_per_step=self._ticks_per_step(),
+            residual_scale=self.config.residual_scale,
         )
-        self._native = isinstance(self.controller, NativeController)
-        self._setup_timing()
+        sim = self._simulation
+        self.model, self.data, self.controller = sim.model, sim.data, sim.controller
+        self.gait_config = sim.gait_cfg  # every speed resolved
+        self.ticks_per_step, self.physics_substeps = sim.ticks_per_step, sim.physics_substeps
+        self.dt = sim.dt_s
+        """Simulated time per ``env.step`` [s]: the control period actually used."""
+        self.control_period_s = self.dt
+        self._native = sim.native
         self._lookup()
-        if self._native:
-            self.controller.set_residual_scale(self._residual_per_action)
         self._nominal_model_values = (
             self.model.geom_friction.copy(),
             self.model.tendon_stiffness.copy(),
@@ -344,63 +357,32 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self._renderer = None
         self._episode_reset()
+        self._needs_reset = True
 
     # ------------------------------------------------------------------ construction
-    def _setup_timing(self) -> None:
-        timestep = float(self.model.opt.timestep)
-        substeps = self.controller_config.control_substeps
-        tick_s = substeps * timestep
-        period = (
-            DEFAULT_PHYSICS_STEPS_PER_ENV_STEP * timestep
-            if self.config.control_period is None
-            else self.config.control_period
-        )
-        ticks = round(period / tick_s)
-        if ticks < 1 or abs(ticks * tick_s - period) > 1e-9 + 1e-6 * period:
-            raise ValueError(
-                f"control_period={self.config.control_period!r} must be a positive multiple of "
-                f"the controller tick {tick_s:g} s ({substeps} physics steps of {timestep:g} s)"
-            )
-        self.ticks_per_step = ticks
-        self.physics_substeps = substeps
-        self.dt = ticks * tick_s
-        """Simulated time per ``env.step`` [s]."""
+    def _ticks_per_step(self) -> int:
+        """Control ticks per env step: ``control_period`` rounded to whole controller ticks
+        (at least one); ``None`` gives ``DEFAULT_PHYSICS_STEPS_PER_ENV_STEP`` physics steps."""
+        timestep = self.walker_config.resolved_timestep_s()
+        tick_s = self.controller_config.control_substeps * timestep
+        if self.config.control_period is None:
+            period = DEFAULT_PHYSICS_STEPS_PER_ENV_STEP * timestep
+        else:
+            period = self.config.control_period
+        return max(1, round(period / tick_s))
 
     def _lookup(self) -> None:
-        m = self.model
+        sim = self._simulation
         self.actuator_names = walker_model.actuator_names(self.walker_config.actuation)
-        low, high = m.actuator_ctrlrange[:, 0].copy(), m.actuator_ctrlrange[:, 1].copy()
-        self._ctrl_low, self._ctrl_high = low, high
-        limit = np.maximum(np.abs(low), np.abs(high))
-        self._actuator_limit = limit
-        self._residual_per_action = self.config.residual_scale * limit
-        self._ctrl = np.zeros(m.nu)
-        # Views into MjData's buffers, fetched once: each attribute access costs a wrapper.
-        self._data_ctrl = self.data.ctrl
-        self._actuator_force = self.data.actuator_force
-        self._actuator_velocity = self.data.actuator_velocity
-        # Actuator power [W] at every physics step of one env step, for the work integrals.
-        self._power_w = np.zeros((self.ticks_per_step * self.physics_substeps, m.nu))
-        self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-        self._root_x = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")]
-        self._root_x_dof = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")]
-        self._root_z = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_z")]
-        self._root_pitch = m.jnt_qposadr[
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root_pitch")
-        ]
-        self._strings = np.array(
-            [
-                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, n)
-                for n in walker_model.string_names()
-            ]
-        )
-        self.mass_kg = float(mujoco.mj_getTotalmass(m))
-        self.gravity_mps2 = -float(m.opt.gravity[2])
-        self.leg_length_m = self.walker_config.leg_length_m
+        self._actuator_limit = sim.actuator_limit
+        self._residual_per_action = sim.residual_per_action
+        self._trunk = sim.trunk_body
+        self._strings = sim.string_ids
+        self.mass_kg = sim.mass_kg
+        self.gravity_mps2 = sim.gravity_mps2
+        self.leg_length_m = sim.leg_length_m
         self._speed_unit_mps = math.sqrt(self.gravity_mps2 * self.leg_length_m)
-        self._hip_height_min_m = self.config.healthy_height_fraction * self.leg_length_m
-        # root_z measures the trunk's displacement from its body position; hip height adds it.
-        self._root_z_offset_m = float(m.body_pos[self._trunk, 2])
+        self._root_z_offset_m = sim.root_z_offset_m
 
     @staticmethod
     def _observation_structure(n_actuators: int) -> dict[str, slice]:
@@ -482,31 +464,23 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self._randomize_model()
-        initial_state(
-            self.model,
-            self.data,
-            self.walker_config,
-            self.gait_config,
-            self.np_random,
-            self.config.reset_noise_scale,
-        )
-        self.controller.reset(self.data, self.np_random)
-        mujoco.mj_subtreeVel(self.model, self.data)
+        sim = self._simulation
+        sim.reset(self.np_random, self.config.reset_noise_scale)
         self._episode_reset()
-        self._com_samples.append(self._com_sample())
+        self._needs_reset = False
+        self._com_samples.append(sim.com_sample())
         obs = self._observation()
         self._last_obs = obs
         if self.render_mode == "human":
             self.render()
-        d = self.data
         return obs, self._info(
             {},
             False,
             tracking_rms=_rms(self.controller.tracking_error_rad),
-            x_position_m=float(d.qpos[self._root_x]),
-            x_velocity_mps=float(d.qvel[self._root_x_dof]),
-            com_x_m=float(d.subtree_com[self._trunk, 0]),
-            string_energy_j=walker_model.string_energy_j(self.model, d, self._strings),
+            x_position_m=sim.root_x_m(),
+            x_velocity_mps=sim.root_x_velocity_mps(),
+            com_x_m=sim.com_x_m(),
+            string_energy_j=sim.string_energy_j(),
         )
 
     # ------------------------------------------------------------------ step
@@ -515,37 +489,20 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         a = np.asarray(action)
         if a.shape != self.action_space.shape:
             raise ValueError(
-                f"action has shape {a.shape}; TendonWalker-v0 with actuation="
-                f"{self.walker_config.actuation!r} expects {self.action_space.shape}"
+                f"Action dimension mismatch. Expected {self.action_space.shape}, found "
+                f"{a.shape}: TendonWalker-v0 with actuation={self.walker_config.actuation!r} "
+                f"has {self.action_space.shape[0]} actuators ({', '.join(self.actuator_names)})"
             )
         return a
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = self._check_action(action)
-        if self._native:  # the whole inner loop in one compiled call
-            self.controller.action[:] = a
-            result = self.controller.step_env(self.data, self.ticks_per_step, self.physics_substeps)
-        else:
-            result = self._step_python(np.asarray(a, dtype=np.float64))
-        (
-            positive_j,
-            absolute_j,
-            cycle_done,
-            diverged,
-            x_before_m,
-            x_after_m,
-            root_z_m,
-            pitch_rad,
-            com_z_m,
-            com_vx_mps,
-            com_vz_mps,
-            string_energy_j,
-            com_x_m,
-            x_velocity_mps,
-        ) = result
-        diverged = bool(diverged)
-        self._positive_work_j += positive_j
-        self._absolute_work_j += absolute_j
+        if self._needs_reset:
+            raise RuntimeError(_NEEDS_RESET)
+        result: StepResult = self._simulation.step(self._check_action(action))
+        diverged = bool(result.diverged)
+        cycle_done = bool(result.cycle_completed)
+        self._positive_work_j += result.positive_work_j
+        self._absolute_work_j += result.absolute_work_j
         ctrl = self.controller
         tracking_rms = _rms(ctrl.tracking_error_rad)
         terms: dict[str, float]
@@ -553,93 +510,34 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             obs = self._last_obs.copy()
             terms = dict.fromkeys(REWARD_TERMS, 0.0)
             terminated = True
+            self._needs_reset = True
         else:
-            self._com_samples.append((com_z_m, com_vx_mps, com_vz_mps))
+            self._com_samples.append((result.com_z_m, result.com_vx_mps, result.com_vz_mps))
             if cycle_done:
                 self._close_cycle()
             obs = self._observation()
             self._last_obs = obs
-            healthy = self._healthy(root_z_m, pitch_rad)
-            speed = (x_after_m - x_before_m) / self.dt
-            terms = self._reward_terms(speed, positive_j, bool(cycle_done), healthy, tracking_rms)
+            healthy = self._simulation.healthy(
+                result, self.config.healthy_height_fraction, self.config.healthy_pitch_range
+            )
+            speed = (result.x_after_m - result.x_before_m) / self.dt
+            terms = self._reward_terms(
+                speed, result.positive_work_j, cycle_done, healthy, tracking_rms
+            )
             terminated = self.config.terminate_when_unhealthy and not healthy
         reward = float(sum(terms.values()))
         info = self._info(
             terms,
             diverged,
             tracking_rms=tracking_rms,
-            x_position_m=x_after_m,
-            x_velocity_mps=None if diverged else x_velocity_mps,
-            com_x_m=com_x_m,
-            string_energy_j=None if diverged else string_energy_j,
+            x_position_m=result.x_after_m,
+            x_velocity_mps=None if diverged else result.x_velocity_mps,
+            com_x_m=result.com_x_m,
+            string_energy_j=None if diverged else result.string_energy_j,
         )
         if self.render_mode == "human":
             self.render()
         return obs, reward, bool(terminated), False, info
-
-    def _step_python(self, action: np.ndarray) -> list[float]:
-        """The inner loop of ``step`` with the Python reference controller.
-
-        Returns what ``NativeController.step_env`` returns (``native.STEP_RESULT``),
-        computed the same way: the residual, ``ticks_per_step`` controller ticks each
-        followed by ``physics_substeps`` physics steps with ``ctrl = clip(command +
-        residual)``, the divergence check, ``mj_subtreeVel``.
-        """
-        if not np.isfinite(action).all():
-            raise ValueError(
-                f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
-            )
-        residual = np.minimum(np.maximum(action, -1.0), 1.0) * self._residual_per_action
-        m, d, ctrl = self.model, self.data, self.controller
-        x_before_m = float(d.qpos[self._root_x])
-        warnings_before = self._instability_warnings()
-        power, buffer, low, high = self._power_w, self._ctrl, self._ctrl_low, self._ctrl_high
-        ctrl_out, force, velocity = self._data_ctrl, self._actuator_force, self._actuator_velocity
-        cycle_done = False
-        row = 0
-        for _ in range(self.ticks_per_step):
-            # clip(command + residual) with plain ufuncs: np.clip's dispatch costs more here.
-            np.add(ctrl.update(d), residual, out=buffer)
-            np.maximum(buffer, low, out=buffer)
-            np.minimum(buffer, high, out=ctrl_out)
-            for _ in range(self.physics_substeps):
-                mujoco.mj_step(m, d)
-                np.multiply(force, velocity, out=power[row])
-                row += 1
-            cycle_done |= ctrl.cycle_completed
-        timestep = float(m.opt.timestep)
-        positive_j = float(np.maximum(power, 0.0).sum()) * timestep
-        absolute_j = float(np.abs(power).sum()) * timestep
-        diverged = self._instability_warnings() > warnings_before or not (
-            np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
-        )
-        root = [float(d.qpos[i]) for i in (self._root_x, self._root_z, self._root_pitch)]
-        after = [0.0] * 6
-        if not diverged:
-            mujoco.mj_subtreeVel(m, d)
-            after = [
-                *self._com_sample(),
-                walker_model.string_energy_j(m, d, self._strings),
-                float(d.subtree_com[self._trunk, 0]),
-                float(d.qvel[self._root_x_dof]),
-            ]
-        return [positive_j, absolute_j, cycle_done, diverged, x_before_m, *root, *after]
-
-    def _instability_warnings(self) -> int:
-        """MuJoCo's count of bad qpos/qvel/qacc events (it resets the state when it sees one)."""
-        return int(self.data.warning.number[_INSTABILITY_WARNINGS].sum())
-
-    def _healthy(self, root_z_m: float, pitch: float) -> bool:
-        """Hip high enough and trunk pitch in range, from the root's z and pitch coordinates."""
-        hip = root_z_m + self._root_z_offset_m
-        low, high = self.config.healthy_pitch_range
-        return hip >= self._hip_height_min_m and low <= pitch <= high
-
-    def _com_sample(self) -> tuple[float, float, float]:
-        """The trunk subtree's COM height [m], x and z velocity [m/s] (after mj_subtreeVel)."""
-        com = self.data.subtree_com[self._trunk]
-        vel = self.data.subtree_linvel[self._trunk]
-        return float(com[2]), float(vel[0]), float(vel[2])
 
     def _close_cycle(self) -> None:
         """At a cycle's end: its recovery ratio (if it began at a cycle boundary)."""

@@ -46,22 +46,8 @@ no foot touched the floor in 16 % of the physics steps (30 kg 0.8 and 1.0 m/s, 8
 and 0.8 m/s, 0.5 kg 0.5 m/s; zero residual, 10 s, 12 seeds), with 0.15 in 8 % (one of the 60
 walks, 30 kg at 1 m/s, falls either way); 0.1 and 0.05 bounce more again (the knee's fast
 acceleration through the feedforward)."""
-
-
-def min_jerk(tau: float) -> tuple[float, float, float]:
-    """Minimum-jerk blend s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, with ds/dtau, d2s/dtau2.
-
-    ``tau`` is clipped to [0, 1]; outside it the blend holds its end value at rest.
-    """
-    if tau <= 0.0:
-        return 0.0, 0.0, 0.0
-    if tau >= 1.0:
-        return 1.0, 0.0, 0.0
-    t2 = tau * tau
-    s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
-    ds = 30.0 * t2 * (1.0 - tau) ** 2
-    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
-    return s, ds, dds
+TOUCHDOWN_LEG_FRACTION = 0.95
+"""Hip height at touchdown over the leg length [-], for the nominal step geometry."""
 
 
 def blend(start: float, end: float, tau: float, duration_s: float) -> tuple[float, float, float]:
@@ -70,7 +56,7 @@ def blend(start: float, end: float, tau: float, duration_s: float) -> tuple[floa
     ``tau`` is the normalised time of the move and ``duration_s`` [s] its length, so the
     returned rate [unit/s] and acceleration [unit/s^2] are time derivatives.
     """
-    # min_jerk(tau), inlined (this runs several times per control tick).
+    # s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its derivatives; held at the ends.
     if tau <= 0.0:
         s, ds, dds = 0.0, 0.0, 0.0
     elif tau >= 1.0:
@@ -138,10 +124,11 @@ class NominalGait:
         """Nominal swing-thigh angle ahead of vertical at touchdown [rad] for ``speed_mps``.
 
         A symmetric step puts the foot half a step ahead of the hip; the step lasts
-        ``swing_time_s``, so half a step is v* T / 2 over a leg of about 0.95 L.
+        ``swing_time_s``, so half a step is v* T / 2 over a hip ``TOUCHDOWN_LEG_FRACTION`` L
+        high.
         """
         half_step_m = 0.5 * speed_mps * self.swing_time_s
-        return math.atan2(half_step_m, 0.95 * self.leg_length_m)
+        return math.atan2(half_step_m, TOUCHDOWN_LEG_FRACTION * self.leg_length_m)
 
     def swing_thigh(self, tau: float, start_rad: float, end_rad: float):
         """World angle of the swing thigh ahead of vertical [rad], rate, acceleration."""

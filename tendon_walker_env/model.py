@@ -295,7 +295,7 @@ def _build_spec(cfg: WalkerConfig) -> mujoco.MjSpec:
 
 
 def _add_strings(spec: mujoco.MjSpec, cfg: WalkerConfig) -> None:
-    """Elastic strings, with slack length set from the neutral pose (all joints zero)."""
+    """The elastic strings' paths (their stiffness and slack length: ``_set_string_properties``)."""
     for side in SIDES:
         for string in STRINGS:
             tendon = spec.add_tendon(name=f"{string.name}_{side}")
@@ -385,7 +385,7 @@ def _set_string_properties(model: mujoco.MjModel, cfg: WalkerConfig) -> None:
     weight_n = cfg.mass_kg * scaling.STANDARD_GRAVITY_MPS2
     for side in SIDES:
         for string in STRINGS:
-            tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, f"{string.name}_{side}")
+            tid = model.tendon(f"{string.name}_{side}").id
             slack = data.ten_length[tid] + string.slack_stretch * leg
             stiffness = string.dimensionless_stiffness * weight_n / leg
             model.tendon_stiffness[tid] = cfg.string_stiffness_factor * stiffness
@@ -408,6 +408,19 @@ def string_energy_j(model: mujoco.MjModel, data: mujoco.MjData, tendon_ids: np.n
     return float(0.5 * np.dot(model.tendon_stiffness[tendon_ids], stretch * stretch))
 
 
+def string_ids(model: mujoco.MjModel) -> np.ndarray:
+    """Tendon ids of the elastic strings, in ``string_names()`` order."""
+    return np.array([model.tendon(name).id for name in string_names()])
+
+
+def contiguous_index(indices) -> slice | np.ndarray:
+    """``indices`` as a slice when they are consecutive (cheaper to index with), else an array."""
+    array = np.asarray(indices, dtype=int)
+    if array.size and np.array_equal(array, np.arange(array[0], array[0] + array.size)):
+        return slice(int(array[0]), int(array[0]) + array.size)
+    return array
+
+
 def standing_height_m(cfg: WalkerConfig) -> float:
     """Height of the hip joints [m] with straight legs and flat feet on the floor."""
     return cfg.leg_length_m * (THIGH_LENGTH + SHANK_LENGTH + ANKLE_HEIGHT)
@@ -425,8 +438,10 @@ __all__ = [
     "STRINGS",
     "actuator_names",
     "build_model",
+    "contiguous_index",
     "foot_contact_offsets_m",
     "standing_height_m",
     "string_energy_j",
+    "string_ids",
     "string_names",
 ]

@@ -1,11 +1,11 @@
 """Run the nominal controller alone on the walker and summarise the walk.
 
-``run_nominal_walk`` is what ``eval/nominal_walk.py`` and the tests call.  It logs one
-sample per control tick (uniform in time, so a walking cycle's samples feed the recovery
-ratio of ``energetics`` directly) and stops early at a fall.
-
-A fall is the hip joints dropping below ``FALL_HEIGHT_FRACTION`` of the leg length, or
-the trunk pitching beyond ``FALL_PITCH_RAD``, or a non-finite state.
+``run_nominal_walk`` is what ``eval/nominal_walk.py`` and the tests call.  It steps the
+walker through the same loop as the environment (``simulation.Simulation.step``, one
+control tick per step, zero residual: the env driven by a zero residual, with one record
+per control tick), logs one sample per tick (uniform in time, so a walking cycle's samples
+feed the recovery ratio of ``energetics`` directly) and stops early at a fall or a
+divergence, by the env's rule (``Simulation.healthy`` with the env's default thresholds).
 """
 
 from __future__ import annotations
@@ -13,32 +13,28 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 
 from tendon_walker_env import energetics
-from tendon_walker_env import model as walker_model
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import LEG_JOINT_NAMES, initial_state
-from tendon_walker_env.native import make_controller
+from tendon_walker_env.controller import LEG_JOINT_NAMES
+from tendon_walker_env.simulation import Simulation
 
-FALL_HEIGHT_FRACTION = 0.6
-"""Hip height below which the walker has fallen, in leg lengths [-]."""
-FALL_PITCH_RAD = 0.8
-"""Trunk pitch beyond which the walker has fallen [rad]."""
 DEFAULT_NOISE_SCALE = 1.0
-"""Initial-state noise of the acceptance runs (see ``controller.initial_state``)."""
+"""Initial-state noise of the acceptance runs (see ``simulation.initial_state``)."""
 
 
 @dataclass
-class WalkResult:
+class NominalWalk:
     """Time series (one row per control tick) and summary of one walk.
 
     ``series`` maps column name to array; columns: ``time_s``, ``x_m`` (trunk), ``com_x_m``,
     ``com_height_m``, ``com_vx_mps``, ``com_vz_mps``, ``forward_speed_mps`` (COM),
     ``target_speed_mps``, ``target_accel_mps2``, ``phase``, ``stance_side``,
-    ``err_<joint>_rad`` per leg joint, ``actuator_power_w`` (sum over actuators of force x
-    velocity), ``actuator_positive_power_w`` (sum of each actuator's positive part),
+    ``err_<joint>_rad`` per leg joint, ``actuator_power_w`` (mean over the tick of the sum
+    over actuators of force x velocity), ``actuator_positive_power_w`` and
+    ``actuator_absolute_power_w`` (the same of each actuator's positive part, of its
+    magnitude, per physics step: the tick's ``StepResult`` work over its duration),
     ``tendon_energy_j`` (elastic strings), ``tendon_power_w`` (rate of the strings'
     energy), ``cycle_completed`` (1 on the tick a cycle ends).
     """
@@ -125,7 +121,7 @@ class WalkResult:
         }
 
 
-def summary_line(result: WalkResult) -> str:
+def summary_line(result: NominalWalk) -> str:
     """One line: distance, fall, RMS tracking error, recovery ratio, cost of transport."""
     s = result.summary()
     fell = f"FELL at {result.fall_time_s:.2f} s" if s["fell"] else "no fall"
@@ -148,82 +144,45 @@ def run_nominal_walk(
     seconds: float = 20.0,
     seed: int = 0,
     noise_scale: float = DEFAULT_NOISE_SCALE,
-) -> WalkResult:
+) -> NominalWalk:
     """Walk for ``seconds`` [s] (or until a fall) under the nominal controller alone.
 
     All randomness (initial-state noise, sensor noise) comes from
     ``np.random.default_rng(seed)``.  The controller's implementation follows
-    ``controller.backend`` (``native.make_controller``); both give the same walk.
+    ``controller.backend`` (``simulation.make_controller``); both give the same walk.
     """
     walker = WalkerConfig() if walker is None else walker
-    gait = GaitConfig() if gait is None else gait
-    model = walker_model.build_model(walker)
-    data = mujoco.MjData(model)
-    ctrl = make_controller(model, walker, gait, sensors, controller)
-    rng = np.random.default_rng(seed)
-    initial_state(model, data, walker, gait, rng, noise_scale)
-    ctrl.reset(data, rng)
-
-    substeps = ctrl.cfg.control_substeps
-    ticks = round(seconds / ctrl.control_period_s)
+    sim = Simulation(walker, gait, sensors, controller, ticks_per_step=1)
+    ctrl, data = sim.controller, sim.data
+    sim.reset(np.random.default_rng(seed), noise_scale)
+    period_s = sim.dt_s
+    ticks = round(seconds / period_s)
     columns = _Columns(ticks)
-    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-    strings = np.array(
-        [
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, n)
-            for n in walker_model.string_names()
-        ]
-    )
-    mass = float(mujoco.mj_getTotalmass(model))
-    gravity = -float(model.opt.gravity[2])
-    fall_height = FALL_HEIGHT_FRACTION * walker.leg_length_m
-    root_pitch = model.jnt_qposadr[
-        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "root_pitch")
-    ]
+    zero = np.zeros(sim.model.nu)
     fell, fall_time, cycle_ticks = False, None, []
-    previous_energy = walker_model.string_energy_j(model, data, strings)
+    previous_energy = sim.string_energy_j()
     for tick in range(ticks):
-        data.ctrl[:] = ctrl.update(data)
-        power = np.zeros(model.nu)
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
-            power += data.actuator_force * data.actuator_velocity
-        power /= substeps
-        mujoco.mj_subtreeVel(model, data)
-        energy = walker_model.string_energy_j(model, data, strings)
-        if ctrl.cycle_completed:
+        result = sim.step(zero)
+        if result.cycle_completed:
             cycle_ticks.append(tick)
-        columns.add(
-            tick,
-            data,
-            ctrl,
-            trunk,
-            power,
-            energy,
-            (energy - previous_energy) / ctrl.control_period_s,
-        )
-        previous_energy = energy
-        hip_height = data.xpos[trunk][2]
-        if (
-            not np.all(np.isfinite(data.qpos))
-            or hip_height < fall_height
-            or abs(data.qpos[root_pitch]) > FALL_PITCH_RAD
-        ):
+        columns.add(tick, data, ctrl, sim.trunk_body, result, period_s, previous_energy)
+        previous_energy = result.string_energy_j
+        if not sim.healthy(result):
             fell, fall_time = True, float(data.time)
             columns.truncate(tick + 1)
             break
-    return WalkResult(
+    return NominalWalk(
         walker=walker,
-        gait=gait,
+        gait=sim.gait_cfg,
         seconds=seconds,
         seed=seed,
         series=columns.series,
         fell=fell,
         fall_time_s=fall_time,
         cycle_ticks=cycle_ticks,
-        control_period_s=ctrl.control_period_s,
-        mass_kg=mass,
-        gravity_mps2=gravity,
+        control_period_s=period_s,
+        mass_kg=sim.mass_kg,
+        gravity_mps2=sim.gravity_mps2,
     )
 
 
@@ -253,36 +212,35 @@ class _Columns:
         ]
         self.series = {name: np.zeros(ticks) for name in names}
 
-    def add(self, tick, data, ctrl, trunk, power, energy, tendon_power) -> None:
+    def add(self, tick, data, ctrl, trunk, result, period_s, previous_energy_j) -> None:
+        """Record control tick ``tick`` from its ``StepResult`` and the controller's state."""
         s = self.series
-        com = data.subtree_com[trunk]
-        vel = data.subtree_linvel[trunk]
         s["time_s"][tick] = data.time
         s["x_m"][tick] = data.xpos[trunk][0]
-        s["com_x_m"][tick] = com[0]
-        s["com_height_m"][tick] = com[2]
-        s["com_vx_mps"][tick] = vel[0]
-        s["com_vz_mps"][tick] = vel[2]
-        s["forward_speed_mps"][tick] = vel[0]
+        s["com_x_m"][tick] = result.com_x_m
+        s["com_height_m"][tick] = result.com_z_m
+        s["com_vx_mps"][tick] = result.com_vx_mps
+        s["com_vz_mps"][tick] = result.com_vz_mps
+        s["forward_speed_mps"][tick] = result.com_vx_mps
         s["target_speed_mps"][tick] = ctrl.target_speed_mps
         s["target_accel_mps2"][tick] = ctrl.target_accel_mps2
         s["phase"][tick] = ctrl.phase
         s["stance_side"][tick] = ctrl.stance_side
         for i, joint in enumerate(LEG_JOINT_NAMES):
             s[f"err_{joint}_rad"][tick] = ctrl.tracking_error_rad[i]
-        s["actuator_power_w"][tick] = power.sum()
-        s["actuator_positive_power_w"][tick] = np.maximum(power, 0.0).sum()
-        s["actuator_absolute_power_w"][tick] = np.abs(power).sum()
-        s["tendon_energy_j"][tick] = energy
-        s["tendon_power_w"][tick] = tendon_power
-        s["cycle_completed"][tick] = float(ctrl.cycle_completed)
+        s["actuator_power_w"][tick] = result.net_work_j / period_s
+        s["actuator_positive_power_w"][tick] = result.positive_work_j / period_s
+        s["actuator_absolute_power_w"][tick] = result.absolute_work_j / period_s
+        s["tendon_energy_j"][tick] = result.string_energy_j
+        s["tendon_power_w"][tick] = (result.string_energy_j - previous_energy_j) / period_s
+        s["cycle_completed"][tick] = result.cycle_completed
 
     def truncate(self, ticks: int) -> None:
         for name in self.series:
             self.series[name] = self.series[name][:ticks]
 
 
-def write_csv(result: WalkResult, path) -> None:
+def write_csv(result: NominalWalk, path) -> None:
     """Write the time series of ``result`` to ``path`` (one row per control tick, SI units)."""
     names = list(result.series)
     table = np.column_stack([result.series[n] for n in names])
@@ -301,7 +259,7 @@ class TendonCycleStats:
     """Work done on the strings in each cycle (their energy's increases) [J]."""
 
 
-def tendon_cycle_stats(result: WalkResult) -> TendonCycleStats:
+def tendon_cycle_stats(result: NominalWalk) -> TendonCycleStats:
     """Split the strings' energy series of ``result`` into its complete walking cycles."""
     energy = result.series["tendon_energy_j"]
     peaks, returned, stored = [], [], []
@@ -351,7 +309,7 @@ def _first_crossing_s(times: np.ndarray, values: np.ndarray, level: float, risin
     return float(times[k - 1] + frac * (times[k] - times[k - 1]))
 
 
-def speed_tracking(result: WalkResult, window_s: float = 10.0) -> SpeedTracking:
+def speed_tracking(result: NominalWalk, window_s: float = 10.0) -> SpeedTracking:
     """Per-cycle speeds of ``result`` against its target profile, and ramp lag/acceleration."""
     s = result.series
     t, x, target = s["time_s"], s["com_x_m"], s["target_speed_mps"]

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from tendon_walker_env.config import SensorConfig
-from tendon_walker_env.model import LEG_JOINTS, ROOT_JOINTS, SIDES
+from tendon_walker_env.model import LEG_JOINTS, ROOT_JOINTS, SIDES, contiguous_index
 
 POSITION_JOINTS = ROOT_JOINTS + tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 """Order of the measured coordinates: root x [m], z [m], pitch [rad], then leg joints [rad]."""
@@ -44,19 +44,19 @@ CONTACT_SWITCHES = tuple(f"{part}_{side}" for side in SIDES for part in ("heel",
 """Order of the foot switches."""
 
 
-def _sensor_slice(model: mujoco.MjModel, name: str) -> tuple[int, int]:
-    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
-    if sid < 0:
-        raise ValueError(f"model has no sensor named {name!r}")
-    return int(model.sensor_adr[sid]), int(model.sensor_dim[sid])
+def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
+    """Address in ``sensordata`` of the model's sensor ``name``."""
+    try:
+        return int(model.sensor(name).adr[0])
+    except KeyError:
+        raise ValueError(f"model has no sensor named {name!r}") from None
 
 
-def _index(indices: list[int]) -> slice | np.ndarray:
-    """A slice when ``indices`` are consecutive (cheaper to index with), else an array."""
-    array = np.asarray(indices)
-    if np.array_equal(array, np.arange(array[0], array[0] + array.size)):
-        return slice(int(array[0]), int(array[0]) + array.size)
-    return array
+def _indices(index: slice | np.ndarray) -> np.ndarray:
+    """The indices a ``model.contiguous_index`` result selects, as an array."""
+    if isinstance(index, slice):
+        return np.arange(index.start, index.stop)
+    return np.asarray(index)
 
 
 class MeasurementSystem:
@@ -81,22 +81,12 @@ class MeasurementSystem:
         self.control_period_s = float(control_period_s)
         latency_s = cfg.resolved_latency_s(self.control_period_s)
         self.latency_ticks = 0 if cfg.ideal else round(latency_s / self.control_period_s)
-        self.qpos_adr = np.array(
-            [
-                model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
-                for j in POSITION_JOINTS
-            ]
+        self.dof_adr = contiguous_index([model.joint(j).dofadr[0] for j in POSITION_JOINTS])
+        self.pos_adr = contiguous_index([_sensor_adr(model, f"{j}_pos") for j in POSITION_JOINTS])
+        self.gyro_pitch_adr = _sensor_adr(model, "trunk_gyro") + 1  # site y axis = pitch axis
+        self.touch_adr = contiguous_index(
+            [_sensor_adr(model, f"{n}_touch") for n in CONTACT_SWITCHES]
         )
-        self.dof_adr = _index(
-            [
-                model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
-                for j in POSITION_JOINTS
-            ]
-        )
-        self.pos_adr = _index([_sensor_slice(model, f"{j}_pos")[0] for j in POSITION_JOINTS])
-        gyro_adr, _ = _sensor_slice(model, "trunk_gyro")
-        self.gyro_pitch_adr = gyro_adr + 1  # site y axis = the pitch axis
-        self.touch_adr = _index([_sensor_slice(model, f"{n}_touch")[0] for n in CONTACT_SWITCHES])
         self.contact_threshold_n = cfg.contact_threshold_n_per_kg * mujoco.mj_getTotalmass(model)
         n = len(POSITION_JOINTS)
         self.step = np.full(n, cfg.angle_step_rad)
@@ -121,6 +111,41 @@ class MeasurementSystem:
         self.qd = np.zeros(n)
         self.contact = np.zeros(len(CONTACT_SWITCHES), dtype=bool)
         self._rng = np.random.default_rng(0)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator the noise is drawn from (the one ``reset`` was given)."""
+        return self._rng
+
+    def export_parameters(self) -> dict[str, object]:
+        """The measurement system's constants, by the compiled core's parameter names."""
+        return {
+            "ideal": self.cfg.ideal,
+            "depth": len(self._gyro_history),
+            "pos_adr": _indices(self.pos_adr),
+            "dof_adr": _indices(self.dof_adr),
+            "touch_adr": _indices(self.touch_adr),
+            "gyro_pitch_adr": self.gyro_pitch_adr,
+            "contact_threshold_n": self.contact_threshold_n,
+            "encoder_step": self.step,
+            "noise_std": self.noise_std,
+            "gyro_noise_std_radps": self.cfg.gyro_noise_std_radps,
+            "filter_alpha": self.filter_alpha,
+        }
+
+    def export_state(self) -> dict[str, np.ndarray]:
+        """The outputs (``q``, ``qd``, ``contact``), the ring buffers' head and the histories
+        (``pos_history``, ``gyro_history``, ``contact_history``, one row per latency tick),
+        as float arrays (copies)."""
+        return {
+            "q": self.q.astype(float),
+            "qd": self.qd.copy(),
+            "contact": self.contact.astype(float),
+            "head": np.array([float(self._head)]),
+            "pos_history": self._pos_history.copy(),
+            "gyro_history": np.array(self._gyro_history, dtype=float),
+            "contact_history": self._contact_history.astype(float),
+        }
 
     def reset(self, data: mujoco.MjData, rng: np.random.Generator) -> None:
         """Start a new walk from ``data`` (after ``mj_forward``); noise drawn from ``rng``."""

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController, initial_state
+from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
 from tendon_walker_env.model import build_model
+from tendon_walker_env.simulation import initial_state
 
 _spec = importlib.util.spec_from_file_location(
     "make_controller_reference", Path(__file__).parent / "data" / "make_controller_reference.py"
@@ -66,8 +67,7 @@ def test_joint_torques_reach_the_joints_through_the_actuators(actuation):
     limit = ctrl.torque_limit_nm
     rng = np.random.default_rng(1)
     torques = rng.uniform(-0.9, 0.9, limit.shape) * limit
-    command = np.zeros(model.nu)
-    ctrl._to_actuators(torques, command)
+    command = np.array(ctrl.actuator_command(torques.tolist()))
     data.ctrl[:] = command
     mujoco.mj_forward(model, data)
     np.testing.assert_allclose(data.qfrc_actuator[ctrl.leg_dofs], torques, rtol=1e-9, atol=1e-9)
@@ -173,7 +173,8 @@ def test_a_swing_left_behind_on_the_ground_starts_again():
     swing = 1 - ctrl.stance_side
     ctrl.q_meas[3 * swing] = ctrl.trunk_pitch_rad - 0.5  # thigh far behind the stance leg
     ctrl.sensors.contact[2 * swing] = True  # its heel on the floor
-    assert ctrl._swing_foot_ahead_m() < 0.0
+    reach = ctrl._leg_reach_m(ctrl.q_meas.tolist())  # hip ahead of each ankle [m]
+    assert reach[swing] > reach[ctrl.stance_side]  # the swing foot is behind the stance foot
     ctrl.swing_clock_s = 1.2 * ctrl.swing_time_s
     steps = ctrl.step_count
     ctrl._advance_phase()

@@ -11,10 +11,12 @@ import sys
 import warnings
 
 import gymnasium
+import mujoco
 import numpy as np
 import pytest
 
 import tendon_walker_env
+from tendon_walker_env import energetics
 from tendon_walker_env import env as env_module
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.rollout import run_nominal_walk
@@ -79,7 +81,7 @@ def test_keywords_reach_the_model_controller_and_reward():
         ({"residual_scale": -0.1}, "residual_scale=-0.1"),
         ({"recovery_reward_weight": -1.0}, "recovery_reward_weight"),
         ({"tendon_stiffness_scale": -1.0}, "tendon_stiffness_scale"),
-        ({"control_period": 0.003}, "control_period=0.003 must be a positive multiple"),
+        ({"control_period": 0.5}, r"control_period=0.5 is outside the allowed range"),
         ({"sensor_latency": 0.5}, "sensor_latency"),
         ({"domain_randomization": 0.9}, "domain_randomization"),
         ({"render_mode": "ascii"}, "render_mode='ascii'"),
@@ -142,38 +144,58 @@ def test_residual_changes_the_walk_and_is_clipped_to_actuator_limits():
 def test_bad_actions_raise_a_clear_error(bad):
     env = gymnasium.make(ENV_ID).unwrapped
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="action"):
+    message = "Action dimension mismatch" if bad.shape != (10,) else "non-finite elements"
+    with pytest.raises(ValueError, match=message):
         env.step(bad)
 
 
-def test_reward_is_exactly_the_sum_of_its_terms_and_info_has_the_metrics():
+def test_reward_terms_recomputed_from_the_state_match():
+    """Each reward term, recomputed here from the simulation's state by the docstring's
+    formulas (not from the env's own helpers), equals the env's; the reward is their sum."""
     env = gymnasium.make(ENV_ID, accel=0.7).unwrapped
     rng = np.random.default_rng(0)
-    _, rewards, infos = _rollout(
-        env, 200, 1, action=lambda e: rng.uniform(-0.2, 0.2, e.action_space.shape)
-    )
-    for reward, info in zip(rewards, infos[1:], strict=True):
+    env.reset(seed=1)
+    m, d, ctrl = env.model, env.data, env.controller
+    weight_n = mujoco.mj_getTotalmass(m) * -m.opt.gravity[2]
+    speed_unit = math.sqrt(-m.opt.gravity[2] * env.walker_config.leg_length_m)
+    trunk = m.body("trunk").id
+    root_x = m.joint("root_x").qposadr[0]
+    samples = [(d.subtree_com[trunk, 2], d.subtree_linvel[trunk, 0], d.subtree_linvel[trunk, 2])]
+    cycles_seen, work_before, credited = 0, 0.0, 0
+    for _ in range(200):
+        x_before = float(d.qpos[root_x])
+        action = rng.uniform(-0.2, 0.2, env.action_space.shape)
+        _, reward, terminated, _, info = env.step(action)
+        assert not terminated
+        error = ctrl.q_ref - ctrl.q_meas
+        expected_tracking = -((np.sqrt(np.mean(error**2)) / 0.1) ** 2)
+        speed = (float(d.qpos[root_x]) - x_before) / env.dt
+        target = ctrl.target_speed_mps
+        expected_speed = -(((speed - target) / (0.1 * speed_unit)) ** 2)
+        work = info["actuator_positive_work"] - work_before
+        work_before = info["actuator_positive_work"]
+        expected_cot = -work / (weight_n * target * env.dt)
+        samples.append(
+            (d.subtree_com[trunk, 2], d.subtree_linvel[trunk, 0], d.subtree_linvel[trunk, 2])
+        )
+        expected_recovery = 0.0
+        if ctrl.cycle_count > cycles_seen:
+            if cycles_seen > 0:  # the partial first cycle is not credited
+                z, vx, vz = np.array(samples).T
+                e = energetics.com_energies(z, vx, vz, env.mass_kg, -m.opt.gravity[2])
+                ratio = energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j).recovery_ratio
+                expected_recovery = 5.0 * ratio
+                credited += 1
+            cycles_seen = ctrl.cycle_count
+            samples = samples[-1:]
+        assert info["reward_tracking"] == pytest.approx(expected_tracking, rel=1e-9)
+        assert info["reward_speed"] == pytest.approx(expected_speed, rel=1e-9, abs=1e-12)
+        assert info["reward_cost_of_transport"] == pytest.approx(expected_cot, rel=1e-9)
+        assert info["reward_recovery"] == pytest.approx(expected_recovery, rel=1e-9)
+        assert info["reward_alive"] == 1.0
         assert reward == sum(info[t] for t in env_module.REWARD_TERMS)
-    last = infos[-1]
-    for key in (
-        "recovery_ratio",
-        "cost_of_transport",
-        "tracking_rms",
-        "x_velocity",
-        "target_velocity",
-        "tendon_elastic_energy",
-        "actuator_positive_work",
-        "cycle_count",
-        "diverged",
-    ):
-        assert key in last
-    credited = [i for i in infos if i["reward_recovery"] != 0.0]
-    assert credited, "no walking cycle completed in 200 steps"
-    for info in credited:
-        assert info["reward_recovery"] == pytest.approx(5.0 * info["recovery_ratio"])
-    assert last["cycle_count"] >= len(credited)
-    assert last["actuator_positive_work"] > 0.0 and math.isfinite(last["cost_of_transport"])
-    assert max(i["tendon_elastic_energy"] for i in infos) > 0.0
+    assert credited >= 2, "too few walking cycles completed in 200 steps"
+    assert info["tendon_elastic_energy"] > 0.0 and math.isfinite(info["cost_of_transport"])
 
 
 def test_determinism_seeds_memory_and_no_constant_observation():
@@ -284,3 +306,50 @@ def test_vector_envs_gymnasium_and_sb3():
         obs, reward, _, _ = vec.step(np.zeros((2, 10)))
         assert obs.shape == (2, 47)
         vec.close()
+
+
+def test_mis_shaped_actions_follow_gymnasiums_convention_and_out_of_bounds_clip():
+    """As Gymnasium's own tests/envs/test_action_dim_check.py asks of its MuJoCo envs."""
+    env = gymnasium.make(ENV_ID)
+    env.reset(seed=0)
+    sample = env.action_space.sample()
+    for bad in (sample[1:], np.append(sample, 0), 0.1, sample[None, :], sample[:, None]):
+        with pytest.raises(ValueError, match="Action dimension mismatch"):
+            env.step(bad)
+    clipped = gymnasium.make(ENV_ID, disable_env_checker=True)
+    clipped.reset(seed=0)
+    env.reset(seed=0)
+    high = env.action_space.high
+    np.testing.assert_array_equal(env.step(high)[0], clipped.step(high + 100.0)[0])
+
+
+def test_control_period_rounds_to_whole_ticks_at_any_mass():
+    for mass in (30.0, 80.0):  # TODO(merge of the mass-derived speeds): add 0.5
+        env = gymnasium.make(ENV_ID, mass=mass, control_period=0.02).unwrapped
+        tick_s = env.model.opt.timestep * env.controller_config.control_substeps
+        assert abs(env.control_period_s - 0.02) <= tick_s / 2 + 1e-12
+        assert env.control_period_s == pytest.approx(env.ticks_per_step * tick_s)
+        assert env.dt == env.control_period_s
+        env.reset(seed=0)
+        t0 = env.data.time
+        env.step(np.zeros(env.action_space.shape))
+        assert env.data.time - t0 == pytest.approx(env.control_period_s)
+    tiny = gymnasium.make(ENV_ID, control_period=1e-4).unwrapped
+    assert tiny.ticks_per_step == 1  # at least one controller tick
+
+
+def test_copies_and_new_envs_refuse_to_step_before_reset():
+    import copy
+
+    env = gymnasium.make(ENV_ID).unwrapped
+    zero = np.zeros(env.action_space.shape)
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(zero)
+    env.reset(seed=3)
+    for _ in range(20):
+        env.step(zero)
+    for twin in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        with pytest.raises(RuntimeError, match="copied or unpickled"):
+            twin.step(zero)
+        twin.reset(seed=3)
+        twin.step(zero)  # a fresh episode after reset

@@ -11,14 +11,19 @@ from tendon_walker_env.gait import (
     NominalGait,
     SpeedProfile,
     blend,
-    min_jerk,
 )
 
 
-def test_min_jerk_ends_at_rest():
-    assert min_jerk(0.0) == (0.0, 0.0, 0.0)
-    assert min_jerk(1.0) == (1.0, 0.0, 0.0)
-    assert min_jerk(0.5)[0] == pytest.approx(0.5)
+def test_blend_starts_and_ends_at_rest_and_is_symmetric():
+    assert blend(0.2, -0.5, 0.0, 0.4) == (0.2, 0.0, 0.0)
+    assert blend(0.2, -0.5, 1.0, 0.4) == pytest.approx((-0.5, 0.0, 0.0))
+    assert blend(0.2, -0.5, -1.0, 0.4) == (0.2, 0.0, 0.0)  # held outside [0, 1]
+    assert blend(0.2, -0.5, 2.0, 0.4) == pytest.approx((-0.5, 0.0, 0.0))
+    middle = blend(0.2, -0.5, 0.5, 0.4)
+    assert middle[0] == pytest.approx(-0.15)  # half way at half time
+    assert middle[2] == pytest.approx(0.0, abs=1e-12)  # the inflection point
+    # Minimum jerk peaks at 15/8 of the mean rate.
+    assert middle[1] == pytest.approx(1.875 * (-0.7) / 0.4)
 
 
 def test_blend_derivatives_match_finite_differences():

@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 import tendon_walker_env  # noqa: F401
-from tendon_walker_env import native
+from tendon_walker_env import native, simulation
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import NominalController, initial_state
+from tendon_walker_env.controller import NominalController
 from tendon_walker_env.model import build_model
+from tendon_walker_env.simulation import initial_state
 
 pytestmark = pytest.mark.skipif(
     not native.available(), reason="the compiled controller is not built"
@@ -78,14 +79,13 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
     for tick in range(ticks):
         command = reference.update(data).copy()
         np.testing.assert_array_equal(compiled.update(data), command, err_msg=f"tick {tick}")
-        expected, got = native.reference_state(reference), compiled.state()
+        expected, got = reference.export_state(), compiled.export_state()
         for name, values in expected.items():
             np.testing.assert_array_equal(got[name], values, err_msg=f"{name} at tick {tick}")
         data.ctrl[:] = command
         for _ in range(cfg.control_substeps):
             mujoco.mj_step(model, data)
     assert reference.step_count >= 4  # it walked: touchdowns, swings and cycles ran
-    np.testing.assert_array_equal(compiled.command_feedforward, reference.command_feedforward)
 
 
 @pytest.mark.parametrize(
@@ -144,7 +144,9 @@ def test_make_controller_picks_the_backend(monkeypatch):
     model = build_model(walker)
 
     def make(backend):
-        return native.make_controller(model, walker, gait, None, ControllerConfig(backend=backend))
+        return simulation.make_controller(
+            model, walker, gait, None, ControllerConfig(backend=backend)
+        )
 
     assert isinstance(make("python"), NominalController)
     assert isinstance(make("native"), native.NativeController)
@@ -200,3 +202,86 @@ def test_copies_are_refused_but_the_env_copies_and_pickles_by_its_arguments():
         np.testing.assert_array_equal(obs, env.reset(seed=7)[0])
         action = np.full(env.action_space.shape, 0.1)
         np.testing.assert_array_equal(twin.step(action)[0], env.step(action)[0])
+
+
+def test_an_mjdata_of_another_model_is_refused_by_both_backends():
+    walker, other_walker = WalkerConfig(), WalkerConfig(mass_kg=80, actuation="direct")
+    model, other = build_model(walker), build_model(other_walker)
+    data, foreign = mujoco.MjData(model), mujoco.MjData(other)
+    initial_state(model, data, walker, GaitConfig())
+    for ctrl in (
+        NominalController(model, walker, GaitConfig()),
+        native.NativeController(model, walker, GaitConfig()),
+    ):
+        ctrl.reset(data, np.random.default_rng(0))
+        with pytest.raises(ValueError, match="another model"):
+            ctrl.update(foreign)
+        with pytest.raises(ValueError, match="another model"):
+            ctrl.reset(foreign, np.random.default_rng(0))
+    compiled = native.NativeController(model, walker, GaitConfig())
+    compiled.reset(data, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="another model"):
+        compiled.step_env(foreign, 1, 1)
+
+
+def test_the_layout_is_the_one_source_of_the_name_tables():
+    """Every exposed state field of the compiled core is an output of the reference, every
+    internal one is not, and the step results are simulation.StepResult's fields."""
+    layout = native.layout()
+    reference = NominalController(build_model(WalkerConfig()), WalkerConfig(), GaitConfig())
+    compiled = native.NativeController(reference.model, WalkerConfig(), GaitConfig())
+    for name, kind in layout["state_kinds"].items():
+        if kind == "P":
+            assert not hasattr(reference, name), name
+            continue
+        value = getattr(compiled, name)
+        expected = getattr(reference, name)
+        assert type(value) is type(expected) or isinstance(expected, np.ndarray), name
+        np.testing.assert_array_equal(value, expected, err_msg=name)
+    assert layout["result"] == simulation.StepResult._fields
+    assert set(reference.export_parameters()) | set(compiled._step_parameters(reference.model)) == (
+        set(layout["params"])
+    )
+
+
+@pytest.mark.parametrize("export", ["export_parameters", "export_state"])
+def test_a_reference_that_drifts_from_the_core_is_refused_naming_the_field(monkeypatch, export):
+    original = getattr(NominalController, export)
+
+    def drifted(self):
+        values = original(self)
+        values.pop("swing_time_s" if export == "export_parameters" else "phase")
+        values["extra_constant"] = 1.0
+        return values
+
+    monkeypatch.setattr(NominalController, export, drifted)
+    missing = "swing_time_s" if export == "export_parameters" else "phase"
+    with pytest.raises(native.NativeUnavailableError, match=rf"{missing}.*extra_constant"):
+        native.NativeController(build_model(WalkerConfig()), WalkerConfig(), GaitConfig())
+
+
+def test_a_controller_constant_is_one_edit_in_python(monkeypatch):
+    """A module constant of the reference reaches the compiled core as a parameter: changing
+    it in Python changes both backends the same way."""
+    from tendon_walker_env import controller as controller_module
+    from tendon_walker_env import gait as gait_module
+
+    monkeypatch.setattr(controller_module, "PHASE_FRACTION_MAX", 0.6)
+    monkeypatch.setattr(gait_module, "TOUCHDOWN_LEG_FRACTION", 0.7)
+    walker, gait = WalkerConfig(), GaitConfig(speed_mps=0.8)
+    model = build_model(walker)
+    data = mujoco.MjData(model)
+    reference = NominalController(model, walker, gait, SensorConfig(ideal=True))
+    compiled = native.NativeController(model, walker, gait, SensorConfig(ideal=True))
+    initial_state(model, data, walker, gait)
+    reference.reset(data, np.random.default_rng(0))
+    compiled.reset(data, np.random.default_rng(0))
+    phases = []
+    for _ in range(400):
+        command = reference.update(data).copy()
+        np.testing.assert_array_equal(compiled.update(data), command)
+        assert compiled.phase == reference.phase
+        phases.append(reference.phase)
+        data.ctrl[:] = command
+        mujoco.mj_step(model, data)
+    assert max(p % 0.5 for p in phases) <= 0.3 + 1e-12  # half of the patched 0.6
