@@ -1,6 +1,7 @@
 """Blocks (b) and (c): inverse dynamics, actuator mapping, phase events, determinism."""
 
 import importlib.util
+import itertools
 from pathlib import Path
 
 import mujoco
@@ -113,11 +114,29 @@ def _run(ctrl, model, data, seconds):
 
 
 def test_touchdowns_switch_stance_and_two_steps_make_a_cycle():
+    """Each step the controller counts is a real touchdown: the new stance foot is on the
+    floor in the simulation (its touch sensors, not the controller's switches), the stance
+    alternates, and every second step ends a cycle."""
     model, data, ctrl = _walker()
-    _, steps, cycles = _run(ctrl, model, data, 3.0)
-    assert steps >= 4
-    assert ctrl.step_count == steps
-    assert cycles == steps // 2 == ctrl.cycle_count
+    touch = {
+        side: [model.sensor(f"{part}_{side}_touch").adr[0] for part in ("heel", "toe")]
+        for side in ("left", "right")
+    }
+    stances, cycle_ends = [], []
+    for _ in range(int(3.0 / ctrl.control_period_s)):
+        data.ctrl[:] = ctrl.update(data)
+        if ctrl.step_completed:
+            side = ("left", "right")[ctrl.stance_side]
+            assert data.sensordata[touch[side]].max() > 0.0, "a step without a touchdown"
+            stances.append(ctrl.stance_side)
+            cycle_ends.append(ctrl.cycle_completed)
+        else:
+            assert not ctrl.cycle_completed
+        mujoco.mj_step(model, data)
+    assert len(stances) >= 4
+    assert all(a != b for a, b in itertools.pairwise(stances))
+    # The walk starts on the right foot, so steps 2, 4, ... (left stance again) end cycles.
+    assert cycle_ends == [k % 2 == 1 for k in range(len(stances))]
 
 
 def test_same_seed_same_walk_different_seed_different_walk():

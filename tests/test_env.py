@@ -111,7 +111,7 @@ def test_zero_action_is_exactly_the_nominal_controller_walk():
     env.reset(seed=seed)
     x_env = []
     for _ in range(steps):
-        env.step(np.zeros(env.action_space.shape))
+        info = env.step(np.zeros(env.action_space.shape))[-1]
         x_env.append(float(env.data.xpos[env._trunk][0]))
     alone = run_nominal_walk(
         WalkerConfig(), GaitConfig(), SensorConfig(), seconds=steps * env.dt, seed=seed
@@ -121,6 +121,14 @@ def test_zero_action_is_exactly_the_nominal_controller_walk():
     assert x_alone.size == steps
     np.testing.assert_array_equal(np.array(x_env), x_alone)
     assert x_env[-1] > 0.3  # it really walked
+    # The same loop computes the work: the env's sum equals the per-tick record's.
+    period = alone.control_period_s
+    for info_key, column in (
+        ("actuator_positive_work", "actuator_positive_power_w"),
+        ("actuator_absolute_work", "actuator_absolute_power_w"),
+    ):
+        recorded_j = float(np.sum(alone.series[column])) * period
+        assert info[info_key] == pytest.approx(recorded_j, rel=1e-12)
 
 
 def test_residual_changes_the_walk_and_is_clipped_to_actuator_limits():

@@ -1,6 +1,7 @@
 """The nominal controller really walks; the CLI writes the time series and the summary."""
 
 import csv
+import itertools
 import subprocess
 import sys
 from pathlib import Path
@@ -104,12 +105,14 @@ def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
     track = speed_tracking(result, window_s=2.0)
     cycles = len(result.cycle_ticks) - 1
     assert track.cycle_speed_mps.shape == (cycles,) and cycles >= 2
-    # The cycles' mean speeds, weighted by duration, give the distance walked over them.
-    t, x = result.series["time_s"], result.series["com_x_m"]
-    first, last = result.cycle_ticks[0], result.cycle_ticks[-1]
-    ticks = np.array(result.cycle_ticks)
-    durations = np.diff(t[ticks])
-    assert np.sum(track.cycle_speed_mps * durations) == pytest.approx(x[last] - x[first])
+    # Each cycle's speed (COM distance / duration) agrees with the mean of the COM velocity
+    # samples over the cycle, an independent column (trapezoidal integral of vx).
+    t, vx = result.series["time_s"], result.series["com_vx_mps"]
+    ticks = result.cycle_ticks
+    for k, (start, end) in enumerate(itertools.pairwise(ticks)):
+        window = slice(start, end + 1)
+        mean_vx = np.trapezoid(vx[window], t[window]) / (t[end] - t[start])
+        assert track.cycle_speed_mps[k] == pytest.approx(mean_vx, rel=0.02)
     np.testing.assert_allclose(track.cycle_target_mps, GaitConfig().speed_mps)
     assert 0.0 < track.mean_speed_last_mps < 2.0
     assert track.target_last_mps == pytest.approx(0.8)
