@@ -10,13 +10,27 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+import numpy as np
+
+REAL_TYPES = (int, float, np.integer, np.floating)
+"""What a real-valued field accepts; ``bool`` (an ``int`` subclass) is refused separately."""
+
 
 def check_finite(name: str, value: float) -> float:
-    """Return ``value`` as float, or raise if it is not a finite real number."""
+    """Return ``value`` as float, or raise unless it is a finite int or float.
+
+    Strings (even ``"30"``), ``None``, booleans, complex numbers and sequences are refused
+    here rather than converted, so that a wrong type fails where it enters, naming the field.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, REAL_TYPES):
+        raise ValueError(
+            f"{name}={value!r} is not a real number ({type(value).__name__}); "
+            "expected a finite int or float"
+        )
     try:
         number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r} is not a number; expected a finite real") from None
+    except OverflowError:  # an int beyond the float range
+        number = math.inf
     if not math.isfinite(number):
         raise ValueError(f"{name}={value!r} is not finite; expected a finite real")
     return number
@@ -64,9 +78,10 @@ def check_choice(name: str, value: object, allowed: Iterable[object]) -> object:
 
 
 def check_int_range(name: str, value: int, low: int, high: int | None = None) -> int:
-    """Return ``value``, or raise unless it is an integer in [low, high]."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"{name}={value!r} is not an integer")
+    """Return ``value`` as int, or raise unless it is an integer (not a bool) in [low, high]."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name}={value!r} is not an integer ({type(value).__name__})")
+    value = int(value)
     if value < low or (high is not None and value > high):
         upper = "inf" if high is None else str(high)
         raise ValueError(f"{name}={value!r} is outside the allowed range [{low}, {upper}]")
