@@ -10,6 +10,7 @@ the field, the value and the allowed range.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -136,14 +137,25 @@ class GaitConfig:
     (accel < 0) is reached, then steady again.  The ramp is counted in time from the end of
     the steady cycles.
 
+    The three speeds default to ``None``: derived from the walker by dynamic similarity,
+    the 30 kg walker's 0.8, 0.5 and 1.0 m/s at the same Froude number
+    (``scaling.default_speeds_mps``; exactly those at 30 kg, 0.40, 0.25 and 0.51 m/s at
+    0.5 kg).  A derived bound widens to include a given speed (``speed_min_mps =
+    min(derived, speed_mps)``, ``speed_max_mps = max(derived, speed_mps)``), and a derived
+    speed is moved into given bounds.  :meth:`resolved` fills them in for a leg length; the
+    controller resolves its config, so ``NominalController.gait_cfg`` is always numeric.
+
     Attributes:
-        speed_mps: Initial target speed [m/s], in [speed_min_mps, speed_max_mps]; default 0.8.
+        speed_mps: Initial target speed [m/s], > 0, in [speed_min_mps, speed_max_mps];
+            default None (derived, see above).
         accel_mps2: Average acceleration over a cycle [m/s^2], in [-1.2, 1.2]; default 0.
-        speed_min_mps: Lowest target speed [m/s], > 0; default 0.5.
-        speed_max_mps: Highest target speed [m/s]; default 1.0.  Must stay a walk: at most
-            the walk-run transition sqrt(0.5 g L) of the walker (checked by ``check_walkable``,
-            which the controller calls, since the limit depends on the leg length).
-        steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts; default 2.
+        speed_min_mps: Lowest target speed [m/s], > 0; default None (derived).
+        speed_max_mps: Highest target speed [m/s], >= speed_min_mps; default None
+            (derived).  Every speed must stay a walk: below the walk-run transition
+            sqrt(0.5 g L) of the walker (``check_walkable``; :meth:`resolved` checks it, since
+            the limit depends on the leg length).
+        steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts, in
+            [0, 1000]; default 2.
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
         stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.15 (keeps the stance
             leg away from its singular straight pose).
@@ -153,10 +165,10 @@ class GaitConfig:
         trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.05.
     """
 
-    speed_mps: float = 0.8
+    speed_mps: float | None = None
     accel_mps2: float = 0.0
-    speed_min_mps: float = 0.5
-    speed_max_mps: float = 1.0
+    speed_min_mps: float | None = None
+    speed_max_mps: float | None = None
     steady_cycles: int = 2
     swing_knee_flexion_rad: float = 0.9
     stance_knee_flexion_rad: float = 0.15
@@ -165,20 +177,51 @@ class GaitConfig:
 
     def __post_init__(self) -> None:
         check_range("accel_mps2", self.accel_mps2, *ACCEL_RANGE_MPS2)
-        check_positive("speed_min_mps", self.speed_min_mps)
-        check_range("speed_max_mps", self.speed_max_mps, self.speed_min_mps, math.inf)
-        check_range("speed_mps", self.speed_mps, self.speed_min_mps, self.speed_max_mps)
+        low, high = self.speed_min_mps, self.speed_max_mps
+        _optional_positive("speed_min_mps", low)
+        if high is not None:
+            check_range("speed_max_mps", high, 0.0 if low is None else low, math.inf)
+            _optional_positive("speed_max_mps", high)
+        if self.speed_mps is not None:
+            check_range(
+                "speed_mps",
+                self.speed_mps,
+                0.0 if low is None else low,
+                math.inf if high is None else high,
+            )
+            check_positive("speed_mps", self.speed_mps)
         check_int_range("steady_cycles", self.steady_cycles, 0, 1000)
         check_range("swing_knee_flexion_rad", self.swing_knee_flexion_rad, 0.2, 1.6)
         check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
         check_range("push_off_rad", self.push_off_rad, 0.0, 0.6)
         check_range("trunk_lean_rad", self.trunk_lean_rad, -0.3, 0.3)
 
+    def resolved(self, leg_length_m: float, gravity_mps2: float) -> GaitConfig:
+        """A copy with every ``None`` speed derived for a leg of ``leg_length_m`` [m] under
+        ``gravity_mps2`` [m/s^2] (see the class docstring), checked: ``speed_min_mps <=
+        speed_mps <= speed_max_mps`` and all a walk.  ``ValueError`` names the field."""
+        speed, low, high = scaling.default_speeds_mps(leg_length_m, gravity_mps2)
+        if self.speed_mps is not None:
+            speed = float(self.speed_mps)
+        else:
+            if self.speed_min_mps is not None:
+                speed = max(speed, float(self.speed_min_mps))
+            if self.speed_max_mps is not None:
+                speed = min(speed, float(self.speed_max_mps))
+        low = min(low, speed) if self.speed_min_mps is None else float(self.speed_min_mps)
+        high = max(high, speed) if self.speed_max_mps is None else float(self.speed_max_mps)
+        gait = dataclasses.replace(self, speed_mps=speed, speed_min_mps=low, speed_max_mps=high)
+        gait.check_walkable(leg_length_m, gravity_mps2)
+        return gait
+
     def check_walkable(self, leg_length_m: float, gravity_mps2: float) -> None:
-        """Raise ``ValueError`` if any target speed is above the walk-run transition."""
+        """Raise ``ValueError`` if a given target speed is above the walk-run transition
+        sqrt(0.5 g L) of a leg of ``leg_length_m`` [m] (``None`` speeds are not checked)."""
         top = scaling.speed_at_froude(scaling.WALK_FROUDE_MAX, leg_length_m, gravity_mps2)
         for name in ("speed_min_mps", "speed_mps", "speed_max_mps"):
-            check_range(name, getattr(self, name), 0.0, round(top, 4), low_inclusive=False)
+            value = getattr(self, name)
+            if value is not None:
+                check_range(name, value, 0.0, round(top, 4), low_inclusive=False)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -287,7 +330,8 @@ class ControllerConfig:
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
             default 0.3 (SIMBICON's c_v, here on v - v*; 0 loses balance, 0.6 shortens the
             steps of a slow walker so much that its speed cannot recover).
-        swing_time_s_per_ts: Nominal swing duration [sqrt(L/g)]; default 1.5 (0.41 s at 30 kg).
+        swing_time_ts: Nominal swing duration in units of the pendulum time sqrt(L/g) (not
+            seconds) [-]; default 1.5 (0.41 s at 30 kg, 0.20 s at 0.5 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
             [rad]; default 1.5 (v_mean: the measured speed averaged over about a swing).
         speed_push_gain: Extra stance-ankle push-off per unit of the same speed error [rad];
@@ -329,7 +373,7 @@ class ControllerConfig:
     stance_ankle_kp: float = 0.6
     placement_cd: float = 0.0
     placement_cv: float = 0.3
-    swing_time_s_per_ts: float = 1.5
+    swing_time_ts: float = 1.5
     speed_lean_gain: float = 1.5
     speed_push_gain: float = 0.0
     cop_speed_gain: float = 3.0
@@ -359,7 +403,7 @@ class ControllerConfig:
         check_range("placement_cv", self.placement_cv, -5.0, 5.0)
         check_range("speed_lean_gain", self.speed_lean_gain, -5.0, 5.0)
         check_range("speed_push_gain", self.speed_push_gain, -5.0, 5.0)
-        check_range("swing_time_s_per_ts", self.swing_time_s_per_ts, 0.2, 5.0)
+        check_range("swing_time_ts", self.swing_time_ts, 0.2, 5.0)
         check_range("cop_speed_gain", self.cop_speed_gain, 0.0, 20.0)
         check_range("cop_margin_per_l", self.cop_margin_per_l, 0.0, 0.1)
         check_range("speed_ki", self.speed_ki, 0.0, 20.0)

@@ -106,7 +106,8 @@ class NominalController:
     Args:
         model: The walker, from ``model.build_model(walker_cfg)``.
         walker_cfg: The config the model was built from.
-        gait_cfg: Speed profile and step shape; default ``GaitConfig()``.
+        gait_cfg: Speed profile and step shape; default ``GaitConfig()``.  Its ``None``
+            speeds are derived for this walker: ``self.gait_cfg`` is the resolved copy.
         sensor_cfg: Measurement system; default ``SensorConfig()`` (non-ideal).
         controller_cfg: Gains and control period; default ``ControllerConfig()``.
 
@@ -124,16 +125,17 @@ class NominalController:
     ) -> None:
         self.model = model
         self.walker_cfg = walker_cfg
-        self.gait_cfg = GaitConfig() if gait_cfg is None else gait_cfg
         self.sensor_cfg = SensorConfig() if sensor_cfg is None else sensor_cfg
         self.cfg = ControllerConfig() if controller_cfg is None else controller_cfg
         self.gravity_mps2 = -float(model.opt.gravity[2])
         self.mass_kg = float(mujoco.mj_getTotalmass(model))
         self.leg_length_m = walker_cfg.leg_length_m
-        self.gait_cfg.check_walkable(self.leg_length_m, self.gravity_mps2)
+        self.gait_cfg = (GaitConfig() if gait_cfg is None else gait_cfg).resolved(
+            self.leg_length_m, self.gravity_mps2
+        )
         self.time_scale_s = math.sqrt(self.leg_length_m / self.gravity_mps2)
         self.control_period_s = self.cfg.control_substeps * float(model.opt.timestep)
-        self.swing_time_s = self.cfg.swing_time_s_per_ts * self.time_scale_s
+        self.swing_time_s = self.cfg.swing_time_ts * self.time_scale_s
         self.gait = NominalGait(self.gait_cfg, self.leg_length_m, self.swing_time_s)
         self.profile = SpeedProfile(self.gait_cfg)
         self.sensors = MeasurementSystem(model, self.sensor_cfg, self.control_period_s)

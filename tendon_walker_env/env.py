@@ -486,7 +486,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self.model,
             self.data,
             self.walker_config,
-            self.gait_config,
+            self.controller.gait_cfg,
             self.np_random,
             self.config.reset_noise_scale,
         )

@@ -160,6 +160,7 @@ def run_nominal_walk(
     model = walker_model.build_model(walker)
     data = mujoco.MjData(model)
     ctrl = make_controller(model, walker, gait, sensors, controller)
+    gait = ctrl.gait_cfg  # resolved: speeds left None are derived for this walker
     rng = np.random.default_rng(seed)
     initial_state(model, data, walker, gait, rng, noise_scale)
     ctrl.reset(data, rng)

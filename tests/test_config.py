@@ -33,14 +33,14 @@ def test_bad_value_names_field_value_and_range(factory, field, value, allowed):
 
 def test_speed_outside_bounds_is_rejected():
     with pytest.raises(ValueError, match=r"speed_mps=1\.5 .*\[0\.5, 1\.0\]"):
-        GaitConfig(speed_mps=1.5)
+        GaitConfig(speed_mps=1.5, speed_min_mps=0.5, speed_max_mps=1.0)
 
 
 def test_speed_above_walk_run_transition_is_rejected():
     # sqrt(0.5 g L) for the 0.5 kg walker's 0.18 m leg is 0.95 m/s.
     leg = WalkerConfig(mass_kg=0.5).leg_length_m
     with pytest.raises(ValueError, match=re.escape("speed_max_mps=1.0")):
-        GaitConfig().check_walkable(leg, 9.81)
+        GaitConfig(speed_max_mps=1.0).check_walkable(leg, 9.81)
     GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6).check_walkable(leg, 9.81)
 
 

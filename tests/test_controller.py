@@ -25,7 +25,7 @@ def _walker(actuation="proximal", ideal=False, seed=0):
     gait = GaitConfig()
     ctrl = NominalController(model, cfg, gait, SensorConfig(ideal=ideal))
     rng = np.random.default_rng(seed)
-    initial_state(model, data, cfg, gait, rng, noise_scale=1.0)
+    initial_state(model, data, cfg, ctrl.gait_cfg, rng, noise_scale=1.0)
     ctrl.reset(data, rng)
     return model, data, ctrl
 
@@ -97,7 +97,7 @@ def test_update_returns_a_clipped_command_and_exposes_the_state():
     ):
         assert getattr(ctrl, name).shape == (len(LEG_JOINT_NAMES),)
     np.testing.assert_allclose(ctrl.tracking_error_rad, ctrl.q_ref - ctrl.q_meas)
-    assert ctrl.target_speed_mps == GaitConfig().speed_mps
+    assert ctrl.target_speed_mps == 0.8  # the 30 kg walker's derived default
 
 
 def _run(ctrl, model, data, seconds):
@@ -136,7 +136,7 @@ def _reorder(walker):
 def test_speeds_beyond_a_walk_are_rejected_for_the_small_walker():
     cfg = WalkerConfig(mass_kg=0.5)
     with pytest.raises(ValueError, match="speed_max_mps"):
-        NominalController(build_model(cfg), cfg, GaitConfig())
+        NominalController(build_model(cfg), cfg, GaitConfig(speed_max_mps=1.0))
 
 
 @pytest.mark.parametrize("demand_mps2", [-0.5, 0.3, 50.0, -50.0])

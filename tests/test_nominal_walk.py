@@ -87,7 +87,7 @@ def test_cli_rejects_a_speed_beyond_a_walk(tmp_path):
     ("mass", "gait"),
     [
         (30.0, GaitConfig(speed_mps=1.0)),
-        (80.0, GaitConfig(speed_mps=0.5, accel_mps2=0.7)),
+        (80.0, GaitConfig(speed_mps=0.5, accel_mps2=0.7, speed_max_mps=1.0)),
         (0.5, GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6)),
     ],
 )
@@ -110,7 +110,7 @@ def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
     ticks = np.array(result.cycle_ticks)
     durations = np.diff(t[ticks])
     assert np.sum(track.cycle_speed_mps * durations) == pytest.approx(x[last] - x[first])
-    np.testing.assert_allclose(track.cycle_target_mps, GaitConfig().speed_mps)
+    np.testing.assert_allclose(track.cycle_target_mps, 0.8)  # derived default at 30 kg
     assert 0.0 < track.mean_speed_last_mps < 2.0
     assert track.target_last_mps == pytest.approx(0.8)
     assert np.isnan(track.ramp_accel_mps2) and np.isnan(track.lag_s)  # steady profile
