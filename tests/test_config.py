@@ -1,10 +1,24 @@
 """Bad configuration raises ValueError naming the field, the value and the allowed range."""
 
+import dataclasses
+import math
 import re
 
+import numpy as np
 import pytest
 
-from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env import scaling
+from tendon_walker_env.config import (
+    ControllerConfig,
+    EnvConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+    env_arguments_table,
+)
+from tendon_walker_env.controller import NominalController
+from tendon_walker_env.model import build_model
+from tendon_walker_env.scaling import STANDARD_GRAVITY_MPS2, WALK_FROUDE_MAX, froude_number
 
 
 @pytest.mark.parametrize(
@@ -63,3 +77,252 @@ def test_defaults_follow_the_walker_scale():
     assert large.resolved_timestep_s() / small.resolved_timestep_s() == pytest.approx(ratio)
     assert WalkerConfig().resolved_timestep_s() == pytest.approx(0.002)
     assert WalkerConfig(tendons=False).string_stiffness_factor == 0.0
+
+
+# ----------------------------------------------------------------- types of values
+@pytest.mark.parametrize(
+    ("factory", "field", "value"),
+    [
+        (WalkerConfig, "mass_kg", "30"),
+        (WalkerConfig, "mass_kg", None),
+        (WalkerConfig, "mass_kg", True),
+        (WalkerConfig, "mass_kg", 30 + 0j),
+        (WalkerConfig, "mass_kg", [30.0]),
+        (GaitConfig, "speed_mps", "0.8"),
+        (SensorConfig, "angle_noise_std_rad", "2e-4"),
+        (ControllerConfig, "control_substeps", 1.0),
+        (EnvConfig, "mass_kg", "30"),
+        (EnvConfig, "speed_max_mps", "1.0"),
+        (EnvConfig, "control_period_s", "0.02"),
+        (EnvConfig, "steady_cycles", 2.0),
+        (EnvConfig, "width", "480"),
+        (EnvConfig, "height", True),
+        (EnvConfig, "tendons", 1),
+        (EnvConfig, "ideal_sensors", "false"),
+        (EnvConfig, "terminate_when_unhealthy", None),
+        (EnvConfig, "healthy_pitch_range_rad", None),
+        (EnvConfig, "healthy_pitch_range_rad", (-0.8, 0.0, 0.8)),
+        (EnvConfig, "healthy_pitch_range_rad", "-0.8,0.8"),
+        (EnvConfig, "healthy_pitch_range_rad", ("-0.8", 0.8)),
+        (EnvConfig, "healthy_pitch_range_rad", (0.1, 0.8)),
+        (EnvConfig, "healthy_pitch_range_rad", (-0.8, math.nan)),
+        (EnvConfig, "actuation", None),
+    ],
+)
+def test_a_value_of_the_wrong_type_raises_value_error_naming_the_field(factory, field, value):
+    with pytest.raises(ValueError, match=re.escape(field)):
+        factory(**{field: value})
+
+
+def test_numpy_numbers_are_real_numbers():
+    assert WalkerConfig(mass_kg=np.float32(30.0)).mass_kg == 30.0
+    assert WalkerConfig(mass_kg=np.int64(30)).leg_length_m == WalkerConfig().leg_length_m
+    assert GaitConfig(steady_cycles=np.int64(3)).steady_cycles == 3
+
+
+def test_pitch_range_is_stored_as_a_tuple_of_floats():
+    assert EnvConfig(healthy_pitch_range_rad=[-1, 0.5]).healthy_pitch_range_rad == (-1.0, 0.5)
+
+
+# ----------------------------------------------------------------- defaults at every mass
+@pytest.mark.parametrize("mass_kg", [0.1, 0.5, 30.0, 80.0, 500.0])
+def test_every_env_default_builds_and_walks_at_every_mass(mass_kg):
+    cfg = EnvConfig(mass_kg=mass_kg)
+    walker = cfg.walker()
+    cfg.sensors(), cfg.controller()
+    gait = cfg.gait().resolved(walker.leg_length_m, STANDARD_GRAVITY_MPS2)
+    assert gait.speed_min_mps <= gait.speed_mps <= gait.speed_max_mps
+    top = froude_number(gait.speed_max_mps, walker.leg_length_m, STANDARD_GRAVITY_MPS2)
+    assert 0.0 < top <= WALK_FROUDE_MAX
+    controller = NominalController(build_model(walker), walker, cfg.gait())
+    assert controller.gait_cfg == gait
+
+
+def test_derived_speeds_keep_the_froude_number_and_are_the_30_kg_speeds_at_30_kg():
+    assert scaling.default_speeds_mps(WalkerConfig(mass_kg=30.0).leg_length_m) == (0.8, 0.5, 1.0)
+    small, large = WalkerConfig(mass_kg=0.5).leg_length_m, WalkerConfig(mass_kg=80.0).leg_length_m
+    for v_small, v_large in zip(
+        scaling.default_speeds_mps(small), scaling.default_speeds_mps(large), strict=True
+    ):
+        assert froude_number(v_small, small, 9.81) == pytest.approx(
+            froude_number(v_large, large, 9.81), rel=1e-12
+        )
+        assert v_small < v_large
+    # Dynamic similarity under another gravity too: the Froude number, not the speed, is kept.
+    moon = scaling.default_speeds_mps(small, 1.62)
+    reference = froude_number(0.8, WalkerConfig(mass_kg=30.0).leg_length_m, 9.81)
+    assert froude_number(moon[0], small, 1.62) == pytest.approx(reference, rel=1e-12)
+
+
+def test_resolved_derives_only_what_is_missing_and_widens_bounds_to_a_given_speed():
+    leg = WalkerConfig(mass_kg=0.5).leg_length_m
+    speed, low, high = scaling.default_speeds_mps(leg)
+    assert GaitConfig().resolved(leg, 9.81) == GaitConfig(
+        speed_mps=speed, speed_min_mps=low, speed_max_mps=high
+    )
+    fast = GaitConfig(speed_mps=0.7).resolved(leg, 9.81)
+    assert (fast.speed_min_mps, fast.speed_mps, fast.speed_max_mps) == (low, 0.7, 0.7)
+    slow = GaitConfig(speed_mps=0.1).resolved(leg, 9.81)
+    assert (slow.speed_min_mps, slow.speed_mps, slow.speed_max_mps) == (0.1, 0.1, high)
+    # A derived speed moves into given bounds; given bounds are kept.
+    above = GaitConfig(speed_min_mps=0.45).resolved(leg, 9.81)
+    assert (above.speed_min_mps, above.speed_mps, above.speed_max_mps) == (0.45, 0.45, high)
+    below = GaitConfig(speed_max_mps=0.3).resolved(leg, 9.81)
+    assert (below.speed_min_mps, below.speed_mps, below.speed_max_mps) == (low, 0.3, 0.3)
+    given = GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6)
+    assert given.resolved(leg, 9.81) == given
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"speed_mps": 0.9, "speed_max_mps": 0.6}, "speed_mps"),
+        ({"speed_mps": 0.2, "speed_min_mps": 0.3}, "speed_mps"),
+        ({"speed_min_mps": 0.6, "speed_max_mps": 0.5}, "speed_max_mps"),
+        ({"speed_mps": 0.0}, "speed_mps"),
+        ({"speed_max_mps": 0.0}, "speed_max_mps"),
+    ],
+)
+def test_given_speeds_are_checked_at_construction(kwargs, field):
+    with pytest.raises(ValueError, match=re.escape(field)):
+        GaitConfig(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"speed_max_mps": 1.0}, "speed_max_mps"),  # above sqrt(0.5 g L) = 0.95 m/s
+        ({"speed_mps": 0.97}, "speed_mps"),  # the widened bound is a run too; speed is named
+        ({"speed_min_mps": 0.96}, "speed_min_mps"),
+    ],
+)
+def test_resolved_speeds_must_be_a_walk_and_the_error_names_the_field(kwargs, field):
+    leg = WalkerConfig(mass_kg=0.5).leg_length_m
+    with pytest.raises(ValueError, match=re.escape(field)):
+        GaitConfig(**kwargs).resolved(leg, 9.81)
+    with pytest.raises(ValueError, match=re.escape(field)):
+        EnvConfig(mass_kg=0.5, **kwargs)
+
+
+# ----------------------------------------------------------------- the env's keywords
+def test_unknown_env_keyword_lists_the_allowed_ones():
+    with pytest.raises(
+        ValueError, match=r"unknown keyword.*mass\b.*allowed: .*mass_kg.*render_mode"
+    ):
+        EnvConfig.from_kwargs({"mass": 30.0})
+
+
+def test_env_config_builds_the_other_configs():
+    cfg = EnvConfig(
+        mass_kg=80.0,
+        speed_mps=0.7,
+        accel_mps2=0.5,
+        steady_cycles=1,
+        tendons=False,
+        tendon_stiffness_scale=2.0,
+        actuation="direct",
+        ideal_sensors=True,
+        sensor_latency_s=0.004,
+        sensor_noise_scale=2.0,
+        controller_backend="python",
+    )
+    assert cfg.walker() == WalkerConfig(
+        mass_kg=80.0, tendons=False, tendon_stiffness_scale=2.0, actuation="direct"
+    )
+    assert cfg.gait() == GaitConfig(speed_mps=0.7, accel_mps2=0.5, steady_cycles=1)
+    sensors = cfg.sensors()
+    assert sensors.ideal and sensors.latency_s == 0.004
+    assert sensors.gyro_noise_std_radps == 2.0 * SensorConfig().gyro_noise_std_radps
+    assert cfg.controller() == ControllerConfig(backend="python")
+
+
+def _text(value) -> str:
+    """How a user types ``value`` after ``--env-kwargs key=``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "none"
+    if isinstance(value, tuple):
+        return ",".join(repr(v) for v in value)
+    return str(value)
+
+
+NON_DEFAULT_ENV = EnvConfig(
+    mass_kg=0.5,
+    speed_mps=0.45,
+    accel_mps2=-0.3,
+    speed_min_mps=0.2,
+    speed_max_mps=0.6,
+    steady_cycles=3,
+    tendons=False,
+    tendon_stiffness_scale=0.5,
+    actuation="direct",
+    residual_scale=0.1,
+    tracking_reward_weight=2.0,
+    speed_reward_weight=0.5,
+    cost_of_transport_reward_weight=0.25,
+    recovery_reward_weight=1.0,
+    healthy_reward=0.5,
+    tracking_scale_rad=0.2,
+    speed_scale=0.05,
+    control_period_s=0.01,
+    ideal_sensors=True,
+    sensor_latency_s=0.003,
+    sensor_noise_scale=0.5,
+    domain_randomization=0.1,
+    reset_noise_scale=0.5,
+    terminate_when_unhealthy=False,
+    healthy_height_fraction=0.5,
+    healthy_pitch_range_rad=(-0.7, 0.9),
+    width=64,
+    height=32,
+    controller_backend="python",
+)
+
+
+@pytest.mark.parametrize("cfg", [EnvConfig(), NON_DEFAULT_ENV], ids=["defaults", "non-defaults"])
+def test_from_strings_round_trips_every_field(cfg):
+    fields = dataclasses.fields(EnvConfig)
+    if cfg is NON_DEFAULT_ENV:  # the test covers every field with a value of its own
+        assert all(getattr(cfg, f.name) != f.default for f in fields)
+    pairs = {f.name: _text(getattr(cfg, f.name)) for f in fields}
+    assert EnvConfig.from_strings(pairs) == cfg
+    assert EnvConfig.from_strings({}) == EnvConfig()
+
+
+@pytest.mark.parametrize(
+    ("pairs", "message"),
+    [
+        ({"mass": "30"}, "unknown keyword(s) mass"),
+        ({"mass_kg": "thirty"}, "mass_kg='thirty' is not allowed; expected a real number"),
+        ({"mass_kg": "none"}, "mass_kg='none' is not allowed; expected a real number"),
+        ({"mass_kg": "nan"}, "mass_kg=nan is not finite"),
+        ({"mass_kg": "600"}, "mass_kg=600.0 is outside the allowed range [0.1, 500.0]"),
+        ({"speed_mps": "fast"}, "speed_mps='fast' is not allowed; expected a real number or none"),
+        ({"steady_cycles": "2.5"}, "steady_cycles='2.5' is not allowed; expected an integer"),
+        ({"ideal_sensors": "yes"}, "ideal_sensors='yes' is not allowed; expected a bool"),
+        ({"healthy_pitch_range_rad": "0.8"}, "healthy_pitch_range_rad='0.8' is not allowed"),
+        ({"healthy_pitch_range_rad": "-1,0,1"}, "healthy_pitch_range_rad='-1,0,1'"),
+        ({"healthy_pitch_range_rad": "0.1,0.8"}, "healthy_pitch_range_rad[0]=0.1"),
+        ({"actuation": "hydraulic"}, "actuation='hydraulic' is not allowed"),
+        ({"control_period_s": "__import__('os')"}, "control_period_s="),
+    ],
+)
+def test_from_strings_errors_name_the_keyword_and_what_is_expected(pairs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        EnvConfig.from_strings(pairs)
+
+
+def test_env_arguments_table_lists_every_field_with_its_default():
+    rows = {}
+    for line in env_arguments_table().splitlines()[2:]:
+        keyword, default, meaning = (cell.strip() for cell in line.strip("|").split("|"))
+        rows[keyword.strip("`")] = (default, meaning)
+    fields = dataclasses.fields(EnvConfig)
+    assert list(rows) == [f.name for f in fields] + ["render_mode"]
+    for f in fields:
+        default, meaning = rows[f.name]
+        assert default == (f'"{f.default}"' if isinstance(f.default, str) else repr(f.default))
+        assert meaning == f.metadata["doc"]
+        # The documented default is the one a bare EnvConfig() has.
+        assert getattr(EnvConfig(), f.name) == f.default
