@@ -43,9 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         env = gymnasium.make(
             "TendonWalker-v0",
-            mass=args.mass,
-            speed=args.speed,
-            accel=args.accel,
+            mass_kg=args.mass,
+            speed_mps=args.speed,
+            accel_mps2=args.accel,
             render_mode="rgb_array",
             width=320,
             height=320,

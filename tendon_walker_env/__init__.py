@@ -5,7 +5,7 @@ Importing the package registers ``TendonWalker-v0`` with Gymnasium::
     import gymnasium
     import tendon_walker_env  # noqa: F401
 
-    env = gymnasium.make("TendonWalker-v0", accel=0.7)
+    env = gymnasium.make("TendonWalker-v0", accel_mps2=0.7)
 
 ``gymnasium.make("tendon_walker_env:TendonWalker-v0")`` works without the import.
 Registration does not import MuJoCo; the environment module loads on first ``make``.

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium
@@ -15,24 +14,11 @@ from gymnasium import spaces, utils
 
 from tendon_walker_env import energetics
 from tendon_walker_env import model as walker_model
-from tendon_walker_env._validate import (
-    check_choice,
-    check_int_range,
-    check_non_negative,
-    check_positive,
-    check_range,
-)
-from tendon_walker_env.config import (
-    CONTROLLER_BACKENDS,
-    ControllerConfig,
-    GaitConfig,
-    SensorConfig,
-    WalkerConfig,
-)
+from tendon_walker_env._validate import check_choice
+from tendon_walker_env.config import RENDER_MODES, EnvConfig, env_arguments_table
 from tendon_walker_env.sensors import CONTACT_SWITCHES
 from tendon_walker_env.simulation import Simulation, StepResult
 
-RENDER_MODES = ("human", "rgb_array", "depth_array")
 _NEEDS_RESET = (
     "TendonWalker-v0: call reset() before step(): the env is new, was copied or unpickled "
     "(copies start a fresh episode), or its simulation diverged"
@@ -49,282 +35,194 @@ def _rms(values: np.ndarray) -> float:
     return math.sqrt(float(np.dot(values, values)) / values.size)
 
 
-def _check_bool(name: str, value: object) -> None:
-    if not isinstance(value, bool | np.bool_):
-        raise ValueError(f"{name}={value!r} is not allowed; expected True or False")
-
-
-@dataclass(frozen=True, kw_only=True)
-class EnvConfig:
-    """Every keyword of ``gymnasium.make("TendonWalker-v0", ...)`` (see the env's docstring).
-
-    Built from keyword arguments by :meth:`from_kwargs`, which rejects unknown names.
-    """
-
-    mass: float = 30.0
-    speed: float = 0.8
-    accel: float = 0.0
-    speed_min: float = 0.5
-    speed_max: float = 1.0
-    steady_cycles: int = 2
-    tendons: bool = True
-    tendon_stiffness_scale: float = 1.0
-    actuation: str = "proximal"
-    residual_scale: float = 0.2
-    tracking_reward_weight: float = 1.0
-    speed_reward_weight: float = 1.0
-    cost_of_transport_reward_weight: float = 1.0
-    recovery_reward_weight: float = 5.0
-    healthy_reward: float = 1.0
-    tracking_scale_rad: float = 0.1
-    speed_scale: float = 0.1
-    control_period: float | None = None
-    ideal_sensors: bool = False
-    sensor_latency: float | None = None
-    sensor_noise_scale: float = 1.0
-    domain_randomization: float = 0.0
-    reset_noise_scale: float = 1.0
-    terminate_when_unhealthy: bool = True
-    healthy_height_fraction: float = 0.6
-    healthy_pitch_range: tuple[float, float] = (-0.8, 0.8)
-    width: int = 480
-    height: int = 480
-    controller_backend: str = "auto"
-
-    def __post_init__(self) -> None:
-        check_range("residual_scale", self.residual_scale, 0.0, 2.0)
-        for name in (
-            "tracking_reward_weight",
-            "speed_reward_weight",
-            "cost_of_transport_reward_weight",
-            "recovery_reward_weight",
-            "healthy_reward",
-        ):
-            check_range(name, getattr(self, name), 0.0, 1e3)
-        check_positive("tracking_scale_rad", self.tracking_scale_rad)
-        check_positive("speed_scale", self.speed_scale)
-        if self.control_period is not None:
-            check_range("control_period", self.control_period, 1e-4, 0.2)
-        for name in ("ideal_sensors", "terminate_when_unhealthy", "tendons"):
-            _check_bool(name, getattr(self, name))
-        if self.sensor_latency is not None:
-            check_range("sensor_latency", self.sensor_latency, 0.0, 0.05)
-        check_range("sensor_noise_scale", self.sensor_noise_scale, 0.0, 10.0)
-        check_range("domain_randomization", self.domain_randomization, 0.0, 0.5)
-        check_non_negative("reset_noise_scale", self.reset_noise_scale)
-        check_range("healthy_height_fraction", self.healthy_height_fraction, 0.0, 1.0)
-        low, high = self.healthy_pitch_range
-        check_range("healthy_pitch_range[0]", low, -math.pi / 2, 0.0)
-        check_range("healthy_pitch_range[1]", high, 0.0, math.pi / 2)
-        check_int_range("width", self.width, 16, 4096)
-        check_int_range("height", self.height, 16, 4096)
-        check_choice("controller_backend", self.controller_backend, CONTROLLER_BACKENDS)
-
-    @classmethod
-    def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvConfig:
-        """The config of ``kwargs``; an unknown keyword raises ``ValueError`` listing the known."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(kwargs) - known)
-        if unknown:
-            raise ValueError(
-                f"unknown keyword argument(s) {', '.join(unknown)} for TendonWalker-v0; "
-                f"allowed: {', '.join(sorted(known))}, render_mode"
-            )
-        return cls(**kwargs)
-
-    def walker(self) -> WalkerConfig:
-        return WalkerConfig(
-            mass_kg=self.mass,
-            tendons=self.tendons,
-            tendon_stiffness_scale=self.tendon_stiffness_scale,
-            actuation=check_choice("actuation", self.actuation, ("proximal", "direct")),
-        )
-
-    def gait(self) -> GaitConfig:
-        return GaitConfig(
-            speed_mps=self.speed,
-            accel_mps2=self.accel,
-            speed_min_mps=self.speed_min,
-            speed_max_mps=self.speed_max,
-            steady_cycles=self.steady_cycles,
-        )
-
-    def sensors(self) -> SensorConfig:
-        base = SensorConfig()
-        return SensorConfig(
-            ideal=self.ideal_sensors,
-            latency_s=base.latency_s if self.sensor_latency is None else self.sensor_latency,
-            angle_noise_std_rad=base.angle_noise_std_rad * self.sensor_noise_scale,
-            position_noise_std_m=base.position_noise_std_m * self.sensor_noise_scale,
-            gyro_noise_std_radps=base.gyro_noise_std_radps * self.sensor_noise_scale,
-        )
+_DEFAULTS = EnvConfig  # its class attributes are the keywords' defaults, written once there
+_KEYWORDS = frozenset(f.name for f in dataclasses.fields(EnvConfig))
 
 
 class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     """## Description
 
-    A planar (boom-mounted) biped whose legs carry elastic strings (Achilles, knee and hip
-    springs) walks under the paper's nominal controller (Fig. 3: nominal joint-angle
-    generator, inverse-dynamics feedforward, tracking-error regulator, measurement system).
-    The agent only *corrects* it: each action is a residual added to the nominal actuator
-    command.  The target forward speed follows the profile of ``speed``, ``accel``,
-    ``speed_min`` and ``speed_max`` (steady cycles, then a ramp at ``accel`` until a bound).
-    The reward trades tracking of the nominal gait and of the target speed against the cost
-    of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
+        A planar (boom-mounted) biped whose legs carry elastic strings (Achilles, knee and hip
+        springs) walks under the paper's nominal controller (Fig. 3: nominal joint-angle
+        generator, inverse-dynamics feedforward, tracking-error regulator, measurement system).
+        The agent only *corrects* it: each action is a residual added to the nominal actuator
+        command.  The target forward speed follows the profile of ``speed_mps``, ``accel_mps2``,
+        ``speed_min_mps`` and ``speed_max_mps`` (steady cycles, then a ramp at ``accel_mps2``
+        until a bound; speeds left None follow the mass by dynamic similarity).
+        The reward trades tracking of the nominal gait and of the target speed against the cost
+        of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
 
-    ## Action Space
+        ## Action Space
 
-    ``Box(-1, 1, (n,), float32)`` with one element per actuator (``n = 10`` for
-    ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
-    Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
-    ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
-    tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
-    residual is held for the whole control period; the nominal controller itself ticks every
-    ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
-    are clipped to it; an action of the wrong shape or with a non-finite element raises
-    ``ValueError``.  A zero action gives exactly the nominal controller's walk.
+        ``Box(-1, 1, (n,), float32)`` with one element per actuator (``n = 10`` for
+        ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
+        Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
+        ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
+        tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
+        residual is held for the whole control period; the nominal controller itself ticks every
+        ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
+        are clipped to it; an action of the wrong shape or with a non-finite element raises
+        ``ValueError``.  A zero action gives exactly the nominal controller's walk.
 
-    | index | actuator (proximal)        | unit | MJCF name                 |
-    |-------|----------------------------|------|---------------------------|
-    | 0-1   | hip motors, left / right   | N m  | hip_{left,right}_motor    |
-    | 2-5   | knee cables (flexor, extensor) per side | N | knee_{side}_{flexor,extensor} |
-    | 6-9   | ankle cables (dorsi-, plantarflexor) per side | N | ankle_{side}_{dorsiflexor,plantarflexor} |
+        | index | actuator (proximal)        | unit | MJCF name                 |
+        |-------|----------------------------|------|---------------------------|
+        | 0-1   | hip motors, left / right   | N m  | hip_{left,right}_motor    |
+        | 2-5   | knee cables (flexor, extensor) per side | N | knee_{side}_{flexor,extensor} |
+        | 6-9   | ankle cables (dorsi-, plantarflexor) per side | N | ankle_{side}_{dorsiflexor,plantarflexor} |
 
-    ## Observation Space
+        ## Observation Space
 
-    ``Box(low, high, (37 + n,), float64)``, the bounds physical (angles within +-pi, rates
-    within +-100 rad/s, speed within +-5 sqrt(g L), hip height in [0, 2 L], the command
-    normalised to [-1, 1]; the observation is clipped to them): what the robot's own
-    sensors and the controller know, through the measurement system (encoder quantisation, noise, latency, estimated
-    velocities), never the true state.  ``env.unwrapped.observation_structure`` gives each
-    block's slice.  At reset, the reference, error and command blocks are those of the
-    controller before its first tick (zeros).
+        ``Box(low, high, (37 + n,), float64)``, the bounds physical (angles within +-pi, rates
+        within +-100 rad/s, speed within +-5 sqrt(g L), hip height in [0, 2 L], the command
+        normalised to [-1, 1]; the observation is clipped to them): what the robot's own
+        sensors and the controller know, through the measurement system (encoder quantisation, noise, latency, estimated
+        velocities), never the true state.  ``env.unwrapped.observation_structure`` gives each
+        block's slice.  At reset, the reference, error and command blocks are those of the
+        controller before its first tick (zeros).
 
-    | index        | observation                                      | unit    | MJCF name / source |
-    |--------------|--------------------------------------------------|---------|--------------------|
-    | 0-5          | leg joint angles (measured)                      | rad     | hip_left, knee_left, ankle_left, hip_right, knee_right, ankle_right (``*_pos`` sensors) |
-    | 6-11         | leg joint velocities (estimated)                 | rad/s   | same joints |
-    | 12           | trunk pitch (measured)                           | rad     | root_pitch |
-    | 13           | trunk pitch rate (gyro)                          | rad/s   | trunk_gyro |
-    | 14           | forward speed (estimated)                        | m/s     | root_x |
-    | 15           | hip height (boom encoder)                        | m       | root_z |
-    | 16-17        | gait phase sin, cos (2 pi phase of the cycle)    | -       | controller |
-    | 18           | stance side (-1 left, +1 right)                  | -       | controller |
-    | 19           | target forward speed                             | m/s     | controller |
-    | 20           | target forward acceleration                      | m/s^2   | controller |
-    | 21-26        | joint reference angles ``q_ref``                 | rad     | controller |
-    | 27-32        | tracking errors ``q_ref - q``                    | rad     | controller |
-    | 33-36        | foot switches heel/toe left, heel/toe right      | 0 or 1  | {heel,toe}_{side}_touch |
-    | 37-(36+n)    | nominal command / actuator limit                 | -       | controller, per actuator |
+        | index        | observation                                      | unit    | MJCF name / source |
+        |--------------|--------------------------------------------------|---------|--------------------|
+        | 0-5          | leg joint angles (measured)                      | rad     | hip_left, knee_left, ankle_left, hip_right, knee_right, ankle_right (``*_pos`` sensors) |
+        | 6-11         | leg joint velocities (estimated)                 | rad/s   | same joints |
+        | 12           | trunk pitch (measured)                           | rad     | root_pitch |
+        | 13           | trunk pitch rate (gyro)                          | rad/s   | trunk_gyro |
+        | 14           | forward speed (estimated)                        | m/s     | root_x |
+        | 15           | hip height (boom encoder)                        | m       | root_z |
+        | 16-17        | gait phase sin, cos (2 pi phase of the cycle)    | -       | controller |
+        | 18           | stance side (-1 left, +1 right)                  | -       | controller |
+        | 19           | target forward speed                             | m/s     | controller |
+        | 20           | target forward acceleration                      | m/s^2   | controller |
+        | 21-26        | joint reference angles ``q_ref``                 | rad     | controller |
+        | 27-32        | tracking errors ``q_ref - q``                    | rad     | controller |
+        | 33-36        | foot switches heel/toe left, heel/toe right      | 0 or 1  | {heel,toe}_{side}_touch |
+        | 37-(36+n)    | nominal command / actuator limit                 | -       | controller, per actuator |
 
-    (The total is ``37 + n``; ``observation_structure`` is the authority and a test checks
-    this table against it.)
+        (The total is ``37 + n``; ``observation_structure`` is the authority and a test checks
+        this table against it.)
 
-    ## Rewards
+        ## Rewards
 
-    ``reward = reward_tracking + reward_speed + reward_cost_of_transport + reward_recovery +
-    reward_alive``, each in ``info`` under that name:
+        ``reward = reward_tracking + reward_speed + reward_cost_of_transport + reward_recovery +
+        reward_alive``, each in ``info`` under that name:
 
-    - ``reward_tracking = -tracking_reward_weight * (rms(q_ref - q) / tracking_scale_rad)^2``
-      at the end of the step (the controller's measured joint tracking error);
-    - ``reward_speed = -speed_reward_weight * ((v - v*) / (speed_scale sqrt(g L)))^2`` with v
-      the trunk's mean forward speed over the step and v* the target speed;
-    - ``reward_cost_of_transport = -cost_of_transport_reward_weight * W+ / (m g v* dt)``: the
-      actuators' positive work in the step over the weight times the distance the target
-      speed covers in it (eq. 5 of the step; the target distance keeps it bounded when the
-      walker stands still);
-    - ``reward_recovery = recovery_reward_weight * RR`` on the step in which a walking cycle
-      (two steps, touchdown to touchdown) completes, 0 otherwise; RR is the generalised
-      recovery ratio of ``energetics`` over that cycle's COM samples (one per env step).
-      The partial cycle that the episode starts in is not credited;
-    - ``reward_alive = healthy_reward`` while healthy.
+        - ``reward_tracking = -tracking_reward_weight * (rms(q_ref - q) / tracking_scale_rad)^2``
+          at the end of the step (the controller's measured joint tracking error);
+        - ``reward_speed = -speed_reward_weight * ((v - v*) / (speed_scale sqrt(g L)))^2`` with v
+          the trunk's mean forward speed over the step and v* the target speed;
+        - ``reward_cost_of_transport = -cost_of_transport_reward_weight * W+ / (m g v* dt)``: the
+          actuators' positive work in the step over the weight times the distance the target
+          speed covers in it (eq. 5 of the step; the target distance keeps it bounded when the
+          walker stands still);
+        - ``reward_recovery = recovery_reward_weight * RR`` on the step in which a walking cycle
+          (two steps, touchdown to touchdown) completes, 0 otherwise; RR is the generalised
+          recovery ratio of ``energetics`` over that cycle's COM samples (one per env step).
+          The partial cycle that the episode starts in is not credited;
+        - ``reward_alive = healthy_reward`` while healthy.
 
-    Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
-    equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
-    completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
-    positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
-    [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
-    [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
-    ``cycle_count``, ``step_count`` (walking steps), ``diverged``.
+        Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
+        equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
+        completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
+        positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
+        [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
+        [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
+        ``cycle_count``, ``step_count`` (walking steps), ``diverged``.
 
-    Energetic quantities use the simulation's true COM and actuator powers (the reward is a
-    training signal computed by the simulator); observations use only the sensors.
+        Energetic quantities use the simulation's true COM and actuator powers (the reward is a
+        training signal computed by the simulator); observations use only the sensors.
 
-    ## Starting State
+        ## Starting State
 
-    Mid-stance on the right foot at the initial target speed (``simulation.initial_state``),
-    with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
-    velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
-    friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
-    (the controller's internal model keeps the nominal values, as on hardware).
+        Mid-stance on the right foot at the initial target speed (``simulation.initial_state``),
+        with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
+        velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
+        friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
+        (the controller's internal model keeps the nominal values, as on hardware).
 
-    ## Episode End
+        ## Episode End
 
-    Terminated when the hip height drops below ``healthy_height_fraction`` leg lengths or
-    the trunk pitch leaves ``healthy_pitch_range`` (a fall; only if
-    ``terminate_when_unhealthy``), or when the simulation diverges (a non-finite state or a
-    MuJoCo instability warning): then ``info["diverged"] = True``, the observation is the
-    last finite one, and ``step`` raises ``RuntimeError`` until ``reset``.  Truncated by
-    ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
+        Terminated when the hip height drops below ``healthy_height_fraction`` leg lengths or
+        the trunk pitch leaves ``healthy_pitch_range_rad`` (a fall; only if
+        ``terminate_when_unhealthy``), or when the simulation diverges (a non-finite state or a
+        MuJoCo instability warning): then ``info["diverged"] = True``, the observation is the
+        last finite one, and ``step`` raises ``RuntimeError`` until ``reset``.  Truncated by
+        ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
 
-    ## Copies, pickles and threads
+        ## Copies, pickles and threads
 
-    ``copy.deepcopy(env)`` and a pickle round trip give a new env with the same arguments
-    that starts a fresh episode: it must be ``reset`` before ``step`` (``RuntimeError``
-    otherwise, as for a new env); the episode state is not copied.  One env must not be
-    stepped from two threads at once (MuJoCo crashes on a shared ``MjData``).
+        ``copy.deepcopy(env)`` and a pickle round trip give a new env with the same arguments
+        that starts a fresh episode: it must be ``reset`` before ``step`` (``RuntimeError``
+        otherwise, as for a new env); the episode state is not copied.  One env must not be
+        stepped from two threads at once (MuJoCo crashes on a shared ``MjData``).
 
-    ## Arguments
+        ## Arguments
 
-    ``gymnasium.make("TendonWalker-v0", **kwargs)``; every keyword is checked at
-    construction (``ValueError`` naming it, its value and the allowed range; unknown
-    keywords are an error):
+        ``gymnasium.make("TendonWalker-v0", **kwargs)`` or ``TendonWalkerEnv(**kwargs)``; every
+        keyword is checked at construction (``ValueError`` naming it, its value and what is
+        allowed; unknown keywords are an error).  The keywords are ``config.EnvConfig``'s fields
+        (the env keeps the frozen config as ``env.unwrapped.config``), plus ``render_mode``:
 
-    | keyword | default | meaning |
-    |---|---|---|
-    | ``mass`` | 30.0 | total mass [kg], in [0.1, 500]; the robot scales by dynamic similarity |
-    | ``speed`` | 0.8 | initial target speed [m/s] |
-    | ``accel`` | 0.0 | average acceleration of the ramp [m/s^2], in [-1.2, 1.2] |
-    | ``speed_min``, ``speed_max`` | 0.5, 1.0 | target-speed bounds [m/s]; must be a walk (Froude <= 0.5) |
-    | ``steady_cycles`` | 2 | cycles at ``speed`` before the ramp |
-    | ``tendons``, ``tendon_stiffness_scale`` | True, 1.0 | elastic strings on/off, stiffness multiplier in [0, 10] |
-    | ``actuation`` | "proximal" | "proximal" (cables from trunk motors) or "direct" (joint motors) |
-    | ``residual_scale`` | 0.2 | residual range as a fraction of each actuator limit, in [0, 2] |
-    | ``tracking_reward_weight``, ``speed_reward_weight`` | 1.0, 1.0 | tracking terms, >= 0 |
-    | ``cost_of_transport_reward_weight`` | 1.0 | eq. (5) term, >= 0 |
-    | ``recovery_reward_weight`` | 5.0 | per completed cycle, >= 0 |
-    | ``healthy_reward`` | 1.0 | alive bonus per step, >= 0 |
-    | ``tracking_scale_rad``, ``speed_scale`` | 0.1, 0.1 | normalisers of the tracking terms [rad], [sqrt(g L)] |
-    | ``control_period`` | None | policy period [s] in [1e-4, 0.2], rounded to the nearest whole number of controller ticks (at least one; the period used is ``env.unwrapped.control_period_s``); None gives 10 physics steps (20 ms at 30 kg) |
-    | ``ideal_sensors`` | False | the controller and the observation see the true state |
-    | ``sensor_latency`` | None | sensor latency [s] in [0, 0.05]; None gives one controller tick (2 ms at 30 kg) |
-    | ``sensor_noise_scale`` | 1.0 | multiplier on every sensor noise, in [0, 10] |
-    | ``domain_randomization`` | 0.0 | fraction f in [0, 0.5] (see Starting State) |
-    | ``reset_noise_scale`` | 1.0 | initial-state noise multiplier, >= 0 |
-    | ``terminate_when_unhealthy`` | True | end the episode at a fall |
-    | ``healthy_height_fraction`` | 0.6 | fall threshold on hip height [leg lengths] |
-    | ``healthy_pitch_range`` | (-0.8, 0.8) | fall threshold on trunk pitch [rad] |
-    | ``render_mode`` | None | "human", "rgb_array" or "depth_array" |
-    | ``width``, ``height`` | 480, 480 | render size [px] |
-    | ``controller_backend`` | "auto" | "native" (compiled), "python" (the reference, same numbers, ~5x slower env) or "auto" (native if built) |
+    {arguments}
 
-    ## Version History
+        ## Version History
 
-    - v0: first release.
+        - v0: first release.
     """
+
+    __doc__ = __doc__.replace("{arguments}", env_arguments_table())
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 50}
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        utils.EzPickle.__init__(self, render_mode=render_mode, **kwargs)
+    def __init__(
+        self,
+        *,
+        mass_kg: float = _DEFAULTS.mass_kg,
+        speed_mps: float | None = _DEFAULTS.speed_mps,
+        accel_mps2: float = _DEFAULTS.accel_mps2,
+        speed_min_mps: float | None = _DEFAULTS.speed_min_mps,
+        speed_max_mps: float | None = _DEFAULTS.speed_max_mps,
+        steady_cycles: int = _DEFAULTS.steady_cycles,
+        tendons: bool = _DEFAULTS.tendons,
+        tendon_stiffness_scale: float = _DEFAULTS.tendon_stiffness_scale,
+        actuation: str = _DEFAULTS.actuation,
+        residual_scale: float = _DEFAULTS.residual_scale,
+        tracking_reward_weight: float = _DEFAULTS.tracking_reward_weight,
+        speed_reward_weight: float = _DEFAULTS.speed_reward_weight,
+        cost_of_transport_reward_weight: float = _DEFAULTS.cost_of_transport_reward_weight,
+        recovery_reward_weight: float = _DEFAULTS.recovery_reward_weight,
+        healthy_reward: float = _DEFAULTS.healthy_reward,
+        tracking_scale_rad: float = _DEFAULTS.tracking_scale_rad,
+        speed_scale: float = _DEFAULTS.speed_scale,
+        control_period_s: float | None = _DEFAULTS.control_period_s,
+        ideal_sensors: bool = _DEFAULTS.ideal_sensors,
+        sensor_latency_s: float | None = _DEFAULTS.sensor_latency_s,
+        sensor_noise_scale: float = _DEFAULTS.sensor_noise_scale,
+        domain_randomization: float = _DEFAULTS.domain_randomization,
+        reset_noise_scale: float = _DEFAULTS.reset_noise_scale,
+        terminate_when_unhealthy: bool = _DEFAULTS.terminate_when_unhealthy,
+        healthy_height_fraction: float = _DEFAULTS.healthy_height_fraction,
+        healthy_pitch_range_rad: tuple[float, float] = _DEFAULTS.healthy_pitch_range_rad,
+        width: int = _DEFAULTS.width,
+        height: int = _DEFAULTS.height,
+        controller_backend: str = _DEFAULTS.controller_backend,
+        render_mode: str | None = None,
+        **unknown: Any,
+    ) -> None:
+        if unknown:
+            raise ValueError(
+                f"unknown keyword argument(s) {', '.join(sorted(unknown))} for "
+                f"TendonWalker-v0; allowed: {', '.join(sorted(_KEYWORDS))}, render_mode"
+            )
+        keywords = {name: value for name, value in locals().items() if name in _KEYWORDS}
+        utils.EzPickle.__init__(self, render_mode=render_mode, **keywords)
         if render_mode is not None:
             check_choice("render_mode", render_mode, RENDER_MODES)
-        self.config = EnvConfig.from_kwargs(kwargs)
+        self.config = EnvConfig(**keywords)
+        """The frozen, checked keywords (``config.EnvConfig``)."""
         self.render_mode = render_mode
         self.walker_config = self.config.walker()
         self.gait_config = self.config.gait()
         self.sensor_config = self.config.sensors()
-        self.controller_config = ControllerConfig(backend=self.config.controller_backend)
+        self.controller_config = self.config.controller()
         self._simulation = Simulation(
             self.walker_config,
             self.gait_config,
@@ -361,14 +259,14 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     # ------------------------------------------------------------------ construction
     def _ticks_per_step(self) -> int:
-        """Control ticks per env step: ``control_period`` rounded to whole controller ticks
+        """Control ticks per env step: ``control_period_s`` rounded to whole controller ticks
         (at least one); ``None`` gives ``DEFAULT_PHYSICS_STEPS_PER_ENV_STEP`` physics steps."""
         timestep = self.walker_config.resolved_timestep_s()
         tick_s = self.controller_config.control_substeps * timestep
-        if self.config.control_period is None:
+        if self.config.control_period_s is None:
             period = DEFAULT_PHYSICS_STEPS_PER_ENV_STEP * timestep
         else:
-            period = self.config.control_period
+            period = self.config.control_period_s
         return max(1, round(period / tick_s))
 
     def _lookup(self) -> None:
@@ -518,7 +416,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             obs = self._observation()
             self._last_obs = obs
             healthy = self._simulation.healthy(
-                result, self.config.healthy_height_fraction, self.config.healthy_pitch_range
+                result, self.config.healthy_height_fraction, self.config.healthy_pitch_range_rad
             )
             speed = (result.x_after_m - result.x_before_m) / self.dt
             terms = self._reward_terms(

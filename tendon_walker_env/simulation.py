@@ -141,7 +141,8 @@ def initial_state(
     rng: np.random.Generator | None = None,
     noise_scale: float = 0.0,
 ) -> None:
-    """Put ``data`` at mid-stance on the right foot, moving at ``gait_cfg.speed_mps``.
+    """Put ``data`` at mid-stance on the right foot, moving at ``gait_cfg.speed_mps``
+    (resolved for this walker, see ``GaitConfig.resolved``).
 
     The right leg stands with the nominal stance-knee flexion and a flat foot under the
     hip; the left leg is in mid-swing.  With ``noise_scale`` > 0, every joint angle gets
@@ -151,6 +152,7 @@ def initial_state(
     """
     leg = walker_cfg.leg_length_m
     g = -float(model.opt.gravity[2])
+    gait_cfg = gait_cfg.resolved(leg, g)  # speeds left None follow the walker's size
     speed = gait_cfg.speed_mps
     lean = gait_cfg.trunk_lean_rad
     knee = gait_cfg.stance_knee_flexion_rad

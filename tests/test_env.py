@@ -40,7 +40,8 @@ def _rollout(env, steps: int, seed: int, action=None):
 
 def test_make_without_importing_the_package_first():
     code = (
-        "import gymnasium; env = gymnasium.make('tendon_walker_env:TendonWalker-v0', accel=0.7);"
+        "import gymnasium; "
+        "env = gymnasium.make('tendon_walker_env:TendonWalker-v0', accel_mps2=0.7);"
         "obs, _ = env.reset(seed=0); print(obs.shape, env.spec.max_episode_steps)"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -51,11 +52,11 @@ def test_make_without_importing_the_package_first():
 def test_keywords_reach_the_model_controller_and_reward():
     env = gymnasium.make(
         ENV_ID,
-        mass=80.0,
-        accel=-0.7,
-        speed=1.0,
-        speed_min=0.6,
-        speed_max=1.2,
+        mass_kg=80.0,
+        accel_mps2=-0.7,
+        speed_mps=1.0,
+        speed_min_mps=0.6,
+        speed_max_mps=1.2,
         actuation="direct",
         tendons=False,
         residual_scale=0.5,
@@ -75,19 +76,23 @@ def test_keywords_reach_the_model_controller_and_reward():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"accel": 1.5}, r"accel_mps2=1.5 is outside the allowed range \[-1.2, 1.2\]"),
-        ({"mass": -3.0}, "mass_kg=-3.0"),
+        ({"accel_mps2": 1.5}, r"accel_mps2=1.5 is outside the allowed range \[-1.2, 1.2\]"),
+        ({"mass_kg": -3.0}, "mass_kg=-3.0"),
         ({"actuation": "hydraulic"}, "actuation='hydraulic'"),
         ({"residual_scale": -0.1}, "residual_scale=-0.1"),
         ({"recovery_reward_weight": -1.0}, "recovery_reward_weight"),
         ({"tendon_stiffness_scale": -1.0}, "tendon_stiffness_scale"),
-        ({"control_period": 0.5}, r"control_period=0.5 is outside the allowed range"),
-        ({"sensor_latency": 0.5}, "sensor_latency"),
+        ({"control_period_s": 0.5}, r"control_period_s=0.5 is outside the allowed range"),
+        ({"sensor_latency_s": 0.5}, "sensor_latency"),
         ({"domain_randomization": 0.9}, "domain_randomization"),
         ({"render_mode": "ascii"}, "render_mode='ascii'"),
         ({"ideal_sensors": "yes"}, "ideal_sensors='yes'"),
-        ({"speed_max": 3.0}, "speed_max_mps"),
-        ({"acel": 0.7}, "unknown keyword argument.*acel.*allowed: accel"),
+        ({"speed_max_mps": 3.0}, "speed_max_mps"),
+        ({"acel": 0.7}, "unknown keyword argument.*acel.*allowed: accel_mps2"),
+        ({"mass": 30.0}, "unknown keyword argument.*mass.*allowed:.*mass_kg"),
+        ({"mass_kg": "30"}, "mass_kg='30' is not a real number"),
+        ({"healthy_pitch_range_rad": None}, "healthy_pitch_range_rad=None"),
+        ({"healthy_pitch_range_rad": (-0.5, 0.0, 0.5)}, "healthy_pitch_range_rad="),
     ],
 )
 def test_bad_keywords_raise_value_error_naming_them(kwargs, message):
@@ -101,8 +106,8 @@ def test_gymnasium_and_sb3_env_checkers_pass_with_warnings_as_errors():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gymnasium.make(ENV_ID, accel=0.7).unwrapped, skip_render_check=True)
-        sb3_check_env(gymnasium.make(ENV_ID, accel=0.7).unwrapped, warn=True)
+        check_env(gymnasium.make(ENV_ID, accel_mps2=0.7).unwrapped, skip_render_check=True)
+        sb3_check_env(gymnasium.make(ENV_ID, accel_mps2=0.7).unwrapped, warn=True)
 
 
 def test_zero_action_is_exactly_the_nominal_controller_walk():
@@ -160,7 +165,7 @@ def test_bad_actions_raise_a_clear_error(bad):
 def test_reward_terms_recomputed_from_the_state_match():
     """Each reward term, recomputed here from the simulation's state by the docstring's
     formulas (not from the env's own helpers), equals the env's; the reward is their sum."""
-    env = gymnasium.make(ENV_ID, accel=0.7).unwrapped
+    env = gymnasium.make(ENV_ID, accel_mps2=0.7).unwrapped
     rng = np.random.default_rng(0)
     env.reset(seed=1)
     m, d, ctrl = env.model, env.data, env.controller
@@ -207,7 +212,7 @@ def test_reward_terms_recomputed_from_the_state_match():
 
 
 def test_determinism_seeds_memory_and_no_constant_observation():
-    env = gymnasium.make(ENV_ID, accel=0.7).unwrapped
+    env = gymnasium.make(ENV_ID, accel_mps2=0.7).unwrapped
     obs_a, rew_a, info_a = _rollout(env, 150, 7)
     obs_b, rew_b, info_b = _rollout(env, 150, 7)
     obs_c, _, _ = _rollout(env, 150, 8)
@@ -332,8 +337,8 @@ def test_mis_shaped_actions_follow_gymnasiums_convention_and_out_of_bounds_clip(
 
 
 def test_control_period_rounds_to_whole_ticks_at_any_mass():
-    for mass in (30.0, 80.0):  # TODO(merge of the mass-derived speeds): add 0.5
-        env = gymnasium.make(ENV_ID, mass=mass, control_period=0.02).unwrapped
+    for mass in (0.5, 30.0, 80.0):
+        env = gymnasium.make(ENV_ID, mass_kg=mass, control_period_s=0.02).unwrapped
         tick_s = env.model.opt.timestep * env.controller_config.control_substeps
         assert abs(env.control_period_s - 0.02) <= tick_s / 2 + 1e-12
         assert env.control_period_s == pytest.approx(env.ticks_per_step * tick_s)
@@ -342,7 +347,7 @@ def test_control_period_rounds_to_whole_ticks_at_any_mass():
         t0 = env.data.time
         env.step(np.zeros(env.action_space.shape))
         assert env.data.time - t0 == pytest.approx(env.control_period_s)
-    tiny = gymnasium.make(ENV_ID, control_period=1e-4).unwrapped
+    tiny = gymnasium.make(ENV_ID, control_period_s=1e-4).unwrapped
     assert tiny.ticks_per_step == 1  # at least one controller tick
 
 

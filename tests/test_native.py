@@ -89,7 +89,7 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"accel": 0.7}, {"actuation": "direct", "domain_randomization": 0.2}]
+    "kwargs", [{"accel_mps2": 0.7}, {"actuation": "direct", "domain_randomization": 0.2}]
 )
 def test_env_gives_the_same_episode_with_either_backend(kwargs):
     envs = [
@@ -191,7 +191,7 @@ def test_copies_are_refused_but_the_env_copies_and_pickles_by_its_arguments():
     import copy
     import pickle
 
-    env = gymnasium.make("TendonWalker-v0", controller_backend="native", accel=0.7).unwrapped
+    env = gymnasium.make("TendonWalker-v0", controller_backend="native", accel_mps2=0.7).unwrapped
     with pytest.raises(TypeError, match="cannot be pickled or copied"):
         copy.deepcopy(env.controller)
     with pytest.raises(TypeError, match="cannot be pickled or copied"):
