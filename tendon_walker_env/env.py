@@ -445,13 +445,12 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._fresh_recovery = False
         if not was_open or samples.shape[0] < energetics.MIN_SAMPLES:
             return
-        e = energetics.com_energies(
-            samples[:, 0], samples[:, 1], samples[:, 2], self.mass_kg, self.gravity_mps2
-        )
+        times_s = self.dt * np.arange(samples.shape[0])  # one sample per env step
         try:
-            general = energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j)
-            classic = energetics.recovery_ratio_cavagna(e.e_kv_j, e.e_kf_j, e.e_p_j)
-        except ValueError:
+            general, classic = energetics.recovery_from_com(
+                times_s, *samples.T, self.mass_kg, self.gravity_mps2
+            )
+        except ValueError:  # a cycle without energy increments (the walker stood still)
             return
         self._recovery = general.recovery_ratio
         self._recovery_cavagna = classic.recovery_ratio

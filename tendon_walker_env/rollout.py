@@ -10,6 +10,7 @@ divergence, by the env's rule (``Simulation.healthy`` with the env's default thr
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -67,23 +68,26 @@ class NominalWalk:
         errors = np.stack([self.series[f"err_{j}_rad"] for j in LEG_JOINT_NAMES])
         return float(np.sqrt(np.mean(errors**2)))
 
-    def recovery_ratios(self) -> list[float]:
-        """Generalised recovery ratio (eqs. 1-4) of every complete cycle [-]."""
+    def recovery_ratios(self, cavagna: bool = False) -> list[float]:
+        """Recovery ratio of every complete cycle [-]: the generalised one (eqs. 1-4), or
+        Cavagna's classic form with ``cavagna=True``; cycles without energy increments
+        are left out."""
         out = []
         s = self.series
-        for start, end in zip(self.cycle_ticks[:-1], self.cycle_ticks[1:], strict=True):
+        for start, end in itertools.pairwise(self.cycle_ticks):
             window = slice(start, end + 1)
-            e = energetics.com_energies(
-                s["com_height_m"][window],
-                s["com_vx_mps"][window],
-                s["com_vz_mps"][window],
-                self.mass_kg,
-                self.gravity_mps2,
-            )
             try:
-                out.append(energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j).recovery_ratio)
+                general, classic = energetics.recovery_from_com(
+                    s["time_s"][window],
+                    s["com_height_m"][window],
+                    s["com_vx_mps"][window],
+                    s["com_vz_mps"][window],
+                    self.mass_kg,
+                    self.gravity_mps2,
+                )
             except ValueError:
                 continue
+            out.append((classic if cavagna else general).recovery_ratio)
         return out
 
     def positive_work_j(self) -> float:
