@@ -502,18 +502,29 @@ class EnvConfig:
         0.2, "residual range as a fraction of each actuator's limit [-], in [0, 2]"
     )
     tracking_reward_weight: float = _field(
-        1.0, "weight of the joint-tracking term [-], in [0, 1000]"
+        1.0, "weight of the joint-tracking term, a reward in [0, weight] [-], in [0, 1000]"
     )
-    speed_reward_weight: float = _field(1.0, "weight of the speed-tracking term [-], in [0, 1000]")
+    speed_reward_weight: float = _field(
+        1.0, "weight of the speed-tracking term, a reward in [0, weight] [-], in [0, 1000]"
+    )
     cost_of_transport_reward_weight: float = _field(
-        1.0, "weight of the cost-of-transport term (eq. 5) [-], in [0, 1000]"
+        1.0, "weight of the cost-of-transport term (eq. 5), in [0, weight] [-], in [0, 1000]"
     )
     recovery_reward_weight: float = _field(
-        5.0, "weight of the recovery ratio, per completed cycle [-], in [0, 1000]"
+        1.0,
+        "weight of the last completed cycle's recovery ratio, credited every step [-], "
+        "in [0, 1000]",
     )
-    healthy_reward: float = _field(1.0, "alive bonus per step [-], in [0, 1000]")
-    tracking_scale_rad: float = _field(0.1, "normaliser of the joint tracking error [rad], > 0")
-    speed_scale: float = _field(0.1, "normaliser of the speed error [sqrt(g L)], > 0")
+    healthy_reward: float = _field(1.0, "alive reward per step [-], in [0, 1000]")
+    tracking_scale_rad: float = _field(
+        0.1, "joint tracking error at which its term falls to 1/e of its weight [rad], > 0"
+    )
+    speed_scale: float = _field(
+        0.1, "speed error at which its term falls to 1/e of its weight [sqrt(g L)], > 0"
+    )
+    cost_of_transport_scale: float = _field(
+        1.0, "step cost of transport at which its term falls to 1/e of its weight [-], > 0"
+    )
     control_period_s: float | None = _field(
         None,
         "policy period [s], in (0, 0.2], rounded to whole controller ticks; None: 10 "
@@ -563,6 +574,7 @@ class EnvConfig:
             check_range(name, getattr(self, name), 0.0, _REWARD_WEIGHT_MAX)
         check_positive("tracking_scale_rad", self.tracking_scale_rad)
         check_positive("speed_scale", self.speed_scale)
+        check_positive("cost_of_transport_scale", self.cost_of_transport_scale)
         if self.control_period_s is not None:
             check_range("control_period_s", self.control_period_s, 0.0, 0.2, low_inclusive=False)
         if self.sensor_latency_s is not None:

@@ -42,133 +42,143 @@ _KEYWORDS = frozenset(f.name for f in dataclasses.fields(EnvConfig))
 class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     """## Description
 
-        A planar (boom-mounted) biped whose legs carry elastic strings (Achilles, knee and hip
-        springs) walks under the paper's nominal controller (Fig. 3: nominal joint-angle
-        generator, inverse-dynamics feedforward, tracking-error regulator, measurement system).
-        The agent only *corrects* it: each action is a residual added to the nominal actuator
-        command.  The target forward speed follows the profile of ``speed_mps``, ``accel_mps2``,
-        ``speed_min_mps`` and ``speed_max_mps`` (steady cycles, then a ramp at ``accel_mps2``
-        until a bound; speeds left None follow the mass by dynamic similarity).
-        The reward trades tracking of the nominal gait and of the target speed against the cost
-        of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
+    A planar (boom-mounted) biped whose legs carry elastic strings (Achilles, knee and hip
+    springs) walks under the paper's nominal controller (Fig. 3: nominal joint-angle
+    generator, inverse-dynamics feedforward, tracking-error regulator, measurement system).
+    The agent only *corrects* it: each action is a residual added to the nominal actuator
+    command.  The target forward speed follows the profile of ``speed_mps``, ``accel_mps2``,
+    ``speed_min_mps`` and ``speed_max_mps`` (steady cycles, then a ramp at ``accel_mps2``
+    until a bound; speeds left None follow the mass by dynamic similarity).
+    The reward trades tracking of the nominal gait and of the target speed against the cost
+    of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
 
-        ## Action Space
+    ## Action Space
 
-        ``Box(-1, 1, (n,), float32)`` with one element per actuator (``n = 10`` for
-        ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
-        Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
-        ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
-        tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
-        residual is held for the whole control period; the nominal controller itself ticks every
-        ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
-        are clipped to it; an action of the wrong shape or with a non-finite element raises
-        ``ValueError``.  A zero action gives exactly the nominal controller's walk.
+    ``Box(-1, 1, (n,), float32)`` with one element per actuator (``n = 10`` for
+    ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
+    Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
+    ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
+    tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
+    residual is held for the whole control period; the nominal controller itself ticks every
+    ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
+    are clipped to it; an action of the wrong shape or with a non-finite element raises
+    ``ValueError``.  A zero action gives exactly the nominal controller's walk.
 
-        | index | actuator (proximal)        | unit | MJCF name                 |
-        |-------|----------------------------|------|---------------------------|
-        | 0-1   | hip motors, left / right   | N m  | hip_{left,right}_motor    |
-        | 2-5   | knee cables (flexor, extensor) per side | N | knee_{side}_{flexor,extensor} |
-        | 6-9   | ankle cables (dorsi-, plantarflexor) per side | N | ankle_{side}_{dorsiflexor,plantarflexor} |
+    | index | actuator (proximal)        | unit | MJCF name                 |
+    |-------|----------------------------|------|---------------------------|
+    | 0-1   | hip motors, left / right   | N m  | hip_{left,right}_motor    |
+    | 2-5   | knee cables (flexor, extensor) per side | N | knee_{side}_{flexor,extensor} |
+    | 6-9   | ankle cables (dorsi-, plantarflexor) per side | N | ankle_{side}_{dorsiflexor,plantarflexor} |
 
-        ## Observation Space
+    ## Observation Space
 
-        ``Box(low, high, (37 + n,), float64)``, the bounds physical (angles within +-pi, rates
-        within +-100 rad/s, speed within +-5 sqrt(g L), hip height in [0, 2 L], the command
-        normalised to [-1, 1]; the observation is clipped to them): what the robot's own
-        sensors and the controller know, through the measurement system (encoder quantisation, noise, latency, estimated
-        velocities), never the true state.  ``env.unwrapped.observation_structure`` gives each
-        block's slice.  At reset, the reference, error and command blocks are those of the
-        controller before its first tick (zeros).
+    ``Box(low, high, (37 + n,), float64)``, the bounds physical (angles within +-pi, rates
+    within +-100 rad/s, speed within +-5 sqrt(g L), hip height in [0, 2 L], the command
+    normalised to [-1, 1]; the observation is clipped to them): what the robot's own
+    sensors and the controller know, through the measurement system (encoder quantisation, noise, latency, estimated
+    velocities), never the true state.  ``env.unwrapped.observation_structure`` gives each
+    block's slice.  At reset, the reference, error and command blocks are those of the
+    controller before its first tick (zeros).
 
-        | index        | observation                                      | unit    | MJCF name / source |
-        |--------------|--------------------------------------------------|---------|--------------------|
-        | 0-5          | leg joint angles (measured)                      | rad     | hip_left, knee_left, ankle_left, hip_right, knee_right, ankle_right (``*_pos`` sensors) |
-        | 6-11         | leg joint velocities (estimated)                 | rad/s   | same joints |
-        | 12           | trunk pitch (measured)                           | rad     | root_pitch |
-        | 13           | trunk pitch rate (gyro)                          | rad/s   | trunk_gyro |
-        | 14           | forward speed (estimated)                        | m/s     | root_x |
-        | 15           | hip height (boom encoder)                        | m       | root_z |
-        | 16-17        | gait phase sin, cos (2 pi phase of the cycle)    | -       | controller |
-        | 18           | stance side (-1 left, +1 right)                  | -       | controller |
-        | 19           | target forward speed                             | m/s     | controller |
-        | 20           | target forward acceleration                      | m/s^2   | controller |
-        | 21-26        | joint reference angles ``q_ref``                 | rad     | controller |
-        | 27-32        | tracking errors ``q_ref - q``                    | rad     | controller |
-        | 33-36        | foot switches heel/toe left, heel/toe right      | 0 or 1  | {heel,toe}_{side}_touch |
-        | 37-(36+n)    | nominal command / actuator limit                 | -       | controller, per actuator |
+    | index        | observation                                      | unit    | MJCF name / source |
+    |--------------|--------------------------------------------------|---------|--------------------|
+    | 0-5          | leg joint angles (measured)                      | rad     | hip_left, knee_left, ankle_left, hip_right, knee_right, ankle_right (``*_pos`` sensors) |
+    | 6-11         | leg joint velocities (estimated)                 | rad/s   | same joints |
+    | 12           | trunk pitch (measured)                           | rad     | root_pitch |
+    | 13           | trunk pitch rate (gyro)                          | rad/s   | trunk_gyro |
+    | 14           | forward speed (estimated)                        | m/s     | root_x |
+    | 15           | hip height (boom encoder)                        | m       | root_z |
+    | 16-17        | gait phase sin, cos (2 pi phase of the cycle)    | -       | controller |
+    | 18           | stance side (-1 left, +1 right)                  | -       | controller |
+    | 19           | target forward speed                             | m/s     | controller |
+    | 20           | target forward acceleration                      | m/s^2   | controller |
+    | 21-26        | joint reference angles ``q_ref``                 | rad     | controller |
+    | 27-32        | tracking errors ``q_ref - q``                    | rad     | controller |
+    | 33-36        | foot switches heel/toe left, heel/toe right      | 0 or 1  | {heel,toe}_{side}_touch |
+    | 37-(36+n)    | nominal command / actuator limit                 | -       | controller, per actuator |
 
-        (The total is ``37 + n``; ``observation_structure`` is the authority and a test checks
-        this table against it.)
+    (The total is ``37 + n``; ``observation_structure`` is the authority and a test checks
+    this table against it.)
 
-        ## Rewards
+    ## Rewards
 
-        ``reward = reward_tracking + reward_speed + reward_cost_of_transport + reward_recovery +
-        reward_alive``, each in ``info`` under that name:
+    ``reward = reward_tracking + reward_speed + reward_cost_of_transport + reward_recovery +
+    reward_alive``, each in ``info`` under that name.  Every term is a reward in
+    [0, its weight], so every step the walker stays up is worth more than ending the episode
+    (a fall never pays), and each term can move the return:
 
-        - ``reward_tracking = -tracking_reward_weight * (rms(q_ref - q) / tracking_scale_rad)^2``
-          at the end of the step (the controller's measured joint tracking error);
-        - ``reward_speed = -speed_reward_weight * ((v - v*) / (speed_scale sqrt(g L)))^2`` with v
-          the trunk's mean forward speed over the step and v* the target speed;
-        - ``reward_cost_of_transport = -cost_of_transport_reward_weight * W+ / (m g v* dt)``: the
-          actuators' positive work in the step over the weight times the distance the target
-          speed covers in it (eq. 5 of the step; the target distance keeps it bounded when the
-          walker stands still);
-        - ``reward_recovery = recovery_reward_weight * RR`` on the step in which a walking cycle
-          (two steps, touchdown to touchdown) completes, 0 otherwise; RR is the generalised
-          recovery ratio of ``energetics`` over that cycle's COM samples (one per env step).
-          The partial cycle that the episode starts in is not credited;
-        - ``reward_alive = healthy_reward`` while healthy.
+    - ``reward_tracking = tracking_reward_weight * exp(-(rms(q_ref - q) / tracking_scale_rad)^2)``
+      at the end of the step (the controller's measured joint tracking error);
+    - ``reward_speed = speed_reward_weight * exp(-((v - v*) / (speed_scale sqrt(g L)))^2)``
+      with v the trunk's mean forward speed over the step and v* the target speed;
+    - ``reward_cost_of_transport = cost_of_transport_reward_weight * exp(-c / cost_of_transport_scale)``
+      with c = W+ / (m g v* dt) the step's cost of transport: the actuators' positive work in
+      the step over the weight times the distance the target speed covers in it (eq. 5 of
+      the step; the target distance keeps it bounded when the walker stands still);
+    - ``reward_recovery = recovery_reward_weight * clip(RR, 0, 1)`` on every step, RR the
+      generalised recovery ratio of ``energetics`` over the last completed walking cycle (two
+      steps, touchdown to touchdown; the COM sampled once per env step); 0 until the first
+      complete cycle (the partial cycle that the episode starts in is not credited);
+    - ``reward_alive = healthy_reward``.
 
-        Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
-        equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
-        completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
-        positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
-        [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
-        [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
-        ``cycle_count``, ``step_count`` (walking steps), ``diverged``.
+    All terms are 0 on a step that ends fallen (with ``terminate_when_unhealthy=False`` a
+    fallen walker earns nothing).  Exchange rates at the default weights (all 1): per step, a unit of recovery ratio is
+    worth as much as lowering the cost of transport from c by ``s exp(c / s)`` (s =
+    ``cost_of_transport_scale``, default 1): 1.5 units at c = 0.4, 3.5 at c = 1.25 (the
+    nominal controller's); over a 1000-step episode a recovery ratio 0.04 higher adds 40 to
+    the return, the nominal walk's tracking (0.04 rad RMS) earns about 860 of a possible
+    1000 and its cost of transport about 290.
 
-        Energetic quantities use the simulation's true COM and actuator powers (the reward is a
-        training signal computed by the simulator); observations use only the sensors.
+    Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
+    equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
+    completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
+    positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
+    [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
+    [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
+    ``cycle_count``, ``step_count`` (walking steps), ``diverged``.
 
-        ## Starting State
+    Energetic quantities use the simulation's true COM and actuator powers (the reward is a
+    training signal computed by the simulator); observations use only the sensors.
 
-        Mid-stance on the right foot at the initial target speed (``simulation.initial_state``),
-        with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
-        velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
-        friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
-        (the controller's internal model keeps the nominal values, as on hardware).
+    ## Starting State
 
-        ## Episode End
+    Mid-stance on the right foot at the initial target speed (``simulation.initial_state``),
+    with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
+    velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
+    friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
+    (the controller's internal model keeps the nominal values, as on hardware).
 
-        Terminated when the hip height drops below ``healthy_height_fraction`` leg lengths or
-        the trunk pitch leaves ``healthy_pitch_range_rad`` (a fall; only if
-        ``terminate_when_unhealthy``), or when the simulation diverges (a non-finite state or a
-        MuJoCo instability warning): then ``info["diverged"] = True``, the observation is the
-        last finite one, and ``step`` raises ``RuntimeError`` until ``reset``.  Truncated by
-        ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
+    ## Episode End
 
-        ## Copies, pickles and threads
+    Terminated when the hip height drops below ``healthy_height_fraction`` leg lengths or
+    the trunk pitch leaves ``healthy_pitch_range_rad`` (a fall; only if
+    ``terminate_when_unhealthy``), or when the simulation diverges (a non-finite state or a
+    MuJoCo instability warning): then ``info["diverged"] = True``, the observation is the
+    last finite one, and ``step`` raises ``RuntimeError`` until ``reset``.  Truncated by
+    ``max_episode_steps`` (1000 steps, 20 s at 30 kg).
 
-        ``copy.deepcopy(env)`` and a pickle round trip give a new env with the same arguments
-        that starts a fresh episode: it must be ``reset`` before ``step`` (``RuntimeError``
-        otherwise, as for a new env); the episode state is not copied.  One env must not be
-        stepped from two threads at once (MuJoCo crashes on a shared ``MjData``).
+    ## Copies, pickles and threads
 
-        ## Arguments
+    ``copy.deepcopy(env)`` and a pickle round trip give a new env with the same arguments
+    that starts a fresh episode: it must be ``reset`` before ``step`` (``RuntimeError``
+    otherwise, as for a new env); the episode state is not copied.  One env must not be
+    stepped from two threads at once (MuJoCo crashes on a shared ``MjData``).
 
-        ``gymnasium.make("TendonWalker-v0", **kwargs)`` or ``TendonWalkerEnv(**kwargs)``; every
-        keyword is checked at construction (``ValueError`` naming it, its value and what is
-        allowed; unknown keywords are an error).  The keywords are ``config.EnvConfig``'s fields
-        (the env keeps the frozen config as ``env.unwrapped.config``), plus ``render_mode``:
+    ## Arguments
+
+    ``gymnasium.make("TendonWalker-v0", **kwargs)`` or ``TendonWalkerEnv(**kwargs)``; every
+    keyword is checked at construction (``ValueError`` naming it, its value and what is
+    allowed; unknown keywords are an error).  The keywords are ``config.EnvConfig``'s fields
+    (the env keeps the frozen config as ``env.unwrapped.config``), plus ``render_mode``:
 
     {arguments}
 
-        ## Version History
+    ## Version History
 
-        - v0: first release.
+    - v0: first release.
     """
 
-    __doc__ = __doc__.replace("{arguments}", env_arguments_table())
+    __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 50}
 
@@ -192,6 +202,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         healthy_reward: float = _DEFAULTS.healthy_reward,
         tracking_scale_rad: float = _DEFAULTS.tracking_scale_rad,
         speed_scale: float = _DEFAULTS.speed_scale,
+        cost_of_transport_scale: float = _DEFAULTS.cost_of_transport_scale,
         control_period_s: float | None = _DEFAULTS.control_period_s,
         ideal_sensors: bool = _DEFAULTS.ideal_sensors,
         sensor_latency_s: float | None = _DEFAULTS.sensor_latency_s,
@@ -341,7 +352,6 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
         self._recovery: float | None = None
         self._recovery_cavagna: float | None = None
-        self._fresh_recovery = False
         self._last_obs = np.zeros(self.observation_space.shape)
 
     def _randomize_model(self) -> None:
@@ -419,9 +429,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
                 result, self.config.healthy_height_fraction, self.config.healthy_pitch_range_rad
             )
             speed = (result.x_after_m - result.x_before_m) / self.dt
-            terms = self._reward_terms(
-                speed, result.positive_work_j, cycle_done, healthy, tracking_rms
-            )
+            terms = self._reward_terms(speed, result.positive_work_j, healthy, tracking_rms)
             terminated = self.config.terminate_when_unhealthy and not healthy
         reward = float(sum(terms.values()))
         info = self._info(
@@ -442,7 +450,6 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         samples = np.array(self._com_samples)
         self._com_samples = [self._com_samples[-1]]
         was_open, self._cycle_open = self._cycle_open, True
-        self._fresh_recovery = False
         if not was_open or samples.shape[0] < energetics.MIN_SAMPLES:
             return
         times_s = self.dt * np.arange(samples.shape[0])  # one sample per env step
@@ -454,28 +461,30 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             return
         self._recovery = general.recovery_ratio
         self._recovery_cavagna = classic.recovery_ratio
-        self._fresh_recovery = True
 
     def _reward_terms(
         self,
         speed_mps: float,
         positive_j: float,
-        cycle_done: bool,
         healthy: bool,
         tracking_rms: float,
     ) -> dict[str, float]:
+        """The reward terms of the class docstring; all 0 once the walker has fallen."""
+        if not healthy:
+            return dict.fromkeys(REWARD_TERMS, 0.0)
         c, ctrl = self.config, self.controller
         target = float(ctrl.target_speed_mps)
         speed_error = (speed_mps - target) / (c.speed_scale * self._speed_unit_mps)
         cot_step = positive_j / (self.mass_kg * self.gravity_mps2 * max(target, 1e-6) * self.dt)
-        credited = cycle_done and self._fresh_recovery
+        recovery = 0.0 if self._recovery is None else min(max(self._recovery, 0.0), 1.0)
         return {
-            "reward_tracking": -c.tracking_reward_weight
-            * (tracking_rms / c.tracking_scale_rad) ** 2,
-            "reward_speed": -c.speed_reward_weight * speed_error**2,
-            "reward_cost_of_transport": -c.cost_of_transport_reward_weight * cot_step,
-            "reward_recovery": c.recovery_reward_weight * self._recovery if credited else 0.0,
-            "reward_alive": c.healthy_reward if healthy else 0.0,
+            "reward_tracking": c.tracking_reward_weight
+            * math.exp(-((tracking_rms / c.tracking_scale_rad) ** 2)),
+            "reward_speed": c.speed_reward_weight * math.exp(-(speed_error**2)),
+            "reward_cost_of_transport": c.cost_of_transport_reward_weight
+            * math.exp(-cot_step / c.cost_of_transport_scale),
+            "reward_recovery": c.recovery_reward_weight * recovery,
+            "reward_alive": c.healthy_reward,
         }
 
     def _observation_gather(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

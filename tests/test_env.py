@@ -174,35 +174,35 @@ def test_reward_terms_recomputed_from_the_state_match():
     trunk = m.body("trunk").id
     root_x = m.joint("root_x").qposadr[0]
     samples = [(d.subtree_com[trunk, 2], d.subtree_linvel[trunk, 0], d.subtree_linvel[trunk, 2])]
-    cycles_seen, work_before, credited = 0, 0.0, 0
+    cycles_seen, work_before, credited, last_ratio = 0, 0.0, 0, 0.0
     for _ in range(200):
         x_before = float(d.qpos[root_x])
         action = rng.uniform(-0.2, 0.2, env.action_space.shape)
         _, reward, terminated, _, info = env.step(action)
         assert not terminated
         error = ctrl.q_ref - ctrl.q_meas
-        expected_tracking = -((np.sqrt(np.mean(error**2)) / 0.1) ** 2)
+        expected_tracking = math.exp(-((np.sqrt(np.mean(error**2)) / 0.1) ** 2))
         speed = (float(d.qpos[root_x]) - x_before) / env.dt
         target = ctrl.target_speed_mps
-        expected_speed = -(((speed - target) / (0.1 * speed_unit)) ** 2)
+        expected_speed = math.exp(-(((speed - target) / (0.1 * speed_unit)) ** 2))
         work = info["actuator_positive_work"] - work_before
         work_before = info["actuator_positive_work"]
-        expected_cot = -work / (weight_n * target * env.dt)
+        expected_cot = math.exp(-work / (weight_n * target * env.dt))
         samples.append(
             (d.subtree_com[trunk, 2], d.subtree_linvel[trunk, 0], d.subtree_linvel[trunk, 2])
         )
-        expected_recovery = 0.0
         if ctrl.cycle_count > cycles_seen:
             if cycles_seen > 0:  # the partial first cycle is not credited
                 z, vx, vz = np.array(samples).T
                 e = energetics.com_energies(z, vx, vz, env.mass_kg, -m.opt.gravity[2])
                 ratio = energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j).recovery_ratio
-                expected_recovery = 5.0 * ratio
+                last_ratio = min(max(ratio, 0.0), 1.0)
                 credited += 1
             cycles_seen = ctrl.cycle_count
             samples = samples[-1:]
+        expected_recovery = last_ratio  # every step, the last completed cycle's
         assert info["reward_tracking"] == pytest.approx(expected_tracking, rel=1e-9)
-        assert info["reward_speed"] == pytest.approx(expected_speed, rel=1e-9, abs=1e-12)
+        assert info["reward_speed"] == pytest.approx(expected_speed, rel=1e-9)
         assert info["reward_cost_of_transport"] == pytest.approx(expected_cot, rel=1e-9)
         assert info["reward_recovery"] == pytest.approx(expected_recovery, rel=1e-9)
         assert info["reward_alive"] == 1.0
@@ -366,3 +366,56 @@ def test_copies_and_new_envs_refuse_to_step_before_reset():
             twin.step(zero)
         twin.reset(seed=3)
         twin.step(zero)  # a fresh episode after reset
+
+
+def test_init_keywords_are_envconfigs_fields_with_its_defaults():
+    import dataclasses
+    import inspect
+
+    from tendon_walker_env.config import EnvConfig
+
+    parameters = inspect.signature(env_module.TendonWalkerEnv.__init__).parameters
+    fields = {f.name: f.default for f in dataclasses.fields(EnvConfig)}
+    explicit = {
+        name: p.default
+        for name, p in parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "render_mode"
+    }
+    assert explicit == fields
+    for name in fields:
+        assert f"``{name}``" in env_module.TendonWalkerEnv.__doc__
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"accel_mps2": 0.7}, {"accel_mps2": 0.7, "mass_kg": 80.0}])
+def test_walking_beats_falling_at_every_step(kwargs):
+    """Falling never pays: every healthy step earns more than 0, so the nominal walk's
+    return beats that of a policy that falls at once (full-scale random residuals)."""
+    walker = gymnasium.make(ENV_ID, **kwargs)
+    _, rewards, infos = _rollout(walker, 1000, 0)
+    assert len(rewards) == 1000 and not infos[-1]["diverged"]
+    assert min(rewards) > kwargs.get("healthy_reward", 1.0)
+    faller = gymnasium.make(ENV_ID, residual_scale=2.0, **kwargs)
+    rng = np.random.default_rng(0)
+    _, fall_rewards, _ = _rollout(
+        faller, 1000, 0, action=lambda e: rng.choice([-1.0, 1.0], e.action_space.shape)
+    )
+    assert len(fall_rewards) < 300, "the random policy did not fall"
+    assert sum(rewards) > sum(fall_rewards) + 500
+
+
+def test_each_reward_term_can_move_the_return():
+    """At the default weights a realistic change of each metric moves a 1000-step return by
+    at least 10 (recovery ratio +0.04, cost of transport 1.25 -> 0.4, tracking 0.039 ->
+    0.030 rad)."""
+    from tendon_walker_env.config import EnvConfig
+
+    c = EnvConfig()
+    steps = 1000
+    assert steps * c.recovery_reward_weight * 0.04 >= 10.0
+    cot = steps * c.cost_of_transport_reward_weight
+    assert cot * (math.exp(-0.4 / c.cost_of_transport_scale) - math.exp(-1.25)) >= 10.0
+    tracking = steps * c.tracking_reward_weight
+    gain = math.exp(-((0.030 / c.tracking_scale_rad) ** 2)) - math.exp(
+        -((0.039 / c.tracking_scale_rad) ** 2)
+    )
+    assert tracking * gain >= 10.0
