@@ -13,19 +13,39 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import time
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from tendon_walker_env import analytic, curves  # noqa: E402
+from tendon_walker_env import analytic, cli, curves  # noqa: E402
+
+REPEATS = cli.bounded_int(1, 100)
+"""Timed runs of the grid (about 1.2 s each)."""
+SAMPLE = cli.bounded_int(1, len(curves.Grid().walks()))
+"""Walks timed one by one (about 0.35 s each), at most the grid's 200."""
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--sample", type=int, default=8, help="walks timed one by one")
-    args = parser.parse_args()
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench_analytic.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--repeats",
+        type=REPEATS,
+        default=5,
+        help=f"timed runs of the grid, {REPEATS.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--sample",
+        type=SAMPLE,
+        default=8,
+        help=f"walks timed one by one, {SAMPLE.allowed} (default %(default)s)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     grid = curves.Grid()
     walks = grid.walks()
     params = {m: analytic.WalkerParams.for_mass(m) for m in grid.masses_kg}
@@ -50,7 +70,8 @@ def main() -> None:
         f"walk by walk (extrapolated from {len(sample)}): {single_s:.2f} s; "
         f"batch is {single_s / best:.0f}x faster"
     )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

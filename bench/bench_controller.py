@@ -13,17 +13,23 @@ machine's noise only ever adds time).  Example::
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import mujoco
 import numpy as np
 
+from tendon_walker_env import cli
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.controller import initial_state
 from tendon_walker_env.model import build_model
-from tendon_walker_env.native import make_controller
+from tendon_walker_env.native import NativeUnavailableError, make_controller
 
 BACKENDS = ("native", "python")
+SECONDS = cli.finite_float(1.0, 600.0)
+"""Simulated time per walk [s] (about 0.05 s of wall time per simulated second for both
+backends together, at 30 kg)."""
+REPEATS = cli.bounded_int(1, 20)
 
 
 def bench(mass_kg: float, seconds: float, ideal: bool, backend: str) -> dict[str, float]:
@@ -57,17 +63,43 @@ def bench(mass_kg: float, seconds: float, ideal: bool, backend: str) -> dict[str
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mass", type=float, default=30.0, help="total mass [kg]")
-    parser.add_argument("--seconds", type=float, default=10.0, help="simulated time [s]")
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bench_controller.py", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument(
+        "--mass",
+        type=cli.MASS_KG,
+        default=WalkerConfig.mass_kg,
+        help=f"total mass [kg], {cli.MASS_KG.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--seconds",
+        type=SECONDS,
+        default=10.0,
+        help=f"simulated time per walk [s], {SECONDS.allowed} (default %(default)s)",
+    )
     parser.add_argument("--ideal-sensors", action="store_true")
-    parser.add_argument("--repeats", type=int, default=1, help="timed walks; best is shown")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--repeats",
+        type=REPEATS,
+        default=1,
+        help=f"timed walks per backend, {REPEATS.allowed}; best is shown (default %(default)s)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    cli.require_native(parser, "this benchmark compares it with the Python reference")
     runs: dict[str, list[dict[str, float]]] = {b: [] for b in BACKENDS}
-    for _ in range(args.repeats):
-        for backend in BACKENDS:
-            runs[backend].append(bench(args.mass, args.seconds, args.ideal_sensors, backend))
+    try:
+        for _ in range(args.repeats):
+            for backend in BACKENDS:
+                runs[backend].append(bench(args.mass, args.seconds, args.ideal_sensors, backend))
+    except NativeUnavailableError as error:
+        parser.error(f"the compiled controller cannot be used: {error}")
     best = {b: min(r, key=lambda run: run["controller_us_per_tick"]) for b, r in runs.items()}
     for backend, r in best.items():
         print(
@@ -78,7 +110,8 @@ def main() -> None:
         )
     speedup = best["python"]["controller_us_per_tick"] / best["native"]["controller_us_per_tick"]
     print(f"native controller {speedup:.1f}x faster than the Python reference")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

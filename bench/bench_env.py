@@ -26,6 +26,7 @@ env's own physics time.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import gymnasium
@@ -33,7 +34,13 @@ import mujoco
 import numpy as np
 
 import tendon_walker_env  # noqa: F401
-from tendon_walker_env.native import NativeController
+from tendon_walker_env import cli
+from tendon_walker_env.native import NativeController, NativeUnavailableError
+
+STEPS = cli.bounded_int(30, 100_000)
+"""env.steps per environment and round (a third of them for the Python-controller env);
+about 0.5 ms of wall time per step for all the environments together."""
+REPEATS = cli.bounded_int(1, 20)
 
 
 class _Timed:
@@ -88,12 +95,31 @@ def time_mj_step(env, steps: int) -> float:
     return (time.perf_counter() - start) / steps
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
-    ours = gymnasium.make("TendonWalker-v0", controller_backend="native")
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench_env.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--steps",
+        type=STEPS,
+        default=3000,
+        help=f"env.steps per environment and round, {STEPS.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--repeats",
+        type=REPEATS,
+        default=5,
+        help=f"rounds, {REPEATS.allowed}; the median round is reported (default %(default)s)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    cli.require_native(parser, "this benchmark times the env with it")
+    try:
+        ours = gymnasium.make("TendonWalker-v0", controller_backend="native")
+    except NativeUnavailableError as error:
+        parser.error(f"the compiled controller cannot be used: {error}")
     python = gymnasium.make("TendonWalker-v0", controller_backend="python")
     walker2d = gymnasium.make("Walker2d-v5")
     inner = ours.unwrapped
@@ -149,7 +175,8 @@ def main() -> None:
         + "; Python overhead "
         + ", ".join(f"{run['python_overhead'] * 100:.0f} %" for run in rounds)
     )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -5,92 +5,84 @@ Example::
     python eval/nominal_walk.py --mass 30 --speed 1.0 --accel 0.0 --seconds 20 --out runs/walk
 
 The target speed starts at --speed; with a non-zero --accel it ramps (after
---steady-cycles cycles) until --speed-max (accel > 0) or --speed-min (accel < 0).
+--steady-cycles cycles) until --speed-max (accel > 0) or --speed-min (accel < 0).  The
+speeds not given are derived from --mass by dynamic similarity (the 30 kg walker's 0.8,
+0.5 and 1.0 m/s at the same Froude number).  Every flag is checked before the walk;
+the output directory is created only when the walk is done.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env import cli
+from tendon_walker_env.config import ACTUATIONS, SensorConfig, WalkerConfig
 from tendon_walker_env.rollout import run_nominal_walk, summary_line, write_csv
 
+SECONDS = cli.finite_float(5.0, 600.0)
+"""Simulated time [s]: at least one complete walking cycle at every mass (the first ends
+after about 1.3 s at 30 kg, 3.3 s at 500 kg), at most 780,000 control ticks (0.1 kg)."""
+NOISE_SCALE = cli.finite_float(0.0, 10.0)
+"""Initial-state noise multiplier [-] (see ``controller.initial_state``)."""
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mass", type=float, default=30.0, help="total mass [kg]")
-    parser.add_argument("--speed", type=float, default=1.0, help="initial target speed [m/s]")
-    parser.add_argument("--accel", type=float, default=0.0, help="average acceleration [m/s^2]")
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="nominal_walk.py", description=__doc__.splitlines()[0])
+    cli.add_walk_flags(parser, steady_cycles=True)
     parser.add_argument(
-        "--speed-min",
-        type=float,
-        default=None,
-        help="lowest target speed [m/s] (default: min(0.5, speed))",
+        "--seconds",
+        type=SECONDS,
+        default=20.0,
+        help=f"simulated time [s], {SECONDS.allowed} (default %(default)s)",
     )
     parser.add_argument(
-        "--speed-max",
-        type=float,
-        default=None,
-        help="highest target speed [m/s] (default: max(1.0, speed))",
+        "--seed", type=cli.SEED, default=0, help=f"seed of all randomness, {cli.SEED.allowed}"
     )
-    parser.add_argument(
-        "--steady-cycles", type=int, default=2, help="cycles at the initial speed before the ramp"
-    )
-    parser.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")
-    parser.add_argument("--seed", type=int, default=0, help="seed of all randomness")
     parser.add_argument(
         "--noise-scale",
-        type=float,
+        type=NOISE_SCALE,
         default=1.0,
-        help="initial-state noise, see controller.initial_state",
+        help=f"initial-state noise, see controller.initial_state, {NOISE_SCALE.allowed}",
     )
     parser.add_argument("--ideal-sensors", action="store_true", help="controller sees truth")
     parser.add_argument("--no-tendons", action="store_true", help="remove the elastic strings")
-    parser.add_argument("--actuation", choices=("proximal", "direct"), default="proximal")
-    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--actuation", choices=ACTUATIONS, default=WalkerConfig.actuation)
+    parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The flags, with ``walker``, ``gait`` (resolved) and ``sensors`` configs added; a bad
+    value exits 2 naming its flag."""
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if args.seconds <= 0:
-        parser.error(f"--seconds={args.seconds} must be > 0")
-    if args.noise_scale < 0:
-        parser.error(f"--noise-scale={args.noise_scale} must be >= 0")
-    return args
-
-
-def configs(args: argparse.Namespace) -> tuple[WalkerConfig, GaitConfig, SensorConfig]:
-    """The frozen configs the flags describe (ValueError on a bad value)."""
-    walker = WalkerConfig(mass_kg=args.mass, tendons=not args.no_tendons, actuation=args.actuation)
-    speed_min = min(0.5, args.speed) if args.speed_min is None else args.speed_min
-    speed_max = max(1.0, args.speed) if args.speed_max is None else args.speed_max
-    gait = GaitConfig(
-        speed_mps=args.speed,
-        accel_mps2=args.accel,
-        speed_min_mps=speed_min,
-        speed_max_mps=speed_max,
-        steady_cycles=args.steady_cycles,
+    args.walker, args.gait = cli.walk_configs(
+        parser, args, tendons=not args.no_tendons, actuation=args.actuation
     )
-    return walker, gait, SensorConfig(ideal=args.ideal_sensors)
+    args.sensors = SensorConfig(ideal=args.ideal_sensors)
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    try:
-        walker, gait, sensors = configs(args)
-        result = run_nominal_walk(
-            walker,
-            gait,
-            sensors,
-            seconds=args.seconds,
-            seed=args.seed,
-            noise_scale=args.noise_scale,
-        )
-    except ValueError as err:
-        print(f"nominal_walk.py: error: {err}", file=sys.stderr)
-        return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(result, args.out / "nominal_walk.csv")
+    result = run_nominal_walk(
+        args.walker,
+        args.gait,
+        args.sensors,
+        seconds=args.seconds,
+        seed=args.seed,
+        noise_scale=args.noise_scale,
+    )
+    with cli.output_directory(args.out) as out:
+        write_csv(result, out / "nominal_walk.csv")
     print(summary_line(result))
+    if result.summary()["cycles"] == 0:
+        ended = f"fell at {result.fall_time_s:.2f} s" if result.fell else "ended"
+        print(
+            f"nominal_walk.py: note: the walk {ended} before completing a walking cycle; "
+            "the recovery ratio needs one and is not computed"
+        )
     return 0
 
 

@@ -6,14 +6,18 @@ lag, the RMS per-cycle speed error, the RMS joint tracking error, cost of transp
 recovery ratio.  Default (non-ideal) sensors, initial-state noise scale 1.  Example::
 
     python eval/speed_tracking.py --seeds 5 --seconds 20
+
+Every flag is checked before the walks (11 cases x --seeds walks of --seconds each).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
+from tendon_walker_env import cli
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.rollout import run_nominal_walk, speed_tracking
 
@@ -60,15 +64,39 @@ def run_case(args: tuple) -> dict:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per case")
-    parser.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")
+SEEDS = cli.bounded_int(1, 50)
+SECONDS = cli.finite_float(10.0, 600.0, low_inclusive=False)
+"""Simulated time per walk [s]: more than the last-10-s window the table reports."""
+WORKERS = cli.bounded_int(1, os.cpu_count() or 1)
+"""Processes: at most one per core of this machine."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="speed_tracking.py", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--seeds",
+        type=SEEDS,
+        default=5,
+        help=f"seeds 0..N-1 per case, N {SEEDS.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--seconds",
+        type=SECONDS,
+        default=20.0,
+        help=f"simulated time per walk [s], {SECONDS.allowed} (default %(default)s)",
+    )
     parser.add_argument("--ideal-sensors", action="store_true", help="controller sees truth")
-    parser.add_argument("--workers", type=int, default=2, help="processes")
-    args = parser.parse_args(argv)
-    if args.seeds < 1 or args.seconds <= 10.0:
-        parser.error("need --seeds >= 1 and --seconds > 10")
+    parser.add_argument(
+        "--workers",
+        type=WORKERS,
+        default=min(2, WORKERS.high),
+        help=f"processes, {WORKERS.allowed} (the cores here; default %(default)s)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     jobs = [
         (*case, seed, args.seconds, args.ideal_sensors)
         for case in CASES

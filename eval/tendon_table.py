@@ -6,19 +6,27 @@ strings return (mean over complete cycles), and the cost of transport (eq. 5, po
 absolute actuator work).  Example::
 
     python eval/tendon_table.py --mass 30 --speed 1.0 --seconds 20 --out runs/tendons
+
+Speeds not given are derived from --mass by dynamic similarity.  Every flag is checked
+before the four walks; the output directory is created only when they are done.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
+from tendon_walker_env import cli
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.rollout import run_nominal_walk, tendon_cycle_stats
+
+SECONDS = cli.finite_float(5.0, 600.0)
+"""Simulated time of each of the four walks [s]: at least one complete walking cycle at
+every mass (the first ends after about 1.3 s at 30 kg, 3.3 s at 500 kg)."""
 
 COLUMNS = (
     "actuation",
@@ -35,11 +43,13 @@ COLUMNS = (
 )
 
 
-def table_rows(mass_kg: float, speed_mps: float, seconds: float, seed: int) -> list[dict]:
-    """One row per actuation x tendons on the same gait, seed and initial state."""
-    gait = GaitConfig(
-        speed_mps=speed_mps, speed_min_mps=min(0.5, speed_mps), speed_max_mps=max(1.0, speed_mps)
-    )
+def _mean(values: np.ndarray) -> float:
+    return float(np.mean(values)) if values.size else math.nan
+
+
+def table_rows(mass_kg: float, gait: GaitConfig, seconds: float, seed: int) -> list[dict]:
+    """One row per actuation x tendons on the same gait, seed and initial state; the
+    per-cycle means are NaN for a walk that fell before completing a cycle."""
     rows = []
     for actuation in ("proximal", "direct"):
         for tendons in (True, False):
@@ -54,8 +64,8 @@ def table_rows(mass_kg: float, speed_mps: float, seconds: float, seed: int) -> l
                     "fell": summary["fell"],
                     "distance_m": summary["distance_m"],
                     "cycles": len(stats.peak_energy_j),
-                    "peak_tendon_energy_j": float(np.mean(stats.peak_energy_j)),
-                    "tendon_returned_work_j": float(np.mean(stats.returned_work_j)),
+                    "peak_tendon_energy_j": _mean(stats.peak_energy_j),
+                    "tendon_returned_work_j": _mean(stats.returned_work_j),
                     "cost_of_transport": summary["cost_of_transport"],
                     "cost_of_transport_abs": summary["cost_of_transport_abs"],
                     "rms_tracking_error_rad": summary["rms_tracking_error_rad"],
@@ -67,7 +77,7 @@ def table_rows(mass_kg: float, speed_mps: float, seconds: float, seed: int) -> l
 
 def markdown(rows: list[dict], mass_kg: float, speed_mps: float, seconds: float) -> str:
     head = (
-        f"Nominal controller, {mass_kg:g} kg, target {speed_mps:g} m/s, {seconds:g} s, "
+        f"Nominal controller, {mass_kg:g} kg, target {speed_mps:.3g} m/s, {seconds:g} s, "
         "default sensors; energies and work are means over complete walking cycles.\n\n"
     )
     titles = (
@@ -92,31 +102,45 @@ def markdown(rows: list[dict], mass_kg: float, speed_mps: float, seconds: float)
             f"{r['cost_of_transport_abs']:.3f} | {r['rms_tracking_error_rad']:.4f} | "
             f"{r['recovery_ratio']:.3f} |"
         )
+    if any(r["cycles"] == 0 for r in rows):
+        lines.append("\nnan: the walk fell before completing a walking cycle.")
     return head + "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mass", type=float, default=30.0, help="total mass [kg]")
-    parser.add_argument("--speed", type=float, default=1.0, help="target speed [m/s]")
-    parser.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")
-    parser.add_argument("--seed", type=int, default=0, help="seed of all randomness")
-    parser.add_argument("--out", type=Path, required=True, help="output directory")
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tendon_table.py", description=__doc__.splitlines()[0])
+    cli.add_walk_flags(parser, accel=False)
+    parser.add_argument(
+        "--seconds",
+        type=SECONDS,
+        default=20.0,
+        help=f"simulated time of each walk [s], {SECONDS.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--seed", type=cli.SEED, default=0, help=f"seed of all randomness, {cli.SEED.allowed}"
+    )
+    parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The flags, with the resolved ``gait`` added; a bad value exits 2 naming its flag."""
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if args.seconds <= 0:
-        parser.error(f"--seconds={args.seconds} must be > 0")
-    try:
-        rows = table_rows(args.mass, args.speed, args.seconds, args.seed)
-    except ValueError as err:
-        print(f"tendon_table.py: error: {err}", file=sys.stderr)
-        return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    text = markdown(rows, args.mass, args.speed, args.seconds)
-    (args.out / "tendon_table.md").write_text(text)
-    with open(args.out / "tendon_table.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    _, args.gait = cli.walk_configs(parser, args)
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    rows = table_rows(args.mass, args.gait, args.seconds, args.seed)
+    text = markdown(rows, args.mass, args.gait.speed_mps, args.seconds)
+    with cli.output_directory(args.out) as out:
+        (out / "tendon_table.md").write_text(text)
+        with open(out / "tendon_table.csv", "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
     print(text)
     return 0
 

@@ -226,8 +226,15 @@ class GaitConfig:
         top = scaling.speed_at_froude(scaling.WALK_FROUDE_MAX, leg_length_m, gravity_mps2)
         for name in ("speed_min_mps", "speed_mps", "speed_max_mps"):
             value = getattr(self, name)
-            if value is not None:
+            if value is None:
+                continue
+            try:
                 check_range(name, value, 0.0, round(top, 4), low_inclusive=False)
+            except ValueError as error:
+                raise ValueError(
+                    f"{error}: the walk-run transition sqrt({scaling.WALK_FROUDE_MAX:g} g L) "
+                    f"of this walker's {leg_length_m:.3g} m leg is {top:.4g} m/s"
+                ) from None
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -78,11 +78,11 @@ def test_energy_cycle_summary_is_computed_from_exactly_the_written_samples(tmp_p
 @pytest.mark.parametrize(
     ("script", "args", "message"),
     [
-        ("recovery_curves.py", ["--accel-count", "1"], "accel_count"),
-        ("recovery_curves.py", ["--masses", "-1", "30"], "mass_kg"),
+        ("recovery_curves.py", ["--accel-count", "1"], "argument --accel-count"),
+        ("recovery_curves.py", ["--masses", "-1", "30"], "argument --masses"),
         ("recovery_curves.py", ["--source", "bogus"], "invalid choice"),
-        ("energy_cycle.py", ["--accels", "2.0"], "accel"),
-        ("energy_cycle.py", ["--mass", "0"], "mass_kg"),
+        ("energy_cycle.py", ["--accels", "2.0"], "argument --accels"),
+        ("energy_cycle.py", ["--mass", "0"], "argument --mass"),
     ],
 )
 def test_bad_flags_fail_cleanly_and_write_nothing(tmp_path, script, args, message):

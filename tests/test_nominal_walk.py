@@ -51,7 +51,7 @@ def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
         "--accel",
         "0.0",
         "--seconds",
-        "1",
+        "5",
         "--seed",
         "2",
         "--out",
@@ -61,7 +61,7 @@ def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
     assert "distance" in done.stdout and "recovery ratio" in done.stdout
     with open(out / "nominal_walk.csv") as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 500  # one row per 2 ms control tick
+    assert len(rows) == 2500  # one row per 2 ms control tick
     for column in (
         "x_m",
         "com_height_m",
@@ -76,10 +76,11 @@ def test_cli_writes_the_csv_and_prints_the_summary(tmp_path):
 
 def test_cli_rejects_a_speed_beyond_a_walk(tmp_path):
     done = _nominal_walk_cli(
-        "--mass", "0.5", "--speed", "1.0", "--seconds", "1", "--out", str(tmp_path)
+        "--mass", "0.5", "--speed", "1.0", "--seconds", "5", "--out", str(tmp_path / "walk")
     )
     assert done.returncode == 2
-    assert "speed_mps=1.0" in done.stderr
+    assert "--speed=1.0 is outside the allowed range (0.0, 0.9505]" in done.stderr
+    assert not (tmp_path / "walk").exists()
 
 
 @pytest.mark.slow
