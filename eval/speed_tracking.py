@@ -67,7 +67,7 @@ def run_case(args: tuple) -> dict:
 SEEDS = cli.bounded_int(1, 50)
 SECONDS = cli.finite_float(10.0, 600.0, low_inclusive=False)
 """Simulated time per walk [s]: more than the last-10-s window the table reports."""
-WORKERS = cli.bounded_int(1, os.cpu_count() or 1)
+WORKERS = cli.bounded_int(1, os.cpu_count() or 1, "cores")
 """Processes: at most one per core of this machine."""
 
 
@@ -90,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=WORKERS,
         default=min(2, WORKERS.high),
-        help=f"processes, {WORKERS.allowed} (the cores here; default %(default)s)",
+        help=f"processes, {WORKERS.allowed} ({WORKERS.high} here; default %(default)s)",
     )
     return parser
 

@@ -87,12 +87,13 @@ class FiniteFloat:
 class BoundedInt:
     """argparse type: an integer in [low, high]; ``allowed`` says which, for ``--help``."""
 
-    def __init__(self, low: int, high: int) -> None:
-        self.low, self.high = low, high
+    def __init__(self, low: int, high: int, high_name: str | None = None) -> None:
+        self.low, self.high, self.high_name = low, high, high_name
 
     @property
     def allowed(self) -> str:
-        return f"in [{self.low}, {self.high}]"
+        """The interval, with the upper end by name where it depends on the machine."""
+        return f"in [{self.low}, {self.high_name or self.high}]"
 
     def __call__(self, text: str) -> int:
         try:
@@ -102,8 +103,9 @@ class BoundedInt:
                 f"{text!r} is not an integer; expected an integer {self.allowed}"
             ) from None
         if not self.low <= value <= self.high:
+            here = f" ({self.high} here)" if self.high_name else ""
             raise argparse.ArgumentTypeError(
-                f"{text} is not allowed; expected an integer {self.allowed}"
+                f"{text} is not allowed; expected an integer {self.allowed}{here}"
             )
         return value
 
@@ -118,9 +120,10 @@ def finite_float(
     return FiniteFloat(low, high, low_inclusive=low_inclusive, high_inclusive=high_inclusive)
 
 
-def bounded_int(low: int, high: int) -> BoundedInt:
-    """argparse type of an integer in [low, high]."""
-    return BoundedInt(low, high)
+def bounded_int(low: int, high: int, high_name: str | None = None) -> BoundedInt:
+    """argparse type of an integer in [low, high]; ``high_name`` (e.g. "cores") names an
+    upper end that depends on the machine."""
+    return BoundedInt(low, high, high_name)
 
 
 MASS_KG = finite_float(*MASS_RANGE_KG)
