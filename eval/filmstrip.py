@@ -29,24 +29,16 @@ SECONDS = cli.finite_float(0.2, 60.0)
 """Span of the strip [s]; the walk lasts twice as long."""
 FRAMES = cli.bounded_int(2, 24)
 """Snapshots in the strip."""
-ENV_KEYWORD_FLAGS = {
-    "mass": "--mass",
-    "speed": "--speed",
-    "speed_min": "--speed-min",
-    "speed_max": "--speed-max",
-    "accel": "--accel",
-}
-"""The env's keywords this script sets -> their flags, for error messages."""
 
 
 def env_keywords(walker: WalkerConfig, gait: GaitConfig) -> dict[str, float]:
     """``gymnasium.make`` keywords of this walk, every speed resolved."""
     return {
-        "mass": walker.mass_kg,
-        "speed": gait.speed_mps,
-        "speed_min": gait.speed_min_mps,
-        "speed_max": gait.speed_max_mps,
-        "accel": gait.accel_mps2,
+        "mass_kg": walker.mass_kg,
+        "speed_mps": gait.speed_mps,
+        "speed_min_mps": gait.speed_min_mps,
+        "speed_max_mps": gait.speed_max_mps,
+        "accel_mps2": gait.accel_mps2,
     }
 
 
@@ -75,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     walker, gait = cli.walk_configs(parser, args)
-    with cli.flag_errors(parser, ENV_KEYWORD_FLAGS):
+    with cli.flag_errors(parser, cli.WALK_FLAGS):
         env = gymnasium.make(
             "TendonWalker-v0",
             **env_keywords(walker, gait),

@@ -49,7 +49,7 @@ def _mean(values: np.ndarray) -> float:
 
 def table_rows(mass_kg: float, gait: GaitConfig, seconds: float, seed: int) -> list[dict]:
     """One row per actuation x tendons on the same gait, seed and initial state; the
-    per-cycle means are NaN for a walk that fell before completing a cycle."""
+    per-cycle means are NaN for a walk without a complete cycle (it fell or stalled)."""
     rows = []
     for actuation in ("proximal", "direct"):
         for tendons in (True, False):
@@ -103,7 +103,7 @@ def markdown(rows: list[dict], mass_kg: float, speed_mps: float, seconds: float)
             f"{r['recovery_ratio']:.3f} |"
         )
     if any(r["cycles"] == 0 for r in rows):
-        lines.append("\nnan: the walk fell before completing a walking cycle.")
+        lines.append("\nnan: the walk has no complete walking cycle (it fell or stalled first).")
     return head + "\n".join(lines) + "\n"
 
 

@@ -41,6 +41,12 @@ MASS_RANGE_KG = (0.1, 500.0)
 ACCEL_RANGE_MPS2 = (-1.2, 1.2)
 """Average accelerations over a walking cycle covered by the paper's Fig. 5 [m/s^2]."""
 
+HEALTHY_HEIGHT_FRACTION = 0.6
+"""Hip height [leg lengths] below which the walker has fallen (env and rollouts)."""
+
+HEALTHY_PITCH_RANGE_RAD = (-0.8, 0.8)
+"""Trunk pitch range [rad] outside which the walker has fallen (env and rollouts)."""
+
 REFERENCE_TIMESTEP_S = 0.002
 """Physics timestep of the 30 kg walker [s]; other masses scale it with sqrt(L/g)."""
 
@@ -537,10 +543,10 @@ class EnvConfig:
     reset_noise_scale: float = _field(1.0, "multiplier on the initial-state noise [-], in [0, 10]")
     terminate_when_unhealthy: bool = _field(True, "end the episode at a fall")
     healthy_height_fraction: float = _field(
-        0.6, "fall threshold on the hip height [leg lengths], in [0, 1]"
+        HEALTHY_HEIGHT_FRACTION, "fall threshold on the hip height [leg lengths], in [0, 1]"
     )
     healthy_pitch_range_rad: tuple[float, float] = _field(
-        (-0.8, 0.8),
+        HEALTHY_PITCH_RANGE_RAD,
         "fall thresholds (low, high) on the trunk pitch [rad], -pi/2 <= low < 0 < high <= pi/2",
     )
     width: int = _field(480, "render width [px], an integer in [16, 4096]")

@@ -249,11 +249,11 @@ def test_benches_without_the_compiled_controller_exit_2_with_the_reason(name, mo
 def test_bench_controller_reports_a_controller_that_fails_to_load_late(monkeypatch, capsys):
     module = MODULES["bench_controller"]
 
-    def make_controller(*args, **kwargs):
+    def bench(*args, **kwargs):
         raise native.NativeUnavailableError("libmujoco has no mj_step")
 
     monkeypatch.setattr(native, "available", lambda: True)
-    monkeypatch.setattr(module, "make_controller", make_controller)
+    monkeypatch.setattr(module, "bench", bench)
     code, err, _ = _main("bench_controller", ["--seconds", "1"], capsys)
     assert code == 2 and "libmujoco has no mj_step" in err
 

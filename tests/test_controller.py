@@ -1,6 +1,7 @@
 """Blocks (b) and (c): inverse dynamics, actuator mapping, phase events, determinism."""
 
 import importlib.util
+import itertools
 from pathlib import Path
 
 import mujoco
@@ -8,8 +9,9 @@ import numpy as np
 import pytest
 
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController, initial_state
+from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
 from tendon_walker_env.model import build_model
+from tendon_walker_env.simulation import initial_state
 
 _spec = importlib.util.spec_from_file_location(
     "make_controller_reference", Path(__file__).parent / "data" / "make_controller_reference.py"
@@ -66,8 +68,7 @@ def test_joint_torques_reach_the_joints_through_the_actuators(actuation):
     limit = ctrl.torque_limit_nm
     rng = np.random.default_rng(1)
     torques = rng.uniform(-0.9, 0.9, limit.shape) * limit
-    command = np.zeros(model.nu)
-    ctrl._to_actuators(torques, command)
+    command = np.array(ctrl.actuator_command(torques.tolist()))
     data.ctrl[:] = command
     mujoco.mj_forward(model, data)
     np.testing.assert_allclose(data.qfrc_actuator[ctrl.leg_dofs], torques, rtol=1e-9, atol=1e-9)
@@ -113,11 +114,29 @@ def _run(ctrl, model, data, seconds):
 
 
 def test_touchdowns_switch_stance_and_two_steps_make_a_cycle():
+    """Each step the controller counts is a real touchdown: the new stance foot is on the
+    floor in the simulation (its touch sensors, not the controller's switches), the stance
+    alternates, and every second step ends a cycle."""
     model, data, ctrl = _walker()
-    _, steps, cycles = _run(ctrl, model, data, 3.0)
-    assert steps >= 4
-    assert ctrl.step_count == steps
-    assert cycles == steps // 2 == ctrl.cycle_count
+    touch = {
+        side: [model.sensor(f"{part}_{side}_touch").adr[0] for part in ("heel", "toe")]
+        for side in ("left", "right")
+    }
+    stances, cycle_ends = [], []
+    for _ in range(int(3.0 / ctrl.control_period_s)):
+        data.ctrl[:] = ctrl.update(data)
+        if ctrl.step_completed:
+            side = ("left", "right")[ctrl.stance_side]
+            assert data.sensordata[touch[side]].max() > 0.0, "a step without a touchdown"
+            stances.append(ctrl.stance_side)
+            cycle_ends.append(ctrl.cycle_completed)
+        else:
+            assert not ctrl.cycle_completed
+        mujoco.mj_step(model, data)
+    assert len(stances) >= 4
+    assert all(a != b for a, b in itertools.pairwise(stances))
+    # The walk starts on the right foot, so steps 2, 4, ... (left stance again) end cycles.
+    assert cycle_ends == [k % 2 == 1 for k in range(len(stances))]
 
 
 def test_same_seed_same_walk_different_seed_different_walk():
@@ -173,7 +192,8 @@ def test_a_swing_left_behind_on_the_ground_starts_again():
     swing = 1 - ctrl.stance_side
     ctrl.q_meas[3 * swing] = ctrl.trunk_pitch_rad - 0.5  # thigh far behind the stance leg
     ctrl.sensors.contact[2 * swing] = True  # its heel on the floor
-    assert ctrl._swing_foot_ahead_m() < 0.0
+    reach = ctrl._leg_reach_m(ctrl.q_meas.tolist())  # hip ahead of each ankle [m]
+    assert reach[swing] > reach[ctrl.stance_side]  # the swing foot is behind the stance foot
     ctrl.swing_clock_s = 1.2 * ctrl.swing_time_s
     steps = ctrl.step_count
     ctrl._advance_phase()
