@@ -302,9 +302,9 @@ def walk_configs(
 
 def require_native(parser: argparse.ArgumentParser, why: str) -> None:
     """Exit 2 with the reason if the compiled controller cannot be used here."""
-    if not native.available():
+    error = native.load_error()
+    if error is not None:
         parser.error(
-            "the compiled controller (tendon_walker_env._native) is not available: it is "
-            "built by `pip install -e .` with a C compiler, and none was found then or it "
-            f"does not load; {why}"
+            f"the compiled controller (tendon_walker_env._native) is not available ({error}); "
+            f"it is built by `pip install -e .` with a C compiler; {why}"
         )
