@@ -5,7 +5,9 @@
 All runs share this one process, interleaved over ``--repeats`` rounds; every ratio is
 taken within a round (whose timings share the shared machine's load at that moment), and
 the round with the median real-time-factor ratio is reported, with every round's ratios
-after it.  Reported:
+after it.  Within a round every figure is a median over steps (each env.step timed on
+its own, raw mj_step in blocks of 10), so a step the shared machine preempted does not
+count.  Reported:
 
 - steps per second of ``env.step`` (through ``gymnasium.make``'s wrappers) with uniform
   random residual actions, for TendonWalker-v0 (default keywords, compiled controller) and
@@ -19,7 +21,7 @@ after it.  Reported:
   observation, reward, info, Gymnasium's wrappers);
 - the same env with the Python reference controller (``controller_backend="python"``).
 
-Targets (issue 4): real-time factor >= 0.8x Walker2d-v5's; Python overhead < 30 % of the
+Targets (issue 8): real-time factor >= 1.8x Walker2d-v5's; Python overhead < 30 % of the
 env's own physics time.
 """
 
@@ -44,7 +46,7 @@ REPEATS = cli.bounded_int(1, 20)
 
 
 class _Timed:
-    """Wraps a callable and adds the wall time of its calls to ``seconds``."""
+    """Wraps a callable and keeps the wall time of its last call in ``seconds``."""
 
     def __init__(self, function):
         self.function, self.seconds = function, 0.0
@@ -52,13 +54,14 @@ class _Timed:
     def __call__(self, *args):
         start = time.perf_counter()
         result = self.function(*args)
-        self.seconds += time.perf_counter() - start
+        self.seconds = time.perf_counter() - start
         return result
 
 
 def time_env(env: gymnasium.Env, steps: int, seed: int) -> tuple[float, float]:
-    """Wall seconds per env.step with random actions (resets excluded from the timing), and
-    of it the seconds inside ``NativeController.step_env`` (0 for other envs)."""
+    """Median wall seconds of one env.step with random actions (resets excluded), and the
+    median of its seconds outside ``NativeController.step_env`` (the env's Python; 0 for
+    other envs).  Medians, because on a shared machine a preempted step is an outlier."""
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, *env.action_space.shape)).astype(np.float32)
     env.reset(seed=seed)
@@ -66,33 +69,37 @@ def time_env(env: gymnasium.Env, steps: int, seed: int) -> tuple[float, float]:
     timed = None
     if isinstance(controller, NativeController):
         timed = controller.step_env = _Timed(controller.step_env)
-    elapsed = 0.0
+    total, outside = np.zeros(steps), np.zeros(steps)
     for k in range(steps):
         start = time.perf_counter()
         _, _, terminated, truncated, _ = env.step(actions[k])
-        elapsed += time.perf_counter() - start
+        total[k] = time.perf_counter() - start
+        outside[k] = total[k] - (timed.seconds if timed else total[k])
         if terminated or truncated:
             env.reset()
     if timed is not None:
         del controller.step_env  # back to the method
-    return elapsed / steps, (timed.seconds / steps if timed else 0.0)
+    return float(np.median(total)), float(np.median(outside))
 
 
 def time_mj_step(env, steps: int) -> float:
-    """Wall seconds per raw mj_step of the env's model, from a state reached by walking."""
+    """Median wall seconds per raw mj_step of the env's model (in blocks of 10 steps), from
+    a state reached by walking."""
     env.reset(seed=0)
     for _ in range(25):
         env.step(np.zeros(env.action_space.shape))
     model, data = env.model, mujoco.MjData(env.model)
     start_state = (env.data.qpos.copy(), env.data.qvel.copy(), env.data.ctrl.copy())
-    data.qpos[:], data.qvel[:], data.ctrl[:] = start_state
     block = 50  # restart the walk-like state every block so the model stays in contact
-    start = time.perf_counter()
-    for k in range(steps):
+    times = []
+    for k in range(0, steps, 10):
         if k % block == 0:
             data.qpos[:], data.qvel[:], data.ctrl[:] = start_state
-        mujoco.mj_step(model, data)
-    return (time.perf_counter() - start) / steps
+        start = time.perf_counter()
+        for _ in range(10):
+            mujoco.mj_step(model, data)
+        times.append((time.perf_counter() - start) / 10)
+    return float(np.median(times))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -127,12 +134,12 @@ def main(argv: list[str] | None = None) -> int:
     physics_steps = inner.ticks_per_step * inner.physics_substeps
     rounds = []
     for r in range(args.repeats):
-        step_s, compiled_s = time_env(ours, args.steps, r)
+        step_s, python_s = time_env(ours, args.steps, r)
         mj_step_s = time_mj_step(inner, physics_steps * args.steps // 3)
         rounds.append(
             {
                 "ours": step_s,
-                "compiled": compiled_s,
+                "compiled": step_s - python_s,
                 "python": time_env(python, args.steps // 3, r)[0],
                 "walker2d": time_env(walker2d, args.steps, r)[0],
                 "mj_step": mj_step_s,
@@ -166,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"ratio (median round of {len(rounds)}): real-time factor {r['rtf_ratio']:.2f}x "
-        f"Walker2d-v5 (target >= 0.8); Python overhead {r['python_overhead'] * 100:.0f} % of "
+        f"Walker2d-v5 (target >= 1.8); Python overhead {r['python_overhead'] * 100:.0f} % of "
         f"own physics time (target < 30 %); controller {r['controller'] * 100:.0f} %"
     )
     print(

@@ -250,6 +250,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """Simulated time per ``env.step`` [s]: the control period actually used."""
         self.control_period_s = self.dt
         self._native = sim.native
+        self._fall_thresholds = (
+            self.config.healthy_height_fraction,
+            self.config.healthy_pitch_range_rad,
+        )
         self._lookup()
         self._nominal_model_values = (
             self.model.geom_friction.copy(),
@@ -289,6 +293,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._strings = sim.string_ids
         self.mass_kg = sim.mass_kg
         self.gravity_mps2 = sim.gravity_mps2
+        self._weight_n = self.mass_kg * self.gravity_mps2
         self.leg_length_m = sim.leg_length_m
         self._speed_unit_mps = math.sqrt(self.gravity_mps2 * self.leg_length_m)
         self._root_z_offset_m = sim.root_z_offset_m
@@ -382,7 +387,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         if self.render_mode == "human":
             self.render()
         return obs, self._info(
-            {},
+            dict.fromkeys(REWARD_TERMS, 0.0),
             False,
             tracking_rms=_rms(self.controller.tracking_error_rad),
             x_position_m=sim.root_x_m(),
@@ -425,9 +430,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
                 self._close_cycle()
             obs = self._observation()
             self._last_obs = obs
-            healthy = self._simulation.healthy(
-                result, self.config.healthy_height_fraction, self.config.healthy_pitch_range_rad
-            )
+            healthy = self._simulation.healthy(result, *self._fall_thresholds)
             speed = (result.x_after_m - result.x_before_m) / self.dt
             terms = self._reward_terms(speed, result.positive_work_j, healthy, tracking_rms)
             terminated = self.config.terminate_when_unhealthy and not healthy
@@ -578,31 +581,30 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """The info dict (see the class docstring) from this step's measurements."""
         ctrl = self.controller
         distance = com_x_m - self._x_start_m
+        # Eq. (5), as energetics.cost_of_transport computes it (without its argument checks:
+        # this runs every step on values the simulation made).
         cot = (
-            energetics.cost_of_transport(
-                self._positive_work_j, self.mass_kg, self.gravity_mps2, distance
-            )
+            self._positive_work_j / (self._weight_n * distance)
             if distance > 0.0 and not diverged
             else None
         )
-        info: dict[str, Any] = {**dict.fromkeys(REWARD_TERMS, 0.0), **terms}
-        info.update(
-            recovery_ratio=self._recovery,
-            recovery_ratio_cavagna=self._recovery_cavagna,
-            cost_of_transport=cot,
-            tracking_rms=tracking_rms,
-            x_position=x_position_m,
-            x_velocity=x_velocity_mps,
-            target_velocity=ctrl.target_speed_mps,
-            target_accel=ctrl.target_accel_mps2,
-            tendon_elastic_energy=string_energy_j,
-            actuator_positive_work=self._positive_work_j,
-            actuator_absolute_work=self._absolute_work_j,
-            cycle_count=ctrl.cycle_count,
-            step_count=ctrl.step_count,
-            diverged=diverged,
-        )
-        return info
+        return {
+            **terms,
+            "recovery_ratio": self._recovery,
+            "recovery_ratio_cavagna": self._recovery_cavagna,
+            "cost_of_transport": cot,
+            "tracking_rms": tracking_rms,
+            "x_position": x_position_m,
+            "x_velocity": x_velocity_mps,
+            "target_velocity": ctrl.target_speed_mps,
+            "target_accel": ctrl.target_accel_mps2,
+            "tendon_elastic_energy": string_energy_j,
+            "actuator_positive_work": self._positive_work_j,
+            "actuator_absolute_work": self._absolute_work_j,
+            "cycle_count": ctrl.cycle_count,
+            "step_count": ctrl.step_count,
+            "diverged": diverged,
+        }
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:
