@@ -24,7 +24,7 @@ SECONDS = cli.finite_float(5.0, 600.0)
 """Simulated time [s]: at least one complete walking cycle at every mass (the first ends
 after about 1.3 s at 30 kg, 3.3 s at 500 kg), at most 780,000 control ticks (0.1 kg)."""
 NOISE_SCALE = cli.finite_float(0.0, 10.0)
-"""Initial-state noise multiplier [-] (see ``controller.initial_state``)."""
+"""Initial-state noise multiplier [-] (see ``simulation.initial_state``)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--noise-scale",
         type=NOISE_SCALE,
         default=1.0,
-        help=f"initial-state noise, see controller.initial_state, {NOISE_SCALE.allowed}",
+        help=f"initial-state noise, see simulation.initial_state, {NOISE_SCALE.allowed}",
     )
     parser.add_argument("--ideal-sensors", action="store_true", help="controller sees truth")
     parser.add_argument("--no-tendons", action="store_true", help="remove the elastic strings")

@@ -46,9 +46,12 @@ The returned command is already clipped to ``model.actuator_ctrlrange``; adding 
 residual and clipping again gives the same command.
 
 This module is the reference implementation.  ``native.NativeController`` runs the same
-per-tick code compiled (``_native.c``) and is what ``native.make_controller``, the env and
-``rollout`` use by default; ``tests/test_native.py`` holds the two equal bit for bit, so a
-change to the per-tick code here must be made there too.
+per-tick code compiled (``_native.c``) and is what ``simulation.make_controller`` (so the
+env, the rollouts and the benchmarks) uses by default; ``tests/test_native.py`` holds the
+two equal bit for bit, so a change to the per-tick code here must be made there too.  The
+compiled core gets every constant from ``export_parameters`` and its state from
+``export_state``: a new constant or state variable is added there and to ``_native.c``'s
+X-macros (a mismatch is an error naming the field).
 
 Exposed after each ``update`` (arrays are overwritten in place each tick; copy to keep):
 ``q_meas`` and ``qd_meas`` (leg joints, ``LEG_JOINT_NAMES`` order) [rad, rad/s],
