@@ -374,9 +374,9 @@ class ControllerConfig:
         step_speed_max_fraction: Upper bound of that integral as a fraction of v* [-];
             default 0.15 (0.3 makes too long steps that fall when the target drops).
         backend: Implementation of the per-tick code: ``"native"`` (compiled, see
-            ``native.py``), ``"python"`` (the reference in ``controller.py``; same numbers,
-            about 7x slower per tick) or ``"auto"`` (default: native when it is built, else python
-            with a warning).
+            ``native.py``), ``"python"`` (the reference in ``controller.py``; the same walk,
+            the env about 5x slower) or ``"auto"`` (default: native when it is built, else
+            python with a warning).
     """
 
     control_substeps: int = 1

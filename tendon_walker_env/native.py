@@ -1,8 +1,9 @@
 """The compiled nominal controller: ``_native.c`` behind the ``NominalController`` interface.
 
 ``NominalController`` (controller.py) is the reference, written for reading; the compiled
-core runs the same per-tick code about 7x faster per tick (``bench/bench_controller.py``
-gives the figures for a machine) and gives the same numbers bit for bit;
+core runs the same per-tick code many times faster (``bench/bench_controller.py`` measures
+the factor; the README quotes it for this project's machine) and gives the same numbers bit
+for bit;
 ``tests/test_native.py`` runs both side by side and compares every state variable at every
 tick.  Construction and ``reset`` are not ported: a ``NativeController`` builds a reference
 controller, lets it set everything up, and copies in what the reference exports

@@ -126,7 +126,8 @@ def make_controller(
     if cfg.backend == "native":
         raise NativeUnavailableError(str(error)) from error
     warnings.warn(
-        f"{error}; using the Python reference controller (same numbers, about 7x slower per tick)",
+        f"{error}; using the Python reference controller (the same walk; the env about 5x "
+        "slower, bench/bench_env.py)",
         RuntimeWarning,
         stacklevel=2,
     )
