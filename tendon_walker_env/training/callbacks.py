@@ -1,0 +1,197 @@
+"""SB3 callbacks of a training run: per-episode TensorBoard metrics, periodic checkpoints and
+evaluations (policy and nominal on the same seeds, ``best/``), and a stop on request.
+
+TensorBoard tags, beside SB3's own (``rollout/``, ``train/``, ``time/``):
+
+- ``episode/<metric>``: mean over the training episodes that ended in the rollout of each
+  :data:`metrics.METRIC_GOALS` metric and each ``reward_*`` term's episode sum;
+- ``eval_policy/<metric>`` and ``eval_nominal/<metric>``: the periodic deterministic
+  evaluation's means, and ``eval_gain/<metric>`` = policy - nominal; the custom-scalars
+  layout (TensorBoard's "Custom Scalars" tab) draws policy and nominal of each metric in one
+  chart.
+
+Periodic work happens at the start of a rollout, when the policy has been updated on every
+step counted so far, so a checkpoint's step count is exactly what it was trained on.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.training.evaluation import Evaluation, Evaluator
+from tendon_walker_env.training.metrics import EPISODE_METRICS_KEY, METRIC_GOALS
+
+EVAL_POLICY, EVAL_NOMINAL, EVAL_GAIN, EPISODE = (
+    "eval_policy",
+    "eval_nominal",
+    "eval_gain",
+    "episode",
+)
+"""TensorBoard tag prefixes."""
+
+
+class EpisodeMetricsCallback(BaseCallback):
+    """Records ``episode/<metric>`` from ``info["episode_metrics"]`` of every finished
+    training episode (means over the rollout; NaN values are skipped)."""
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+            metrics = info.get(EPISODE_METRICS_KEY) if done else None
+            for key, value in (metrics or {}).items():
+                if math.isfinite(value):
+                    self.logger.record_mean(f"{EPISODE}/{key}", value)
+        return True
+
+
+class StopRequest:
+    """A flag set from a signal handler or another thread; training stops at the next step."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self.reason = ""
+
+    def set(self, reason: str) -> None:
+        self.reason = reason
+        self._event.set()
+
+    def __bool__(self) -> bool:
+        return self._event.is_set()
+
+
+class PeriodicTasks(BaseCallback):
+    """Checkpoints every ``checkpoint_every_steps``, evaluates every ``eval_every_steps`` (and
+    at step 0 of a new run), keeps ``best/``, and stops training when ``stop`` is set.
+
+    Args:
+        run_dir: The run directory.
+        evaluator: Runs the policy and the nominal controller on the evaluation seeds.
+        checkpoint_every_steps, eval_every_steps: Periods [env steps].
+        best_metric: Evaluation metric that picks ``best/``.
+        best_score: Score of the current ``best/`` (``Evaluation.score``), -inf if none.
+        evaluations: Rows of ``evaluations.csv`` so far (appended to and rewritten).
+        stop: When set, ``_on_step`` returns False and SB3 ends ``learn``.
+        on_evaluation: Called with each evaluation and the checkpoint written at the same
+            step, if any (e.g. to report to Ray Tune).
+        verbose: Print one line per evaluation.
+    """
+
+    def __init__(
+        self,
+        *,
+        run_dir: Path,
+        evaluator: Evaluator,
+        checkpoint_every_steps: int,
+        eval_every_steps: int,
+        best_metric: str,
+        best_score: float,
+        evaluations: list[dict[str, Any]],
+        stop: StopRequest,
+        on_evaluation: Callable[[Evaluation, Path | None], None] | None = None,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose)
+        self.run_dir = Path(run_dir)
+        self.evaluator = evaluator
+        self.checkpoint_every_steps = checkpoint_every_steps
+        self.eval_every_steps = eval_every_steps
+        self.best_metric = best_metric
+        self.best_score = best_score
+        self.best: Evaluation | None = None
+        self.last: Evaluation | None = None
+        self.evaluations = evaluations
+        self.stop = stop
+        self.on_evaluation = on_evaluation
+        self.rollout_start_steps = 0
+        self._started = time.monotonic()
+
+    def _on_training_start(self) -> None:
+        steps = self.model.num_timesteps
+        self.rollout_start_steps = steps
+        self._next_checkpoint = _next_multiple(steps, self.checkpoint_every_steps)
+        self._next_eval = 0 if steps == 0 else _next_multiple(steps, self.eval_every_steps)
+        self._write_layout()
+
+    def _on_rollout_start(self) -> None:
+        steps = self.model.num_timesteps
+        self.rollout_start_steps = steps
+        checkpoint = None
+        if steps >= self._next_checkpoint:
+            checkpoint = self.save(rd.CHECKPOINTS_DIR + "/" + rd.checkpoint_name(steps), "periodic")
+            self._next_checkpoint = _next_multiple(steps, self.checkpoint_every_steps)
+        if steps >= self._next_eval:
+            self.evaluate(checkpoint)
+            self._next_eval = _next_multiple(steps, self.eval_every_steps)
+
+    def _on_step(self) -> bool:
+        return not self.stop
+
+    def save(self, name: str, reason: str, extra: dict[str, Any] | None = None) -> Path:
+        """Checkpoint the model and its statistics as ``run_dir/name``."""
+        return rd.save_checkpoint(
+            self.run_dir / name,
+            self.model,
+            self.model.get_vec_normalize_env(),
+            reason=reason,
+            extra=extra,
+        )
+
+    def evaluate(self, checkpoint: Path | None = None) -> Evaluation:
+        """Evaluate now, log it, update ``best/`` and ``evaluations.csv``, call the hook."""
+        statistics = self.model.get_vec_normalize_env()
+        policy = self.model.policy
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            actions, _ = policy.predict(statistics.normalize_obs(obs), deterministic=True)
+            return actions
+
+        result = self.evaluator.evaluate(act, self.model.num_timesteps)
+        self.last = result
+        for key in result.policy:
+            policy_value, nominal_value = result.policy[key], result.nominal.get(key, math.nan)
+            self.logger.record(f"{EVAL_POLICY}/{key}", policy_value)
+            self.logger.record(f"{EVAL_NOMINAL}/{key}", nominal_value)
+            self.logger.record(f"{EVAL_GAIN}/{key}", policy_value - nominal_value)
+        self.logger.dump(self.model.num_timesteps)
+        score = result.score(self.best_metric)
+        if math.isfinite(score) and score > self.best_score:
+            self.best_score, self.best = score, result
+            self.save(
+                rd.BEST_DIR,
+                "best",
+                {"evaluation": result.to_dict(), "best_metric": self.best_metric},
+            )
+        row = {"steps": result.steps, "session_time_s": round(time.monotonic() - self._started, 3)}
+        row.update({f"policy_{k}": v for k, v in result.policy.items()})
+        row.update({f"nominal_{k}": v for k, v in result.nominal.items()})
+        self.evaluations.append(row)
+        rd.write_evaluations(self.run_dir, self.evaluations)
+        if self.verbose:
+            print(result.line(), flush=True)
+        if self.on_evaluation is not None:
+            self.on_evaluation(result, checkpoint)
+        return result
+
+    def _write_layout(self) -> None:
+        """TensorBoard's custom-scalars layout: policy and nominal of each metric in one chart."""
+        charts = {
+            metric: ["Multiline", [f"{EVAL_POLICY}/{metric}", f"{EVAL_NOMINAL}/{metric}"]]
+            for metric in METRIC_GOALS
+        }
+        for output in self.logger.output_formats:
+            if isinstance(output, TensorBoardOutputFormat):
+                output.writer.add_custom_scalars({"policy vs nominal": charts})
+
+
+def _next_multiple(steps: int, period: int) -> int:
+    """The smallest multiple of ``period`` greater than ``steps``."""
+    return (steps // period + 1) * period

@@ -1,0 +1,525 @@
+"""Frozen, typed configuration of one PPO training run, and the hyperparameter file it comes from.
+
+A run is described completely by one :class:`TrainConfig`: the env id and *every* env keyword
+(defaults resolved), the PPO hyperparameters (SB3's names), the policy network, and the
+run's schedule (steps, checkpoints, evaluations).  It is written to the run directory as
+``config.yaml`` and read back from there to resume, evaluate or export the run.
+
+Hyperparameter files are YAML mappings keyed by env id, as in rl-baselines3-zoo, but typed:
+values are plain YAML scalars, lists and mappings (never Python source to ``eval``), checked
+against the dataclasses below; an unknown key or a value of the wrong type raises
+``ValueError`` naming the key, the value and what is allowed.  One entry::
+
+    TendonWalker-v0:
+      total_timesteps: 1000000        # TrainConfig fields at the top level
+      n_envs: 2
+      ppo:                            # PPOConfig: arguments of stable_baselines3.PPO
+        learning_rate: 3.0e-4
+        n_steps: 1024
+      policy_kwargs:                  # PolicyConfig: SB3's policy_kwargs, typed
+        log_std_init: -1.0
+        net_arch: {pi: [64, 64], vf: [64, 64]}
+      env_kwargs: {}                  # keywords of gymnasium.make(env_id, ...)
+      mass_overrides:                 # optional; the first entry whose max_mass_kg >= the
+        - max_mass_kg: 2.0            # run's mass is merged over the entry above
+          env_kwargs: {speed: 0.5}
+
+Precedence, lowest first: the dataclass defaults, the file's entry, its mass override, the
+command line.  (PyYAML reads ``3e-4`` as a string; write ``3.0e-4``.  The error says so.)
+
+The env keywords are named in one place, :data:`ENV_FLAG_KEYWORDS`, and parsed from
+``key=value`` strings in one function, :func:`env_kwargs_from_strings`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tendon_walker_env import ENV_ID
+from tendon_walker_env._validate import check_choice, check_int_range, check_range
+
+# The env's config class moves to tendon_walker_env.config; this is the one import to change.
+from tendon_walker_env.env import EnvConfig
+from tendon_walker_env.training.metrics import METRIC_GOALS
+
+ENV_FLAG_KEYWORDS: dict[str, str] = {
+    "mass": "mass",
+    "speed": "speed",
+    "accel": "accel",
+    "speed_min": "speed_min",
+    "speed_max": "speed_max",
+}
+"""Command-line flag (argparse dest) -> TendonWalker-v0 keyword it sets: the only place the
+training code names an env keyword."""
+
+MASS_KEYWORD = ENV_FLAG_KEYWORDS["mass"]
+"""The env keyword of the walker's total mass [kg], which selects a file's mass override."""
+
+TRAINABLE_ENV_IDS = (ENV_ID,)
+"""Env ids :func:`tendon_walker_env.training.train` accepts (it evaluates the nominal
+controller alone, which only these envs have)."""
+
+VEC_ENVS = ("dummy", "subproc")
+"""``"dummy"``: every env in the training process (fastest on 2 cores); ``"subproc"``: one
+process per env."""
+
+ACTIVATIONS = ("tanh", "relu", "elu")
+"""Allowed ``PolicyConfig.activation_fn`` values (names of ``torch.nn`` modules, lower case)."""
+
+DEFAULT_HYPERPARAMETERS = Path(__file__).resolve().parents[2] / "train" / "hyperparams" / "ppo.yml"
+"""The hyperparameter file ``train/ppo.py`` reads unless ``--hyperparams`` names another."""
+
+
+# --------------------------------------------------------------------------- dataclasses
+@dataclass(frozen=True, kw_only=True)
+class NetArch:
+    """Hidden layer widths of the actor (``pi``) and of the critic (``vf``), separate networks."""
+
+    pi: tuple[int, ...] = (64, 64)
+    vf: tuple[int, ...] = (64, 64)
+
+    def __post_init__(self) -> None:
+        for name in ("pi", "vf"):
+            widths = getattr(self, name)
+            if not widths:
+                raise ValueError(f"net_arch.{name}=() is not allowed; give at least one layer")
+            for width in widths:
+                check_int_range(f"net_arch.{name} width", width, 1, 4096)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PolicyConfig:
+    """SB3 ``MlpPolicy`` keyword arguments (``policy_kwargs``), typed.
+
+    Attributes:
+        log_std_init: Initial log standard deviation of the Gaussian action noise, in
+            [-5, 1]; default -1 (std 0.37 of the [-1, 1] action, i.e. 7 % of an actuator's
+            limit at ``residual_scale`` 0.2: exploration that does not knock the nominal
+            walk over).
+        net_arch: Hidden layers of the actor and of the critic.
+        activation_fn: ``"tanh"`` (default), ``"relu"`` or ``"elu"``.
+        ortho_init: Orthogonal initialisation (default True).  With it SB3 scales the
+            action head's weights by 0.01, so the initial deterministic residual is ~0 and
+            training starts from the nominal walk.
+    """
+
+    log_std_init: float = -1.0
+    net_arch: NetArch = field(default_factory=NetArch)
+    activation_fn: str = "tanh"
+    ortho_init: bool = True
+
+    def __post_init__(self) -> None:
+        check_range("policy_kwargs.log_std_init", self.log_std_init, -5.0, 1.0)
+        check_choice("policy_kwargs.activation_fn", self.activation_fn, ACTIVATIONS)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PPOConfig:
+    """Arguments of ``stable_baselines3.PPO`` (same names and meanings), typed and checked.
+
+    Attributes:
+        learning_rate: Adam step size, constant, in (0, 1); default 3e-4.
+        n_steps: Steps collected per env per update; default 1024 (2048 per update with two
+            envs, the setting measured to learn on this task).
+        batch_size: Minibatch size, at most ``n_steps * n_envs``; default 64.
+        n_epochs: Passes over each rollout; default 10.
+        gamma: Discount per env step, in (0, 1]; default 0.99 (a 100-step, 2 s horizon at
+            30 kg: about three walking cycles).  Also VecNormalize's reward discount.
+        gae_lambda: GAE lambda, in [0, 1]; default 0.95.
+        clip_range: PPO's policy clip, in (0, 1); default 0.2.
+        ent_coef: Entropy bonus, >= 0; default 0.
+        vf_coef: Value-loss weight, >= 0; default 0.5.
+        max_grad_norm: Gradient clipping norm, > 0; default 0.5.
+        target_kl: Early stop of an update's epochs at this KL divergence; None (default)
+            never stops early.
+    """
+
+    learning_rate: float = 3.0e-4
+    n_steps: int = 1024
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    target_kl: float | None = None
+
+    def __post_init__(self) -> None:
+        check_range("ppo.learning_rate", self.learning_rate, 0.0, 1.0, low_inclusive=False)
+        check_int_range("ppo.n_steps", self.n_steps, 1, 1_000_000)
+        check_int_range("ppo.batch_size", self.batch_size, 2, 1_000_000)
+        check_int_range("ppo.n_epochs", self.n_epochs, 1, 1000)
+        check_range("ppo.gamma", self.gamma, 0.0, 1.0, low_inclusive=False)
+        check_range("ppo.gae_lambda", self.gae_lambda, 0.0, 1.0)
+        check_range("ppo.clip_range", self.clip_range, 0.0, 1.0, low_inclusive=False)
+        check_range("ppo.ent_coef", self.ent_coef, 0.0, 1.0)
+        check_range("ppo.vf_coef", self.vf_coef, 0.0, 10.0)
+        check_range("ppo.max_grad_norm", self.max_grad_norm, 0.0, 1e6, low_inclusive=False)
+        if self.target_kl is not None:
+            check_range("ppo.target_kl", self.target_kl, 0.0, 10.0, low_inclusive=False)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """One training run, complete: what ``config.yaml`` of a run directory holds.
+
+    Attributes:
+        env_id: Gymnasium id of the task; one of :data:`TRAINABLE_ENV_IDS`.
+        env_kwargs: Every keyword of ``gymnasium.make(env_id, ...)``, defaults included
+            (:func:`resolve_env_kwargs`); checked by the env's own config.
+        total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
+            default 1,000,000.
+        n_envs: Envs stepped together, in [1, 64]; default 2.
+        vec_env: ``"dummy"`` (default; all envs in this process) or ``"subproc"``.
+        seed: Seed of the policy, of SB3 and of env ``i``'s first reset (``seed + i``).
+        device: Torch device, ``"cpu"`` (default; an MLP policy is faster there), ``"cuda"``,
+            ``"cuda:N"`` or ``"auto"``.
+        torch_threads: Torch intra-op threads in the training process, in [1, 64]; default 1
+            (with torch's default of two threads on this 2-core machine PPO ran 4-12x slower).
+        normalize_observations: VecNormalize's running observation normalisation (default on).
+        normalize_rewards: VecNormalize's running discounted-return scaling (default on).
+        clip_observations: Bound of the normalised observation, > 0; default 10.
+        clip_rewards: Bound of the normalised reward, > 0; default 10.
+        checkpoint_every_steps: A checkpoint (model + its VecNormalize statistics) at the
+            first update boundary after every multiple of this many steps; default 100,000.
+        eval_every_steps: A deterministic evaluation of the policy and of the nominal
+            controller on the same seeds after every multiple of this many steps (and at step
+            0); default 50,000.
+        eval_episodes: Episodes per evaluation, seeds ``eval_seed ... eval_seed + n - 1``;
+            in [1, 1000]; default 5.
+        eval_seed: First evaluation seed; default 1,000,000 (far from the training seeds).
+        best_metric: Evaluation metric that picks ``best/``; default ``"return"`` (the
+            objective PPO maximises).  Any key of ``metrics.METRIC_GOALS`` with a goal.
+        ppo: PPO hyperparameters.
+        policy_kwargs: Policy network.
+    """
+
+    env_id: str = ENV_ID
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    total_timesteps: int = 1_000_000
+    n_envs: int = 2
+    vec_env: str = "dummy"
+    seed: int = 0
+    device: str = "cpu"
+    torch_threads: int = 1
+    normalize_observations: bool = True
+    normalize_rewards: bool = True
+    clip_observations: float = 10.0
+    clip_rewards: float = 10.0
+    checkpoint_every_steps: int = 100_000
+    eval_every_steps: int = 50_000
+    eval_episodes: int = 5
+    eval_seed: int = 1_000_000
+    best_metric: str = "return"
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    policy_kwargs: PolicyConfig = field(default_factory=PolicyConfig)
+
+    def __post_init__(self) -> None:
+        check_choice("env_id", self.env_id, TRAINABLE_ENV_IDS)
+        object.__setattr__(self, "env_kwargs", resolve_env_kwargs(self.env_kwargs))
+        check_int_range("total_timesteps", self.total_timesteps, 1)
+        check_int_range("n_envs", self.n_envs, 1, 64)
+        check_choice("vec_env", self.vec_env, VEC_ENVS)
+        check_int_range("seed", self.seed, 0, 2**31 - 1)
+        if not re.fullmatch(r"cpu|cuda|cuda:\d+|auto", self.device):
+            raise ValueError(
+                f"device={self.device!r} is not allowed; expected 'cpu', 'cuda', 'cuda:N' or 'auto'"
+            )
+        check_int_range("torch_threads", self.torch_threads, 1, 64)
+        check_range("clip_observations", self.clip_observations, 0.0, math.inf, low_inclusive=False)
+        check_range("clip_rewards", self.clip_rewards, 0.0, math.inf, low_inclusive=False)
+        check_int_range("checkpoint_every_steps", self.checkpoint_every_steps, 1)
+        check_int_range("eval_every_steps", self.eval_every_steps, 1)
+        check_int_range("eval_episodes", self.eval_episodes, 1, 1000)
+        check_int_range("eval_seed", self.eval_seed, 0, 2**31 - 1 - self.eval_episodes)
+        ranked = [name for name, goal in METRIC_GOALS.items() if goal is not None]
+        check_choice("best_metric", self.best_metric, ranked)
+        rollout = self.ppo.n_steps * self.n_envs
+        if rollout < 2:
+            raise ValueError(f"ppo.n_steps * n_envs = {rollout} must be at least 2")
+        if self.ppo.batch_size > rollout:
+            raise ValueError(
+                f"ppo.batch_size={self.ppo.batch_size} is larger than a rollout "
+                f"(ppo.n_steps * n_envs = {rollout}); allowed: 2 to {rollout}"
+            )
+
+    @property
+    def mass_kg(self) -> float:
+        """The walker's total mass [kg]."""
+        return float(self.env_kwargs[MASS_KEYWORD])
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain YAML-safe data (lists for tuples); :meth:`from_dict` reads it back."""
+        return _plain(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "config") -> TrainConfig:
+        """The config of ``data`` (as :meth:`to_dict` writes it, or a partial one: missing keys
+        take their defaults); an unknown key or a wrong type raises ``ValueError``."""
+        return _from_mapping(cls, data, where)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes`` applied (and checked)."""
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------- env keywords
+def _env_field_types() -> dict[str, Any]:
+    return typing.get_type_hints(EnvConfig)
+
+
+def resolve_env_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """Every env keyword with its value: ``kwargs`` (type-checked) over the env's defaults.
+
+    Raises ``ValueError`` naming an unknown keyword, a value of the wrong type, or a value the
+    env's config rejects (its range checks).
+    """
+    if not isinstance(kwargs, Mapping):
+        raise ValueError(f"env_kwargs={kwargs!r} is not a mapping of keyword: value")
+    types_ = _env_field_types()
+    unknown = sorted(set(kwargs) - set(types_))
+    if unknown:
+        raise ValueError(
+            f"env_kwargs: unknown keyword(s) {', '.join(map(repr, unknown))} for {ENV_ID}; "
+            f"allowed: {', '.join(types_)}"
+        )
+    checked = {
+        name: _check_type(f"env_kwargs.{name}", value, types_[name])
+        for name, value in kwargs.items()
+    }
+    env_config = EnvConfig.from_kwargs(checked)
+    return {f.name: getattr(env_config, f.name) for f in dataclasses.fields(env_config)}
+
+
+def env_kwargs_from_strings(pairs: Mapping[str, str]) -> dict[str, Any]:
+    """Typed env keywords from ``{"keyword": "value"}`` strings (``--env-kwargs key=value``).
+
+    The type of each keyword is the env config's field type: ``true``/``false`` for a bool,
+    an integer, a float (``0.7``, ``3e-4``), a string, ``none`` for an optional value, and
+    comma-separated numbers for a tuple (``healthy_pitch_range=-0.8,0.8``).  Nothing is
+    evaluated.  Raises ``ValueError`` naming the keyword, the string and the expected form.
+    (To be replaced by the env's own ``EnvConfig.from_strings`` when it has one.)
+    """
+    types_ = _env_field_types()
+    values: dict[str, Any] = {}
+    for name, text in pairs.items():
+        if name not in types_:
+            raise ValueError(
+                f"--env-kwargs: unknown keyword {name!r} for {ENV_ID}; allowed: {', '.join(types_)}"
+            )
+        values[name] = _parse_string(name, text, types_[name])
+    resolve_env_kwargs(values)  # the env's range checks, now rather than at the first step
+    return values
+
+
+def _parse_string(name: str, text: str, kind: Any) -> Any:
+    where = f"--env-kwargs {name}={text!r}"
+    args = typing.get_args(kind)
+    if _is_optional(kind):
+        if text.strip().lower() == "none":
+            return None
+        (kind,) = (a for a in args if a is not type(None))
+        args = typing.get_args(kind)
+    if kind is bool:
+        lowered = text.strip().lower()
+        if lowered not in ("true", "false"):
+            raise ValueError(f"{where}: expected true or false")
+        return lowered == "true"
+    if kind is int:
+        try:
+            return int(text)
+        except ValueError:
+            raise ValueError(f"{where}: expected an integer") from None
+    if kind is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"{where}: expected a number") from None
+    if kind is str:
+        return text
+    if typing.get_origin(kind) is tuple:
+        parts = text.split(",")
+        element = args[0]
+        if args[-1] is not Ellipsis and len(parts) != len(args):
+            raise ValueError(f"{where}: expected {len(args)} comma-separated values")
+        return tuple(_parse_string(name, part, element) for part in parts)
+    raise ValueError(f"{where}: keyword of type {kind} cannot be set from the command line")
+
+
+# --------------------------------------------------------------------------- hyperparameter file
+def load_hyperparameters(path: Path, env_id: str, mass_kg: float) -> dict[str, Any]:
+    """The file's entry for ``env_id`` with its mass override for ``mass_kg`` merged in.
+
+    Returns partial :class:`TrainConfig` data (checked by :meth:`TrainConfig.from_dict`
+    later, once the command line is merged in).  Raises ``ValueError`` naming the file for a
+    missing file, invalid YAML, a missing env id or a malformed ``mass_overrides``.
+    """
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ValueError(f"hyperparameter file {path}: cannot be read ({err.strerror})") from None
+    except yaml.YAMLError as err:
+        raise ValueError(f"hyperparameter file {path}: invalid YAML ({err})") from None
+    if not isinstance(data, dict) or env_id not in data:
+        known = ", ".join(map(str, data)) if isinstance(data, dict) else "none"
+        raise ValueError(f"hyperparameter file {path}: no entry for {env_id!r} (entries: {known})")
+    entry = data[env_id]
+    if not isinstance(entry, dict):
+        raise ValueError(f"hyperparameter file {path}: {env_id} must be a mapping")
+    entry = dict(entry)
+    overrides = entry.pop("mass_overrides", [])
+    if not isinstance(overrides, list):
+        raise ValueError(f"{path}: {env_id}.mass_overrides must be a list of mappings")
+    for index, override in enumerate(overrides):
+        where = f"{path}: {env_id}.mass_overrides[{index}]"
+        if not isinstance(override, dict) or "max_mass_kg" not in override:
+            raise ValueError(f"{where} must be a mapping with a max_mass_kg key")
+        override = dict(override)
+        limit = _check_type(f"{where}.max_mass_kg", override.pop("max_mass_kg"), float)
+        if "mass_overrides" in override:
+            raise ValueError(f"{where}: mass_overrides cannot nest")
+        if mass_kg <= limit:
+            return _merge(entry, override)
+    return entry
+
+
+def resolve_train_config(
+    hyperparameters: Path,
+    *,
+    env_id: str = ENV_ID,
+    env_kwargs: Mapping[str, Any] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> TrainConfig:
+    """The run's config: the hyperparameter file's entry (for the run's mass), then
+    ``env_kwargs`` over its ``env_kwargs`` and ``overrides`` (TrainConfig fields) over the rest.
+
+    The mass that selects the file's mass override is ``env_kwargs``'s, else the entry's, else
+    the env's default.  Raises ``ValueError`` naming the file and key of any bad value.
+    """
+    env_kwargs = dict(env_kwargs or {})
+    entry_mass = _base_env_kwargs(hyperparameters, env_id).get(MASS_KEYWORD)
+    mass = env_kwargs.get(MASS_KEYWORD, entry_mass)
+    if mass is None:
+        mass = getattr(EnvConfig(), MASS_KEYWORD)
+    mass = _check_type(MASS_KEYWORD, mass, float)
+    data = load_hyperparameters(hyperparameters, env_id, mass)
+    data = _merge(data, {"env_id": env_id, "env_kwargs": env_kwargs, **(overrides or {})})
+    return TrainConfig.from_dict(data, where=f"{hyperparameters}: {env_id}")
+
+
+def _base_env_kwargs(path: Path, env_id: str) -> dict[str, Any]:
+    entry = load_hyperparameters(path, env_id, math.inf)  # no override below infinite mass
+    kwargs = entry.get("env_kwargs") or {}
+    return kwargs if isinstance(kwargs, dict) else {}
+
+
+def _merge(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
+    """``top`` over ``base``, mappings merged key by key."""
+    merged = dict(base)
+    for key, value in top.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+# --------------------------------------------------------------------------- typed loading
+def _is_optional(kind: Any) -> bool:
+    return typing.get_origin(kind) in (types.UnionType, typing.Union) and type(None) in (
+        typing.get_args(kind)
+    )
+
+
+_NUMBER_STRING = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
+def _check_type(where: str, value: Any, kind: Any) -> Any:
+    """``value`` if it has type ``kind`` (ints accepted as floats, lists as tuples), converted;
+    else ``ValueError`` naming ``where``, the value and the expected type."""
+
+    def wrong(expected: str) -> ValueError:
+        hint = ""
+        if isinstance(value, str) and _NUMBER_STRING.fullmatch(value.strip()):
+            hint = " (YAML reads an exponent without a decimal point, e.g. 3e-4, as a string: "
+            hint += "write 3.0e-4)"
+        return ValueError(
+            f"{where}={value!r} has type {type(value).__name__}; expected {expected}{hint}"
+        )
+
+    if kind is Any:
+        return value
+    if _is_optional(kind):
+        if value is None:
+            return None
+        (kind,) = (a for a in typing.get_args(kind) if a is not type(None))
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+        raise wrong("true or false")
+    if kind is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise wrong("an integer")
+    if kind is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        raise wrong("a number")
+    if kind is str:
+        if isinstance(value, str):
+            return value
+        raise wrong("a string")
+    origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise wrong("a list")
+        if args[-1] is Ellipsis:
+            return tuple(_check_type(f"{where}[{i}]", v, args[0]) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise wrong(f"a list of {len(args)}")
+        return tuple(
+            _check_type(f"{where}[{i}]", v, a)
+            for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if origin is dict:
+        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            raise wrong("a mapping with string keys")
+        return dict(value)
+    if dataclasses.is_dataclass(kind):
+        return _from_mapping(kind, value, where)
+    raise TypeError(f"{where}: unsupported field type {kind}")  # a bug in this module
+
+
+def _from_mapping(cls: type, data: Any, where: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}={data!r} has type {type(data).__name__}; expected a mapping")
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = [key for key in data if key not in hints]
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(names)}"
+        )
+    values = {key: _check_type(f"{where}.{key}", value, hints[key]) for key, value in data.items()}
+    return cls(**values)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(item) for item in value]
+    return value

@@ -1,0 +1,265 @@
+"""Per-episode metrics of TendonWalker-v0 from what the env returns: its ``info`` dict, the raw
+observation and the action.
+
+:class:`EpisodeMetrics` accumulates one episode; :class:`EpisodeMetricsWrapper` runs it
+inside a ``gymnasium.Env`` and adds ``info["episode_metrics"]`` (:data:`METRIC_GOALS`'s keys)
+on the episode's last step, so the same numbers reach TensorBoard from training envs (also in
+subprocesses) and from the periodic evaluation.  Nothing here depends on the reward's values:
+the reward terms are summed as they come, whatever they are.
+
+Walking cycles are delimited by the steps on which ``info["cycle_count"]`` increments; the
+partial cycle the episode starts in is not a cycle.  A cycle's average speed is the change of
+``x_position`` over it divided by its duration; the per-cycle acceleration between two
+successive cycles is the change of their average speeds over the time between their
+midpoints (one cycle duration for equal cycles): the paper's a_aver, never the speed at a
+touchdown (impacts make that noisy).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+METRIC_GOALS: dict[str, str | None] = {
+    "return": "max",
+    "length_steps": None,
+    "fell": "min",
+    "distance_m": "max",
+    "recovery_ratio": "max",
+    "recovery_ratio_cavagna": "max",
+    "cost_of_transport": "min",
+    "tracking_rms_rad": "min",
+    "speed_error_rms_mps": "min",
+    "ramp_accel_mps2": None,
+    "ramp_target_accel_mps2": None,
+    "ramp_accel_error_rms_mps2": "min",
+    "ramp_cycles": None,
+    "residual_ratio": None,
+}
+"""Every metric of an episode (besides one ``reward_*`` sum per reward term) and whether
+smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
+
+- ``return``: sum of rewards; ``length_steps``: env steps.
+- ``fell``: 1 if the episode terminated (a fall or a diverged simulation), else 0.
+- ``distance_m``: ``x_position`` at the end minus at reset [m].
+- ``recovery_ratio``, ``recovery_ratio_cavagna``: mean over the episode's completed cycles of
+  the env's per-cycle generalised and Cavagna recovery ratios [-] (NaN without a cycle).
+- ``cost_of_transport``: the env's episode cost of transport at the end (positive work) [-].
+- ``tracking_rms_rad``: RMS over steps of the env's per-step ``tracking_rms`` [rad].
+- ``speed_error_rms_mps``: RMS over steps of ``x_velocity - target_velocity`` [m/s].
+- ``ramp_accel_mps2``: mean per-cycle acceleration on ramps (pairs of cycles in which some
+  step has ``target_accel != 0``), signed so that the commanded direction is positive
+  [m/s^2]; ``ramp_target_accel_mps2``: the same estimator applied to ``target_velocity``
+  (what a perfect tracker achieves); ``ramp_accel_error_rms_mps2``: RMS of their difference;
+  ``ramp_cycles``: how many cycle pairs there were (NaN metrics when 0).
+- ``residual_ratio``: size of the residual relative to the nominal command, ``sqrt(sum
+  |clip(a) residual_scale|^2 / sum |nominal|^2)`` over steps, both in units of each actuator's
+  limit (the observation's ``nominal_command`` block, before the action).
+"""
+
+EPISODE_METRICS_KEY = "episode_metrics"
+"""The ``info`` key under which :class:`EpisodeMetricsWrapper` puts an episode's metrics."""
+
+REWARD_PREFIX = "reward_"
+"""``info`` keys with this prefix are reward terms; each gets an episode sum."""
+
+# The env's info keys this module reads.
+_CYCLE, _X, _V, _V_TARGET, _A_TARGET = (
+    "cycle_count",
+    "x_position",
+    "x_velocity",
+    "target_velocity",
+    "target_accel",
+)
+_RR, _RR_CAVAGNA, _COT, _TRACKING = (
+    "recovery_ratio",
+    "recovery_ratio_cavagna",
+    "cost_of_transport",
+    "tracking_rms",
+)
+
+
+class EpisodeMetrics:
+    """Accumulates one episode of TendonWalker-v0 and summarises it (:data:`METRIC_GOALS`).
+
+    Args:
+        dt_s: Env step duration [s] (``env.unwrapped.dt``).
+        nominal_command: Slice of the observation holding the nominal command over each
+            actuator's limit (``env.unwrapped.observation_structure["nominal_command"]``).
+        residual_scale: The env's ``residual_scale``: the residual in units of the limit is
+            ``clip(action, -1, 1) * residual_scale``.
+    """
+
+    def __init__(self, *, dt_s: float, nominal_command: slice, residual_scale: float) -> None:
+        self.dt_s = float(dt_s)
+        self.nominal_command = nominal_command
+        self.residual_scale = float(residual_scale)
+
+    def reset(self, obs: np.ndarray, info: dict[str, Any]) -> None:
+        """Start an episode from the observation and info of ``env.reset``."""
+        self._obs = np.asarray(obs)
+        self._steps = 0
+        self._return = 0.0
+        self._reward_keys = tuple(key for key in info if key.startswith(REWARD_PREFIX))
+        self._rewards = dict.fromkeys(self._reward_keys, 0.0)
+        self._x_start = float(info[_X])
+        self._cycle_count = int(info[_CYCLE])
+        self._boundaries: list[tuple[int, float]] = []  # (step, x_position) at cycle ends
+        self._cycle_targets: list[float] = []  # mean target speed of each cycle
+        self._cycle_ramp: list[bool] = []  # some step of the cycle had target_accel != 0
+        self._cycle_accel_sign: list[float] = []  # sum of target_accel over the cycle
+        self._open_target, self._open_accel, self._open_steps = 0.0, 0.0, 0
+        self._open_ramp = False
+        self._recovery: list[tuple[float, float]] = []
+        self._tracking_sq, self._speed_sq, self._speed_steps = 0.0, 0.0, 0
+        self._residual_sq, self._nominal_sq = 0.0, 0.0
+        self._terminated = False
+        self._cost_of_transport: float | None = None
+        self._x_end = self._x_start
+
+    def step(
+        self,
+        action: np.ndarray,
+        obs: np.ndarray,
+        reward: float,
+        terminated: bool,
+        info: dict[str, Any],
+    ) -> None:
+        """Add one ``env.step(action)`` and what it returned."""
+        # np.minimum/np.maximum: np.clip's dispatch costs more on 10 elements, every step.
+        residual = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
+        nominal = self._obs[self.nominal_command]
+        self._residual_sq += float(np.dot(residual, residual)) * self.residual_scale**2
+        self._nominal_sq += float(np.dot(nominal, nominal))
+        self._obs = obs
+        self._steps += 1
+        self._return += float(reward)
+        rewards = self._rewards
+        for key in self._reward_keys:
+            rewards[key] += info[key]
+        self._tracking_sq += float(info[_TRACKING]) ** 2
+        if info[_V] is not None:
+            self._speed_sq += (float(info[_V]) - float(info[_V_TARGET])) ** 2
+            self._speed_steps += 1
+        target_accel = float(info[_A_TARGET])
+        self._open_target += float(info[_V_TARGET])
+        self._open_accel += target_accel
+        self._open_steps += 1
+        self._open_ramp |= target_accel != 0.0
+        self._x_end = float(info[_X])
+        if int(info[_CYCLE]) > self._cycle_count:
+            self._cycle_count = int(info[_CYCLE])
+            self._close_cycle(info)
+        self._terminated = bool(terminated)
+        self._cost_of_transport = info[_COT]
+
+    def _close_cycle(self, info: dict[str, Any]) -> None:
+        if self._boundaries:  # the steps since the last boundary form a whole cycle
+            self._cycle_targets.append(self._open_target / self._open_steps)
+            self._cycle_ramp.append(self._open_ramp)
+            self._cycle_accel_sign.append(self._open_accel)
+        self._boundaries.append((self._steps, self._x_end))
+        self._open_target, self._open_accel, self._open_steps = 0.0, 0.0, 0
+        self._open_ramp = False
+        recovery = (info[_RR], info[_RR_CAVAGNA])
+        # The env reports the last valid cycle's ratio; a repeated value is not a new cycle's.
+        if recovery[0] is not None and (not self._recovery or self._recovery[-1] != recovery):
+            self._recovery.append((float(recovery[0]), float(recovery[1])))
+
+    def summary(self) -> dict[str, float]:
+        """The episode's metrics (:data:`METRIC_GOALS` and one ``reward_*`` sum per term)."""
+        steps = max(self._steps, 1)
+        ramp = self._ramp_accelerations()
+        achieved = np.array([a for a, _ in ramp])
+        target = np.array([t for _, t in ramp])
+        recovery = np.array(self._recovery).reshape(-1, 2)
+        result = {
+            "return": self._return,
+            "length_steps": float(self._steps),
+            "fell": 1.0 if self._terminated else 0.0,
+            "distance_m": self._x_end - self._x_start,
+            "recovery_ratio": _mean(recovery[:, 0]),
+            "recovery_ratio_cavagna": _mean(recovery[:, 1]),
+            "cost_of_transport": math.nan
+            if self._cost_of_transport is None
+            else float(self._cost_of_transport),
+            "tracking_rms_rad": math.sqrt(self._tracking_sq / steps),
+            "speed_error_rms_mps": math.sqrt(self._speed_sq / self._speed_steps)
+            if self._speed_steps
+            else math.nan,
+            "ramp_accel_mps2": _mean(achieved),
+            "ramp_target_accel_mps2": _mean(target),
+            "ramp_accel_error_rms_mps2": math.sqrt(_mean((achieved - target) ** 2)),
+            "ramp_cycles": float(len(ramp)),
+            "residual_ratio": math.sqrt(self._residual_sq / self._nominal_sq)
+            if self._nominal_sq > 0.0
+            else math.nan,
+        }
+        result.update(self._rewards)
+        return result
+
+    def _ramp_accelerations(self) -> list[tuple[float, float]]:
+        """(achieved, target) per-cycle accelerations of the cycle pairs on a ramp [m/s^2],
+        signed by the commanded direction."""
+        cycles = []  # (midpoint time, mean speed) of each whole cycle
+        for (start_step, start_x), (end_step, end_x) in zip(
+            self._boundaries, self._boundaries[1:], strict=False
+        ):
+            duration = (end_step - start_step) * self.dt_s
+            cycles.append(((start_step + end_step) * self.dt_s / 2, (end_x - start_x) / duration))
+        pairs = []
+        for k in range(1, len(cycles)):
+            if not (self._cycle_ramp[k - 1] or self._cycle_ramp[k]):
+                continue
+            sign = math.copysign(1.0, self._cycle_accel_sign[k - 1] + self._cycle_accel_sign[k])
+            gap = cycles[k][0] - cycles[k - 1][0]
+            achieved = (cycles[k][1] - cycles[k - 1][1]) / gap
+            target = (self._cycle_targets[k] - self._cycle_targets[k - 1]) / gap
+            pairs.append((sign * achieved, sign * target))
+        return pairs
+
+
+def _mean(values: np.ndarray) -> float:
+    return float(np.mean(values)) if values.size else math.nan
+
+
+class EpisodeMetricsWrapper(gymnasium.Wrapper):
+    """Adds ``info["episode_metrics"]`` (:meth:`EpisodeMetrics.summary`) on the last step of
+    every episode of a TendonWalker env (wrap outside ``TimeLimit``, so truncation counts).
+
+    Sees the raw observation and the action as the env receives them (inside any
+    ``VecNormalize``), so the residual is measured against the true nominal command.
+
+    Args:
+        env: A TendonWalker env (``gymnasium.make``'s, with its ``TimeLimit``).
+        pass_info: Return the env's ``info`` (default).  False returns only
+            ``{"episode_metrics": ...}`` at an episode's end and ``{}`` otherwise: what
+            training needs, since SB3's ``DummyVecEnv`` deep-copies every info of every step
+            (the env's 25 keys cost about 10 us a step, measured).
+    """
+
+    def __init__(self, env: gymnasium.Env, *, pass_info: bool = True) -> None:
+        super().__init__(env)
+        self.pass_info = pass_info
+        inner = env.unwrapped
+        self.metrics = EpisodeMetrics(
+            dt_s=inner.dt,
+            nominal_command=inner.observation_structure["nominal_command"],
+            residual_scale=inner.config.residual_scale,
+        )
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self.metrics.reset(obs, info)
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.metrics.step(action, obs, reward, terminated, info)
+        out = info if self.pass_info else {}
+        if terminated or truncated:
+            out = {**out, EPISODE_METRICS_KEY: self.metrics.summary()}
+        return obs, reward, terminated, truncated, out

@@ -1,0 +1,480 @@
+"""The training suite: config and hyperparameter files, episode metrics, the run directory,
+resume, interruption, determinism and the command line's refusals."""
+
+import json
+import math
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from tensorboard.backend.event_processing import event_accumulator
+
+from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.training.config import (
+    DEFAULT_HYPERPARAMETERS,
+    ENV_FLAG_KEYWORDS,
+    TrainConfig,
+    env_kwargs_from_strings,
+    resolve_train_config,
+)
+from tendon_walker_env.training.evaluation import Evaluator
+from tendon_walker_env.training.metrics import METRIC_GOALS, EpisodeMetrics
+from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize, train
+
+ROOT = Path(__file__).resolve().parents[1]
+PPO_CLI = ROOT / "train" / "ppo.py"
+sys.path.insert(0, str(ROOT / "train"))
+import ppo as ppo_cli  # noqa: E402
+
+ACCEL = ENV_FLAG_KEYWORDS["accel"]
+MASS = ENV_FLAG_KEYWORDS["mass"]
+
+
+def tiny(**changes) -> TrainConfig:
+    """A run of a few rollouts of 128 steps, one evaluation episode."""
+    config = TrainConfig.from_dict(
+        {
+            "env_kwargs": {ACCEL: 0.7},
+            "total_timesteps": 512,
+            "n_envs": 2,
+            "checkpoint_every_steps": 256,
+            "eval_every_steps": 256,
+            "eval_episodes": 1,
+            "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2},
+        }
+    )
+    return config.replace(**changes)
+
+
+def scalars(run: Path) -> dict[str, list[tuple[int, float]]]:
+    accumulator = event_accumulator.EventAccumulator(
+        str(run / rd.TB_DIR), size_guidance={event_accumulator.SCALARS: 0}
+    )
+    accumulator.Reload()
+    return {
+        tag: [(e.step, e.value) for e in accumulator.Scalars(tag)]
+        for tag in accumulator.Tags()["scalars"]
+    }
+
+
+def policy_parameters(checkpoint: Path) -> list[torch.Tensor]:
+    model = rd.load_checkpoint(checkpoint).model
+    return [p.detach().clone() for p in model.policy.parameters()]
+
+
+# --------------------------------------------------------------------------- config
+def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
+    config = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={ACCEL: 0.7})
+    assert config.env_kwargs[ACCEL] == 0.7
+    assert config.n_envs == 2 and config.torch_threads == 1
+    assert config.policy_kwargs.log_std_init == -1.0
+    assert config.normalize_observations and config.normalize_rewards
+    small = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: 0.5})
+    assert small.env_kwargs[ENV_FLAG_KEYWORDS["speed_max"]] == 0.6  # a walk at 0.18 m legs
+    assert TrainConfig.from_dict(config.to_dict()) == config
+    # Everything the env accepts is in the resolved config, defaults included.
+    assert set(config.env_kwargs) >= set(ENV_FLAG_KEYWORDS.values()) | {"residual_scale"}
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ({"ppo": {"lr": 0.1}}, "unknown key(s) 'lr'"),
+        ({"ppo": {"learning_rate": "3e-4"}}, "write 3.0e-4"),
+        ({"n_envs": 2.5}, "n_envs=2.5 has type float; expected an integer"),
+        ({"policy_kwargs": {"net_arch": {"pi": [64, "x"]}}}, "net_arch.pi[1]='x'"),
+        ({"env_kwargs": {"nope": 1}}, "unknown keyword(s) 'nope'"),
+        ({"env_kwargs": {"tendons": "yes"}}, "env_kwargs.tendons='yes'"),
+        ({"ppo": {"batch_size": 4096}}, "ppo.batch_size=4096 is larger than a rollout"),
+        ({"total_timesteps": -5}, "total_timesteps=-5 is outside"),
+    ],
+)
+def test_a_wrong_key_or_type_in_the_file_is_an_error_naming_it(tmp_path, entry, message):
+    path = tmp_path / "ppo.yml"
+    path.write_text(yaml.safe_dump({"TendonWalker-v0": entry}))
+    with pytest.raises(ValueError) as error:
+        resolve_train_config(path)
+    assert message in str(error.value)
+
+
+def test_env_kwargs_strings_are_typed_by_the_env_config():
+    values = env_kwargs_from_strings(
+        {
+            "tendons": "false",
+            "steady_cycles": "3",
+            "control_period": "none",
+            "healthy_pitch_range": "-0.5,0.5",
+            "actuation": "direct",
+        }
+    )
+    assert values == {
+        "tendons": False,
+        "steady_cycles": 3,
+        "control_period": None,
+        "healthy_pitch_range": (-0.5, 0.5),
+        "actuation": "direct",
+    }
+    for pairs, message in (
+        ({"tendons": "1"}, "expected true or false"),
+        ({"steady_cycles": "2.5"}, "expected an integer"),
+        ({"__import__('os')": "1"}, "unknown keyword"),
+        ({"residual_scale": "5"}, "residual_scale=5.0 is outside"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            env_kwargs_from_strings(pairs)
+
+
+# --------------------------------------------------------------------------- metrics
+def test_episode_metrics_of_a_hand_made_episode():
+    """Two steady cycles at 1 m/s, then one at 1.5 m/s during a ramp; dt 0.1 s, 10 steps a
+    cycle.  Per-cycle acceleration: (1.5 - 1) m/s over 1 s between the cycle midpoints."""
+    metrics = EpisodeMetrics(dt_s=0.1, nominal_command=slice(0, 2), residual_scale=0.5)
+    base = {
+        "cycle_count": 0,
+        "x_position": 0.0,
+        "recovery_ratio": None,
+        "recovery_ratio_cavagna": None,
+        "cost_of_transport": None,
+        "tracking_rms": 0.1,
+        "x_velocity": 1.0,
+        "target_velocity": 1.0,
+        "target_accel": 0.0,
+        "reward_a": 0.0,
+        "reward_b": 0.0,
+    }
+    metrics.reset(np.array([0.6, 0.8]), base)
+    x, cycle = 0.0, 0
+    for step in range(1, 36):
+        ramp = 20 < step <= 30
+        x += 0.15 if ramp else 0.1
+        if step % 10 == 5:
+            cycle += 1
+        info = {
+            **base,
+            "cycle_count": cycle,
+            "x_position": x,
+            "target_accel": 0.5 if ramp else 0.0,
+            "target_velocity": 1.0,
+            "x_velocity": 1.2,
+            "recovery_ratio": 0.4 + 0.1 * cycle,
+            "recovery_ratio_cavagna": 0.3,
+            "cost_of_transport": 0.8,
+            "reward_a": 1.0,
+            "reward_b": -0.5,
+        }
+        metrics.step(np.array([2.0, 0.0]), np.array([0.6, 0.8]), 0.5, False, info)
+    m = metrics.summary()
+    assert set(METRIC_GOALS) <= set(m)
+    assert m["return"] == pytest.approx(17.5) and m["length_steps"] == 35
+    assert m["reward_a"] == pytest.approx(35.0) and m["reward_b"] == pytest.approx(-17.5)
+    assert m["fell"] == 0.0 and m["distance_m"] == pytest.approx(x)
+    assert m["cost_of_transport"] == 0.8
+    assert m["tracking_rms_rad"] == pytest.approx(0.1)
+    assert m["speed_error_rms_mps"] == pytest.approx(0.2)
+    # Cycles end at steps 5, 15, 25, 35; whole cycles: 6-15 (1.0 m/s), 16-25 (1.25), 26-35 (1.25)
+    assert m["ramp_cycles"] == 2  # pairs touching the ramp steps 21-30
+    assert m["ramp_accel_mps2"] == pytest.approx((0.25 + 0.0) / 2)
+    assert m["ramp_target_accel_mps2"] == 0.0  # the target speed stayed 1 m/s
+    assert m["recovery_ratio"] == pytest.approx(np.mean([0.5, 0.6, 0.7, 0.8]))
+    # Residual: clip(2) * 0.5 = 0.5 against a nominal of norm 1.
+    assert m["residual_ratio"] == pytest.approx(0.5)
+
+
+def test_nominal_controller_metrics_on_the_real_env():
+    evaluator = Evaluator("TendonWalker-v0", {ACCEL: 0.7}, [3])
+    (episode,) = evaluator.nominal()
+    evaluator.close()
+    assert episode["fell"] == 0.0 and episode["length_steps"] == 1000
+    assert episode["residual_ratio"] == 0.0
+    assert 0.3 < episode["recovery_ratio"] < 0.7 and 0.5 < episode["cost_of_transport"] < 3.0
+    assert episode["ramp_cycles"] >= 1 and episode["ramp_target_accel_mps2"] > 0.0
+    assert 10.0 < episode["distance_m"] < 25.0
+
+
+def test_the_residual_starts_near_zero():
+    config = tiny()
+    env = normalize(make_training_env(config, seed=0), config)
+    model = make_ppo(config, env)
+    obs = env.reset()
+    actions = []
+    for _ in range(20):
+        action, _ = model.predict(obs, deterministic=True)
+        actions.append(action)
+        obs, *_ = env.step(np.zeros_like(action))
+    env.close()
+    # SB3's action head starts at 0.01 gain: at most 1 % of an actuator's limit here.
+    residual_scale = config.env_kwargs["residual_scale"]
+    assert np.abs(np.array(actions)).max() * residual_scale < 0.01
+    assert math.exp(config.policy_kwargs.log_std_init) < 0.4
+
+
+# --------------------------------------------------------------------------- run directory
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "smoke"
+    summary = train(tiny(), run, command=["python", "train/ppo.py", "--test"], verbose=0)
+    return run, summary
+
+
+def test_smoke_run_leaves_every_file_of_the_run_directory(smoke_run):
+    run, summary = smoke_run
+    assert summary.status == "finished" and summary.steps == 512
+    assert rd.load_config(run) == tiny()
+    info = rd.load_metadata(run)
+    assert info["format_version"] == rd.FORMAT_VERSION and info["env_id"] == "TendonWalker-v0"
+    assert info["env"]["observation_shape"] == [47] and info["env"]["action_shape"] == [10]
+    assert info["env"]["observation_structure"]["nominal_command"] == [37, 47]
+    assert set(info["packages"]) == set(rd.PACKAGES) and info["packages"]["torch"]
+    assert "commit" in info["git"] and len(info["sessions"]) == 1
+    assert "train/ppo.py --test" in (run / rd.COMMAND_FILE).read_text()
+    checkpoints = sorted(p.name for p in (run / rd.CHECKPOINTS_DIR).iterdir())
+    assert checkpoints == ["step_000000256"]
+    for checkpoint in (
+        run / rd.CHECKPOINTS_DIR / "step_000000256",
+        run / rd.BEST_DIR,
+        run / rd.FINAL_DIR,
+    ):
+        assert sorted(p.name for p in checkpoint.iterdir()) == sorted(
+            [rd.MODEL_FILE, rd.STATISTICS_FILE, rd.MANIFEST_FILE]
+        )
+        loaded = rd.load_checkpoint(checkpoint)
+        assert loaded.manifest["steps"] == loaded.model.num_timesteps
+    assert rd.read_manifest(run / rd.FINAL_DIR)["steps"] == 512
+    assert "evaluation" in rd.read_manifest(run / rd.BEST_DIR)
+    rows = rd.read_evaluations(run)
+    assert [int(r["steps"]) for r in rows] == [0, 256, 512]
+    assert float(rows[0]["nominal_return"]) == float(rows[-1]["nominal_return"])
+    written = json.loads((run / rd.SUMMARY_FILE).read_text())
+    assert written["steps"] == 512 and written["status"] == "finished"
+    tags = scalars(run)
+    for tag in (
+        "eval_policy/return",
+        "eval_nominal/cost_of_transport",
+        "eval_gain/recovery_ratio",
+        "time/fps",
+        "train/std",
+    ):
+        assert tag in tags, tag
+    assert [s for s, _ in tags["eval_policy/return"]] == [0, 256, 512]
+    assert not any(p.name.startswith(".") for p in run.rglob("*"))  # no temporary leftovers
+    assert "falls" in summary.line() and "steps/s" in summary.line()
+
+
+def test_a_checkpoint_with_statistics_of_another_is_refused(smoke_run, tmp_path):
+    run, _ = smoke_run
+    mixed = tmp_path / "mixed"
+    shutil.copytree(run / rd.FINAL_DIR, mixed)
+    shutil.copy(run / rd.CHECKPOINTS_DIR / "step_000000256" / rd.STATISTICS_FILE, mixed)
+    with pytest.raises(rd.RunDirError, match=r"vecnormalize\.pkl does not match"):
+        rd.load_checkpoint(mixed)
+    (mixed / rd.MANIFEST_FILE).unlink()
+    with pytest.raises(rd.RunDirError, match="not a complete checkpoint"):
+        rd.load_checkpoint(mixed)
+
+
+def test_resume_continues_the_step_counter_and_the_tensorboard_step(tmp_path):
+    run = tmp_path / "run"
+    # Episodes end within a few steps (tight pitch limits), so training episodes are logged.
+    short = {ACCEL: 0.7, "healthy_pitch_range": (-0.1, 0.1)}
+    first = train(tiny(total_timesteps=256, env_kwargs=short), run, verbose=0)
+    assert first.steps == 256
+    before = scalars(run)
+    assert "episode/fell" in before and "episode/reward_alive" in before
+    with pytest.raises(ValueError, match=r"differs .* in: seed"):
+        train(tiny(total_timesteps=512, env_kwargs=short, seed=1), run, resume=True, verbose=0)
+    second = train(tiny(total_timesteps=512, env_kwargs=short), run, resume=True, verbose=0)
+    assert second.steps == 512 and second.session_steps == 256
+    assert rd.load_config(run).total_timesteps == 512
+    assert len(rd.load_metadata(run)["sessions"]) == 2
+    after = scalars(run)
+    for tag in ("time/fps", "eval_policy/return", "episode/fell"):
+        steps = [s for s, _ in after[tag]]
+        assert steps == sorted(steps) and len(set(steps)) == len(steps), tag
+        assert steps[-1] > 256 and steps[: len(before[tag])] == [s for s, _ in before[tag]]
+    assert rd.read_manifest(run / rd.FINAL_DIR)["steps"] == 512
+
+
+def test_same_seed_gives_the_same_first_update(tmp_path):
+    one_update = {
+        "total_timesteps": 128,
+        "eval_every_steps": 10_000,
+        "checkpoint_every_steps": 10_000,
+    }
+    a = train(tiny(**one_update), tmp_path / "a", verbose=0)
+    b = train(tiny(**one_update), tmp_path / "b", verbose=0)
+    c = train(tiny(**one_update, seed=1), tmp_path / "c", verbose=0)
+    assert a.steps == b.steps == c.steps == 128
+    same = policy_parameters(tmp_path / "a" / rd.FINAL_DIR)
+    assert all(
+        torch.equal(x, y)
+        for x, y in zip(same, policy_parameters(tmp_path / "b" / rd.FINAL_DIR), strict=True)
+    )
+    assert not all(
+        torch.equal(x, y)
+        for x, y in zip(same, policy_parameters(tmp_path / "c" / rd.FINAL_DIR), strict=True)
+    )
+    initial = make_ppo(tiny(), normalize(make_training_env(tiny(), seed=0), tiny()))
+    assert not all(
+        torch.equal(x, y.detach()) for x, y in zip(same, initial.policy.parameters(), strict=True)
+    )
+
+
+# --------------------------------------------------------------------------- interruption
+def _start_cli(run: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            str(PPO_CLI),
+            "--accel",
+            "0.7",
+            "--total-timesteps",
+            "1000000",
+            "--checkpoint-every-steps",
+            "2048",
+            "--eval-every-steps",
+            "1000000",
+            "--eval-episodes",
+            "1",
+            "--no-progress-bar",
+            "--run-dir",
+            str(run),
+            *extra,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_for_checkpoint(process: subprocess.Popen, run: Path, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not list((run / rd.CHECKPOINTS_DIR).glob(f"step_*/{rd.MANIFEST_FILE}")):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "no checkpoint in time"
+        time.sleep(0.1)
+
+
+def test_sigint_mid_run_saves_a_checkpoint_and_statistics_that_load_and_predict(tmp_path):
+    run = tmp_path / "run"
+    process = _start_cli(run)
+    _wait_for_checkpoint(process, run)
+    time.sleep(0.5)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert "SIGINT: stopping" in err and "interrupted:" in out
+    latest = rd.checkpoint_path(run, "latest")
+    manifest = rd.read_manifest(latest)
+    assert manifest["reason"] == "interrupt" and manifest["steps"] % 2048 == 0
+    loaded = rd.load_checkpoint(latest)
+    env = Evaluator("TendonWalker-v0", rd.load_config(run).env_kwargs, [0]).envs[0]
+    obs, _ = env.reset(seed=0)
+    action, _ = loaded.model.predict(loaded.statistics.normalize_obs(obs), deterministic=True)
+    assert action.shape == (10,) and np.all(np.abs(action) <= 1.0)
+    assert json.loads((run / rd.SUMMARY_FILE).read_text())["status"] == "interrupted"
+
+
+def test_a_second_sigint_still_leaves_a_loadable_run(tmp_path):
+    run = tmp_path / "run"
+    process = _start_cli(run)
+    _wait_for_checkpoint(process, run)
+    process.send_signal(signal.SIGINT)
+    time.sleep(0.02)
+    process.send_signal(signal.SIGINT)
+    process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert rd.is_run_dir(run)
+    for entry in rd.list_checkpoints(run):
+        rd.load_checkpoint(entry.path)
+    rd.load_checkpoint(rd.checkpoint_path(run, "latest"))
+
+
+# --------------------------------------------------------------------------- command line
+def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as exit_info:
+        sys.exit(ppo_cli.main(list(argv)))
+    return exit_info.value.code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--total-timesteps", "-5"], "--total-timesteps: -5 is not allowed"),
+        (["--env-kwargs", "no_such_keyword=1"], "unknown keyword 'no_such_keyword'"),
+        (["--env-kwargs", "tendons"], "expected KEY=VALUE"),
+        (["--accel", "0.5", "--env-kwargs", "accel=0.5"], "both set"),
+        (["--accel", "5"], "accel"),
+        (["--mass", "0.5", "--speed", "1.0"], "outside"),
+        (["--hyperparams", "{bad_key}"], "unknown key(s) 'n_env'"),
+        (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
+        (["--resume", "{not_a_run}"], "not a run directory"),
+        (["--resume", "{not_a_run}", "--accel", "0.7"], "--accel cannot be given"),
+        (["--run-dir", "{existing}"], "exists"),
+        (["--run-dir", "{not_a_run}", "--overwrite"], "refuses to replace"),
+    ],
+)
+def test_bad_flags_exit_2_with_a_clear_message_and_write_nothing(tmp_path, capsys, argv, message):
+    (tmp_path / "bad_key.yml").write_text("TendonWalker-v0:\n  n_env: 2\n")
+    (tmp_path / "bad_type.yml").write_text("TendonWalker-v0:\n  ppo: {n_steps: many}\n")
+    not_a_run = tmp_path / "not_a_run"
+    not_a_run.mkdir()
+    (not_a_run / "notes.txt").write_text("keep me")
+    existing = tmp_path / "existing"
+    rd.create(existing, tiny(), {}, overwrite=False)
+    names = {
+        "bad_key": tmp_path / "bad_key.yml",
+        "bad_type": tmp_path / "bad_type.yml",
+        "not_a_run": not_a_run,
+        "existing": existing,
+    }
+    argv = [a.format(**names) for a in argv]
+    before = sorted(str(p) for p in tmp_path.rglob("*"))
+    if "--run-dir" not in argv and "--resume" not in argv:
+        argv += ["--run-dir", str(tmp_path / "new")]
+    code, err = _cli_in_process(capsys, *argv)
+    assert code == 2
+    assert message in err
+    assert sorted(str(p) for p in tmp_path.rglob("*")) == before
+
+
+def test_bad_flag_exit_status_of_the_script(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(PPO_CLI), "--total-timesteps", "-5", "--run-dir", str(tmp_path / "r")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert done.returncode == 2 and "--total-timesteps" in done.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_help_gives_every_flag_with_unit_and_default():
+    text = ppo_cli.build_parser().format_help()
+    for flag in (
+        "--accel",
+        "--speed",
+        "--speed-min",
+        "--speed-max",
+        "--mass",
+        "--total-timesteps",
+        "--n-envs",
+        "--seed",
+        "--run-dir",
+        "--resume",
+        "--hyperparams",
+        "--device",
+        "--env-kwargs",
+        "--overwrite",
+    ):
+        assert flag in text, flag
+    for unit in ("[m/s^2]", "[m/s]", "[kg]", "[steps]"):
+        assert unit in text, unit
+    assert "(default 1,000,000)" in text

@@ -1,0 +1,41 @@
+# PPO hyperparameters, keyed by env id (as rl-baselines3-zoo's hyperparams/ppo.yml), read by
+# tendon_walker_env.training.config: typed, nothing is evaluated; an unknown key or a wrong
+# type is an error naming it.  Command-line flags override these values.  Write floats with
+# a decimal point (YAML reads 3e-4 as a string).
+TendonWalker-v0:
+  total_timesteps: 1000000
+  n_envs: 2                      # two envs in one process: the fastest set-up on 2 cores
+  vec_env: dummy
+  torch_threads: 1               # torch's default of 2 threads made PPO 4-12x slower here
+  normalize_observations: true
+  normalize_rewards: true
+  clip_observations: 10.0
+  clip_rewards: 10.0
+  checkpoint_every_steps: 100000
+  eval_every_steps: 50000
+  eval_episodes: 5
+  eval_seed: 1000000
+  best_metric: return
+  ppo:
+    learning_rate: 3.0e-4
+    n_steps: 1024                # per env: 2048 steps per update with 2 envs
+    batch_size: 64
+    n_epochs: 10
+    gamma: 0.99                  # 100-step (2 s at 30 kg) horizon: about three cycles
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    vf_coef: 0.5
+    max_grad_norm: 0.5
+    target_kl: null
+  policy_kwargs:
+    log_std_init: -1.0           # exploration std 0.37 of the action: the walk survives it
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: tanh
+    ortho_init: true             # action head x0.01: the residual starts at ~0
+  env_kwargs: {}
+  mass_overrides:
+    # The 0.5 kg walker (0.18 m leg) walks below sqrt(0.5 g L) = 0.94 m/s: the env's default
+    # speed bounds (0.5-1.0 m/s) are not a walk for it.  The speeds of its README row.
+    - max_mass_kg: 2.0
+      env_kwargs: {speed: 0.5, speed_min: 0.3, speed_max: 0.6}

@@ -1,0 +1,153 @@
+"""Learning curves of a run: the periodic evaluation of the policy against the nominal
+controller, per metric, from the run's TensorBoard event files.
+
+    python train/plot.py RUN_DIR [--out FILE.png] [--metrics return cost_of_transport ...]
+
+Reads ``RUN_DIR/tb`` with TensorBoard's own event reader (``event_accumulator``), so it
+sees exactly what TensorBoard shows (all sessions of a resumed run on one step axis).
+Writes ``RUN_DIR/learning_curves.png`` unless ``--out`` says otherwise: one panel per
+metric, the policy's curve and the nominal controller's on the same evaluation seeds (and, with
+``--training-episodes``, the training episodes' mean ``episode/<metric>`` in grey).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tensorboard.backend.event_processing import event_accumulator
+
+from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.training.callbacks import EPISODE, EVAL_NOMINAL, EVAL_POLICY
+from tendon_walker_env.training.config import TrainConfig
+
+DEFAULT_METRICS = (
+    "return",
+    "fell",
+    "cost_of_transport",
+    "recovery_ratio",
+    "recovery_ratio_cavagna",
+    "tracking_rms_rad",
+    "speed_error_rms_mps",
+    "ramp_accel_mps2",
+    "residual_ratio",
+)
+LABELS = {
+    "return": "episode return",
+    "fell": "fraction of episodes that fell",
+    "cost_of_transport": "cost of transport [-]",
+    "recovery_ratio": "recovery ratio, generalised [-]",
+    "recovery_ratio_cavagna": "recovery ratio, Cavagna [-]",
+    "tracking_rms_rad": "joint tracking RMS [rad]",
+    "speed_error_rms_mps": "speed error RMS [m/s]",
+    "ramp_accel_mps2": "per-cycle acceleration on ramps [m/s^2]",
+    "residual_ratio": "residual / nominal command [-]",
+}
+
+
+def read_scalars(tb_dir: Path) -> dict[str, list[tuple[int, float]]]:
+    """Every scalar series in ``tb_dir``: tag -> [(step, value), ...] in step order."""
+    accumulator = event_accumulator.EventAccumulator(
+        str(tb_dir), size_guidance={event_accumulator.SCALARS: 0}
+    )
+    accumulator.Reload()
+    return {
+        tag: [(event.step, event.value) for event in accumulator.Scalars(tag)]
+        for tag in accumulator.Tags()["scalars"]
+    }
+
+
+REFERENCES = {"ramp_accel_mps2": ("ramp_target_accel_mps2", "target speed's (same estimator)")}
+"""Metric -> (metric drawn beside it as a reference, label)."""
+
+
+def plot(
+    scalars: dict[str, list[tuple[int, float]]],
+    metrics: list[str],
+    title: str,
+    out: Path,
+    *,
+    training_episodes: bool = False,
+) -> None:
+    """One panel per metric: the policy's and the nominal controller's evaluations against
+    steps (and the stochastic training episodes' mean if ``training_episodes``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = [
+        (EVAL_NOMINAL, "nominal controller", {"color": "tab:orange", "ls": "--", "lw": 1.5}),
+        (EVAL_POLICY, "policy (deterministic)", {"color": "tab:blue", "marker": "o", "ms": 3}),
+    ]
+    if training_episodes:
+        curves.insert(0, (EPISODE, "training episodes", {"color": "0.7", "lw": 1.0}))
+    columns = 3
+    rows = -(-len(metrics) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.2 * rows), squeeze=False)
+    for axis, metric in zip(axes.flat, metrics, strict=False):
+        for prefix, label, style in curves:
+            series = scalars.get(f"{prefix}/{metric}", [])
+            if series:
+                steps, values = zip(*series, strict=True)
+                axis.plot(steps, values, label=label, **style)
+        if metric in REFERENCES:
+            reference, label = REFERENCES[metric]
+            series = scalars.get(f"{EVAL_NOMINAL}/{reference}", [])
+            if series:
+                steps, values = zip(*series, strict=True)
+                axis.plot(steps, values, color="k", ls=":", lw=1.0, label=label)
+                axis.legend(fontsize=7)
+        axis.set_title(LABELS.get(metric, metric), fontsize=10)
+        axis.set_xlabel("env steps")
+        axis.grid(alpha=0.3)
+    for axis in list(axes.flat)[len(metrics) :]:
+        axis.axis("off")
+    axes.flat[0].legend(fontsize=8)
+    figure.suptitle(title, fontsize=11)
+    figure.tight_layout()
+    figure.savefig(out, dpi=110)
+    plt.close(figure)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dir", type=Path, help="a run directory of train/ppo.py")
+    parser.add_argument(
+        "--out", type=Path, help="PNG to write (default RUN_DIR/learning_curves.png)"
+    )
+    parser.add_argument(
+        "--metrics",
+        nargs="+",
+        default=list(DEFAULT_METRICS),
+        help=f"metrics to draw (default: {' '.join(DEFAULT_METRICS)})",
+    )
+    parser.add_argument(
+        "--training-episodes",
+        action="store_true",
+        help="also draw the mean of the training episodes (stochastic policy, other scale)",
+    )
+    args = parser.parse_args(argv)
+    if not rd.is_run_dir(args.run_dir):
+        parser.error(f"{args.run_dir} is not a run directory (no {rd.CONFIG_FILE})")
+    scalars = read_scalars(args.run_dir / rd.TB_DIR)
+    known = sorted({tag.split("/", 1)[1] for tag in scalars if tag.startswith(EVAL_POLICY + "/")})
+    if not known:
+        parser.error(f"{args.run_dir / rd.TB_DIR} has no evaluation yet")
+    unknown = [m for m in args.metrics if m not in known]
+    if unknown:
+        parser.error(f"--metrics {' '.join(unknown)}: not in the run; known: {', '.join(known)}")
+    config = rd.load_config(args.run_dir)
+    env = config.env_kwargs
+    defaults = TrainConfig().env_kwargs
+    task = ", ".join(f"{k} {v}" for k, v in env.items() if v != defaults[k])
+    title = f"{args.run_dir.name}: {config.env_id} ({task or 'default keywords'})"
+    out = args.out or args.run_dir / "learning_curves.png"
+    plot(scalars, args.metrics, title, out, training_episodes=args.training_episodes)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
