@@ -301,6 +301,13 @@ def test_resume_continues_the_step_counter_and_the_tensorboard_step(tmp_path):
     assert rd.read_manifest(run / rd.FINAL_DIR)["steps"] == 512
 
 
+def test_subprocess_envs_train_too(tmp_path):
+    config = tiny(vec_env="subproc", total_timesteps=128, eval_every_steps=10_000)
+    summary = train(config, tmp_path / "run", verbose=0)
+    assert summary.status == "finished" and summary.steps == 128
+    rd.load_checkpoint(tmp_path / "run" / rd.FINAL_DIR)
+
+
 def test_same_seed_gives_the_same_first_update(tmp_path):
     one_update = {
         "total_timesteps": 128,
@@ -417,6 +424,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
         (["--resume", "{not_a_run}"], "not a run directory"),
         (["--resume", "{not_a_run}", "--accel", "0.7"], "--accel cannot be given"),
+        (["--resume", "{existing}", "--hyperparams", "{bad_key}"], "--hyperparams cannot be"),
         (["--run-dir", "{existing}"], "exists"),
         (["--run-dir", "{not_a_run}", "--overwrite"], "refuses to replace"),
     ],

@@ -76,6 +76,9 @@ def plot(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    thousands = FuncFormatter(lambda x, _: f"{x / 1e3:g}k" if x else "0")
 
     curves = [
         (EVAL_NOMINAL, "nominal controller", {"color": "tab:orange", "ls": "--", "lw": 1.5}),
@@ -101,13 +104,15 @@ def plot(
                 axis.legend(fontsize=7)
         axis.set_title(LABELS.get(metric, metric), fontsize=10)
         axis.set_xlabel("env steps")
+        axis.xaxis.set_major_locator(MaxNLocator(6))
+        axis.xaxis.set_major_formatter(thousands)
         axis.grid(alpha=0.3)
     for axis in list(axes.flat)[len(metrics) :]:
         axis.axis("off")
     axes.flat[0].legend(fontsize=8)
     figure.suptitle(title, fontsize=11)
     figure.tight_layout()
-    figure.savefig(out, dpi=110)
+    figure.savefig(out, dpi=90)
     plt.close(figure)
 
 

@@ -221,6 +221,7 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
         extra += ["env_kwargs"] if args.env_kwargs else []
         extra += ["run_dir"] if args.run_dir is not None else []
         extra += ["overwrite"] if args.overwrite else []
+        extra += ["hyperparams"] if args.hyperparams != DEFAULT_HYPERPARAMETERS else []
         if extra:
             flags = ", ".join("--" + name.replace("_", "-") for name in extra)
             raise ValueError(

@@ -213,6 +213,7 @@ def train(
     ``run_dir.RunDirError``) before writing anything for a bad config or run directory.
     """
     run_dir = Path(run_dir)
+    _check_device(config.device)
     torch.set_num_threads(config.torch_threads)
     if resume and (done := _completed(config, run_dir)) is not None:
         return done
@@ -380,8 +381,18 @@ def _evaluations_until(run_dir: Path, steps: int) -> list[dict[str, Any]]:
     rows = []
     for row in rd.read_evaluations(run_dir):
         if int(row["steps"]) <= steps:
-            rows.append({k: float(v) if k != "steps" else int(v) for k, v in row.items()})
+            rows.append({k: int(v) if k == "steps" else _number(v) for k, v in row.items()})
     return rows
+
+
+def _number(text: str | None) -> float:
+    """A CSV cell as a float; empty (a metric an older session did not have) is NaN."""
+    return float(text) if text else math.nan
+
+
+def _check_device(device: str) -> None:
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ValueError(f"device={device!r}: torch sees no CUDA device here; use 'cpu'")
 
 
 def _start_line(config: TrainConfig, run_dir: Path, start_steps: int) -> str:
