@@ -397,7 +397,8 @@ def test_a_second_sigint_still_leaves_a_loadable_run(tmp_path):
     time.sleep(0.02)
     process.send_signal(signal.SIGINT)
     process.communicate(timeout=60)
-    assert process.returncode == 130
+    # 130 from the script; killed by the signal only if it lands in interpreter shutdown.
+    assert process.returncode in (130, -signal.SIGINT)
     assert rd.is_run_dir(run)
     for entry in rd.list_checkpoints(run):
         rd.load_checkpoint(entry.path)

@@ -285,10 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ppo.py: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(
-            f"ppo.py: interrupted twice; {run_dir} keeps its last complete checkpoint",
-            file=sys.stderr,
-        )
+        print(f"ppo.py: interrupted; {run_dir} keeps its last complete checkpoint", file=sys.stderr)
         return 130
 
     if summary.session_steps == 0 and summary.status == "finished":
@@ -301,4 +298,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # a second Ctrl-C after training had returned
+        sys.exit(130)
