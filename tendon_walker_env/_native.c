@@ -36,6 +36,9 @@
 #define TW_MAX_NU 16
 #define TW_MAX_NV 64
 #define TW_MAX_STRINGS 16
+#define TW_PROFILE_DRAWS 32 /* gait.PROFILE_DRAWS: the random profile's pre-drawn ramps */
+#define PROFILE_SINGLE 0    /* gait.PROFILE_MODES indices */
+#define PROFILE_RANDOM 2
 #define TW_WARNINGS 3 /* the MuJoCo warnings that mean a diverged simulation */
 #define HIP 0
 #define KNEE 1
@@ -65,8 +68,10 @@
     X(swing_restart_tau, 1)                                                                \
     X(phase_fraction_max, 1)                                                               \
     X(steady_cycles, 1)                                                                    \
-    X(speed_mps, 1)                                                                        \
     X(accel_mps2, 1)                                                                       \
+    X(profile_mode, 1)                                                                     \
+    X(hold_cycles, 1)                                                                      \
+    X(profile_draws, 1)                                                                    \
     X(speed_max_mps, 1)                                                                    \
     X(speed_min_mps, 1)                                                                    \
     X(speed_ki_per_s, 1)                                                                   \
@@ -146,6 +151,12 @@
     X(swing_lifted, 1, P)                                                                  \
     X(ticks_since_feedforward, 1, P)                                                       \
     X(ramp_start_s, 1, P)                                                                  \
+    X(ramp_start_speed_mps, 1, P)                                                          \
+    X(ramp_accel_mps2, 1, P)                                                               \
+    X(hold_speed_mps, 1, P)                                                                \
+    X(segment, 1, P)                                                                       \
+    X(hold_cycles_done, 1, P)                                                              \
+    X(accel_draws, TW_PROFILE_DRAWS, P)                                                    \
     X(phase, 1, F)                                                                         \
     X(target_speed_mps, 1, F)                                                              \
     X(target_accel_mps2, 1, F)                                                             \
@@ -422,6 +433,52 @@ static void integrate_step_speed(const tw_context *c) {
     s[S_step_speed_offset_mps] = py_clamp(grown, 0.0, bound);
 }
 
+/* gait.SpeedProfile._start_ramp */
+static void start_ramp(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    double direction;
+    if (s[S_segment] == 0.0) {
+        direction = p[P_accel_mps2] >= 0.0 ? 1.0 : -1.0;
+    } else {
+        direction = s[S_ramp_accel_mps2] > 0.0 ? -1.0 : 1.0;
+    }
+    double magnitude;
+    if (p[P_profile_mode] == PROFILE_RANDOM) {
+        long long k = (long long)s[S_segment] % (long long)p[P_profile_draws];
+        magnitude = s[S_accel_draws + k];
+    } else {
+        magnitude = fabs(p[P_accel_mps2]);
+    }
+    s[S_ramp_accel_mps2] = direction * magnitude;
+    s[S_ramp_start_speed_mps] = s[S_hold_speed_mps];
+    s[S_ramp_start_s] = s[S_time_s];
+    s[S_segment] += 1.0;
+}
+
+/* gait.SpeedProfile._end_ramp */
+static void end_ramp(const tw_context *c, double bound_mps) {
+    const double *p = c->params;
+    double *s = c->state;
+    if (p[P_profile_mode] != PROFILE_SINGLE) {
+        s[S_ramp_start_s] = NAN;
+        s[S_hold_speed_mps] = bound_mps;
+        s[S_hold_cycles_done] = 0.0;
+    }
+}
+
+/* gait.SpeedProfile.cycle_completed */
+static void profile_cycle_completed(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    if (s[S_segment] == 0.0) {
+        if (s[S_cycle_count] >= p[P_steady_cycles]) start_ramp(c);
+    } else if (isnan(s[S_ramp_start_s])) {
+        s[S_hold_cycles_done] += 1.0;
+        if (s[S_hold_cycles_done] >= p[P_hold_cycles]) start_ramp(c);
+    }
+}
+
 /* NominalController._advance_phase */
 static void advance_phase(const tw_context *c) {
     const double *p = c->params;
@@ -455,8 +512,7 @@ static void advance_phase(const tw_context *c) {
         if ((long long)s[S_step_count] % 2 == 0) {
             s[S_cycle_count] += 1.0;
             s[S_cycle_completed] = 1.0;
-            if (s[S_cycle_count] >= p[P_steady_cycles] && isnan(s[S_ramp_start_s]))
-                s[S_ramp_start_s] = s[S_time_s];
+            profile_cycle_completed(c);
         }
     } else if (s[S_swing_clock_s] >= p[P_swing_restart_tau] * swing_time &&
                (touching || !ahead)) {
@@ -474,18 +530,20 @@ static void advance_phase(const tw_context *c) {
 static void speed_target(const tw_context *c) {
     const double *p = c->params;
     double *s = c->state;
-    if (isnan(s[S_ramp_start_s]) || p[P_accel_mps2] == 0.0) {
-        s[S_target_speed_mps] = p[P_speed_mps], s[S_target_accel_mps2] = 0.0;
+    if (isnan(s[S_ramp_start_s]) || s[S_ramp_accel_mps2] == 0.0) {
+        s[S_target_speed_mps] = s[S_hold_speed_mps], s[S_target_accel_mps2] = 0.0;
         return;
     }
-    double speed =
-        p[P_speed_mps] + p[P_accel_mps2] * py_max(s[S_time_s] - s[S_ramp_start_s], 0.0);
-    if (speed >= p[P_speed_max_mps]) {
+    double accel = s[S_ramp_accel_mps2];
+    double speed = s[S_ramp_start_speed_mps] + accel * py_max(s[S_time_s] - s[S_ramp_start_s], 0.0);
+    if (accel > 0.0 && speed >= p[P_speed_max_mps]) {
+        end_ramp(c, p[P_speed_max_mps]);
         s[S_target_speed_mps] = p[P_speed_max_mps], s[S_target_accel_mps2] = 0.0;
-    } else if (speed <= p[P_speed_min_mps]) {
+    } else if (accel < 0.0 && speed <= p[P_speed_min_mps]) {
+        end_ramp(c, p[P_speed_min_mps]);
         s[S_target_speed_mps] = p[P_speed_min_mps], s[S_target_accel_mps2] = 0.0;
     } else {
-        s[S_target_speed_mps] = speed, s[S_target_accel_mps2] = p[P_accel_mps2];
+        s[S_target_speed_mps] = speed, s[S_target_accel_mps2] = accel;
     }
 }
 

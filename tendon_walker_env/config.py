@@ -32,6 +32,9 @@ from tendon_walker_env._validate import (
 ACTUATIONS = ("proximal", "direct")
 """Allowed ``WalkerConfig.actuation`` values."""
 
+SPEED_PROFILES = ("single", "alternating", "random")
+"""Allowed ``GaitConfig.speed_profile`` values (``gait.PROFILE_MODES``)."""
+
 CONTROLLER_BACKENDS = ("auto", "native", "python")
 """Allowed ``ControllerConfig.backend`` values."""
 
@@ -146,8 +149,11 @@ class GaitConfig:
     Schedule of the target speed v*(t): ``steady_cycles`` walking cycles (two steps each)
     at ``speed_mps``, then a ramp at ``accel_mps2`` (the paper's a_aver, the average
     acceleration over each cycle) until ``speed_max_mps`` (accel > 0) or ``speed_min_mps``
-    (accel < 0) is reached, then steady again.  The ramp is counted in time from the end of
-    the steady cycles.
+    (accel < 0) is reached, then, by ``speed_profile``: steady for ever (``"single"``), or
+    ``hold_cycles`` steady cycles and a ramp back to the other bound, for ever, at
+    ``|accel_mps2|`` (``"alternating"``) or at a magnitude drawn per ramp, uniform in
+    [0.25, 1] x ``|accel_mps2|`` from the controller's reset rng (``"random"``; see
+    ``gait.SpeedProfile``).  A ramp is counted in time from the touchdown that starts it.
 
     The three speeds default to ``None``: derived from the walker by dynamic similarity,
     the 30 kg walker's 0.8, 0.5 and 1.0 m/s at the same Froude number
@@ -168,6 +174,13 @@ class GaitConfig:
             the limit depends on the leg length).
         steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts, in
             [0, 1000]; default 2.
+        speed_profile: ``"single"`` (default: one ramp, then hold), ``"alternating"`` or
+            ``"random"`` (ramps back and forth between the bounds), see above.
+        hold_cycles: Cycle completions at a bound before the next ramp of the
+            ``"alternating"`` and ``"random"`` profiles, in [1, 1000]; default 2 (the next
+            ramp starts at the ``hold_cycles``-th touchdown that completes a cycle after the
+            bound was reached: a hold of between ``hold_cycles - 1`` and ``hold_cycles``
+            cycles).
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
         stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.15 (keeps the stance
             leg away from its singular straight pose).
@@ -182,6 +195,8 @@ class GaitConfig:
     speed_min_mps: float | None = None
     speed_max_mps: float | None = None
     steady_cycles: int = 2
+    speed_profile: str = "single"
+    hold_cycles: int = 2
     swing_knee_flexion_rad: float = 0.9
     stance_knee_flexion_rad: float = 0.15
     push_off_rad: float = 0.0
@@ -203,6 +218,8 @@ class GaitConfig:
             )
             check_positive("speed_mps", self.speed_mps)
         check_int_range("steady_cycles", self.steady_cycles, 0, 1000)
+        check_choice("speed_profile", self.speed_profile, SPEED_PROFILES)
+        check_int_range("hold_cycles", self.hold_cycles, 1, 1000)
         check_range("swing_knee_flexion_rad", self.swing_knee_flexion_rad, 0.2, 1.6)
         check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
         check_range("push_off_rad", self.push_off_rad, 0.0, 0.6)
@@ -489,6 +506,18 @@ class EnvConfig:
         GaitConfig.steady_cycles,
         "walking cycles at speed_mps before the ramp, an integer in [0, 1000]",
     )
+    speed_profile: str = _field(
+        "alternating",
+        "'alternating' (ramps at +-abs(accel_mps2) between speed_min_mps and speed_max_mps, "
+        "hold_cycles steady cycles between, the first in accel_mps2's direction), 'random' "
+        "(the same, each ramp's magnitude uniform in [0.25, 1] x abs(accel_mps2), drawn from "
+        "the reset seed) or 'single' (one ramp to a bound, then hold)",
+    )
+    hold_cycles: int = _field(
+        1,
+        "walking cycles held at a bound between ramps ('alternating', 'random'), an integer "
+        "in [1, 1000]",
+    )
     tendons: bool = _field(WalkerConfig.tendons, "elastic strings on (True) or off (False)")
     tendon_stiffness_scale: float = _field(
         WalkerConfig.tendon_stiffness_scale,
@@ -654,6 +683,8 @@ class EnvConfig:
             speed_min_mps=self.speed_min_mps,
             speed_max_mps=self.speed_max_mps,
             steady_cycles=self.steady_cycles,
+            speed_profile=self.speed_profile,
+            hold_cycles=self.hold_cycles,
         )
 
     def sensors(self) -> SensorConfig:

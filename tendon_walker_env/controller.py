@@ -144,6 +144,16 @@ STATE_INTERNAL = (
     "stance_knee_start_rad",
 )
 """Its internal state variables (attributes with a leading underscore)."""
+PROFILE_STATE = (
+    "ramp_start_speed_mps",
+    "ramp_accel_mps2",
+    "hold_speed_mps",
+    "segment",
+    "hold_cycles_done",
+    "accel_draws",
+)
+"""The speed profile's state variables (attributes of ``gait.SpeedProfile``) beside
+``ramp_start_s``."""
 
 
 def check_same_model(model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -355,7 +365,9 @@ class NominalController:
             "swing_restart_tau": SWING_RESTART_TAU,
             "phase_fraction_max": PHASE_FRACTION_MAX,
             "steady_cycles": gait_cfg.steady_cycles,
-            "speed_mps": gait_cfg.speed_mps,
+            "profile_mode": nominal_gait.PROFILE_MODES.index(gait_cfg.speed_profile),
+            "hold_cycles": gait_cfg.hold_cycles,
+            "profile_draws": nominal_gait.PROFILE_DRAWS,
             "accel_mps2": gait_cfg.accel_mps2,
             "speed_max_mps": gait_cfg.speed_max_mps,
             "speed_min_mps": gait_cfg.speed_min_mps,
@@ -414,12 +426,16 @@ class NominalController:
         """Every state variable of the per-tick code (copies, as float arrays), by the
         compiled core's state names: the outputs listed in the module docstring, the
         internal variables (``STATE_INTERNAL``) and the measurement system's outputs
-        (``sensor_*``).  ``ramp_start_s`` is NaN before the ramp has started.
+        (``sensor_*``), and the speed profile's (``ramp_start_s``, NaN while no ramp runs, and
+        ``PROFILE_STATE``).
         """
         state = {name: getattr(self, name) for name in STATE_OUTPUTS}
         state.update({name: getattr(self, "_" + name) for name in STATE_INTERNAL})
-        start = self.profile.ramp_start_s
+        profile = self.profile
+        start = profile.ramp_start_s
         state["ramp_start_s"] = math.nan if start is None else start
+        for name in PROFILE_STATE:
+            state[name] = getattr(profile, name)
         sensors = self.sensors.export_state()
         state.update({f"sensor_{name}": sensors[name] for name in ("q", "qd", "contact", "head")})
         return {name: np.array(value, dtype=float).ravel() for name, value in state.items()}
@@ -480,6 +496,7 @@ class NominalController:
         """
         check_same_model(self.model, data)
         self._reset_state()
+        self.profile.reset(rng)  # the random profile's draws, before any sensor noise
         self.sensors.reset(data, rng)
         contact = self.sensors.contact
         left, right = bool(contact[0] or contact[1]), bool(contact[2] or contact[3])
@@ -560,8 +577,7 @@ class NominalController:
             if self.step_count % 2 == 0:
                 self.cycle_count += 1
                 self.cycle_completed = True
-                if self.cycle_count >= self.gait_cfg.steady_cycles:
-                    self.profile.start_ramp(self.time_s)
+                self.profile.cycle_completed(self.time_s, self.cycle_count)
         elif self.swing_clock_s >= SWING_RESTART_TAU * self.swing_time_s and (
             touching or not ahead
         ):

@@ -47,8 +47,19 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         generator, inverse-dynamics feedforward, tracking-error regulator, measurement system).
         The agent only *corrects* it: each action is a residual added to the nominal actuator
         command.  The target forward speed follows the profile of ``speed_mps``, ``accel_mps2``,
-        ``speed_min_mps`` and ``speed_max_mps`` (steady cycles, then a ramp at ``accel_mps2``
-        until a bound; speeds left None follow the mass by dynamic similarity).
+        ``speed_min_mps``, ``speed_max_mps``, ``steady_cycles``, ``speed_profile`` and
+        ``hold_cycles`` (speeds left None follow the mass by dynamic similarity):
+        ``steady_cycles`` walking cycles at ``speed_mps``, then a ramp at ``accel_mps2``
+        to the bound it points at; then, with ``speed_profile="alternating"`` (the default),
+        ramps back and forth between ``speed_min_mps`` and ``speed_max_mps`` at
+        ``abs(accel_mps2)`` for the rest of the episode, each next ramp starting at the
+        ``hold_cycles``-th cycle completion after a bound was reached (the paper's
+        "interchanged accelerations and decelerations"; at ``accel_mps2=0.7``, 30 kg and the
+        default bounds 0.5-1.0 m/s, about 45 % of the episode's time is on ramps); with
+        ``"random"`` the same, each ramp's magnitude uniform in [0.25, 1] x
+        ``abs(accel_mps2)``, drawn at reset from the episode's seed; with ``"single"`` the
+        first bound is held to the end.  ``accel_mps2=0`` (the default) walks at
+        ``speed_mps`` throughout.
         The reward trades tracking of the nominal gait and of the target speed against the cost
         of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
 
@@ -181,6 +192,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         speed_min_mps: float | None = _DEFAULTS.speed_min_mps,
         speed_max_mps: float | None = _DEFAULTS.speed_max_mps,
         steady_cycles: int = _DEFAULTS.steady_cycles,
+        speed_profile: str = _DEFAULTS.speed_profile,
+        hold_cycles: int = _DEFAULTS.hold_cycles,
         tendons: bool = _DEFAULTS.tendons,
         tendon_stiffness_scale: float = _DEFAULTS.tendon_stiffness_scale,
         actuation: str = _DEFAULTS.actuation,

@@ -14,13 +14,17 @@ target speed (a symmetric step of length v* T) plus foot-placement feedback, see
 ``NominalController``.
 
 The target speed follows ``SpeedProfile``: ``steady_cycles`` cycles at the initial speed,
-then a ramp at ``accel_mps2`` until a speed bound, then steady.
+then a ramp at ``accel_mps2`` until a speed bound, then (by ``speed_profile``) steady for
+ever, or ramps back and forth between the bounds with ``hold_cycles`` steady cycles
+between them, at ``|accel_mps2|`` or at magnitudes drawn at random per ramp.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from tendon_walker_env.config import GaitConfig
 
@@ -70,40 +74,111 @@ def blend(start: float, end: float, tau: float, duration_s: float) -> tuple[floa
     return start + delta * s, delta * ds / duration_s, delta * dds / duration_s**2
 
 
+PROFILE_MODES = ("single", "alternating", "random")
+"""Allowed ``GaitConfig.speed_profile`` values (index = the compiled core's mode code)."""
+PROFILE_DRAWS = 32
+"""Ramp accelerations pre-drawn at reset in the ``"random"`` profile; ramp k uses draw
+k mod ``PROFILE_DRAWS`` [-]."""
+RANDOM_ACCEL_MIN_FRACTION = 0.25
+"""Lower end of the ``"random"`` profile's ramp accelerations as a fraction of
+``|accel_mps2|`` [-]: each ramp's magnitude is uniform in [0.25, 1] x |accel_mps2|."""
+
+
 @dataclass
 class SpeedProfile:
     """Target forward speed v*(t) [m/s] and target acceleration [m/s^2].
 
-    The ramp begins when the controller reports ``steady_cycles`` completed cycles (see
-    ``start_ramp``); it runs at ``accel_mps2`` until it reaches ``speed_max_mps`` or
-    ``speed_min_mps`` and then holds.
+    The first ramp begins when the controller reports ``steady_cycles`` completed cycles
+    (``cycle_completed``, or ``start_ramp``); it starts from ``speed_mps`` in the direction of
+    ``accel_mps2`` and runs until it reaches ``speed_max_mps`` or ``speed_min_mps``.  Then,
+    by ``speed_profile``:
+
+    - ``"single"``: the bound is held for ever.
+    - ``"alternating"``: the bound is held for ``hold_cycles`` completed cycles, then a ramp
+      at the same ``|accel_mps2|`` runs to the other bound, and so on for ever.
+    - ``"random"``: as alternating, but ramp k's magnitude is ``accel_draws[k mod
+      PROFILE_DRAWS]``, uniform in [``RANDOM_ACCEL_MIN_FRACTION``, 1] x ``|accel_mps2|``,
+      drawn at ``reset`` from the rng the controller is reset with (so a seed gives the
+      same walk with either controller backend).
+
+    State (exported by the controller): ``ramp_start_s`` (None while no ramp runs),
+    ``ramp_start_speed_mps`` and ``ramp_accel_mps2`` (the running or last ramp's start speed
+    and signed acceleration), ``hold_speed_mps`` (the target while no ramp runs),
+    ``segment`` (ramps started), ``hold_cycles_done`` and ``accel_draws``.
     """
 
     gait: GaitConfig
     ramp_start_s: float | None = None
 
-    def reset(self) -> None:
-        """Forget the ramp start (a new walk)."""
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """A new walk: steady at ``speed_mps``; the ``"random"`` profile draws its ramp
+        accelerations from ``rng`` (nothing is drawn in the other modes; without an rng its
+        draws are 0: ramps of zero acceleration, i.e. steady, until a reset with one)."""
+        g = self.gait
         self.ramp_start_s = None
-        if self.gait.steady_cycles == 0:
-            self.ramp_start_s = 0.0
+        self.ramp_start_speed_mps = g.speed_mps
+        self.ramp_accel_mps2 = g.accel_mps2
+        self.hold_speed_mps = g.speed_mps
+        self.segment = 0
+        self.hold_cycles_done = 0
+        self.accel_draws = np.zeros(PROFILE_DRAWS)
+        if g.speed_profile == "random" and rng is not None:
+            fractions = rng.uniform(RANDOM_ACCEL_MIN_FRACTION, 1.0, PROFILE_DRAWS)
+            self.accel_draws = abs(g.accel_mps2) * fractions
+        if g.steady_cycles == 0:
+            self._start_ramp(0.0)
 
     def start_ramp(self, time_s: float) -> None:
-        """Start the ramp at ``time_s`` [s] if it has not started yet."""
-        if self.ramp_start_s is None:
-            self.ramp_start_s = time_s
+        """Start the first ramp at ``time_s`` [s] if it has not started yet."""
+        if self.segment == 0:
+            self._start_ramp(time_s)
+
+    def cycle_completed(self, time_s: float, cycle_count: int) -> None:
+        """The controller completed its ``cycle_count``-th cycle at ``time_s`` [s]."""
+        if self.segment == 0:
+            if cycle_count >= self.gait.steady_cycles:
+                self._start_ramp(time_s)
+        elif self.ramp_start_s is None:
+            self.hold_cycles_done += 1
+            if self.hold_cycles_done >= self.gait.hold_cycles:
+                self._start_ramp(time_s)
+
+    def _start_ramp(self, time_s: float) -> None:
+        g = self.gait
+        if self.segment == 0:
+            direction = 1.0 if g.accel_mps2 >= 0.0 else -1.0
+        else:  # back towards the other bound
+            direction = -1.0 if self.ramp_accel_mps2 > 0.0 else 1.0
+        if g.speed_profile == "random":
+            magnitude = float(self.accel_draws[self.segment % PROFILE_DRAWS])
+        else:
+            magnitude = abs(g.accel_mps2)
+        self.ramp_accel_mps2 = direction * magnitude
+        self.ramp_start_speed_mps = self.hold_speed_mps
+        self.ramp_start_s = time_s
+        self.segment += 1
+
+    def _end_ramp(self, bound_mps: float) -> None:
+        if self.gait.speed_profile != "single":  # "single" holds the bound for ever
+            self.ramp_start_s = None
+            self.hold_speed_mps = bound_mps
+            self.hold_cycles_done = 0
 
     def target(self, time_s: float) -> tuple[float, float]:
-        """(target speed [m/s], target acceleration [m/s^2]) at ``time_s`` [s]."""
+        """(target speed [m/s], target acceleration [m/s^2]) at ``time_s`` [s]; a ramp that
+        reaches the bound it runs towards ends there."""
         g = self.gait
-        if self.ramp_start_s is None or g.accel_mps2 == 0.0:
-            return g.speed_mps, 0.0
-        speed = g.speed_mps + g.accel_mps2 * max(time_s - self.ramp_start_s, 0.0)
-        if speed >= g.speed_max_mps:
+        if self.ramp_start_s is None or self.ramp_accel_mps2 == 0.0:
+            return self.hold_speed_mps, 0.0
+        accel = self.ramp_accel_mps2
+        speed = self.ramp_start_speed_mps + accel * max(time_s - self.ramp_start_s, 0.0)
+        if accel > 0.0 and speed >= g.speed_max_mps:
+            self._end_ramp(g.speed_max_mps)
             return g.speed_max_mps, 0.0
-        if speed <= g.speed_min_mps:
+        if accel < 0.0 and speed <= g.speed_min_mps:
+            self._end_ramp(g.speed_min_mps)
             return g.speed_min_mps, 0.0
-        return speed, g.accel_mps2
+        return speed, accel
 
 
 @dataclass(frozen=True)

@@ -218,6 +218,8 @@ def test_env_config_builds_the_other_configs():
         speed_mps=0.7,
         accel_mps2=0.5,
         steady_cycles=1,
+        speed_profile="random",
+        hold_cycles=3,
         tendons=False,
         tendon_stiffness_scale=2.0,
         actuation="direct",
@@ -229,7 +231,9 @@ def test_env_config_builds_the_other_configs():
     assert cfg.walker() == WalkerConfig(
         mass_kg=80.0, tendons=False, tendon_stiffness_scale=2.0, actuation="direct"
     )
-    assert cfg.gait() == GaitConfig(speed_mps=0.7, accel_mps2=0.5, steady_cycles=1)
+    assert cfg.gait() == GaitConfig(
+        speed_mps=0.7, accel_mps2=0.5, steady_cycles=1, speed_profile="random", hold_cycles=3
+    )
     sensors = cfg.sensors()
     assert sensors.ideal and sensors.latency_s == 0.004
     assert sensors.gyro_noise_std_radps == 2.0 * SensorConfig().gyro_noise_std_radps
@@ -254,6 +258,8 @@ NON_DEFAULT_ENV = EnvConfig(
     speed_min_mps=0.2,
     speed_max_mps=0.6,
     steady_cycles=3,
+    speed_profile="single",
+    hold_cycles=4,
     tendons=False,
     tendon_stiffness_scale=0.5,
     actuation="direct",

@@ -5,6 +5,7 @@ import pytest
 
 from tendon_walker_env.config import GaitConfig
 from tendon_walker_env.gait import (
+    RANDOM_ACCEL_MIN_FRACTION,
     SWING_KNEE_PEAK_TAU,
     SWING_KNEE_TOUCHDOWN_RAD,
     SWING_THIGH_TAU,
@@ -62,3 +63,76 @@ def test_speed_profile_ramps_at_accel_until_the_bound(accel, start, bound):
     times = np.linspace(3.0, 3.7, 8)
     speeds = [profile.target(t)[0] for t in times]
     assert np.all(np.sign(np.diff(speeds)) == np.sign(accel))
+
+
+def _walk_profile(profile, cycle_s=0.5, seconds=20.0, dt_s=0.01):
+    """Drive ``profile`` with a cycle every ``cycle_s``; (times, speeds, accels)."""
+    times = np.arange(0.0, seconds, dt_s)
+    speeds, accels, cycles = [], [], 0
+    for t in times:
+        if t >= (cycles + 1) * cycle_s:
+            cycles += 1
+            profile.cycle_completed(float(t), cycles)
+        speed, accel = profile.target(float(t))
+        speeds.append(speed)
+        accels.append(accel)
+    return times, np.array(speeds), np.array(accels)
+
+
+def test_alternating_profile_ramps_back_and_forth_with_holds_between():
+    gait = GaitConfig(
+        speed_mps=0.8,
+        accel_mps2=0.5,
+        speed_min_mps=0.5,
+        speed_max_mps=1.0,
+        steady_cycles=2,
+        speed_profile="alternating",
+        hold_cycles=3,
+    )
+    profile = SpeedProfile(gait)
+    profile.reset()
+    times, speeds, accels = _walk_profile(profile)
+    assert np.all(speeds[times < 1.0] == 0.8)  # the steady cycles
+    assert speeds.min() == 0.5 and speeds.max() == 1.0
+    assert set(np.unique(accels)) == {-0.5, 0.0, 0.5}
+    # Ramps alternate in sign, each from one bound (or the start) to the other.
+    signs = np.sign(accels)
+    starts = np.flatnonzero((signs[1:] != 0) & (signs[:-1] == 0)) + 1
+    ramp_signs = signs[starts]
+    assert ramp_signs[0] == 1.0 and np.all(ramp_signs[1:] == -ramp_signs[:-1])
+    assert len(starts) >= 6
+    # The next ramp starts at the hold_cycles-th cycle completion after the bound was
+    # reached: a hold lasts between hold_cycles - 1 and hold_cycles cycles of 0.5 s.
+    ends = np.flatnonzero((signs[1:] == 0) & (signs[:-1] != 0)) + 1
+    holds = times[starts[1:]] - times[ends[: len(starts) - 1]]
+    assert np.all(holds > 2.0 * 0.5) and np.all(holds <= 3.0 * 0.5 + 0.011)
+    # Within a ramp the speed moves at the requested rate.
+    k = starts[1]
+    assert speeds[k + 10] - speeds[k] == pytest.approx(-0.5 * 0.1, abs=1e-9)
+
+
+def test_random_profile_draws_each_ramp_from_the_seed_within_the_documented_range():
+    gait = GaitConfig(
+        speed_mps=0.8,
+        accel_mps2=-1.0,
+        speed_min_mps=0.5,
+        speed_max_mps=1.0,
+        speed_profile="random",
+        hold_cycles=1,
+    )
+
+    def accels(seed):
+        profile = SpeedProfile(gait)
+        profile.reset(np.random.default_rng(seed))
+        _, _, a = _walk_profile(profile, seconds=30.0)
+        nonzero = a[a != 0.0]
+        return nonzero[np.r_[True, np.diff(nonzero) != 0]]  # one value per ramp
+
+    first, again, other = accels(0), accels(0), accels(1)
+    np.testing.assert_array_equal(first, again)
+    assert first[0] < 0.0  # the first ramp goes the way accel_mps2 points
+    assert np.all(np.sign(first[1:]) == -np.sign(first[:-1]))
+    magnitudes = np.abs(first)
+    assert np.all((magnitudes >= RANDOM_ACCEL_MIN_FRACTION * 1.0) & (magnitudes <= 1.0))
+    assert np.ptp(magnitudes) > 0.1  # drawn, not constant
+    assert not np.array_equal(first[: len(other)], other[: len(first)])

@@ -37,6 +37,34 @@ CASES = {
         SensorConfig(),
         {},
     ),
+    "30kg-alternating": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(
+            speed_mps=0.6,
+            accel_mps2=1.0,
+            speed_min_mps=0.5,
+            speed_max_mps=0.8,
+            steady_cycles=0,
+            speed_profile="alternating",
+            hold_cycles=1,
+        ),
+        SensorConfig(),
+        {},
+    ),
+    "0.5kg-random": (
+        WalkerConfig(mass_kg=0.5),
+        GaitConfig(
+            speed_mps=0.4,
+            accel_mps2=-1.2,
+            speed_min_mps=0.3,
+            speed_max_mps=0.5,
+            steady_cycles=1,
+            speed_profile="random",
+            hold_cycles=1,
+        ),
+        SensorConfig(),
+        {},
+    ),
     "0.5kg-ideal": (
         WalkerConfig(mass_kg=0.5),
         GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6),
@@ -86,6 +114,8 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
         for _ in range(cfg.control_substeps):
             mujoco.mj_step(model, data)
     assert reference.step_count >= 4  # it walked: touchdowns, swings and cycles ran
+    if gait.speed_profile != "single":  # ramps ended at a bound and the next ones began
+        assert reference.profile.segment >= 3
 
 
 @pytest.mark.parametrize(
