@@ -1,63 +1,395 @@
-"""Speed-tracking acceptance table of the nominal controller: steady targets and ramps.
+"""Acceptance table of the nominal controller over the paper's range (issue 9), row by row.
 
-For each mass, target profile and seed: fell or not, the mean forward COM speed over the
-last 10 s against the target, the per-cycle acceleration achieved during a ramp and its
-lag, the RMS per-cycle speed error, the RMS joint tracking error, cost of transport and
-recovery ratio.  Default (non-ideal) sensors, initial-state noise scale 1.  Example::
+Walks the nominal controller alone (zero residual, default non-ideal sensors, initial-state
+noise scale 1, seeds 0..N-1) at 0.5, 30 and 80 kg and marks each requirement met or not:
 
-    python eval/speed_tracking.py --seeds 5 --seconds 20
+- top steady speed: a target above the requirement; the last-10-s mean speed of every seed;
+- steady tracking within +-5 % at Froude 0.05, 0.10, 0.20, 0.30 (last-10-s mean speed);
+- ramps at +-0.3, +-0.7, +-1.0, +-1.2 m/s^2 between wide bounds (the ``"alternating"``
+  profile, one held cycle between ramps): the acceleration achieved over each complete ramp
+  from the cycle-averaged speed (``rollout.ramps``), its per-cycle range, falls; +-0.3 and
+  +-0.7 must be tracked within +-0.15 m/s^2, +-1.0 and +-1.2 must reach |a| >= 1.0 without
+  a fall;
+- flight (control ticks, i.e. physics steps, with no foot touch sensor reading a force)
+  below 2 % on steady walks and 5 % on ramps;
+- cost of transport (positive actuator work / m g d) <= 0.5 at Froude 0.2 at 30 and 80 kg,
+  and the strings lowering it by >= 15 % against the same walks with ``tendons=False``;
+- Cavagna's recovery ratio >= 0.55 at 80 kg at its best steady speed (the generalised
+  ratio of eqs. 1-4 beside it);
+- the env's default episode (``TendonWalker-v0``, 30 kg, ``accel_mps2=0.7``, zero action):
+  the fraction of its time and of its cycles on ramps (>= 1/3) and its ramp tracking.
+
+Writes OUT/acceptance.md (the summary, for the README), OUT/acceptance_runs.csv (every
+walk) and OUT/acceptance.png.  Example (about 2 minutes on 2 cores)::
+
+    python eval/speed_tracking.py --seeds 5 --seconds 20 --out docs/figures
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
+import numpy as np
+
+from tendon_walker_env import scaling
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import run_nominal_walk, speed_tracking
+from tendon_walker_env.rollout import ramps, run_nominal_walk, speed_tracking
 
-CASES = (
-    (30.0, 0.6, 0.0, 0.5, 1.0),
-    (30.0, 0.8, 0.0, 0.5, 1.0),
-    (30.0, 1.0, 0.0, 0.5, 1.0),
-    (30.0, 0.5, 0.7, 0.5, 1.0),
-    (30.0, 1.0, -0.7, 0.5, 1.0),
-    (80.0, 0.6, 0.0, 0.5, 1.0),
-    (80.0, 0.8, 0.0, 0.5, 1.0),
-    (80.0, 1.0, 0.0, 0.5, 1.0),
-    (80.0, 0.5, 0.7, 0.5, 1.0),
-    (80.0, 1.0, -0.7, 0.5, 1.0),
-    (0.5, 0.5, 0.0, 0.3, 0.6),
+MASSES_KG = (0.5, 30.0, 80.0)
+STEADY_FROUDE = (0.05, 0.10, 0.20, 0.30)
+"""Froude numbers of the steady-tracking walks [-]."""
+TOP_SPEED = {0.5: (0.9, 0.93), 30.0: (1.4, 1.5), 80.0: (1.6, 1.7)}
+"""mass [kg] -> (required top steady speed, target set above it) [m/s]."""
+RAMP_BOUNDS = {0.5: (0.3, 0.8), 30.0: (0.5, 1.3), 80.0: (0.6, 1.5)}
+"""mass [kg] -> (speed_min, speed_max) of the ramp walks [m/s] (issue 9's bounds)."""
+RAMP_ACCELS = (0.3, -0.3, 0.7, -0.7, 1.0, -1.0, 1.2, -1.2)
+"""Target accelerations of the ramp walks [m/s^2]."""
+TRACKED_TOLERANCE_MPS2 = 0.15
+COT_FROUDE = 0.20
+COT_MAX = 0.5
+COT_STRING_GAIN = 0.15
+RECOVERY_MIN = 0.55
+STEADY_TOLERANCE = 0.05
+FLIGHT_STEADY_MAX, FLIGHT_RAMP_MAX = 0.02, 0.05
+ENV_RAMP_FRACTION_MIN = 1.0 / 3.0
+
+FIELDS = (
+    "kind",
+    "mass_kg",
+    "tendons",
+    "target_mps",
+    "accel_mps2",
+    "seed",
+    "fell",
+    "mean_last_mps",
+    "ramp_accel_mps2",
+    "cycle_accel_min_mps2",
+    "cycle_accel_max_mps2",
+    "ramps",
+    "flight_fraction",
+    "cost_of_transport",
+    "recovery_ratio",
+    "recovery_ratio_cavagna",
 )
-"""(mass [kg], initial speed [m/s], accel [m/s^2], speed min, speed max [m/s])."""
 
 
-def run_case(args: tuple) -> dict:
-    """One walk of ``(mass, speed, accel, speed_min, speed_max, seed, seconds, ideal)``."""
-    mass, speed, accel, low, high, seed, seconds, ideal = args
-    gait = GaitConfig(speed_mps=speed, accel_mps2=accel, speed_min_mps=low, speed_max_mps=high)
-    result = run_nominal_walk(
-        WalkerConfig(mass_kg=mass), gait, SensorConfig(ideal=ideal), seconds=seconds, seed=seed
+def froude_speed_mps(mass_kg: float, froude: float) -> float:
+    """Speed [m/s] at Froude number ``froude`` for the walker of ``mass_kg``."""
+    leg = scaling.leg_length_m(mass_kg)
+    return scaling.speed_at_froude(froude, leg, scaling.STANDARD_GRAVITY_MPS2)
+
+
+def run_walk(job: tuple) -> dict:
+    """One walk: ``(kind, mass, tendons, speed, accel, low, high, seed, seconds, ideal)``."""
+    kind, mass, tendons, speed, accel, low, high, seed, seconds, ideal = job
+    gait = GaitConfig(
+        speed_mps=speed,
+        accel_mps2=accel,
+        speed_min_mps=low,
+        speed_max_mps=high,
+        steady_cycles=2,
+        speed_profile="alternating",
+        hold_cycles=1,
     )
-    track = speed_tracking(result)
-    summary = result.summary()
+    walk = run_nominal_walk(
+        WalkerConfig(mass_kg=mass, tendons=tendons),
+        gait,
+        SensorConfig(ideal=ideal),
+        seconds=seconds,
+        seed=seed,
+    )
+    track = speed_tracking(walk, window_s=min(10.0, seconds / 2))
+    done = [r for r in ramps(walk) if math.isfinite(r.achieved_accel_mps2)]
+    per_cycle = np.concatenate([r.cycle_accels_mps2 for r in done] or [np.zeros(0)])
+    general, cavagna = walk.recovery_ratios(), walk.recovery_ratios(cavagna=True)
     return {
-        "mass": mass,
-        "profile": f"{speed:g}"
-        if accel == 0
-        else f"{speed:g}{accel:+g}->{high if accel > 0 else low:g}",
+        "kind": kind,
+        "mass_kg": mass,
+        "tendons": tendons,
+        "target_mps": speed,
+        "accel_mps2": accel,
         "seed": seed,
-        "fell": result.fell,
-        "mean_last": track.mean_speed_last_mps,
-        "target_last": track.target_last_mps,
-        "ramp_accel": track.ramp_accel_mps2,
-        "lag": track.lag_s,
-        "rms_speed": track.rms_cycle_error_mps,
-        "rms_joint": summary["rms_tracking_error_rad"],
-        "cot": summary["cost_of_transport"],
-        "rr": summary["recovery_ratio_mean"],
+        "fell": walk.fell,
+        "mean_last_mps": track.mean_speed_last_mps,
+        "ramp_accel_mps2": float(np.mean([r.achieved_accel_mps2 for r in done]))
+        if done
+        else math.nan,
+        "cycle_accel_min_mps2": float(per_cycle.min()) if per_cycle.size else math.nan,
+        "cycle_accel_max_mps2": float(per_cycle.max()) if per_cycle.size else math.nan,
+        "ramps": len(done),
+        "flight_fraction": walk.flight_fraction(),
+        "cost_of_transport": walk.cost_of_transport(),
+        "recovery_ratio": float(np.mean(general)) if general else math.nan,
+        "recovery_ratio_cavagna": float(np.mean(cavagna)) if cavagna else math.nan,
     }
+
+
+def jobs(seeds: int, seconds: float, ideal: bool) -> list[tuple]:
+    """Every walk of the table."""
+    out = []
+    for mass in MASSES_KG:
+        target = TOP_SPEED[mass][1]
+        for seed in range(seeds):
+            out.append(("top", mass, True, target, 0.0, None, None, seed, seconds, ideal))
+        for froude in STEADY_FROUDE:
+            speed = round(froude_speed_mps(mass, froude), 3)
+            for seed in range(seeds):
+                out.append(("steady", mass, True, speed, 0.0, None, None, seed, seconds, ideal))
+                if froude == COT_FROUDE and mass != 0.5:
+                    out.append(
+                        ("steady", mass, False, speed, 0.0, None, None, seed, seconds, ideal)
+                    )
+        low, high = RAMP_BOUNDS[mass]
+        for accel in RAMP_ACCELS:
+            start = low if accel > 0 else high
+            for seed in range(seeds):
+                out.append(("ramp", mass, True, start, accel, low, high, seed, seconds, ideal))
+    return out
+
+
+def env_default_episode(seed: int) -> dict:
+    """The env's default episode at ``accel_mps2=0.7`` (30 kg) under a zero action."""
+    import gymnasium
+
+    env = gymnasium.make("tendon_walker_env:TendonWalker-v0", accel_mps2=0.7)
+    env.reset(seed=seed)
+    ctrl = env.unwrapped.controller
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    on_ramp, cycle_ramp, cycles, steps, fell = 0, [], 0, 0, False
+    current = []
+    while True:
+        _, _, terminated, truncated, info = env.step(zero)
+        steps += 1
+        ramping = ctrl.target_accel_mps2 != 0.0
+        on_ramp += ramping
+        current.append(ramping)
+        if info["cycle_count"] > cycles:
+            cycles = info["cycle_count"]
+            cycle_ramp.append(np.mean(current) > 0.5)
+            current = []
+        if terminated or truncated:
+            fell = terminated
+            break
+    env.close()
+    return {
+        "seed": seed,
+        "fell": fell,
+        "ramp_time_fraction": on_ramp / steps,
+        "ramp_cycle_fraction": float(np.mean(cycle_ramp)) if cycle_ramp else math.nan,
+        "cycles": cycles,
+    }
+
+
+def _fmt(value: float, digits: int = 2) -> str:
+    return "nan" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _mark(ok: bool) -> str:
+    return "**met**" if ok else "not met"
+
+
+def summary_rows(runs: list[dict], env_runs: list[dict]) -> list[tuple[str, str, str, str]]:
+    """(requirement, measured, met, falls) rows of the acceptance table."""
+    rows = []
+
+    def select(**kw):
+        return [r for r in runs if all(r[k] == v for k, v in kw.items())]
+
+    for mass in MASSES_KG:
+        need, target = TOP_SPEED[mass]
+        top = select(kind="top", mass_kg=mass)
+        falls = sum(r["fell"] for r in top)
+        speeds = [r["mean_last_mps"] for r in top]
+        ok = falls == 0 and min(speeds) >= need
+        rows.append(
+            (
+                f"top steady speed {mass:g} kg >= {need:g} m/s (target {target:g})",
+                f"last-10-s mean {min(speeds):.2f}-{max(speeds):.2f} m/s",
+                _mark(ok),
+                f"{falls}/{len(top)}",
+            )
+        )
+    for mass in MASSES_KG:
+        steady = select(kind="steady", mass_kg=mass, tendons=True)
+        falls = sum(r["fell"] for r in steady)
+        errors = [r["mean_last_mps"] / r["target_mps"] - 1.0 for r in steady if not r["fell"]]
+        worst = max(errors, key=abs) if errors else math.nan
+        per_speed = []
+        for speed in sorted({r["target_mps"] for r in steady}):
+            mean = np.mean([r["mean_last_mps"] for r in steady if r["target_mps"] == speed])
+            per_speed.append(f"{speed:.2f}->{mean:.2f}")
+        ok = falls == 0 and abs(worst) <= STEADY_TOLERANCE
+        rows.append(
+            (
+                f"steady tracking +-5 % at Froude 0.05-0.30, {mass:g} kg",
+                f"worst {100 * worst:+.1f} %; mean per target: {', '.join(per_speed)} m/s",
+                _mark(ok),
+                f"{falls}/{len(steady)}",
+            )
+        )
+    for mass in MASSES_KG:
+        for accel in RAMP_ACCELS:
+            walks = select(kind="ramp", mass_kg=mass, accel_mps2=accel)
+            falls = sum(r["fell"] for r in walks)
+            achieved = [r["ramp_accel_mps2"] for r in walks if math.isfinite(r["ramp_accel_mps2"])]
+            mean = float(np.mean(achieved)) if achieved else math.nan
+            lows = [r["cycle_accel_min_mps2"] for r in walks]
+            highs = [r["cycle_accel_max_mps2"] for r in walks]
+            low = np.nanmin(lows) if np.isfinite(lows).any() else math.nan
+            high = np.nanmax(highs) if np.isfinite(highs).any() else math.nan
+            if abs(accel) < 1.0:
+                need = f"tracked within +-{TRACKED_TOLERANCE_MPS2:g}"
+                ok = falls == 0 and abs(mean - accel) <= TRACKED_TOLERANCE_MPS2
+            else:
+                need = "|a| >= 1.0 without a fall"
+                ok = falls == 0 and abs(mean) >= 1.0 and mean * accel > 0
+            rows.append(
+                (
+                    f"ramp {accel:+g} m/s^2 {need}, {mass:g} kg",
+                    f"ramp-averaged {_fmt(mean)} m/s^2 ({sum(r['ramps'] for r in walks)} ramps); "
+                    f"per cycle {_fmt(low)} ... {_fmt(high)}",
+                    _mark(ok),
+                    f"{falls}/{len(walks)}",
+                )
+            )
+    steady_all = [r for r in runs if r["kind"] in ("steady", "top") and r["tendons"]]
+    ramp_all = select(kind="ramp")
+    for name, walks, limit in (
+        ("steady", steady_all, FLIGHT_STEADY_MAX),
+        ("ramps", ramp_all, FLIGHT_RAMP_MAX),
+    ):
+        flights = [r["flight_fraction"] for r in walks]
+        worst = max(flights)
+        means = {
+            m: 100 * np.mean([r["flight_fraction"] for r in walks if r["mass_kg"] == m])
+            for m in MASSES_KG
+        }
+        by_mass = ", ".join(f"{m:g} kg {value:.1f}" for m, value in means.items())
+        rows.append(
+            (
+                f"flight < {100 * limit:g} % ({name})",
+                f"worst walk {100 * worst:.1f} %; mean {by_mass} %",
+                _mark(worst < limit),
+                f"{sum(r['fell'] for r in walks)}/{len(walks)}",
+            )
+        )
+    for mass in (30.0, 80.0):
+        speed = round(froude_speed_mps(mass, COT_FROUDE), 3)
+        on = select(kind="steady", mass_kg=mass, tendons=True, target_mps=speed)
+        off = select(kind="steady", mass_kg=mass, tendons=False, target_mps=speed)
+        cot_on = float(np.mean([r["cost_of_transport"] for r in on]))
+        cot_off = float(np.mean([r["cost_of_transport"] for r in off]))
+        gain = 1.0 - cot_on / cot_off
+        rows.append(
+            (
+                f"CoT <= {COT_MAX:g} at Froude {COT_FROUDE:g} ({speed:.2f} m/s), {mass:g} kg",
+                f"{cot_on:.2f} with strings, {cot_off:.2f} without",
+                _mark(cot_on <= COT_MAX),
+                f"{sum(r['fell'] for r in on + off)}/{len(on + off)}",
+            )
+        )
+        rows.append(
+            (
+                f"strings lower CoT >= {100 * COT_STRING_GAIN:g} %, {mass:g} kg",
+                f"{100 * gain:+.1f} %",
+                _mark(gain >= COT_STRING_GAIN),
+                "",
+            )
+        )
+    heavy = [r for r in steady_all if r["mass_kg"] == 80.0 and not r["fell"]]
+    best_speed, best = math.nan, -math.inf
+    general = math.nan
+    for speed in sorted({r["target_mps"] for r in heavy}):
+        at = [r for r in heavy if r["target_mps"] == speed]
+        value = float(np.nanmean([r["recovery_ratio_cavagna"] for r in at]))
+        if value > best:
+            best_speed, best = speed, value
+            general = float(np.nanmean([r["recovery_ratio"] for r in at]))
+    rows.append(
+        (
+            f"Cavagna recovery >= {RECOVERY_MIN:g} at 80 kg, best steady speed",
+            f"{best:.3f} at {best_speed:.2f} m/s (generalised, eqs. 1-4: {general:.3f})",
+            _mark(best >= RECOVERY_MIN),
+            "",
+        )
+    )
+    if env_runs:
+        time_fraction = np.mean([r["ramp_time_fraction"] for r in env_runs])
+        cycle_fraction = np.mean([r["ramp_cycle_fraction"] for r in env_runs])
+        falls = sum(r["fell"] for r in env_runs)
+        rows.append(
+            (
+                "env default episode (30 kg, accel_mps2=0.7) >= 1/3 of cycles on ramps",
+                f"{100 * cycle_fraction:.0f} % of cycles, {100 * time_fraction:.0f} % of time",
+                _mark(cycle_fraction >= ENV_RAMP_FRACTION_MIN and falls == 0),
+                f"{falls}/{len(env_runs)}",
+            )
+        )
+    return rows
+
+
+def markdown(rows, seeds: int, seconds: float) -> str:
+    met = sum(r[2] == "**met**" for r in rows)
+    head = (
+        f"Nominal controller alone, default sensors, {seeds} seeds x {seconds:g} s per case "
+        f"(`python eval/speed_tracking.py --seeds {seeds} --seconds {seconds:g} --out "
+        f"docs/figures`): {met} of {len(rows)} rows met.\n\n"
+    )
+    lines = ["| requirement | measured | | falls |", "|---|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
+    return head + "\n".join(lines) + "\n"
+
+
+def figure(runs: list[dict], path: Path) -> None:
+    """Steady speed achieved vs target, ramp acceleration achieved vs target, flight."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    colors = {0.5: "tab:green", 30.0: "tab:blue", 80.0: "tab:red"}
+    for mass in MASSES_KG:
+        mine = [r for r in runs if r["mass_kg"] == mass and r["tendons"]]
+        steady = [r for r in mine if r["kind"] in ("steady", "top")]
+        t = np.array([r["target_mps"] for r in steady])
+        v = np.array([r["mean_last_mps"] for r in steady])
+        fell = np.array([r["fell"] for r in steady])
+        axes[0].plot(t[~fell], v[~fell], "o", color=colors[mass], label=f"{mass:g} kg", ms=4)
+        axes[0].plot(t[fell], v[fell], "x", color=colors[mass], ms=7)
+        ramp = [r for r in mine if r["kind"] == "ramp"]
+        a = np.array([r["accel_mps2"] for r in ramp])
+        got = np.array([r["ramp_accel_mps2"] for r in ramp])
+        rf = np.array([r["fell"] for r in ramp])
+        shift = {0.5: -0.04, 30.0: 0.0, 80.0: 0.04}[mass]
+        axes[1].plot(a[~rf] + shift, got[~rf], "o", color=colors[mass], label=f"{mass:g} kg")
+        axes[1].plot(a[rf] + shift, np.nan_to_num(got[rf]), "x", color=colors[mass], ms=7)
+        flights = [100 * r["flight_fraction"] for r in steady + ramp]
+        kinds = [0 if r["kind"] != "ramp" else 1 for r in steady + ramp]
+        jitter = np.linspace(-0.15, 0.15, len(flights)) + shift * 3
+        axes[2].plot(np.array(kinds) + jitter, flights, "o", color=colors[mass], ms=3)
+    top = max(r["target_mps"] for r in runs)
+    axes[0].plot([0, top], [0, top], "k:", lw=1)
+    axes[0].set(xlabel="target speed [m/s]", ylabel="last-10-s mean speed [m/s]")
+    axes[0].set_title("steady walks (x: fell)")
+    axes[0].legend()
+    axes[1].plot([-1.3, 1.3], [-1.3, 1.3], "k:", lw=1)
+    axes[1].fill_between([-1.3, 1.3], [-1.45, 1.15], [-1.15, 1.45], color="0.9")
+    axes[1].set(xlabel="target acceleration [m/s^2]", ylabel="ramp-averaged achieved [m/s^2]")
+    axes[1].set_title("ramps, cycle-averaged speed (x: fell)")
+    axes[2].axhline(100 * FLIGHT_STEADY_MAX, color="k", ls=":", lw=1)
+    axes[2].axhline(100 * FLIGHT_RAMP_MAX, color="k", ls="--", lw=1)
+    axes[2].set_xticks([0, 1], ["steady", "ramps"])
+    axes[2].set(ylabel="flight [% of physics steps]")
+    axes[2].set_title("flight (limits 2 % / 5 %)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,29 +398,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated time [s]")
     parser.add_argument("--ideal-sensors", action="store_true", help="controller sees truth")
     parser.add_argument("--workers", type=int, default=2, help="processes")
+    parser.add_argument("--out", type=Path, default=None, help="write the table and figure here")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.seconds <= 10.0:
         parser.error("need --seeds >= 1 and --seconds > 10")
-    jobs = [
-        (*case, seed, args.seconds, args.ideal_sensors)
-        for case in CASES
-        for seed in range(args.seeds)
-    ]
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(run_case, jobs))
-    print(
-        "| mass [kg] | target [m/s] | seed | fell | mean speed last 10 s [m/s] (target) | "
-        "ramp accel [m/s^2] | lag [s] | RMS cycle speed error [m/s] | RMS joint error [rad] "
-        "| CoT | recovery ratio |"
-    )
-    print("|" + "---|" * 11)
-    for r in rows:
-        print(
-            f"| {r['mass']:g} | {r['profile']} | {r['seed']} | {r['fell']} | "
-            f"{r['mean_last']:.3f} ({r['target_last']:.2f}) | {r['ramp_accel']:.2f} | "
-            f"{r['lag']:.2f} | {r['rms_speed']:.3f} | {r['rms_joint']:.4f} | {r['cot']:.2f} | "
-            f"{r['rr']:.3f} |"
-        )
+        runs = list(pool.map(run_walk, jobs(args.seeds, args.seconds, args.ideal_sensors)))
+        env_runs = list(pool.map(env_default_episode, range(args.seeds)))
+    rows = summary_rows(runs, env_runs)
+    text = markdown(rows, args.seeds, args.seconds)
+    print(text)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "acceptance.md").write_text(text)
+        with open(args.out / "acceptance_runs.csv", "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=FIELDS)
+            writer.writeheader()
+            writer.writerows(runs)
+        figure(runs, args.out / "acceptance.png")
     return 0
 
 

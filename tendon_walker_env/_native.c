@@ -78,6 +78,10 @@
     X(speed_integral_max_mps2, 1)                                                          \
     X(step_speed_ki, 1)                                                                    \
     X(step_speed_max_fraction, 1)                                                          \
+    X(step_speed_min_fraction, 1)                                                          \
+    X(cadence_exponent, 1)                                                                 \
+    X(cadence_reference_speed_mps, 1)                                                      \
+    X(cadence_factor_range, 2)                                                             \
     X(placement_cd_per_m, 1)                                                               \
     X(placement_cv_per_mps, 1)                                                             \
     X(swing_thigh_tau, 1)                                                                  \
@@ -141,6 +145,7 @@
     X(sensor_head, 1, P)                                                                   \
     X(time_s, 1, F)                                                                        \
     X(step_time_s, 1, F)                                                                   \
+    X(step_duration_s, 1, F)                                                               \
     X(swing_clock_s, 1, F)                                                                 \
     X(stance_side, 1, I)                                                                   \
     X(step_count, 1, I)                                                                    \
@@ -430,7 +435,8 @@ static void integrate_step_speed(const tw_context *c) {
     double error = s[S_target_speed_mps] - s[S_step_speed_mps];
     grown = s[S_step_speed_offset_mps] + p[P_step_speed_ki] * error;
     bound = p[P_step_speed_max_fraction] * s[S_target_speed_mps];
-    s[S_step_speed_offset_mps] = py_clamp(grown, 0.0, bound);
+    double low = -(p[P_step_speed_min_fraction] * s[S_target_speed_mps]);
+    s[S_step_speed_offset_mps] = py_clamp(grown, low, bound);
 }
 
 /* gait.SpeedProfile._start_ramp */
@@ -479,11 +485,20 @@ static void profile_cycle_completed(const tw_context *c) {
     }
 }
 
+/* gait.NominalGait.step_duration_s: the cadence law. */
+static double step_duration(const tw_context *c, double speed_mps) {
+    const double *p = c->params;
+    double ratio = py_max(speed_mps, 1e-9) / p[P_cadence_reference_speed_mps];
+    double factor = libm_pow(ratio, -p[P_cadence_exponent]);
+    return p[P_swing_time_s] * py_min(py_max(factor, p[P_cadence_factor_range]),
+                                      p[P_cadence_factor_range + 1]);
+}
+
 /* NominalController._advance_phase */
 static void advance_phase(const tw_context *c) {
     const double *p = c->params;
     double *s = c->state;
-    double period = p[P_control_period_s], swing_time = p[P_swing_time_s];
+    double period = p[P_control_period_s];
     s[S_time_s] += period;
     s[S_step_time_s] += period;
     s[S_swing_clock_s] += period;
@@ -498,13 +513,16 @@ static void advance_phase(const tw_context *c) {
     int ahead = -reach[swing] + reach[stance] > 0.0;
     double pitch = s[S_trunk_pitch_rad];
     if (touching && s[S_swing_lifted] != 0.0 && ahead &&
-        s[S_step_time_s] >= p[P_touchdown_min_tau] * swing_time) {
+        s[S_step_time_s] >= p[P_touchdown_min_tau] * s[S_step_duration_s]) {
         s[S_swing_lifted] = 0.0;
         s[S_swing_start_rad] = s[S_q_meas + 3 * stance + HIP] - pitch;
         s[S_swing_knee_start_rad] = s[S_q_meas + 3 * stance + KNEE];
         s[S_stance_knee_start_rad] = s[S_q_meas + 3 * swing + KNEE];
         s[S_stance_side] = swing;
         integrate_step_speed(c);
+        s[S_step_duration_s] =
+            step_duration(c, s[S_target_speed_mps] + s[S_step_speed_offset_mps]);
+        s[S_touchdown_speed_mps] = NAN;
         s[S_step_time_s] = 0.0;
         s[S_swing_clock_s] = 0.0;
         s[S_step_count] += 1.0;
@@ -514,7 +532,7 @@ static void advance_phase(const tw_context *c) {
             s[S_cycle_completed] = 1.0;
             profile_cycle_completed(c);
         }
-    } else if (s[S_swing_clock_s] >= p[P_swing_restart_tau] * swing_time &&
+    } else if (s[S_swing_clock_s] >= p[P_swing_restart_tau] * s[S_step_duration_s] &&
                (touching || !ahead)) {
         s[S_swing_lifted] = 0.0;
         s[S_swing_start_rad] = s[S_q_meas + 3 * swing + HIP] - pitch;
@@ -522,7 +540,7 @@ static void advance_phase(const tw_context *c) {
         s[S_swing_clock_s] = 0.0;
         s[S_swing_restarts] += 1.0;
     }
-    double half = py_min(s[S_step_time_s] / swing_time, p[P_phase_fraction_max]);
+    double half = py_min(s[S_step_time_s] / s[S_step_duration_s], p[P_phase_fraction_max]);
     s[S_phase] = 0.5 * ((double)((long long)s[S_step_count] % 2) + half);
 }
 
@@ -551,7 +569,7 @@ static void speed_target(const tw_context *c) {
 static void references(const tw_context *c) {
     const double *p = c->params;
     double *s = c->state;
-    double swing_time = p[P_swing_time_s];
+    double swing_time = s[S_step_duration_s]; /* this step's duration */
     double tau = s[S_step_time_s] / swing_time;
     double swing_tau = s[S_swing_clock_s] / swing_time;
     int stance = (int)s[S_stance_side];

@@ -383,6 +383,14 @@ class ControllerConfig:
             shorter steps do not slow this walker down, the centre of pressure does.
         step_speed_max_fraction: Upper bound of that integral as a fraction of v* [-];
             default 0.15 (0.3 makes too long steps that fall when the target drops).
+        step_speed_min_fraction: How far that integral may go below zero, as a fraction of
+            v* [-], in [0, 0.9]: a walker that is too fast plans shorter (and, with the
+            cadence law, quicker) steps; default 0 (steps are only lengthened).
+        cadence_exponent: Exponent c [-] of the cadence law: each step lasts
+            ``swing_time_ts sqrt(L/g) x clip((v_plan / v_ref)^(-c), 0.6, 1.6)``, v_plan the
+            speed the step is planned for, v_ref the speed at Froude 0.2
+            (``gait.NominalGait.step_duration_s``), set at each touchdown; in [0, 2];
+            default 0 (a fixed cadence).
         backend: Implementation of the per-tick code: ``"native"`` (compiled, see
             ``native.py``), ``"python"`` (the reference in ``controller.py``; same numbers,
             about 7x slower per tick) or ``"auto"`` (default: native when it is built, else python
@@ -411,6 +419,8 @@ class ControllerConfig:
     speed_integral_max_g: float = 0.05
     step_speed_ki: float = 0.3
     step_speed_max_fraction: float = 0.15
+    step_speed_min_fraction: float = 0.0
+    cadence_exponent: float = 0.0
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -439,6 +449,8 @@ class ControllerConfig:
         check_range("speed_integral_max_g", self.speed_integral_max_g, 0.0, 1.0)
         check_range("step_speed_ki", self.step_speed_ki, 0.0, 5.0)
         check_range("step_speed_max_fraction", self.step_speed_max_fraction, 0.0, 1.0)
+        check_range("step_speed_min_fraction", self.step_speed_min_fraction, 0.0, 0.9)
+        check_range("cadence_exponent", self.cadence_exponent, 0.0, 2.0)
         check_choice("backend", self.backend, CONTROLLER_BACKENDS)
 
 

@@ -99,6 +99,7 @@ PHASE_FRACTION_MAX = 0.999
 STATE_OUTPUTS = (
     "time_s",
     "step_time_s",
+    "step_duration_s",
     "swing_clock_s",
     "stance_side",
     "step_count",
@@ -201,7 +202,13 @@ class NominalController:
         self.time_scale_s = math.sqrt(self.leg_length_m / self.gravity_mps2)
         self.control_period_s = self.cfg.control_substeps * float(model.opt.timestep)
         self.swing_time_s = self.cfg.swing_time_ts * self.time_scale_s
-        self.gait = NominalGait(self.gait_cfg, self.leg_length_m, self.swing_time_s)
+        self.gait = NominalGait(
+            self.gait_cfg,
+            self.leg_length_m,
+            self.swing_time_s,
+            self.cfg.cadence_exponent,
+            self.gravity_mps2,
+        )
         self.profile = SpeedProfile(self.gait_cfg)
         self.sensors = MeasurementSystem(model, self.sensor_cfg, self.control_period_s)
         self._lookup(model)
@@ -375,6 +382,10 @@ class NominalController:
             "speed_integral_max_mps2": self.speed_integral_max_mps2,
             "step_speed_ki": cfg.step_speed_ki,
             "step_speed_max_fraction": cfg.step_speed_max_fraction,
+            "step_speed_min_fraction": cfg.step_speed_min_fraction,
+            "cadence_exponent": cfg.cadence_exponent,
+            "cadence_reference_speed_mps": self.gait.cadence_reference_speed_mps,
+            "cadence_factor_range": nominal_gait.CADENCE_FACTOR_RANGE,
             "placement_cd_per_m": self.placement_cd_per_m,
             "placement_cv_per_mps": self.placement_cv_per_mps,
             "swing_thigh_tau": nominal_gait.SWING_THIGH_TAU,
@@ -457,7 +468,8 @@ class NominalController:
         self.time_s = 0.0
         self._ticks_since_feedforward = self.cfg.feedforward_substeps
         self.stance_side = 1
-        self.step_time_s = 0.5 * self.swing_time_s
+        self.step_duration_s = self.gait.step_duration_s(self.gait_cfg.speed_mps)
+        self.step_time_s = 0.5 * self.step_duration_s
         self.swing_clock_s = self.step_time_s
         self.swing_restarts = 0
         self.step_count = 0
@@ -504,7 +516,7 @@ class NominalController:
         self._read_measurement()
         swing = 1 - self.stance_side
         start = self._thigh_forward_rad(swing)
-        end = self.gait.touchdown_thigh_angle_rad(self.target_speed_mps)
+        end = self.gait.touchdown_thigh_angle_rad(self.target_speed_mps, self.step_duration_s)
         # Mid-swing: choose the start of the blend so that it passes the current angle now.
         self._swing_start_rad = 2.0 * start - end
         self._swing_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
@@ -562,7 +574,7 @@ class NominalController:
             touching
             and self._swing_lifted
             and ahead
-            and self.step_time_s >= TOUCHDOWN_MIN_TAU * self.swing_time_s
+            and self.step_time_s >= TOUCHDOWN_MIN_TAU * self.step_duration_s
         ):
             self._swing_lifted = False
             self._swing_start_rad = self._thigh_forward_rad(self.stance_side)
@@ -570,6 +582,10 @@ class NominalController:
             self._stance_knee_start_rad = float(self.q_meas[3 * swing + KNEE])
             self.stance_side = swing
             self._integrate_step_speed()
+            self.step_duration_s = self.gait.step_duration_s(
+                self.target_speed_mps + self.step_speed_offset_mps
+            )
+            self._touchdown_speed_mps = math.nan  # the touchdown angle follows the duration
             self.step_time_s = 0.0
             self.swing_clock_s = 0.0
             self.step_count += 1
@@ -578,7 +594,7 @@ class NominalController:
                 self.cycle_count += 1
                 self.cycle_completed = True
                 self.profile.cycle_completed(self.time_s, self.cycle_count)
-        elif self.swing_clock_s >= SWING_RESTART_TAU * self.swing_time_s and (
+        elif self.swing_clock_s >= SWING_RESTART_TAU * self.step_duration_s and (
             touching or not ahead
         ):
             # A swing foot left behind (or dragging) when the swing is over would stall the
@@ -588,7 +604,7 @@ class NominalController:
             self._swing_knee_start_rad = float(self.q_meas[3 * swing + KNEE])
             self.swing_clock_s = 0.0
             self.swing_restarts += 1
-        half = min(self.step_time_s / self.swing_time_s, PHASE_FRACTION_MAX)
+        half = min(self.step_time_s / self.step_duration_s, PHASE_FRACTION_MAX)
         self.phase = 0.5 * ((self.step_count % 2) + half)
 
     def _integrate_step_speed(self) -> None:
@@ -604,7 +620,8 @@ class NominalController:
         error = self.target_speed_mps - self.step_speed_mps
         grown = self.step_speed_offset_mps + self.cfg.step_speed_ki * error
         bound = self.cfg.step_speed_max_fraction * self.target_speed_mps
-        self.step_speed_offset_mps = min(max(grown, 0.0), bound)
+        low = -(self.cfg.step_speed_min_fraction * self.target_speed_mps)
+        self.step_speed_offset_mps = min(max(grown, low), bound)
 
     def _references(self) -> tuple[list[float], list[float]]:
         """Fill ``q_ref``, ``qd_ref``, ``qdd_ref``; returns the first two as lists.
@@ -612,8 +629,9 @@ class NominalController:
         Uses the leg reaches ``_advance_phase`` computed from this tick's measurement.
         """
         gait = self.gait
-        tau = self.step_time_s / self.swing_time_s
-        swing_tau = self.swing_clock_s / self.swing_time_s
+        duration = self.step_duration_s
+        tau = self.step_time_s / duration
+        swing_tau = self.swing_clock_s / duration
         stance = self.stance_side
         st, sw = 3 * stance, 3 * (1 - stance)
         pitch, pitch_rate = self.trunk_pitch_rad, self.trunk_pitch_rate_radps
@@ -623,18 +641,20 @@ class NominalController:
         step_speed = self.target_speed_mps + self.step_speed_offset_mps
         if step_speed != self._touchdown_speed_mps:  # it changes once per step or in a ramp
             self._touchdown_speed_mps = step_speed
-            self._touchdown_thigh_rad = gait.touchdown_thigh_angle_rad(step_speed)
+            self._touchdown_thigh_rad = gait.touchdown_thigh_angle_rad(step_speed, duration)
         placement = (
             self._touchdown_thigh_rad
             + self.placement_cd_per_m * self._reach_m[stance]
             + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
         )
-        thigh, thigh_rate, thigh_acc = gait.swing_thigh(swing_tau, self._swing_start_rad, placement)
+        thigh, thigh_rate, thigh_acc = gait.swing_thigh(
+            swing_tau, self._swing_start_rad, placement, duration
+        )
         q_ref[sw + HIP] = thigh + pitch
         qd_ref[sw + HIP] = thigh_rate + pitch_rate
         qdd_ref[sw + HIP] = thigh_acc
         q_ref[sw + KNEE], qd_ref[sw + KNEE], qdd_ref[sw + KNEE] = gait.swing_knee(
-            swing_tau, self._swing_knee_start_rad
+            swing_tau, self._swing_knee_start_rad, duration
         )
         # The shanks' world rotations and rates.
         shank = pitch - q[sw + HIP] + q[sw + KNEE]
@@ -655,11 +675,11 @@ class NominalController:
         q_ref[st + HIP] = (q[st + HIP] - pitch) + lean
         qd_ref[st + HIP] = qd[st + HIP] - pitch_rate
         q_ref[st + KNEE], qd_ref[st + KNEE], qdd_ref[st + KNEE] = gait.stance_knee(
-            tau, self._stance_knee_start_rad
+            tau, self._stance_knee_start_rad, duration
         )
         shank = pitch - q[st + HIP] + q[st + KNEE]
         shank_rate = pitch_rate - qd[st + HIP] + qd[st + KNEE]
-        push, push_rate, push_acc = gait.push_off(tau, self.push_off_ref_rad)
+        push, push_rate, push_acc = gait.push_off(tau, self.push_off_ref_rad, duration)
         q_ref[st + ANKLE] = shank - push  # flat foot, then plantar-flex to push off
         qd_ref[st + ANKLE] = shank_rate - push_rate
         qdd_ref[st + ANKLE] = -push_acc

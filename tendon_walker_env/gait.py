@@ -50,6 +50,10 @@ no foot touched the floor in 16 % of the physics steps (30 kg 0.8 and 1.0 m/s, 8
 and 0.8 m/s, 0.5 kg 0.5 m/s; zero residual, 10 s, 12 seeds), with 0.15 in 8 % (one of the 60
 walks, 30 kg at 1 m/s, falls either way); 0.1 and 0.05 bounce more again (the knee's fast
 acceleration through the feedforward)."""
+CADENCE_REFERENCE_FROUDE = 0.2
+"""Froude number v^2 / (g L) at which a step lasts the nominal ``swing_time_s`` [-]."""
+CADENCE_FACTOR_RANGE = (0.6, 1.6)
+"""Bounds of a step's duration over the nominal swing time [-] (the cadence law's clip)."""
 TOUCHDOWN_LEG_FRACTION = 0.95
 """Hip height at touchdown over the leg length [-], for the nominal step geometry."""
 
@@ -185,39 +189,71 @@ class SpeedProfile:
 class NominalGait:
     """Joint-space references of one step, given the normalised step time ``tau``.
 
+    Every segment takes the step's duration ``duration_s`` [s] (the cadence law's
+    ``step_duration_s``); ``None`` means the nominal ``swing_time_s``.
+
     Attributes:
         gait: The gait configuration.
         leg_length_m: Unloaded leg length L [m].
-        swing_time_s: Nominal swing duration T_swing [s].
+        swing_time_s: Nominal swing duration T_swing [s], at ``CADENCE_REFERENCE_FROUDE``.
+        cadence_exponent: Exponent c of the cadence law (see ``step_duration_s``) [-].
+        gravity_mps2: Gravity [m/s^2], for the Froude number.
     """
 
     gait: GaitConfig
     leg_length_m: float
     swing_time_s: float
+    cadence_exponent: float = 0.0
+    gravity_mps2: float = 9.81
 
-    def touchdown_thigh_angle_rad(self, speed_mps: float) -> float:
+    @property
+    def cadence_reference_speed_mps(self) -> float:
+        """Speed at ``CADENCE_REFERENCE_FROUDE`` for this leg [m/s]."""
+        return math.sqrt(CADENCE_REFERENCE_FROUDE * self.gravity_mps2 * self.leg_length_m)
+
+    def step_duration_s(self, speed_mps: float) -> float:
+        """Duration of a step planned at ``speed_mps`` [s]: the cadence law.
+
+        ``T = swing_time_s x clip((v / v_ref)^(-c), CADENCE_FACTOR_RANGE)``, with v_ref the
+        speed at ``CADENCE_REFERENCE_FROUDE``: by dynamic similarity a step lasts a fixed
+        multiple of sqrt(L/g) at a given Froude number, and walkers raise their cadence with
+        speed (Alexander's step length 1.15 Fr^0.3 L over the speed gives
+        T ~ Fr^-0.2 ~ v^-0.4, i.e. c = 0.4).  c = 0 keeps the nominal swing time.
+        """
+        ratio = max(speed_mps, 1e-9) / self.cadence_reference_speed_mps
+        factor = ratio**-self.cadence_exponent
+        low, high = CADENCE_FACTOR_RANGE
+        return self.swing_time_s * min(max(factor, low), high)
+
+    def _duration(self, duration_s: float | None) -> float:
+        return self.swing_time_s if duration_s is None else duration_s
+
+    def touchdown_thigh_angle_rad(self, speed_mps: float, duration_s: float | None = None) -> float:
         """Nominal swing-thigh angle ahead of vertical at touchdown [rad] for ``speed_mps``.
 
         A symmetric step puts the foot half a step ahead of the hip; the step lasts
-        ``swing_time_s``, so half a step is v* T / 2 over a hip ``TOUCHDOWN_LEG_FRACTION`` L
+        ``duration_s``, so half a step is v* T / 2 over a hip ``TOUCHDOWN_LEG_FRACTION`` L
         high.
         """
-        half_step_m = 0.5 * speed_mps * self.swing_time_s
+        half_step_m = 0.5 * speed_mps * self._duration(duration_s)
         return math.atan2(half_step_m, TOUCHDOWN_LEG_FRACTION * self.leg_length_m)
 
-    def swing_thigh(self, tau: float, start_rad: float, end_rad: float):
+    def swing_thigh(self, tau: float, start_rad: float, end_rad: float, duration_s=None):
         """World angle of the swing thigh ahead of vertical [rad], rate, acceleration."""
-        return blend(start_rad, end_rad, tau / SWING_THIGH_TAU, SWING_THIGH_TAU * self.swing_time_s)
+        duration = self._duration(duration_s)
+        return blend(start_rad, end_rad, tau / SWING_THIGH_TAU, SWING_THIGH_TAU * duration)
 
-    def swing_knee(self, tau: float, liftoff_rad: float):
+    def swing_knee(self, tau: float, liftoff_rad: float, duration_s=None):
         """Swing-knee flexion [rad], rate [rad/s], acceleration [rad/s^2]."""
+        duration = self._duration(duration_s)
         peak = self.gait.swing_knee_flexion_rad
         if tau < SWING_KNEE_PEAK_TAU:
-            duration = SWING_KNEE_PEAK_TAU * self.swing_time_s
-            return blend(liftoff_rad, peak, tau / SWING_KNEE_PEAK_TAU, duration)
+            return blend(
+                liftoff_rad, peak, tau / SWING_KNEE_PEAK_TAU, SWING_KNEE_PEAK_TAU * duration
+            )
         span = SWING_KNEE_EXTENDED_TAU - SWING_KNEE_PEAK_TAU
         local = (tau - SWING_KNEE_PEAK_TAU) / span
-        return blend(peak, SWING_KNEE_TOUCHDOWN_RAD, local, span * self.swing_time_s)
+        return blend(peak, SWING_KNEE_TOUCHDOWN_RAD, local, span * duration)
 
     def swing_ankle(self, shank_rotation_rad: float, shank_rate_radps: float):
         """Swing-ankle dorsiflexion [rad], rate, acceleration that keep the foot toe-up.
@@ -230,18 +266,21 @@ class NominalGait:
             return SWING_ANKLE_MAX_RAD, 0.0, 0.0
         return angle, shank_rate_radps, 0.0
 
-    def stance_knee(self, tau: float, touchdown_rad: float):
+    def stance_knee(self, tau: float, touchdown_rad: float, duration_s=None):
         """Stance-knee flexion [rad], rate, acceleration: from touchdown to the stance value.
 
-        The blend takes ``STANCE_KNEE_SETTLE_TAU`` of the nominal swing time.
+        The blend takes ``STANCE_KNEE_SETTLE_TAU`` of the step's duration.
         """
         span = STANCE_KNEE_SETTLE_TAU
         return blend(
-            touchdown_rad, self.gait.stance_knee_flexion_rad, tau / span, span * self.swing_time_s
+            touchdown_rad,
+            self.gait.stance_knee_flexion_rad,
+            tau / span,
+            span * self._duration(duration_s),
         )
 
-    def push_off(self, tau: float, amplitude_rad: float):
+    def push_off(self, tau: float, amplitude_rad: float, duration_s=None):
         """Extra stance-ankle plantar-flexion [rad], rate, acceleration (late stance)."""
         span = 1.0 - PUSH_OFF_START_TAU
         local = (tau - PUSH_OFF_START_TAU) / span
-        return blend(0.0, amplitude_rad, local, span * self.swing_time_s)
+        return blend(0.0, amplitude_rad, local, span * self._duration(duration_s))

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tendon_walker_env import energetics
+from tendon_walker_env import sensors as sensors_module
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.controller import LEG_JOINT_NAMES
 from tendon_walker_env.simulation import Simulation
@@ -37,7 +38,8 @@ class NominalWalk:
     ``actuator_absolute_power_w`` (the same of each actuator's positive part, of its
     magnitude, per physics step: the tick's ``StepResult`` work over its duration),
     ``tendon_energy_j`` (elastic strings), ``tendon_power_w`` (rate of the strings'
-    energy), ``cycle_completed`` (1 on the tick a cycle ends).
+    energy), ``cycle_completed`` (1 on the tick a cycle ends), ``foot_contact`` (1 when a
+    heel or toe touch sensor reads a force after the tick's physics step, 0 in flight).
     """
 
     walker: WalkerConfig
@@ -62,6 +64,12 @@ class NominalWalk:
     def duration_s(self) -> float:
         """Simulated time walked [s]."""
         return float(self.series["time_s"][-1])
+
+    def flight_fraction(self) -> float:
+        """Fraction of the control ticks [-] after which no touch sensor (heel, toe, either
+        foot) reads a contact force: the walker is in the air.  With the default
+        ``control_substeps=1`` a tick is one physics step."""
+        return float(1.0 - np.mean(self.series["foot_contact"]))
 
     def rms_tracking_error_rad(self) -> float:
         """RMS over time and leg joints of the joint tracking error [rad]."""
@@ -122,6 +130,7 @@ class NominalWalk:
             "recovery_ratio_mean": float(np.mean(ratios)) if ratios else math.nan,
             "cost_of_transport": self.cost_of_transport(),
             "cost_of_transport_abs": self.cost_of_transport(absolute=True),
+            "flight_fraction": self.flight_fraction(),
         }
 
 
@@ -159,6 +168,9 @@ def run_nominal_walk(
     sim = Simulation(walker, gait, sensors, controller, ticks_per_step=1)
     ctrl, data = sim.controller, sim.data
     sim.reset(np.random.default_rng(seed), noise_scale)
+    touch = np.array(
+        [sim.model.sensor(f"{name}_touch").adr[0] for name in sensors_module.CONTACT_SWITCHES]
+    )
     period_s = sim.dt_s
     ticks = round(seconds / period_s)
     columns = _Columns(ticks)
@@ -170,6 +182,7 @@ def run_nominal_walk(
         if result.cycle_completed:
             cycle_ticks.append(tick)
         columns.add(tick, data, ctrl, sim.trunk_body, result, period_s, previous_energy)
+        columns.series["foot_contact"][tick] = bool(np.any(data.sensordata[touch] > 0.0))
         previous_energy = result.string_energy_j
         if not sim.healthy(result):
             fell, fall_time = True, float(data.time)
@@ -213,6 +226,7 @@ class _Columns:
             "tendon_energy_j",
             "tendon_power_w",
             "cycle_completed",
+            "foot_contact",
         ]
         self.series = {name: np.zeros(ticks) for name in names}
 
@@ -338,3 +352,57 @@ def speed_tracking(result: NominalWalk, window_s: float = 10.0) -> SpeedTracking
             accel = 0.8 * (v1 - v0) / (t90 - t10)
         lag = t50 - _first_crossing_s(t, target, levels[1], rising)
     return SpeedTracking(mids, speeds, targets, mean_last, target_last, rms, accel, lag)
+
+
+@dataclass(frozen=True)
+class RampResult:
+    """One ramp of the target speed and what the walker did over it (SI units)."""
+
+    start_s: float
+    """When the target started to ramp [s]."""
+    end_s: float
+    """When it reached its bound [s]."""
+    target_accel_mps2: float
+    """The ramp's target acceleration [m/s^2]."""
+    achieved_accel_mps2: float
+    """Change of the cycle-averaged speed across the ramp over its duration [m/s^2]: the
+    per-cycle speeds (distance / duration of each cycle, placed at the cycle's middle),
+    interpolated at the ramp's start and end; NaN if the walk has no cycle speed there."""
+    cycle_accels_mps2: np.ndarray
+    """Change of the cycle speed from one cycle to the next over the time between their
+    middles [m/s^2], for each pair of consecutive cycles whose later middle lies in the
+    ramp."""
+
+
+def cycle_speeds(result: NominalWalk) -> tuple[np.ndarray, np.ndarray]:
+    """(middle of each complete cycle [s], its mean forward COM speed [m/s])."""
+    s = result.series
+    t, x = s["time_s"], s["com_x_m"]
+    ticks = np.array(result.cycle_ticks, dtype=int)
+    if ticks.size < 2:
+        return np.zeros(0), np.zeros(0)
+    start, end = ticks[:-1], ticks[1:]
+    return 0.5 * (t[start] + t[end]), (x[end] - x[start]) / (t[end] - t[start])
+
+
+def ramps(result: NominalWalk) -> list[RampResult]:
+    """Every complete ramp of the target speed in ``result`` (a ramp still running when the
+    walk ends is left out), with the acceleration achieved from cycle-averaged speeds."""
+    s = result.series
+    t, accel = s["time_s"], s["target_accel_mps2"]
+    mids, speeds = cycle_speeds(result)
+    out = []
+    on = np.flatnonzero(np.diff(np.r_[0.0, accel != 0.0, 0.0]))
+    for first, stop in zip(on[::2], on[1::2], strict=True):
+        if stop >= t.size:  # still ramping at the end
+            continue
+        t0, t1 = float(t[first]), float(t[stop])
+        if mids.size >= 2 and mids[0] <= t0 and t1 <= mids[-1]:
+            dv = float(np.interp(t1, mids, speeds) - np.interp(t0, mids, speeds))
+            achieved = dv / (t1 - t0)
+        else:
+            achieved = math.nan
+        later = np.flatnonzero((mids[1:] >= t0) & (mids[1:] <= t1)) + 1
+        per_cycle = (speeds[later] - speeds[later - 1]) / (mids[later] - mids[later - 1])
+        out.append(RampResult(t0, t1, float(accel[first]), achieved, per_cycle))
+    return out

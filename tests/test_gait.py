@@ -1,10 +1,14 @@
 """Block (a): minimum-jerk references and the target-speed schedule."""
 
+import math
+
 import numpy as np
 import pytest
 
 from tendon_walker_env.config import GaitConfig
 from tendon_walker_env.gait import (
+    CADENCE_FACTOR_RANGE,
+    CADENCE_REFERENCE_FROUDE,
     RANDOM_ACCEL_MIN_FRACTION,
     SWING_KNEE_PEAK_TAU,
     SWING_KNEE_TOUCHDOWN_RAD,
@@ -136,3 +140,26 @@ def test_random_profile_draws_each_ramp_from_the_seed_within_the_documented_rang
     assert np.all((magnitudes >= RANDOM_ACCEL_MIN_FRACTION * 1.0) & (magnitudes <= 1.0))
     assert np.ptp(magnitudes) > 0.1  # drawn, not constant
     assert not np.array_equal(first[: len(other)], other[: len(first)])
+
+
+def test_cadence_law_shortens_steps_with_speed_by_dynamic_similarity():
+    gait = NominalGait(
+        GaitConfig(), leg_length_m=0.72, swing_time_s=0.4, cadence_exponent=0.4, gravity_mps2=9.81
+    )
+    v_ref = gait.cadence_reference_speed_mps
+    assert v_ref == pytest.approx(math.sqrt(CADENCE_REFERENCE_FROUDE * 9.81 * 0.72))
+    assert gait.step_duration_s(v_ref) == pytest.approx(0.4)
+    durations = [gait.step_duration_s(v) for v in (0.5 * v_ref, v_ref, 1.5 * v_ref)]
+    assert durations[0] > durations[1] > durations[2]
+    assert durations[2] == pytest.approx(0.4 * 1.5**-0.4)
+    low, high = CADENCE_FACTOR_RANGE
+    assert gait.step_duration_s(1e-6) == pytest.approx(0.4 * high)  # clipped
+    assert gait.step_duration_s(100.0) == pytest.approx(0.4 * low)
+    # Two walkers at the same Froude number: the same step duration in units of sqrt(L/g).
+    small = NominalGait(GaitConfig(), 0.18, 0.2, 0.4, 9.81)
+    froude = 0.3
+    big_t = gait.step_duration_s(math.sqrt(froude * 9.81 * 0.72)) / 0.4
+    small_t = small.step_duration_s(math.sqrt(froude * 9.81 * 0.18)) / 0.2
+    assert big_t == pytest.approx(small_t)
+    fixed = NominalGait(GaitConfig(), leg_length_m=0.72, swing_time_s=0.4)
+    assert fixed.step_duration_s(0.3) == fixed.step_duration_s(1.5) == 0.4

@@ -65,6 +65,12 @@ CASES = {
         SensorConfig(),
         {},
     ),
+    "80kg-cadence-braking": (
+        WalkerConfig(mass_kg=80),
+        GaitConfig(speed_mps=1.4, accel_mps2=-1.2, speed_min_mps=0.6, speed_max_mps=1.4),
+        SensorConfig(),
+        {"cadence_exponent": 0.6, "step_speed_min_fraction": 0.4, "step_speed_ki": 0.8},
+    ),
     "0.5kg-ideal": (
         WalkerConfig(mass_kg=0.5),
         GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6),
