@@ -37,6 +37,40 @@ CASES = {
         SensorConfig(),
         {},
     ),
+    "30kg-alternating": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(
+            speed_mps=0.6,
+            accel_mps2=1.0,
+            speed_min_mps=0.5,
+            speed_max_mps=0.8,
+            steady_cycles=0,
+            speed_profile="alternating",
+            hold_cycles=1,
+        ),
+        SensorConfig(),
+        {},
+    ),
+    "0.5kg-random": (
+        WalkerConfig(mass_kg=0.5),
+        GaitConfig(
+            speed_mps=0.4,
+            accel_mps2=-1.2,
+            speed_min_mps=0.3,
+            speed_max_mps=0.5,
+            steady_cycles=1,
+            speed_profile="random",
+            hold_cycles=1,
+        ),
+        SensorConfig(),
+        {},
+    ),
+    "80kg-cadence-braking": (
+        WalkerConfig(mass_kg=80),
+        GaitConfig(speed_mps=1.4, accel_mps2=-1.2, speed_min_mps=0.6, speed_max_mps=1.4),
+        SensorConfig(),
+        {"cadence_exponent": 0.6, "step_speed_min_fraction": 0.4, "step_speed_ki": 0.8},
+    ),
     "0.5kg-ideal": (
         WalkerConfig(mass_kg=0.5),
         GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6),
@@ -86,6 +120,8 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
         for _ in range(cfg.control_substeps):
             mujoco.mj_step(model, data)
     assert reference.step_count >= 4  # it walked: touchdowns, swings and cycles ran
+    if gait.speed_profile != "single":  # ramps ended at a bound and the next ones began
+        assert reference.profile.segment >= 3
 
 
 @pytest.mark.parametrize(
