@@ -487,3 +487,34 @@ def test_help_gives_every_flag_with_unit_and_default():
     for unit in ("[m/s^2]", "[m/s]", "[kg]", "[steps]"):
         assert unit in text, unit
     assert "(default 1,000,000)" in text
+
+
+def test_walking_beats_falling_in_the_training_configuration():
+    """Issue 10's reward defect 1, for the env the training file configures: every step the
+    nominal walker stays up earns more than the alive reward, so its return beats an
+    immediate fall's (a full-scale bang-bang residual falls in well under 300 steps)."""
+    import gymnasium
+
+    from tendon_walker_env import ENV_ID
+
+    config = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={ACCEL: 0.7})
+    kwargs = dict(config.env_kwargs)
+    returns = {}
+    for name, scale in (("nominal", kwargs["residual_scale"]), ("faller", 2.0)):
+        env = gymnasium.make(ENV_ID, **{**kwargs, "residual_scale": scale})
+        env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        total, steps, done = 0.0, 0, False
+        while steps < 1000 and not done:
+            if name == "nominal":
+                action = np.zeros(env.action_space.shape)
+            else:
+                action = rng.choice([-1.0, 1.0], env.action_space.shape)
+            _, reward, terminated, truncated, _ = env.step(action)
+            steps += 1
+            assert reward > 0.0 or terminated  # a step that ends fallen earns 0
+            total += reward
+            done = terminated or truncated
+        returns[name] = (total, steps)
+    assert returns["nominal"][1] == 1000 and returns["faller"][1] < 300
+    assert returns["nominal"][0] > returns["faller"][0] + 500
