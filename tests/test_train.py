@@ -518,3 +518,30 @@ def test_walking_beats_falling_in_the_training_configuration():
         returns[name] = (total, steps)
     assert returns["nominal"][1] == 1000 and returns["faller"][1] < 300
     assert returns["nominal"][0] > returns["faller"][0] + 500
+
+
+def test_heldout_judges_a_run_from_its_directory_alone(smoke_run, tmp_path, capsys):
+    """train/heldout.py: the policy and the nominal on the same held-out seeds; a directory
+    that is not a run, or a checkpoint that does not exist, exits 2 and writes nothing."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
+    import heldout
+
+    run, _ = smoke_run
+    out = tmp_path / "judged"
+    assert heldout.main([str(run), "--checkpoint", "final", "--seeds", "2", "--out", str(out)]) == 0
+    text = (out / "heldout.md").read_text()
+    assert "2 held-out seeds (2000000...)" in text and "| cost of transport" in text
+    rows = (out / "heldout.csv").read_text().splitlines()
+    assert rows[0].startswith("controller,seed,fell") and len(rows) == 1 + 2 * 2
+    # The nominal rows are the zero residual: its residual ratio is exactly 0.
+    assert all(line.split(",")[-1] == "0.0" for line in rows if line.startswith("nominal"))
+    for argv, message in (
+        ([str(tmp_path)], "is not a run directory"),
+        ([str(run), "--checkpoint", "123"], "step_000000123"),
+        ([str(run), "--checkpoint", "worst"], "--checkpoint"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            heldout.main([*argv, "--out", str(tmp_path / "never")])
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+        assert not (tmp_path / "never").exists()

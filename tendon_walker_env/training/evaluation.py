@@ -167,3 +167,39 @@ class Evaluator:
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+HELD_OUT_FIRST_SEED = 2_000_000
+"""First reset seed of held-out evaluations: far from the training seeds (0, 1, ...) and from
+the periodic evaluation's (``TrainConfig.eval_seed``, 1,000,000 by default)."""
+
+
+def checkpoint_act(checkpoint: Any) -> Act:
+    """The deterministic policy of a loaded checkpoint (``run_dir.load_checkpoint``) as an
+    ``Act``: raw observations, normalised by the checkpoint's own statistics."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        normalised = checkpoint.statistics.normalize_obs(obs)
+        actions, _ = checkpoint.model.predict(normalised, deterministic=True)
+        return actions
+
+    return act
+
+
+def evaluate_run(
+    run_dir: Any, which: str | int = "best", seeds: Sequence[int] | None = None
+) -> Evaluation:
+    """The checkpoint ``which`` (best, final, latest or a step count) of ``run_dir`` against
+    the nominal controller, on ``seeds`` (default: 10 held-out seeds from
+    ``HELD_OUT_FIRST_SEED``), with the run's own env keywords.  Raises
+    ``run_dir.RunDirError`` naming a missing or corrupt file."""
+    from tendon_walker_env.training import run_dir as rd
+
+    config = rd.load_config(run_dir)
+    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which))
+    seeds = tuple(range(HELD_OUT_FIRST_SEED, HELD_OUT_FIRST_SEED + 10)) if seeds is None else seeds
+    evaluator = Evaluator(config.env_id, config.env_kwargs, seeds)
+    try:
+        return evaluator.evaluate(checkpoint_act(checkpoint), int(checkpoint.manifest["steps"]))
+    finally:
+        evaluator.close()

@@ -1,0 +1,125 @@
+"""Judge a trained run on held-out seeds: its policy against the nominal controller alone.
+
+    python train/heldout.py RUN_DIR [--checkpoint best] [--seeds 10] [--out DIR]
+
+Loads the checkpoint (its model and its own VecNormalize statistics, checked to belong
+together) and the run's env keywords from ``RUN_DIR`` alone, runs one deterministic episode
+per seed for the policy and for the nominal controller (zero residual) on the same seeds
+(``tendon_walker_env.training.evaluation.evaluate_run``; seeds from 2,000,000 on, never used
+in training or in the periodic evaluation), and prints a markdown table: each metric's mean
+and range over the seeds for both, and the policy's change.  With ``--out`` it also writes
+``DIR/heldout.md`` and ``DIR/heldout.csv`` (one row per controller and seed).  A missing or
+corrupt run directory or checkpoint exits 2 naming the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+from tendon_walker_env import cli
+from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.training.evaluation import HELD_OUT_FIRST_SEED, evaluate_run
+
+SEEDS = cli.bounded_int(1, 100)
+ROWS = (
+    ("fell", "falls (fraction of episodes)"),
+    ("return", "episode return"),
+    ("cost_of_transport", "cost of transport (positive work) [-]"),
+    ("recovery_ratio", "recovery ratio, generalised (eqs. 1-4) [-]"),
+    ("recovery_ratio_cavagna", "recovery ratio, Cavagna's form [-]"),
+    ("tracking_rms_rad", "joint tracking RMS [rad]"),
+    ("speed_error_rms_mps", "speed error RMS [m/s]"),
+    ("ramp_accel_mps2", "per-cycle acceleration on ramps, commanded direction [m/s^2]"),
+    ("ramp_target_accel_mps2", "the same estimator on the target speed [m/s^2]"),
+    ("ramp_accel_error_rms_mps2", "per-cycle ramp acceleration error RMS [m/s^2]"),
+    ("distance_m", "distance [m]"),
+    ("residual_ratio", "residual / nominal command [-]"),
+)
+"""The table's rows: metric key and label."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="heldout.py", description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, help="a run directory of train/ppo.py")
+    parser.add_argument(
+        "--checkpoint",
+        default="best",
+        help="best, final, latest or a step count (default %(default)s)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=SEEDS,
+        default=10,
+        help=f"held-out episodes, {SEEDS.allowed}, seeds {HELD_OUT_FIRST_SEED}.. (default 10)",
+    )
+    parser.add_argument("--out", type=cli.output_dir, default=None, help="write the table here")
+    return parser
+
+
+def _cell(values: list[float]) -> str:
+    finite = [v for v in values if math.isfinite(v)]
+    if not finite:
+        return "n/a"
+    mean = sum(finite) / len(finite)
+    return f"{mean:.3g} ({min(finite):.3g} to {max(finite):.3g})"
+
+
+def table(evaluation) -> str:
+    """The markdown table of an ``Evaluation``: mean (range) per metric, and the change."""
+    lines = [
+        f"{len(evaluation.seeds)} held-out seeds ({evaluation.seeds[0]}...), checkpoint at "
+        f"{evaluation.steps:,} steps; mean (min to max) over the seeds:",
+        "",
+        "| metric | policy | nominal controller | change |",
+        "|---|---|---|---|",
+    ]
+    for key, label in ROWS:
+        policy = [e[key] for e in evaluation.policy_episodes]
+        nominal = [e[key] for e in evaluation.nominal_episodes]
+        p, n = evaluation.policy[key], evaluation.nominal[key]
+        change = "n/a"
+        if math.isfinite(p) and math.isfinite(n):
+            change = f"{p - n:+.3g}" + (f" ({(p - n) / abs(n):+.0%})" if n != 0 else "")
+        lines.append(f"| {label} | {_cell(policy)} | {_cell(nominal)} | {change} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    which: str | int = args.checkpoint
+    if which.isdigit():
+        which = int(which)
+    elif which not in ("best", "final", "latest"):
+        parser.error(f"argument --checkpoint: {which!r} is not best, final, latest or a step count")
+    if not rd.is_run_dir(args.run_dir):
+        parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
+    seeds = tuple(range(HELD_OUT_FIRST_SEED, HELD_OUT_FIRST_SEED + args.seeds))
+    try:
+        evaluation = evaluate_run(args.run_dir, which, seeds)
+    except (rd.RunDirError, ValueError) as error:
+        parser.error(str(error))
+    text = table(evaluation)
+    print(text, end="")
+    if args.out is not None:
+        with cli.output_directory(args.out) as out:
+            (out / "heldout.md").write_text(text)
+            with open(out / "heldout.csv", "w", newline="") as handle:
+                writer = csv.writer(handle)
+                keys = [key for key, _ in ROWS]
+                writer.writerow(["controller", "seed", *keys])
+                for name, episodes in (
+                    ("policy", evaluation.policy_episodes),
+                    ("nominal", evaluation.nominal_episodes),
+                ):
+                    for seed, episode in zip(evaluation.seeds, episodes, strict=True):
+                        writer.writerow([name, seed, *(episode[k] for k in keys)])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
