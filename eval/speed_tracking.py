@@ -6,10 +6,13 @@ noise scale 1, seeds 0..N-1) at 0.5, 30 and 80 kg and marks each requirement met
 - top steady speed: a target above the requirement; the last-10-s mean speed of every seed;
 - steady tracking within +-5 % at Froude 0.05, 0.10, 0.20, 0.30 (last-10-s mean speed);
 - ramps at +-0.3, +-0.7, +-1.0, +-1.2 m/s^2 between wide bounds (the ``"alternating"``
-  profile, one held cycle between ramps): the acceleration achieved over each complete ramp
-  from the cycle-averaged speed (``rollout.ramps``), its per-cycle range, falls; +-0.3 and
-  +-0.7 must be tracked within +-0.15 m/s^2, +-1.0 and +-1.2 must reach |a| >= 1.0 without
-  a fall;
+  profile, ``hold_cycles=2``: a hold of 1-2 cycles between ramps, first ramp up from the
+  low bound or down from the high one; each walk holds ramps of both directions): the
+  acceleration achieved over each complete ramp from the cycle-averaged speed
+  (``rollout.ramps``), averaged over the ramps of the row's direction, its per-cycle
+  range, falls (of both walks at +-|a|); +-0.3 and +-0.7 must be tracked within
+  +-0.15 m/s^2 (+-0.3 is held to the same tolerance), +-1.0 and +-1.2 must reach
+  |a| >= 1.0 without a fall;
 - flight (control ticks, i.e. physics steps, with no foot touch sensor reading a force)
   below 2 % on steady walks and 5 % on ramps;
 - cost of transport (positive actuator work / m g d) <= 0.5 at Froude 0.2 at 30 and 80 kg,
@@ -29,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -37,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from tendon_walker_env import scaling
-from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.rollout import ramps, run_nominal_walk, speed_tracking
 
 MASSES_KG = (0.5, 30.0, 80.0)
@@ -67,10 +71,14 @@ FIELDS = (
     "seed",
     "fell",
     "mean_last_mps",
-    "ramp_accel_mps2",
-    "cycle_accel_min_mps2",
-    "cycle_accel_max_mps2",
-    "ramps",
+    "up_ramps",
+    "up_accel_mps2",
+    "up_cycle_min_mps2",
+    "up_cycle_max_mps2",
+    "down_ramps",
+    "down_accel_mps2",
+    "down_cycle_min_mps2",
+    "down_cycle_max_mps2",
     "flight_fraction",
     "cost_of_transport",
     "recovery_ratio",
@@ -85,29 +93,31 @@ def froude_speed_mps(mass_kg: float, froude: float) -> float:
 
 
 def run_walk(job: tuple) -> dict:
-    """One walk: ``(kind, mass, tendons, speed, accel, low, high, seed, seconds, ideal)``."""
-    kind, mass, tendons, speed, accel, low, high, seed, seconds, ideal = job
+    """One walk: ``(kind, mass, tendons, speed, accel, low, high, seed, seconds, ideal,
+    params)``, ``params`` a ``{"controller": {...}, "gait": {...}}`` of keywords that
+    replace the defaults (empty: the defaults)."""
+    kind, mass, tendons, speed, accel, low, high, seed, seconds, ideal, params = job
     gait = GaitConfig(
+        **params.get("gait", {}),
         speed_mps=speed,
         accel_mps2=accel,
         speed_min_mps=low,
         speed_max_mps=high,
         steady_cycles=2,
         speed_profile="alternating",
-        hold_cycles=1,
+        hold_cycles=2,
     )
     walk = run_nominal_walk(
         WalkerConfig(mass_kg=mass, tendons=tendons),
         gait,
         SensorConfig(ideal=ideal),
+        ControllerConfig(**params.get("controller", {})),
         seconds=seconds,
         seed=seed,
     )
     track = speed_tracking(walk, window_s=min(10.0, seconds / 2))
-    done = [r for r in ramps(walk) if math.isfinite(r.achieved_accel_mps2)]
-    per_cycle = np.concatenate([r.cycle_accels_mps2 for r in done] or [np.zeros(0)])
     general, cavagna = walk.recovery_ratios(), walk.recovery_ratios(cavagna=True)
-    return {
+    row = {
         "kind": kind,
         "mass_kg": mass,
         "tendons": tendons,
@@ -116,39 +126,59 @@ def run_walk(job: tuple) -> dict:
         "seed": seed,
         "fell": walk.fell,
         "mean_last_mps": track.mean_speed_last_mps,
-        "ramp_accel_mps2": float(np.mean([r.achieved_accel_mps2 for r in done]))
-        if done
-        else math.nan,
-        "cycle_accel_min_mps2": float(per_cycle.min()) if per_cycle.size else math.nan,
-        "cycle_accel_max_mps2": float(per_cycle.max()) if per_cycle.size else math.nan,
-        "ramps": len(done),
         "flight_fraction": walk.flight_fraction(),
         "cost_of_transport": walk.cost_of_transport(),
         "recovery_ratio": float(np.mean(general)) if general else math.nan,
         "recovery_ratio_cavagna": float(np.mean(cavagna)) if cavagna else math.nan,
     }
+    done = [r for r in ramps(walk) if math.isfinite(r.achieved_accel_mps2)]
+    for name, sign in (("up", 1.0), ("down", -1.0)):
+        mine = [r for r in done if r.target_accel_mps2 * sign > 0.0]
+        per_cycle = np.concatenate([r.cycle_accels_mps2 for r in mine] or [np.zeros(0)])
+        achieved = [r.achieved_accel_mps2 for r in mine]
+        row[f"{name}_ramps"] = len(mine)
+        row[f"{name}_accel_mps2"] = float(np.mean(achieved)) if mine else math.nan
+        row[f"{name}_cycle_min_mps2"] = float(per_cycle.min()) if per_cycle.size else math.nan
+        row[f"{name}_cycle_max_mps2"] = float(per_cycle.max()) if per_cycle.size else math.nan
+    return row
 
 
-def jobs(seeds: int, seconds: float, ideal: bool) -> list[tuple]:
+def jobs(seeds: int, seconds: float, ideal: bool, params: dict) -> list[tuple]:
     """Every walk of the table."""
     out = []
     for mass in MASSES_KG:
         target = TOP_SPEED[mass][1]
         for seed in range(seeds):
-            out.append(("top", mass, True, target, 0.0, None, None, seed, seconds, ideal))
+            out.append(("top", mass, True, target, 0.0, None, None, seed, seconds, ideal, params))
         for froude in STEADY_FROUDE:
             speed = round(froude_speed_mps(mass, froude), 3)
             for seed in range(seeds):
-                out.append(("steady", mass, True, speed, 0.0, None, None, seed, seconds, ideal))
+                out.append(
+                    ("steady", mass, True, speed, 0.0, None, None, seed, seconds, ideal, params)
+                )
                 if froude == COT_FROUDE and mass != 0.5:
                     out.append(
-                        ("steady", mass, False, speed, 0.0, None, None, seed, seconds, ideal)
+                        (
+                            "steady",
+                            mass,
+                            False,
+                            speed,
+                            0.0,
+                            None,
+                            None,
+                            seed,
+                            seconds,
+                            ideal,
+                            params,
+                        )
                     )
         low, high = RAMP_BOUNDS[mass]
         for accel in RAMP_ACCELS:
             start = low if accel > 0 else high
             for seed in range(seeds):
-                out.append(("ramp", mass, True, start, accel, low, high, seed, seconds, ideal))
+                out.append(
+                    ("ramp", mass, True, start, accel, low, high, seed, seconds, ideal, params)
+                )
     return out
 
 
@@ -234,12 +264,18 @@ def summary_rows(runs: list[dict], env_runs: list[dict]) -> list[tuple[str, str,
         )
     for mass in MASSES_KG:
         for accel in RAMP_ACCELS:
-            walks = select(kind="ramp", mass_kg=mass, accel_mps2=accel)
+            # Both walks at +-|a| (they alternate) hold ramps of this direction.
+            walks = [
+                r for r in select(kind="ramp", mass_kg=mass) if abs(r["accel_mps2"]) == abs(accel)
+            ]
+            d = "up" if accel > 0 else "down"
             falls = sum(r["fell"] for r in walks)
-            achieved = [r["ramp_accel_mps2"] for r in walks if math.isfinite(r["ramp_accel_mps2"])]
-            mean = float(np.mean(achieved)) if achieved else math.nan
-            lows = [r["cycle_accel_min_mps2"] for r in walks]
-            highs = [r["cycle_accel_max_mps2"] for r in walks]
+            count = sum(r[f"{d}_ramps"] for r in walks)
+            # The mean over every complete ramp of this direction.
+            total = sum(r[f"{d}_accel_mps2"] * r[f"{d}_ramps"] for r in walks if r[f"{d}_ramps"])
+            mean = total / count if count else math.nan
+            lows = [r[f"{d}_cycle_min_mps2"] for r in walks]
+            highs = [r[f"{d}_cycle_max_mps2"] for r in walks]
             low = np.nanmin(lows) if np.isfinite(lows).any() else math.nan
             high = np.nanmax(highs) if np.isfinite(highs).any() else math.nan
             if abs(accel) < 1.0:
@@ -251,7 +287,7 @@ def summary_rows(runs: list[dict], env_runs: list[dict]) -> list[tuple[str, str,
             rows.append(
                 (
                     f"ramp {accel:+g} m/s^2 {need}, {mass:g} kg",
-                    f"ramp-averaged {_fmt(mean)} m/s^2 ({sum(r['ramps'] for r in walks)} ramps); "
+                    f"ramp-averaged {_fmt(mean)} m/s^2 ({count} ramps); "
                     f"per cycle {_fmt(low)} ... {_fmt(high)}",
                     _mark(ok),
                     f"{falls}/{len(walks)}",
@@ -363,9 +399,9 @@ def figure(runs: list[dict], path: Path) -> None:
         axes[0].plot(t[~fell], v[~fell], "o", color=colors[mass], label=f"{mass:g} kg", ms=4)
         axes[0].plot(t[fell], v[fell], "x", color=colors[mass], ms=7)
         ramp = [r for r in mine if r["kind"] == "ramp"]
-        a = np.array([r["accel_mps2"] for r in ramp])
-        got = np.array([r["ramp_accel_mps2"] for r in ramp])
-        rf = np.array([r["fell"] for r in ramp])
+        a = np.array([s * abs(r["accel_mps2"]) for r in ramp for s in (1.0, -1.0)])
+        got = np.array([r[f"{d}_accel_mps2"] for r in ramp for d in ("up", "down")])
+        rf = np.array([r["fell"] for r in ramp for _ in (1, 2)])
         shift = {0.5: -0.04, 30.0: 0.0, 80.0: 0.04}[mass]
         axes[1].plot(a[~rf] + shift, got[~rf], "o", color=colors[mass], label=f"{mass:g} kg")
         axes[1].plot(a[rf] + shift, np.nan_to_num(got[rf]), "x", color=colors[mass], ms=7)
@@ -399,23 +435,37 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ideal-sensors", action="store_true", help="controller sees truth")
     parser.add_argument("--workers", type=int, default=2, help="processes")
     parser.add_argument("--out", type=Path, default=None, help="write the table and figure here")
+    parser.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        help="JSON of controller/gait keywords replacing the defaults (eval/tune_controller.py "
+        "--out); the env row is then left out; files get the suffix _params",
+    )
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.seconds <= 10.0:
         parser.error("need --seeds >= 1 and --seconds > 10")
+    params, suffix = {}, ""
+    if args.params is not None:
+        loaded = json.loads(args.params.read_text())
+        params = {"controller": loaded.get("controller", {}), "gait": loaded.get("gait", {})}
+        suffix = "_params"
     with ProcessPoolExecutor(args.workers) as pool:
-        runs = list(pool.map(run_walk, jobs(args.seeds, args.seconds, args.ideal_sensors)))
-        env_runs = list(pool.map(env_default_episode, range(args.seeds)))
+        runs = list(pool.map(run_walk, jobs(args.seeds, args.seconds, args.ideal_sensors, params)))
+        env_runs = [] if params else list(pool.map(env_default_episode, range(args.seeds)))
     rows = summary_rows(runs, env_runs)
     text = markdown(rows, args.seeds, args.seconds)
+    if params:
+        text = f"Parameters of {args.params}: {json.dumps(params)}.\n\n" + text
     print(text)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "acceptance.md").write_text(text)
-        with open(args.out / "acceptance_runs.csv", "w", newline="") as handle:
+        (args.out / f"acceptance{suffix}.md").write_text(text)
+        with open(args.out / f"acceptance{suffix}_runs.csv", "w", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=FIELDS)
             writer.writeheader()
             writer.writerows(runs)
-        figure(runs, args.out / "acceptance.png")
+        figure(runs, args.out / f"acceptance{suffix}.png")
     return 0
 
 

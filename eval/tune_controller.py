@@ -7,7 +7,9 @@ speeds, ``rollout.ramps``), flight (steps with no foot contact) and cost of tran
 The held-out check is ``eval/speed_tracking.py`` (other seeds, speeds and
 accelerations).  Needs the ``tune`` extra (``pip install -e ".[tune]"``)::
 
-    python eval/tune_controller.py --generations 30 --popsize 12 --workers 2
+    python eval/tune_controller.py --generations 60 --popsize 12 --cases 10 --out runs/tune1.json
+    python eval/tune_controller.py --generations 25 --popsize 10 --sigma 0.08 \
+        --start runs/tune1.json --out runs/tune2.json
 """
 
 from __future__ import annotations
@@ -57,8 +59,12 @@ TRAINING_CASES = (
     (30.0, 0.5, 0.7, 0.5, 1.3, 10.0),
     (80.0, 1.5, -1.0, 0.6, 1.5, 10.0),
     (0.5, 0.3, 0.7, 0.3, 0.8, 8.0),
+    (30.0, 1.3, -0.7, 0.5, 1.3, 10.0),
+    (80.0, 0.6, 1.0, 0.6, 1.5, 10.0),
+    (30.0, 0.5, 1.2, 0.5, 1.3, 10.0),
 )
-"""Training walks (alternating profile, hold 2 cycles; seed 100)."""
+"""Training walks (alternating profile, hold 2 cycles; seed 100).  The first stage used
+the first 10 (``--cases 10``); the second, started from the first's result, all 13."""
 TRAINING_SEED = 100
 
 
@@ -109,21 +115,41 @@ def case_cost(args: tuple) -> float:
     return cost
 
 
-def total_costs(points: list[np.ndarray], pool: ProcessPoolExecutor, seed: int) -> list[float]:
-    """Cost of each point: the sum over the training cases."""
-    jobs = [(p.tolist(), case, seed) for p in points for case in TRAINING_CASES]
+def total_costs(
+    points: list[np.ndarray], pool: ProcessPoolExecutor, seed: int, cases: tuple
+) -> list[float]:
+    """Cost of each point: the sum over the training ``cases``."""
+    jobs = [(np.asarray(p).tolist(), case, seed) for p in points for case in cases]
     costs = list(pool.map(case_cost, jobs, chunksize=2))
-    n = len(TRAINING_CASES)
+    n = len(cases)
     return [float(sum(costs[i * n : (i + 1) * n])) for i in range(len(points))]
 
 
-def start_point() -> np.ndarray:
-    """The previous defaults in the unit box."""
-    c, g = ControllerConfig(), GaitConfig()
-    out = []
-    for name, (kind, low, high) in SEARCHED.items():
-        value = getattr(c if kind == "controller" else g, name)
-        out.append((value - low) / (high - low))
+PREVIOUS_DEFAULTS = {
+    "swing_time_ts": 1.5,
+    "cadence_exponent": 0.0,
+    "placement_cv": 0.3,
+    "speed_lean_gain": 1.5,
+    "speed_push_gain": 0.0,
+    "cop_speed_gain": 3.0,
+    "speed_ki": 0.3,
+    "speed_integral_max_g": 0.05,
+    "step_speed_ki": 0.3,
+    "step_speed_max_fraction": 0.15,
+    "step_speed_min_fraction": 0.0,
+    "stance_knee_kp": 1.5,
+    "stance_ankle_kp": 0.6,
+    "trunk_kp": 2.5,
+    "stance_knee_flexion_rad": 0.15,
+    "trunk_lean_rad": 0.05,
+}
+"""The hand-tuned defaults before the search: the first stage's start."""
+
+
+def start_point(values: dict[str, float] | None = None) -> np.ndarray:
+    """``values`` (default: ``PREVIOUS_DEFAULTS``) in the unit box."""
+    values = PREVIOUS_DEFAULTS if values is None else values
+    out = [(values[name] - low) / (high - low) for name, (_, low, high) in SEARCHED.items()]
     return np.clip(np.array(out), 0.0, 1.0)
 
 
@@ -135,24 +161,39 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="processes")
     parser.add_argument("--seed", type=int, default=1, help="CMA-ES seed")
     parser.add_argument("--out", default=None, help="write the best parameters (JSON) here")
+    parser.add_argument(
+        "--start", default=None, help="start from this JSON (an --out of an earlier stage)"
+    )
+    parser.add_argument(
+        "--cases", type=int, default=len(TRAINING_CASES), help="use the first N training cases"
+    )
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
+    if not 1 <= args.cases <= len(TRAINING_CASES):
+        parser.error(f"--cases must be in [1, {len(TRAINING_CASES)}]")
     import cma  # the optional [tune] extra
 
+    start = None
+    if args.start:
+        with open(args.start) as f:
+            earlier = json.load(f)
+        start = {**earlier["controller"], **earlier["gait"]}
+    x0 = start_point(start)
+    cases = TRAINING_CASES[: args.cases]
     es = cma.CMAEvolutionStrategy(
-        start_point(),
+        x0,
         args.sigma,
         {"bounds": [0.0, 1.0], "popsize": args.popsize, "seed": args.seed, "verbose": -9},
     )
     started = time.monotonic()
     with ProcessPoolExecutor(args.workers) as pool:
-        best = total_costs([start_point()], pool, TRAINING_SEED)[0]
-        best_x = start_point()
+        best = total_costs([x0], pool, TRAINING_SEED, cases)[0]
+        best_x = x0
         print(f"start: cost {best:.3f}", flush=True)
         for generation in range(args.generations):
             points = es.ask()
-            costs = total_costs(points, pool, TRAINING_SEED)
+            costs = total_costs(points, pool, TRAINING_SEED, cases)
             es.tell(points, costs)
             k = int(np.argmin(costs))
             if costs[k] < best:

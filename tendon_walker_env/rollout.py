@@ -366,8 +366,10 @@ class RampResult:
     """The ramp's target acceleration [m/s^2]."""
     achieved_accel_mps2: float
     """Change of the cycle-averaged speed across the ramp over its duration [m/s^2]: the
-    per-cycle speeds (distance / duration of each cycle, placed at the cycle's middle),
-    interpolated at the ramp's start and end; NaN if the walk has no cycle speed there."""
+    COM's mean speed over the one-cycle window that starts at the ramp's end minus that
+    over the one-cycle window that ends at its start (a cycle: the walk's median cycle
+    duration), over the ramp's duration.  Exact for a walker that follows a ramp held at
+    both ends for at least a cycle, lag included; NaN if a window leaves the walk."""
     cycle_accels_mps2: np.ndarray
     """Change of the cycle speed from one cycle to the next over the time between their
     middles [m/s^2], for each pair of consecutive cycles whose later middle lies in the
@@ -389,19 +391,20 @@ def ramps(result: NominalWalk) -> list[RampResult]:
     """Every complete ramp of the target speed in ``result`` (a ramp still running when the
     walk ends is left out), with the acceleration achieved from cycle-averaged speeds."""
     s = result.series
-    t, accel = s["time_s"], s["target_accel_mps2"]
+    t, x, accel = s["time_s"], s["com_x_m"], s["target_accel_mps2"]
     mids, speeds = cycle_speeds(result)
+    cycle_s = float(np.median(np.diff(t[result.cycle_ticks]))) if mids.size else math.nan
     out = []
     on = np.flatnonzero(np.diff(np.r_[0.0, accel != 0.0, 0.0]))
     for first, stop in zip(on[::2], on[1::2], strict=True):
         if stop >= t.size:  # still ramping at the end
             continue
         t0, t1 = float(t[first]), float(t[stop])
-        if mids.size >= 2 and mids[0] <= t0 and t1 <= mids[-1]:
-            dv = float(np.interp(t1, mids, speeds) - np.interp(t0, mids, speeds))
-            achieved = dv / (t1 - t0)
-        else:
-            achieved = math.nan
+        achieved = math.nan
+        if math.isfinite(cycle_s) and t0 - cycle_s >= t[0] and t1 + cycle_s <= t[-1]:
+            v_before = (np.interp(t0, t, x) - np.interp(t0 - cycle_s, t, x)) / cycle_s
+            v_after = (np.interp(t1 + cycle_s, t, x) - np.interp(t1, t, x)) / cycle_s
+            achieved = float(v_after - v_before) / (t1 - t0)
         later = np.flatnonzero((mids[1:] >= t0) & (mids[1:] <= t1)) + 1
         per_cycle = (speeds[later] - speeds[later - 1]) / (mids[later] - mids[later - 1])
         out.append(RampResult(t0, t1, float(accel[first]), achieved, per_cycle))
