@@ -6,8 +6,12 @@ steps; the command is held in between) and returns the actuator command:
 1. **Measurement** (block d, ``sensors.MeasurementSystem``): joint and boom encoders,
    gyro, foot switches.
 2. **Phase**: a step begins when the swing foot's switch closes, after it has opened, with
-   the swing foot ahead of the stance foot and at least 40 % of the nominal swing time
-   gone (heel strike switches stance; toe scuffs do not); two steps make one cycle.  A
+   the swing foot ahead of the stance foot and at least 40 % of the step's duration gone
+   (heel strike switches stance; toe scuffs do not); two steps make one cycle.  Each
+   touchdown sets the next step's duration ``step_duration_s`` from the speed it is
+   planned for, ``v* + dv_step``, by the cadence law (``gait.NominalGait.step_duration_s``;
+   the nominal swing time at the default ``cadence_exponent=0``); the references are
+   timed by it.  A
    swing that is over (``SWING_RESTART_TAU``) with its foot still behind the stance foot
    or on the ground starts again from the measured pose, so the walk cannot stall in
    double support with the swing foot dragging behind.
@@ -20,9 +24,9 @@ steps; the command is held in between) and returns the actuator command:
    the boom's x rate averaged over about a swing) plus a once-per-step integral of the
    step-speed error (the boom's x travel over the step) is the acceleration demanded of
    the stance foot's centre of pressure (below); the trunk leans with the same error; and
-   a second once-per-step integral ``dv_step`` (only >= 0) lengthens the planned steps
-   when the walker is too slow (at the gait's near-constant cadence speed follows step
-   length).
+   a second once-per-step integral ``dv_step`` lengthens the planned steps when the walker
+   is too slow and (down to ``-step_speed_min_fraction v*``, default 0) shortens them when
+   it is too fast.
 5. **Feedforward** (block b): ``mj_inverse`` on the controller's internal model (the same
    robot with its constraints, contacts and joint limits, disabled) at the measured state,
    with the reference joint accelerations and the demanded forward acceleration of the
@@ -56,7 +60,8 @@ Exposed after each ``update`` (arrays are overwritten in place each tick; copy t
 estimate), ``q_ref``, ``qd_ref``, ``qdd_ref`` [rad, rad/s, rad/s^2], ``tracking_error_rad``
 (``q_ref - q_meas``), ``tau_feedforward_nm``, ``tau_feedback_nm``, ``tau_command_nm`` (after
 limits), ``command_feedforward`` (property: the feedforward alone mapped to actuators),
-``phase`` in [0, 1) of the cycle, ``stance_side``, ``target_speed_mps``,
+``phase`` in [0, 1) of the cycle, ``step_duration_s`` (this step's planned duration [s]),
+``stance_side``, ``target_speed_mps``,
 ``target_accel_mps2``, ``accel_demand_mps2`` (asked of the centre of pressure),
 ``cop_offset_m`` (its shift ahead of the ankle along the sole), ``speed_integral_mps2``,
 ``step_speed_mps`` (boom x travel / duration of the last step), ``step_speed_offset_mps``,

@@ -2,10 +2,11 @@
 
 The gait is indexed by contact events, not by one global clock: each step starts at the
 touchdown of the new stance foot, and the references are functions of the normalised time
-in the step ``tau = t_step / T_swing`` (``T_swing`` a fixed fraction of sqrt(L/g), so
-gaits of different masses are dynamically similar).  Swing-leg references are smooth
-minimum-jerk segments, so their velocities and accelerations are analytic and feed the
-inverse dynamics.
+in the step ``tau = t_step / T`` (``T`` the step's duration: the nominal swing time, a fixed
+multiple of sqrt(L/g), times the cadence law's factor at the step's Froude number, so gaits
+of different masses are dynamically similar; ``NominalGait.step_duration_s``).  Swing-leg
+references are smooth minimum-jerk segments, so their velocities and accelerations are
+analytic and feed the inverse dynamics.
 
 Angles that matter for balance are set in the world frame (the swing thigh's angle to the
 vertical, the swing foot's pitch) and converted to joint angles with the measured trunk
