@@ -23,7 +23,7 @@ noise scale 1, seeds 0..N-1) at 0.5, 30 and 80 kg and marks each requirement met
   the fraction of its time and of its cycles on ramps (>= 1/3) and its ramp tracking.
 
 Writes OUT/acceptance.md (the summary, for the README), OUT/acceptance_runs.csv (every
-walk) and OUT/acceptance.png.  Example (about 2 minutes on 2 cores)::
+walk) and OUT/acceptance.png.  Example (about 40 s on 2 cores)::
 
     python eval/speed_tracking.py --seeds 5 --seconds 20 --out docs/figures
 """
