@@ -188,7 +188,12 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     ## Version History
 
-    - v0: first release.
+    - v0: first release.  Before it was first released (no results or checkpoints
+      existed), v0 changed: keywords renamed to carry units (``mass_kg``, ``speed_mps``,
+      ...), speeds derived from the mass, ``control_period_s`` rounded to whole ticks, every
+      reward term a reward in [0, weight] with the recovery ratio credited every step, and
+      the ``"alternating"`` speed profile as the default (the ramp-then-hold profile is
+      ``speed_profile="single"``).
     """
 
     __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))
