@@ -15,11 +15,13 @@ then the divergence check (a MuJoCo instability warning or a non-finite state) a
 state is sound, ``mj_subtreeVel`` for the COM samples.  With the compiled controller
 (``native.NativeController``) the whole step is one compiled call that gives the same
 state bit for bit; its work sums add in another order (one by one rather than numpy's
-pairwise sums), so they agree to about 1e-15 relative, not bit for bit.
+pairwise sums), so they agree to about 1e-15 relative, not bit for bit.  A diverged step's
+work counts only its finite powers (both backends).
 
 A walker has fallen (``Simulation.healthy`` is False) when its hip joints drop below
 ``healthy_height_fraction`` leg lengths or its trunk pitch leaves ``healthy_pitch_range_rad``
-(defaults ``config.HEALTHY_HEIGHT_FRACTION`` and ``config.HEALTHY_PITCH_RANGE_RAD``).
+(defaults ``config.HEALTHY_HEIGHT_FRACTION`` and ``config.HEALTHY_PITCH_RANGE_RAD``), or
+its simulation diverged.
 
 Not thread-safe: one ``Simulation`` must not be stepped from two threads at once (MuJoCo
 crashes on a shared ``MjData`` with either backend).
