@@ -23,12 +23,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import TensorBoardOutputFormat
 
 from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.evaluation import Evaluation, Evaluator
+from tendon_walker_env.training.evaluation import Evaluation, Evaluator, policy_act
 from tendon_walker_env.training.metrics import EPISODE_METRICS_KEY, METRIC_GOALS
 
 EVAL_POLICY, EVAL_NOMINAL, EVAL_GAIN, EPISODE = (
@@ -147,13 +146,7 @@ class PeriodicTasks(BaseCallback):
 
     def evaluate(self, checkpoint: Path | None = None) -> Evaluation:
         """Evaluate now, log it, update ``best/`` and ``evaluations.csv``, call the hook."""
-        statistics = self.model.get_vec_normalize_env()
-        policy = self.model.policy
-
-        def act(obs: np.ndarray) -> np.ndarray:
-            actions, _ = policy.predict(statistics.normalize_obs(obs), deterministic=True)
-            return actions
-
+        act = policy_act(self.model.policy, self.model.get_vec_normalize_env())
         result = self.evaluator.evaluate(act, self.model.num_timesteps)
         self.last = result
         for key in result.policy:

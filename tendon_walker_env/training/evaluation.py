@@ -174,16 +174,21 @@ HELD_OUT_FIRST_SEED = 2_000_000
 the periodic evaluation's (``TrainConfig.eval_seed``, 1,000,000 by default)."""
 
 
-def checkpoint_act(checkpoint: Any) -> Act:
-    """The deterministic policy of a loaded checkpoint (``run_dir.load_checkpoint``) as an
-    ``Act``: raw observations, normalised by the checkpoint's own statistics."""
+def policy_act(policy: Any, statistics: Any) -> Act:
+    """An SB3 policy's deterministic actions as an ``Act``: raw observations, normalised by
+    ``statistics`` (a ``VecNormalize``) as in training."""
 
     def act(obs: np.ndarray) -> np.ndarray:
-        normalised = checkpoint.statistics.normalize_obs(obs)
-        actions, _ = checkpoint.model.predict(normalised, deterministic=True)
+        actions, _ = policy.predict(statistics.normalize_obs(obs), deterministic=True)
         return actions
 
     return act
+
+
+def checkpoint_act(checkpoint: Any) -> Act:
+    """The deterministic policy of a loaded checkpoint (``run_dir.load_checkpoint``), with
+    the checkpoint's own statistics."""
+    return policy_act(checkpoint.model.policy, checkpoint.statistics)
 
 
 def evaluate_run(
