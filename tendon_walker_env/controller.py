@@ -262,8 +262,6 @@ class NominalController:
         self.cop_range_m = (heel_m + margin_m, toe_m - margin_m)
         self.measured_qpos = contiguous_index(np.concatenate([self.root_qpos, self.leg_qpos]))
         self.measured_dofs = contiguous_index(np.concatenate([self.root_dofs, self.leg_dofs]))
-        self.root_dofs_index = contiguous_index(self.root_dofs)
-        self.leg_dofs_index = contiguous_index(self.leg_dofs)
         self.root_x_dof, self.root_z_dof = int(self.root_dofs[0]), int(self.root_dofs[1])
         self.thigh_m = walker_model.THIGH_LENGTH * self.leg_length_m
         self.shank_m = walker_model.SHANK_LENGTH * self.leg_length_m

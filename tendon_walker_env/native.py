@@ -65,9 +65,6 @@ _SETUP_ATTRIBUTES = (
 _SENSOR_HISTORIES = ("pos_history", "gyro_history", "contact_history")
 """The measurement system's ring buffers: context buffers of the compiled core."""
 
-STATE_KINDS = {"F": "float", "I": "int", "B": "bool", "A": "array", "U": "actuator array"}
-"""How a state field of kind F, I, B, A, U is exposed (P: internal, not exposed)."""
-
 
 class NativeUnavailableError(RuntimeError):
     """The compiled core or MuJoCo's shared library cannot be loaded."""
@@ -168,8 +165,9 @@ def available() -> bool:
 
 def layout() -> dict[str, Any]:
     """The compiled core's layout: ``params`` and ``state`` (name -> (offset, size)),
-    ``state_kinds`` (name -> one of ``STATE_KINDS`` or P), ``context`` and ``result``
-    (names in order), and the core's size limits.  Raises NativeUnavailableError."""
+    ``state_kinds`` (name -> F, I, B, A, U or P, as ``TW_STATE`` in ``_native.c`` explains),
+    ``context`` and ``result`` (names in order), and the core's size limits.  Raises
+    NativeUnavailableError."""
     return _library()[1]
 
 
