@@ -368,6 +368,18 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             low[block], high[block] = bound if isinstance(bound, tuple) else (-bound, bound)
         return low, high
 
+    @property
+    def residual_per_action(self) -> np.ndarray:
+        """Residual per unit of action, ``residual_scale * limit_i`` per actuator [N m or N]
+        (the Action Space's scaling; a view, do not write)."""
+        return self._residual_per_action
+
+    def observation(self) -> np.ndarray:
+        """The observation of the controller's state now (a new array), as ``reset`` and
+        ``step`` return it; for a controller ticked outside ``step`` (the hardware runtime of
+        ``tendon_walker_env.export``)."""
+        return self._observation()
+
     # ------------------------------------------------------------------ episode
     def _episode_reset(self) -> None:
         self._com_samples: list[tuple[float, float, float]] = []

@@ -1,0 +1,75 @@
+"""The controller-side loop of an exported policy, run against the simulated robot.
+
+    python policies/runtime.py [--policy DIR] [--backend onnx|c] [--seconds S] [--seed N]
+
+``tendon_walker_env.export.ControllerRuntime`` is the loop a hardware controller runs: every
+control tick, sensor readings (the MJCF sensors' ``sensordata``, order in the manifest's
+``sensors``) in, actuator commands out, composed of the nominal controller (its compiled
+core) and the exported residual (onnxruntime, or the C code through ctypes).  It imports
+neither stable_baselines3 nor torch.  This script drives it closed loop against the MuJoCo
+robot (``run_closed_loop``), started as the env's ``reset(seed=N)``, and prints the walk and
+the time per control tick.  A missing or corrupt export exits 2 naming the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from tendon_walker_env import cli
+from tendon_walker_env.export import BACKENDS, ControllerRuntime, ExportError, run_closed_loop
+
+DEFAULT_POLICY = Path(__file__).resolve().parent / "accel0.7_30kg"
+SECONDS = cli.FiniteFloat(0.1, 600.0)
+SEED = cli.bounded_int(0, 2**32 - 1)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="runtime.py", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--policy",
+        type=Path,
+        default=DEFAULT_POLICY,
+        help="an export directory (default: the shipped one)",
+    )
+    parser.add_argument(
+        "--backend", choices=BACKENDS, default="onnx", help="residual backend (default %(default)s)"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=SECONDS,
+        default=20.0,
+        help=f"simulated time [s], {SECONDS.allowed} (default 20)",
+    )
+    parser.add_argument(
+        "--seed", type=SEED, default=0, help=f"reset seed, {SEED.allowed} (default 0)"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        runtime = ControllerRuntime(args.policy, backend=args.backend)
+    except ExportError as err:
+        parser.error(str(err))
+    tick_s = runtime.export.manifest["timing"]["tick_period_s"]
+    ticks = max(1, round(args.seconds / tick_s))
+    start = time.perf_counter()
+    walk = run_closed_loop(runtime, args.seed, ticks)
+    wall_s = time.perf_counter() - start
+    runtime.close()
+    outcome = "fell" if walk.fell else "no fall"
+    print(
+        f"{args.policy.name} ({args.backend}): {walk.ticks} ticks of {tick_s * 1e3:g} ms, "
+        f"{outcome}, {walk.distance_m:.2f} m; {wall_s / walk.ticks * 1e6:.1f} us per tick "
+        "with the simulated robot"
+    )
+    return 1 if walk.fell else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
