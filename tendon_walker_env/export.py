@@ -856,8 +856,8 @@ def load_export(directory: Path | str) -> Export:
 class OnnxResidual:
     """The exported policy in onnxruntime (one thread, CPU).
 
-    Calling it with one raw observation (n_obs,) returns the residual (nu,) [actuator units];
-    ``run`` takes a batch and returns (residual, action).
+    Calling it with one raw observation (n_obs,) returns the residual (nu,) [actuator units]
+    (a reused buffer: copy to keep); ``run`` takes a batch and returns (residual, action).
     """
 
     def __init__(self, export: Export) -> None:
@@ -869,7 +869,14 @@ class OnnxResidual:
         self._session = onnxruntime.InferenceSession(
             str(export.path / ONNX_FILE), options, providers=["CPUExecutionProvider"]
         )
-        self._shape = (1, export.observation_size)
+        # Single observations go through buffers bound once (onnxruntime reads and writes
+        # these numpy arrays in place): a quarter faster than session.run's feed dicts.
+        self._obs = np.zeros((1, export.observation_size))
+        self._residual = np.zeros((1, export.action_size))
+        self._binding = self._session.io_binding()
+        value = onnxruntime.OrtValue.ortvalue_from_numpy
+        self._binding.bind_ortvalue_input(OBSERVATION_INPUT, value(self._obs))
+        self._binding.bind_ortvalue_output(RESIDUAL_OUTPUT, value(self._residual))
 
     def run(self, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and actions of a batch of raw observations (n, n_obs)."""
@@ -880,8 +887,9 @@ class OnnxResidual:
         return residual, action
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
-        obs = np.asarray(observation, dtype=np.float64).reshape(self._shape)
-        return self._session.run([RESIDUAL_OUTPUT], {OBSERVATION_INPUT: obs})[0][0]
+        self._obs[0] = observation
+        self._session.run_with_iobinding(self._binding)
+        return self._residual[0]
 
 
 def compile_c(export: Export, build_dir: Path | str, compiler: str = "cc") -> Path:

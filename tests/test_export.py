@@ -1,0 +1,436 @@
+"""Export to the hardware controller: parity of the ONNX graph with SB3 and of the C code with
+onnxruntime, the normaliser inside, the manifest, refusals of corrupt or mismatched exports,
+the controller-side runtime in closed loop against the simulated robot, and the shipped
+policy.
+
+The source checkpoint is the benchmark run ``docs/runs/bench_accel0.7_seed0`` when the
+checkout has it (``.gitignore``'s ``runs/`` keeps it out of git), else a run of a few hundred
+steps trained here.
+"""
+
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime
+import pytest
+import torch
+
+from tendon_walker_env import export as ex
+from tendon_walker_env.config import EnvConfig
+from tendon_walker_env.env import TendonWalkerEnv
+from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.training.config import TrainConfig
+from tendon_walker_env.training.evaluation import checkpoint_act, make_env
+from tendon_walker_env.training.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARK_RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
+SHIPPED = ROOT / "policies" / "accel0.7_30kg"
+SEEDS = (2_000_000, 2_000_001, 2_000_002)
+"""Held-out seeds of the recorded rollouts (``evaluation.HELD_OUT_FIRST_SEED`` on)."""
+TOLERANCE = 1e-5
+"""Parity bound in action units; in actuator units it is this times residual_per_action."""
+
+torch.set_num_threads(1)
+
+
+def _load_script(name: str):
+    spec = importlib.util.spec_from_file_location(
+        f"policies_{name}", ROOT / "policies" / f"{name}.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def source_run(tmp_path_factory) -> Path:
+    if (BENCHMARK_RUN / rd.BEST_DIR / rd.MANIFEST_FILE).is_file():
+        return BENCHMARK_RUN
+    run = tmp_path_factory.mktemp("runs") / "tiny"
+    config = TrainConfig.from_dict(
+        {
+            "env_kwargs": {"accel_mps2": 0.7},
+            "total_timesteps": 512,
+            "n_envs": 2,
+            "checkpoint_every_steps": 256,
+            "eval_every_steps": 256,
+            "eval_episodes": 1,
+            "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2},
+        }
+    )
+    train(config, run, verbose=0)
+    return run
+
+
+@pytest.fixture(scope="module")
+def checkpoint(source_run):
+    return rd.load_checkpoint(rd.checkpoint_path(source_run, "best"))
+
+
+@pytest.fixture(scope="module")
+def exported(source_run, tmp_path_factory) -> ex.Export:
+    out = tmp_path_factory.mktemp("exports") / "policy"
+    return ex.load_export(ex.export_run(source_run, out, "best"))
+
+
+def _rollout(config, act, seed: int, steps: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """The env's evaluation rollout under ``act``: observations (n + 1) and actions (n)."""
+    env = make_env(config.env_id, config.env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    observations, actions = [obs], []
+    for _ in range(steps):
+        action = np.asarray(act(obs[None])[0], dtype=np.float64)
+        obs, _, terminated, truncated, _ = env.step(action)
+        observations.append(obs)
+        actions.append(action)
+        if terminated or truncated:
+            break
+    env.close()
+    return np.array(observations), np.array(actions)
+
+
+@pytest.fixture(scope="module")
+def recorded(source_run, checkpoint) -> list[tuple[np.ndarray, np.ndarray]]:
+    """SB3's deterministic evaluation rollouts on ``SEEDS``, as ``evaluation`` runs them."""
+    config = rd.load_config(source_run)
+    return [_rollout(config, checkpoint_act(checkpoint), seed) for seed in SEEDS]
+
+
+@pytest.fixture(scope="module")
+def observations(recorded) -> np.ndarray:
+    return np.concatenate([obs for obs, _ in recorded])
+
+
+# --------------------------------------------------------------------------- parity
+def test_onnx_on_raw_observations_matches_sb3_predict_on_normalised_ones(
+    exported, checkpoint, observations
+):
+    assert observations.shape[0] >= 2000
+    residual, action = ex.OnnxResidual(exported).run(observations)
+    expected, _ = checkpoint.model.policy.predict(
+        checkpoint.statistics.normalize_obs(observations), deterministic=True
+    )
+    rpa = exported.residual_per_action
+    assert np.abs(action - expected).max() <= TOLERANCE
+    assert (np.abs(residual - expected.astype(np.float64) * rpa) <= TOLERANCE * rpa).all()
+    assert np.abs(action).max() <= 1.0
+    single = ex.OnnxResidual(exported)(observations[7])
+    np.testing.assert_array_equal(single, residual[7])
+
+
+def test_the_normaliser_is_inside_the_graph(exported, checkpoint, observations):
+    """Isaac Lab has shipped policies without their normaliser: feeding the graph already
+    normalised observations must not give SB3's actions, raw ones must."""
+    statistics = checkpoint.statistics
+    model = onnx.load_model(exported.path / ex.ONNX_FILE)
+    constants = {t.name: onnx.numpy_helper.to_array(t) for t in model.graph.initializer}
+    np.testing.assert_array_equal(constants["obs_mean"], statistics.obs_rms.mean)
+    np.testing.assert_array_equal(
+        constants["obs_std"], np.sqrt(statistics.obs_rms.var + statistics.epsilon)
+    )
+    assert constants["obs_clip_high"] == statistics.clip_obs
+    normalised = statistics.normalize_obs(observations)
+    expected, _ = checkpoint.model.policy.predict(normalised, deterministic=True)
+    session = ex.OnnxResidual(exported)
+    assert np.abs(session.run(observations)[1] - expected).max() <= TOLERANCE
+    assert np.abs(session.run(normalised)[1] - expected).max() > 100 * TOLERANCE
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler `cc` on PATH")
+def test_the_c_code_compiled_here_matches_onnxruntime(exported, observations):
+    c = ex.CResidual(exported)  # compiled with -Wall -Wextra -pedantic -Werror
+    residual = np.array([c(obs).copy() for obs in observations])
+    expected, _ = ex.OnnxResidual(exported).run(observations)
+    rpa = exported.residual_per_action
+    assert (np.abs(residual - expected) <= TOLERANCE * rpa).all()
+    bad = observations[0].copy()
+    bad[5] = np.nan
+    with pytest.raises(ValueError, match="observation element 5 is nan"):
+        c(bad)
+
+
+# --------------------------------------------------------------------------- the manifest
+def test_the_manifest_round_trips_and_describes_the_env(exported, source_run, checkpoint):
+    manifest = exported.manifest
+    ex.validate_manifest(json.loads(json.dumps(manifest)))
+    again = ex.load_export(exported.path)
+    assert again.manifest == manifest
+    config = rd.load_config(source_run)
+    env = TendonWalkerEnv(**config.env_kwargs)
+    assert (
+        EnvConfig(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in manifest["env_kwargs"].items()}
+        )
+        == env.config
+    )
+    blocks = {b["name"]: (b["start"], b["stop"]) for b in manifest["observation"]}
+    assert blocks == {k: (s.start, s.stop) for k, s in env.observation_structure.items()}
+    assert all(b["unit"] for b in manifest["observation"])
+    assert [a["name"] for a in manifest["actions"]] == list(env.actuator_names)
+    np.testing.assert_array_equal(exported.residual_per_action, env.residual_per_action)
+    assert manifest["timing"]["policy_period_s"] == env.dt
+    assert manifest["timing"]["ticks_per_policy_step"] == env.ticks_per_step
+    assert manifest["settings"]["controller"]["control_substeps"] == env.physics_substeps
+    assert manifest["source"]["steps"] == checkpoint.manifest["steps"]
+    assert manifest["source"]["checkpoint_sha256"] == checkpoint.manifest["sha256"]
+    assert manifest["normalizer"]["clip_obs"] == checkpoint.statistics.clip_obs
+    assert manifest["exported_by"]["packages"]["onnxruntime"] == onnxruntime.__version__
+    env.close()
+
+
+@pytest.mark.parametrize("actuation", ["proximal", "direct"])
+def test_every_observation_element_names_its_mjcf_source(actuation):
+    env = TendonWalkerEnv(actuation=actuation)
+    m = env.model
+    names = {m.sensor(i).name for i in range(m.nsensor)} | {m.joint(i).name for i in range(m.njnt)}
+    names |= {m.actuator(i).name for i in range(m.nu)} | {"controller"}
+    layout = ex.observation_layout(env)
+    assert sum(b["stop"] - b["start"] for b in layout) == env.observation_space.shape[0]
+    for block in layout:
+        assert set(block["mjcf"]) <= names, block["name"]
+    units = {a["name"]: a["unit"] for a in ex.action_layout(env)}
+    assert units["hip_left_motor"] == "N m"
+    assert all(
+        unit == ("N m" if actuation == "direct" or "motor" in n else "N")
+        for n, unit in units.items()
+    )
+    env.close()
+
+
+def _copy(exported: ex.Export, tmp_path: Path) -> Path:
+    target = tmp_path / "copy"
+    shutil.copytree(exported.path, target)
+    return target
+
+
+def _edit_manifest(directory: Path, change) -> None:
+    path = directory / ex.MANIFEST_FILE
+    manifest = json.loads(path.read_text())
+    change(manifest)
+    path.write_text(json.dumps(manifest))
+
+
+def _rehash(directory: Path, name: str) -> None:
+    digest = ex._sha256(directory / name)
+    _edit_manifest(directory, lambda m: m["sha256"].__setitem__(name, digest))
+
+
+def _truncate_onnx(directory: Path) -> None:
+    path = directory / ex.ONNX_FILE
+    path.write_bytes(path.read_bytes()[:1000])
+
+
+def _smaller_observation(m: dict) -> None:
+    """A layout of one observation fewer, consistent in itself (the graph still takes 47)."""
+    last = m["observation"][-1]
+    last["stop"] -= 1
+    for key in ("mjcf", "low", "high"):
+        last[key] = last[key][:-1]
+    m["observation_size"] -= 1
+
+
+CORRUPTIONS = {
+    "a changed byte of policy.c": (
+        lambda d: (d / ex.C_SOURCE_FILE).write_text((d / ex.C_SOURCE_FILE).read_text() + " "),
+        "policy.c does not match .*SHA-256 differs",
+    ),
+    "a truncated policy.onnx": (_truncate_onnx, "policy.onnx does not match .*SHA-256"),
+    "a truncated policy.onnx with its hash updated": (
+        lambda d: (_truncate_onnx(d), _rehash(d, ex.ONNX_FILE)),
+        "policy.onnx is not a valid ONNX model",
+    ),
+    "a missing policy.h": (
+        lambda d: (d / ex.C_HEADER_FILE).unlink(),
+        "policy.h is missing",
+    ),
+    "an observation size that disagrees with the blocks": (
+        lambda d: _edit_manifest(d, lambda m: m.__setitem__("observation_size", 48)),
+        "the observation blocks cover 47 elements, observation_size is 48",
+    ),
+    "an observation size that disagrees with the graph": (
+        lambda d: _edit_manifest(d, _smaller_observation),
+        "policy.onnx has inputs and outputs .*describes",
+    ),
+    "another schema version": (
+        lambda d: _edit_manifest(d, lambda m: m.__setitem__("schema_version", 2)),
+        "schema version 2; this package reads version 1",
+    ),
+    "an ill-typed entry": (
+        lambda d: _edit_manifest(
+            d, lambda m: m["timing"].__setitem__("ticks_per_policy_step", "10")
+        ),
+        r"timing\['ticks_per_policy_step'\] is '10'; expected int",
+    ),
+    "no manifest": (lambda d: (d / ex.MANIFEST_FILE).unlink(), "manifest.json is missing"),
+    "a manifest that is not JSON": (
+        lambda d: (d / ex.MANIFEST_FILE).write_text("{"),
+        "manifest.json cannot be read",
+    ),
+}
+
+
+@pytest.mark.parametrize("corruption", list(CORRUPTIONS))
+def test_a_corrupt_or_mismatched_export_is_refused(exported, tmp_path, corruption):
+    damage, message = CORRUPTIONS[corruption]
+    directory = _copy(exported, tmp_path)
+    damage(directory)
+    with pytest.raises(ex.ExportError, match=message):
+        ex.load_export(directory)
+    with pytest.raises(ex.ExportError, match=message):
+        ex.ControllerRuntime(directory)
+
+
+def test_a_manifest_this_package_would_not_build_is_refused_by_the_runtime(exported, tmp_path):
+    directory = _copy(exported, tmp_path)
+    _edit_manifest(directory, lambda m: m["actions"][0].__setitem__("ctrl_high", 1.0))
+    ex.load_export(directory)  # consistent in itself
+    with pytest.raises(ex.ExportError, match="its 'actions' differs from what this package builds"):
+        ex.ControllerRuntime(directory)
+
+
+def test_the_runtime_refuses_bad_input(exported):
+    with pytest.raises(ex.ExportError, match="backend='tflite' is not allowed"):
+        ex.ControllerRuntime(exported, backend="tflite")
+    with pytest.raises(ex.ExportError, match=r"cannot override \['mass_kg'\]"):
+        ex.ControllerRuntime(exported, mass_kg=80.0)
+    runtime = ex.ControllerRuntime(exported)
+    n = runtime.sensordata_size
+    with pytest.raises(ValueError, match=f"sensordata must be {n} finite numbers.*shape \\(3,\\)"):
+        runtime.tick(np.zeros(3))
+    with pytest.raises(ValueError, match="non-finite"):
+        runtime.tick(np.full(n, np.nan))
+    with pytest.raises(ValueError, match="launch_qvel must be 9 finite numbers"):
+        runtime.reset(np.zeros(n), np.zeros(2), np.random.default_rng(0))
+    runtime.close()
+
+
+# --------------------------------------------------------------------------- the CLI
+def test_the_export_command_writes_refuses_and_overwrites(source_run, tmp_path, capsys):
+    cli = _load_script("export")
+    out = tmp_path / "cli"
+    assert cli.main(["--run-dir", str(source_run), "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} >= {*ex._EXPORT_FILES, ex.MANIFEST_FILE}
+    (out / "README.md").write_text("kept")
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["--run-dir", str(source_run), "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert "holds an export; pass --overwrite" in capsys.readouterr().err
+    assert cli.main(["--run-dir", str(source_run), "--out", str(out), "--overwrite"]) == 0
+    assert (out / "README.md").read_text() == "kept"
+    ex.load_export(out)
+    for argv, message in (
+        (
+            ["--run-dir", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")],
+            "is not a run directory",
+        ),
+        (
+            ["--run-dir", str(source_run), "--checkpoint", "worst", "--out", str(tmp_path / "x")],
+            "'worst' is not allowed",
+        ),
+        (
+            ["--run-dir", str(source_run), "--checkpoint", "7", "--out", str(tmp_path / "x")],
+            "step_000000007",
+        ),
+        (["--run-dir", str(source_run), "--out", str(out / "README.md")], "is a file"),
+        (["--run-dir", str(source_run), "--out", str(source_run)], "is not an export directory"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            cli.main(argv)
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+# --------------------------------------------------------------------------- the runtime
+def test_the_runtime_reproduces_the_env_driven_by_the_export_bit_for_bit(source_run, exported):
+    """The runtime composes nominal controller and residual exactly as the env's step does:
+    a whole episode, every observation and action equal."""
+    config = rd.load_config(source_run)
+    session = ex.OnnxResidual(exported)
+    observations, actions = _rollout(config, lambda obs: session.run(obs)[1], SEEDS[0])
+    runtime = ex.ControllerRuntime(exported, backend="onnx")
+    walk = ex.run_closed_loop(runtime, SEEDS[0], 10 * len(actions))
+    runtime.close()
+    assert walk.observations.shape == observations.shape
+    assert np.abs(walk.observations - observations).max() <= 1e-6
+    rpa = exported.residual_per_action
+    assert np.abs(walk.residuals[:-1] / rpa - actions).max() <= 1e-6
+
+
+def test_the_runtime_follows_the_sb3_evaluation_rollout(exported, recorded):
+    """Against the env's evaluation rollout under SB3: the same observations and actions to
+    1e-6 over the first 10 policy steps (0.2 s).  Beyond, onnxruntime's and torch's float32
+    sums (4e-7 apart) part: the walk amplifies a 1e-7 change of the actions to O(1) changes
+    of the observations within about 20-50 steps (quantised encoders, foot switches), so no
+    second implementation can follow it to 1e-6 for a whole episode.  Both walk on."""
+    observations, actions = recorded[0]
+    runtime = ex.ControllerRuntime(exported)
+    walk = ex.run_closed_loop(runtime, SEEDS[0], 10 * len(actions))
+    runtime.close()
+    rpa = exported.residual_per_action
+    assert np.abs(walk.observations[:11] - observations[:11]).max() <= 1e-6
+    assert np.abs(walk.residuals[:10] / rpa - actions[:10]).max() <= 1e-6
+    assert walk.observations.shape == observations.shape  # same length: both fell or neither
+
+
+def test_the_runtime_imports_neither_sb3_nor_torch():
+    script = (
+        "import runpy, sys\n"
+        f"sys.argv = ['runtime.py', '--policy', {str(SHIPPED)!r}, '--seconds', '0.5']\n"
+        "try:\n"
+        f"    runpy.run_path({str(ROOT / 'policies' / 'runtime.py')!r}, run_name='__main__')\n"
+        "except SystemExit as done:\n"
+        "    assert done.code == 0, done.code\n"
+        "loaded = sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules)\n"
+        "print('loaded:', loaded)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert "no fall" in done.stdout
+    assert "loaded: []" in done.stdout
+
+
+# --------------------------------------------------------------------------- the shipped policy
+@pytest.mark.parametrize(
+    "backend",
+    [
+        "onnx",
+        pytest.param(
+            "c",
+            marks=pytest.mark.skipif(
+                shutil.which("cc") is None, reason="no C compiler `cc` on PATH"
+            ),
+        ),
+    ],
+)
+def test_the_shipped_policy_loads_and_walks(backend):
+    export = ex.load_export(SHIPPED)
+    assert export.manifest["source"]["run_dir"] == "docs/runs/bench_accel0.7_seed0"
+    runtime = ex.ControllerRuntime(export, backend=backend)
+    walk = ex.run_closed_loop(runtime, 0, 1000)  # 2 s
+    runtime.close()
+    assert walk.ticks == 1000 and not walk.fell
+    assert walk.distance_m > 1.0
+    assert np.abs(walk.residuals).max() > 0.0
+
+
+@pytest.mark.skipif(
+    not (BENCHMARK_RUN / rd.BEST_DIR / rd.MANIFEST_FILE).is_file(),
+    reason="docs/runs/bench_accel0.7_seed0 is not in this checkout (.gitignore's runs/)",
+)
+def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
+    shipped = ex.load_export(SHIPPED)
+    checkpoint = rd.read_manifest(BENCHMARK_RUN / rd.BEST_DIR)
+    assert shipped.manifest["source"]["checkpoint_sha256"] == checkpoint["sha256"]
+    again = ex.export_run(BENCHMARK_RUN, tmp_path / "again", "best")
+    for name in (*ex._EXPORT_FILES, ex.HELDOUT_FILE):
+        assert (again / name).read_bytes() == (SHIPPED / name).read_bytes(), name
