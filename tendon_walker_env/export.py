@@ -968,8 +968,8 @@ class ControllerRuntime:
             measurement pipeline (quantisation, latency, velocity filter) is the env's.
 
     Raises:
-        ExportError: for a bad export, a layout this package no longer builds, an unknown
-            backend or override.
+        ExportError: for a bad export, a layout this package no longer builds, ideal
+            sensors (they read the true state), an unknown backend or override.
     """
 
     def __init__(
@@ -989,6 +989,13 @@ class ControllerRuntime:
             for key, value in {**manifest["env_kwargs"], **sensor_overrides}.items()
         }
         self.env = TendonWalkerEnv(**kwargs)
+        if self.env.sensor_config.ideal:
+            self.env.close()
+            raise ExportError(
+                f"{self.export.path / MANIFEST_FILE}: ideal_sensors=True reads the true state "
+                "every tick, which a robot does not have; export a run trained with the "
+                "measurement system (ideal_sensors=False)"
+            )
         facts = json.loads(json.dumps(_layout_facts(self.env)))
         for key, value in facts.items():
             if manifest[key] != value:

@@ -295,6 +295,13 @@ def test_a_manifest_this_package_would_not_build_is_refused_by_the_runtime(expor
         ex.ControllerRuntime(directory)
 
 
+def test_the_runtime_refuses_ideal_sensors(exported, tmp_path):
+    directory = _copy(exported, tmp_path)
+    _edit_manifest(directory, lambda m: m["env_kwargs"].__setitem__("ideal_sensors", True))
+    with pytest.raises(ex.ExportError, match="ideal_sensors=True reads the true state"):
+        ex.ControllerRuntime(directory)
+
+
 def test_the_runtime_refuses_bad_input(exported):
     with pytest.raises(ex.ExportError, match="backend='tflite' is not allowed"):
         ex.ControllerRuntime(exported, backend="tflite")
