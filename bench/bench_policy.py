@@ -43,6 +43,7 @@ from tendon_walker_env.export import (
     load_export,
     run_closed_loop,
 )
+from tendon_walker_env.training import run_dir as rd
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_POLICY = ROOT / "policies" / "accel0.7_30kg"
@@ -197,8 +198,6 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = args.run_dir or ROOT / export.manifest["source"]["run_dir"]
     try:
         import torch
-
-        from tendon_walker_env.training import run_dir as rd
 
         torch.set_num_threads(1)
         checkpoint = rd.checkpoint_path(run_dir, export.manifest["source"]["checkpoint"])

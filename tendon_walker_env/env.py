@@ -71,8 +71,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
     Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
     ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
-    tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
-    residual is held for the whole control period; the nominal controller itself ticks every
+    tension for cables; ``residual_scale * limit_i`` is ``env.unwrapped.residual_per_action``);
+    the sum is clipped to ``ctrlrange``, so a cable never pushes.  The residual is held for
+    the whole control period; the nominal controller itself ticks every
     ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
     are clipped to it; an action of the wrong shape or with a non-finite element raises
     ``ValueError``.  A zero action gives exactly the nominal controller's walk.
