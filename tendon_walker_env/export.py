@@ -597,8 +597,9 @@ def export_run(
     An ``out`` that holds an export is replaced only with ``overwrite`` (its other files, such
     as a README, are kept); an ``out`` that exists and is not an export directory, or is a
     file, is refused.  Files are written into a temporary directory and moved into place, the
-    manifest last, so an interrupted export leaves a directory that ``load_export`` refuses
-    (hashes), never one it accepts with mixed files.
+    manifest last, so an interrupted export leaves the old export, or new files under the old
+    manifest, which ``load_export`` refuses (hashes) and ``overwrite`` replaces; never a
+    directory it accepts with mixed files.
 
     Raises:
         ExportError: for an ``out`` that cannot be written, a policy the exporter cannot
@@ -672,7 +673,6 @@ def export_run(
                 json.dumps(manifest, indent=2, allow_nan=False) + "\n"
             )
             out.mkdir(exist_ok=True)
-            (out / MANIFEST_FILE).unlink(missing_ok=True)  # refused until the new one is in
             for name in [*names, MANIFEST_FILE]:
                 os.replace(staging / name, out / name)
             if HELDOUT_FILE not in names:
