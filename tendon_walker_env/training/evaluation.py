@@ -11,11 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium
 import numpy as np
 
+from tendon_walker_env.training import run_dir as rd
 from tendon_walker_env.training.metrics import (
     EPISODE_METRICS_KEY,
     METRIC_GOALS,
@@ -28,11 +30,160 @@ actions ``(n, act_dim)``."""
 
 
 def make_env(
-    env_id: str, env_kwargs: Mapping[str, Any], *, pass_info: bool = True
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    *,
+    pass_info: bool = True,
+    record_cycles: bool = False,
+    max_episode_steps: int | None = None,
 ) -> gymnasium.Env:
     """``gymnasium.make(env_id, **env_kwargs)`` with :class:`EpisodeMetricsWrapper` outside
-    (``pass_info``: see there)."""
-    return EpisodeMetricsWrapper(gymnasium.make(env_id, **env_kwargs), pass_info=pass_info)
+    (``pass_info``: see there), :class:`CycleRecorder` between them with ``record_cycles``,
+    and ``max_episode_steps`` replacing the registered episode length when given."""
+    limit = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+    env = gymnasium.make(env_id, **env_kwargs, **limit)
+    if record_cycles:
+        env = CycleRecorder(env)
+    return EpisodeMetricsWrapper(env, pass_info=pass_info)
+
+
+CYCLE_METRICS = (
+    "cycle",
+    "start_step",
+    "duration_s",
+    "cycle_speed_mps",
+    "start_speed_mps",
+    "end_speed_mps",
+    "target_speed_mps",
+    "target_accel_mps2",
+    "achieved_accel_mps2",
+    "recovery_ratio",
+    "recovery_ratio_cavagna",
+    "cost_of_transport",
+    "tracking_rms_rad",
+    "speed_error_mps",
+    "distance_m",
+)
+"""Every whole walking cycle's figures (:meth:`CycleRecorder.cycles`), SI units:
+
+- ``cycle``: index of the whole cycle in the episode (0 = the first that starts at a cycle
+  boundary; the partial cycle the episode starts in is not one); ``start_step``: env steps
+  from reset to its start; ``duration_s``: its duration [s].
+- ``cycle_speed_mps``: ``x_position``'s change over the cycle / its duration [m/s], as
+  ``metrics.EpisodeMetrics`` measures cycles; ``target_speed_mps``: the mean target speed
+  over its steps; ``speed_error_mps``: the first minus the second.
+- ``start_speed_mps``: the speed at the cycle's start, from cycle-averaged positions only
+  (impacts make instantaneous speeds noisy): the change of ``x_position`` from the middle
+  of the previous cycle to the middle of this one over that time (a window of one cycle
+  centred on the boundary; positions interpolated between steps); ``end_speed_mps``: the
+  same at its end.  ``achieved_accel_mps2``: ``(end - start) / duration_s``, the paper's
+  a_aver over the cycle, as the analytic walker measures its own; NaN (and the speeds) for
+  the first and last cycle.  ``target_accel_mps2``: the same estimator on the target speed.
+- ``recovery_ratio``, ``recovery_ratio_cavagna``: the env's ratios of the cycle (``info``
+  at its last step; NaN when the env had no new value: a cycle without energy increments).
+- ``cost_of_transport``: actuator positive work over the cycle / (m g ``distance_m``) [-]
+  (NaN unless it moved forward); ``distance_m``: ``x_position``'s change [m].
+- ``tracking_rms_rad``: RMS over its steps of the env's ``tracking_rms`` [rad].
+"""
+
+
+class CycleRecorder(gymnasium.Wrapper):
+    """Records every whole walking cycle of a TendonWalker episode (:data:`CYCLE_METRICS`);
+    :meth:`cycles` returns them.  Wrap inside :class:`EpisodeMetricsWrapper` (it needs the
+    env's full ``info``); cycles are delimited as there, by ``info["cycle_count"]``."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        inner = env.unwrapped
+        self.dt_s = float(inner.dt)
+        self.weight_n = float(inner.mass_kg * inner.gravity_mps2)
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._count = int(info["cycle_count"])
+        self._step = 0
+        # At each cycle boundary: step, x, positive work, recovery ratios (None: none yet).
+        self._boundaries: list[tuple[int, float, float, Any, Any]] = []
+        self._open: list[tuple[float, float]] = []  # (target speed, tracking rms) per step
+        self._whole: list[list[tuple[float, float]]] = []
+        self._x = [float(info["x_position"])]  # x_position and target speed after each step
+        self._target = [float(info["target_velocity"])]
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._step += 1
+        self._open.append((float(info["target_velocity"]), float(info["tracking_rms"])))
+        self._x.append(float(info["x_position"]))
+        self._target.append(float(info["target_velocity"]))
+        if int(info["cycle_count"]) > self._count:
+            self._count = int(info["cycle_count"])
+            if self._boundaries:
+                self._whole.append(self._open)
+            self._open = []
+            self._boundaries.append(
+                (
+                    self._step,
+                    float(info["x_position"]),
+                    float(info["actuator_positive_work"]),
+                    info["recovery_ratio"],
+                    info["recovery_ratio_cavagna"],
+                )
+            )
+        return obs, reward, terminated, truncated, info
+
+    def cycles(self) -> list[dict[str, float]]:
+        """The whole cycles of the episode so far, in order (:data:`CYCLE_METRICS`)."""
+        rows = []
+        for k, steps in enumerate(self._whole):
+            (s0, x0, w0, rr0, rc0), (s1, x1, w1, rr1, rc1) = self._boundaries[k : k + 2]
+            duration = (s1 - s0) * self.dt_s
+            distance = x1 - x0
+            targets = np.array([t for t, _ in steps])
+            tracking = np.array([e for _, e in steps])
+            new = rr1 is not None and (rr1, rc1) != (rr0, rc0)
+            rows.append(
+                {
+                    "cycle": float(k),
+                    "start_step": float(s0),
+                    "duration_s": duration,
+                    "cycle_speed_mps": distance / duration,
+                    "target_speed_mps": float(targets.mean()),
+                    "recovery_ratio": float(rr1) if new else math.nan,
+                    "recovery_ratio_cavagna": float(rc1) if new else math.nan,
+                    "cost_of_transport": (w1 - w0) / (self.weight_n * distance)
+                    if distance > 0.0
+                    else math.nan,
+                    "tracking_rms_rad": math.sqrt(float(np.mean(tracking**2))),
+                    "speed_error_mps": distance / duration - float(targets.mean()),
+                    "distance_m": distance,
+                }
+            )
+        steps = np.arange(len(self._x), dtype=float)
+        x = np.array(self._x)
+        # The target speed integrated to a position, so that one estimator serves both.
+        target_x = np.r_[0.0, np.cumsum(self._target[1:])] * self.dt_s
+        mids = [r["start_step"] + r["duration_s"] / self.dt_s / 2 for r in rows]
+
+        def speed(position: np.ndarray, k: int) -> float:
+            """Mean speed from the middle of cycle k-1 to the middle of cycle k [m/s]."""
+            a, b = mids[k - 1], mids[k]
+            moved = np.interp(b, steps, position) - np.interp(a, steps, position)
+            return float(moved / ((b - a) * self.dt_s))
+
+        for k, row in enumerate(rows):
+            start = end = achieved = target_accel = math.nan
+            if 0 < k < len(rows) - 1:
+                start, end = speed(x, k), speed(x, k + 1)
+                achieved = (end - start) / row["duration_s"]
+                target_accel = (speed(target_x, k + 1) - speed(target_x, k)) / row["duration_s"]
+            row.update(
+                start_speed_mps=start,
+                end_speed_mps=end,
+                achieved_accel_mps2=achieved,
+                target_accel_mps2=target_accel,
+            )
+        return [{key: row[key] for key in CYCLE_METRICS} for row in rows]
 
 
 @dataclass(frozen=True)
@@ -117,12 +268,39 @@ class Evaluator:
     Args:
         env_id, env_kwargs: The task (the training env's).
         seeds: One episode per seed.
+        record_cycles: Also record every walking cycle (:class:`CycleRecorder`; then
+            :meth:`cycles` gives the last run's).
+        max_episode_steps: Episode length [env steps]; None keeps the registered one.
     """
 
-    def __init__(self, env_id: str, env_kwargs: Mapping[str, Any], seeds: Sequence[int]) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        env_kwargs: Mapping[str, Any],
+        seeds: Sequence[int],
+        *,
+        record_cycles: bool = False,
+        max_episode_steps: int | None = None,
+    ) -> None:
         self.seeds = tuple(int(s) for s in seeds)
-        self.envs = [make_env(env_id, env_kwargs, pass_info=False) for _ in self.seeds]
+        self.envs = [
+            make_env(
+                env_id,
+                env_kwargs,
+                pass_info=False,
+                record_cycles=record_cycles,
+                max_episode_steps=max_episode_steps,
+            )
+            for _ in self.seeds
+        ]
+        self.record_cycles = record_cycles
         self._nominal: tuple[dict[str, float], ...] | None = None
+
+    def cycles(self) -> tuple[list[dict[str, float]], ...]:
+        """Each seed's cycles (:data:`CYCLE_METRICS`) in the last :meth:`run`, in seed order."""
+        if not self.record_cycles:
+            raise ValueError("this Evaluator was made with record_cycles=False")
+        return tuple(env.env.cycles() for env in self.envs)
 
     def run(self, act: Act) -> tuple[dict[str, float], ...]:
         """Every episode's metrics under ``act``, in seed order."""
@@ -191,18 +369,65 @@ def checkpoint_act(checkpoint: Any) -> Act:
     return policy_act(checkpoint.model.policy, checkpoint.statistics)
 
 
+LAYOUT_KEYS = ("observation_shape", "action_shape", "observation_structure", "actuator_names")
+"""The parts of ``metadata.json``'s env layout a checkpoint's inputs and outputs depend on."""
+
+
+def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
+    """Raise ``run_dir.RunDirError`` naming the file unless the env that ``config`` builds
+    has the observation and action layout recorded in the run's ``metadata.json`` and the
+    shapes ``checkpoint``'s model takes and returns: a checkpoint of another env version
+    (a block moved, an actuator added) would otherwise run on the wrong inputs silently."""
+    metadata_path = Path(run_dir) / rd.METADATA_FILE
+    recorded = rd.load_metadata(run_dir).get("env")
+    if not isinstance(recorded, Mapping):
+        raise rd.RunDirError(f"{metadata_path} has no env layout (key 'env')")
+    env = gymnasium.make(config.env_id, **config.env_kwargs)
+    try:
+        layout = rd.env_layout(env)
+    finally:
+        env.close()
+    for key in LAYOUT_KEYS:
+        if recorded.get(key) != layout[key]:
+            raise rd.RunDirError(
+                f"{metadata_path} records {key} {recorded.get(key)} but this version's "
+                f"{config.env_id} (with {Path(run_dir) / rd.CONFIG_FILE}'s keywords) has "
+                f"{layout[key]}: the checkpoint was trained on another env layout"
+            )
+    model_file = Path(checkpoint.path) / rd.MODEL_FILE
+    for name, space in (("observation", "observation_space"), ("action", "action_space")):
+        shape = list(getattr(checkpoint.model, space).shape)
+        if shape != layout[f"{name}_shape"]:
+            raise rd.RunDirError(
+                f"{model_file} takes {name}s of shape {shape} but {config.env_id} has "
+                f"{layout[f'{name}_shape']}"
+            )
+
+
+def load_run(run_dir: Any, which: str | int = "best") -> tuple[Any, Any]:
+    """``(config, checkpoint)`` of the checkpoint ``which`` (best, final, latest or a step
+    count) of ``run_dir``: files present, hashes matching their manifest, layout matching
+    the env (:func:`check_layout`).  Raises ``run_dir.RunDirError`` naming the file."""
+    config = rd.load_config(run_dir)
+    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which))
+    check_layout(run_dir, config, checkpoint)
+    return config, checkpoint
+
+
+def held_out_seeds(count: int) -> tuple[int, ...]:
+    """``count`` held-out reset seeds from :data:`HELD_OUT_FIRST_SEED`."""
+    return tuple(range(HELD_OUT_FIRST_SEED, HELD_OUT_FIRST_SEED + int(count)))
+
+
 def evaluate_run(
     run_dir: Any, which: str | int = "best", seeds: Sequence[int] | None = None
 ) -> Evaluation:
     """The checkpoint ``which`` (best, final, latest or a step count) of ``run_dir`` against
     the nominal controller, on ``seeds`` (default: 10 held-out seeds from
     ``HELD_OUT_FIRST_SEED``), with the run's own env keywords.  Raises
-    ``run_dir.RunDirError`` naming a missing or corrupt file."""
-    from tendon_walker_env.training import run_dir as rd
-
-    config = rd.load_config(run_dir)
-    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which))
-    seeds = tuple(range(HELD_OUT_FIRST_SEED, HELD_OUT_FIRST_SEED + 10)) if seeds is None else seeds
+    ``run_dir.RunDirError`` naming a missing, corrupt or mismatched file (:func:`load_run`)."""
+    config, checkpoint = load_run(run_dir, which)
+    seeds = held_out_seeds(10) if seeds is None else seeds
     evaluator = Evaluator(config.env_id, config.env_kwargs, seeds)
     try:
         return evaluator.evaluate(checkpoint_act(checkpoint), int(checkpoint.manifest["steps"]))
