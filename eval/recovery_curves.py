@@ -15,23 +15,85 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
+
+import numpy as np
 
 from tendon_walker_env import cli, curves
+from tendon_walker_env import evaluation_suite as suite
+from tendon_walker_env.training import evaluation
+from tendon_walker_env.training import run_dir as rd
 
 MAX_MASSES = 6
 MAX_SPEEDS = 20
 ACCEL_COUNT = cli.bounded_int(2, 1001)
 MAX_WALKS = 10_000
 """Walks per run: about 6 ms and 50 kB each on this machine (one minute, 0.5 GB)."""
+SEEDS = cli.bounded_int(1, 100)
+MIN_CYCLES = cli.bounded_int(1, 10_000)
+WORKERS = cli.bounded_int(1, 8)
+STEPS = cli.bounded_int(10, 100_000)
+MAX_RUNS = 20
+SOURCE_CHOICES = (*sorted(curves.SOURCES), *curves.MUJOCO_SOURCES, "combined")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="recovery_curves.py", description=__doc__.split("\n\n")[0]
     )
+    parser.add_argument("--source", default="analytic", choices=SOURCE_CHOICES, help="walker model")
     parser.add_argument(
-        "--source", default="analytic", choices=sorted(curves.SOURCES), help="walker model"
+        "--run-dir",
+        type=Path,
+        action="append",
+        default=[],
+        help=f"a run directory of train/ppo.py (--source policy; repeat, at most {MAX_RUNS})",
     )
+    parser.add_argument(
+        "--checkpoint", default="best", help="checkpoint of every run (default %(default)s)"
+    )
+    parser.add_argument(
+        "--policy-tasks",
+        choices=suite.POLICY_TASKS,
+        default="own",
+        help="what each policy walks: its run's own task, or the nominal source's walks at "
+        "its mass (--speeds, --ramp-accels; default %(default)s)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=SEEDS,
+        default=8,
+        help=f"MuJoCo episodes per walk, {SEEDS.allowed}, held-out seeds "
+        f"{evaluation.HELD_OUT_FIRST_SEED}.. (default %(default)s)",
+    )
+    parser.add_argument(
+        "--ramp-accels",
+        type=cli.ACCEL_MPS2,
+        nargs="+",
+        default=list(suite.CURVE_RAMP_ACCELS_MPS2),
+        help="ramp accelerations of the nominal walks (and of --policy-tasks nominal) "
+        "[m/s^2], each "
+        f"{cli.ACCEL_MPS2.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--min-cycles",
+        type=MIN_CYCLES,
+        default=curves.MIN_CYCLES,
+        help=f"fewest cycles of a drawn bin, {MIN_CYCLES.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--max-episode-steps",
+        type=STEPS,
+        default=None,
+        help=f"MuJoCo episode length [env steps], {STEPS.allowed} (default: the env's, 1000)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=WORKERS,
+        default=suite.default_workers(),
+        help=f"processes for MuJoCo walks, {WORKERS.allowed} (default %(default)s)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     parser.add_argument(
         "--masses",
@@ -39,7 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=list(curves.FIG5_MASSES_KG),
         help=f"walker masses [kg], each {cli.MASS_KG.allowed}, distinct, at most {MAX_MASSES} "
-        "(the claims need exactly two; default 0.5 30)",
+        "(the claims need two: the first two; default 0.5 30; for policy: the masses drawn, "
+        "the runs' by default)",
     )
     parser.add_argument(
         "--speeds",
@@ -52,9 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--accel-count",
         type=ACCEL_COUNT,
-        default=curves.FIG5_ACCEL_COUNT,
-        help=f"accelerations per curve, evenly over [-1.2, 1.2] m/s^2, {ACCEL_COUNT.allowed}; "
-        f"masses x speeds x accelerations at most {MAX_WALKS} walks (default %(default)s)",
+        default=None,
+        help=f"accelerations per curve (MuJoCo: bin centres), evenly over [-1.2, 1.2] m/s^2, "
+        f"{ACCEL_COUNT.allowed}; masses x speeds x accelerations at most {MAX_WALKS} walks "
+        f"(default {curves.FIG5_ACCEL_COUNT}; MuJoCo {curves.MUJOCO_ACCEL_COUNT})",
     )
     return parser
 
@@ -63,7 +127,37 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The flags, with the ``grid`` of walks added; a bad value exits 2 naming its flag."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    mujoco = args.source in curves.MUJOCO_SOURCES
+    if args.accel_count is None:
+        args.accel_count = curves.MUJOCO_ACCEL_COUNT if mujoco else curves.FIG5_ACCEL_COUNT
+    if args.run_dir and args.source != "policy":
+        parser.error("--run-dir is for --source policy")
+    if args.source == "policy":
+        if not args.run_dir:
+            parser.error("--source policy needs at least one --run-dir")
+        if len(args.run_dir) > MAX_RUNS:
+            parser.error(f"--run-dir given {len(args.run_dir)} times; at most {MAX_RUNS}")
+        which = args.checkpoint
+        args.checkpoint = int(which) if which.isdigit() else which
+        if args.checkpoint not in ("best", "final", "latest") and not which.isdigit():
+            parser.error(f"argument --checkpoint: {which!r} is not best, final, latest or steps")
+        try:
+            args.jobs = suite.policy_curve_jobs(
+                args.run_dir,
+                evaluation.held_out_seeds(args.seeds),
+                args.checkpoint,
+                args.max_episode_steps,
+                tasks=args.policy_tasks,
+                speeds_mps=args.speeds,
+                ramp_accels_mps2=args.ramp_accels,
+            )
+        except (rd.RunDirError, ValueError) as error:
+            parser.error(str(error))
+        if "--masses" not in args.argv:
+            args.masses = sorted({job.case.mass_kg for job in args.jobs})
     cli.check_list(parser, "--masses", args.masses, MAX_MASSES)
+    cli.check_list(parser, "--ramp-accels", args.ramp_accels, MAX_SPEEDS)
     cli.check_list(parser, "--speeds", args.speeds, MAX_SPEEDS)
     walks = len(args.masses) * len(args.speeds) * args.accel_count
     if walks > MAX_WALKS:
@@ -74,6 +168,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     flags = {"masses_kg": "--masses", "mass_kg": "--masses", "speed_mps": "--speeds"}
     with cli.flag_errors(parser, {**flags, "accel_count": "--accel-count"}):
         args.grid = curves.Grid.with_accel_count(args.masses, args.speeds, args.accel_count)
+        args.bins = curves.Bins(args.grid.speeds_mps, args.grid.accels_mps2, args.min_cycles)
+    if args.source == "nominal":
+        args.jobs = suite.nominal_curve_jobs(
+            args.grid.masses_kg,
+            args.grid.speeds_mps,
+            evaluation.held_out_seeds(args.seeds),
+            args.ramp_accels,
+            args.max_episode_steps,
+        )
+        with cli.flag_errors(parser, {"mass_kg": "--masses", "speed_mps": "--speeds"}):
+            for job in args.jobs:
+                evaluation.make_env(job.env_id, job.env_kwargs).close()
+    if args.source == "combined":
+        for name in ("recovery_curves.csv", "recovery_curves_mujoco_nominal.csv"):
+            if not (args.out / name).is_file():
+                parser.error(
+                    f"--source combined needs {args.out / name}: run --source "
+                    f"{'analytic' if name == 'recovery_curves.csv' else 'nominal'} first"
+                )
     return args
 
 
@@ -86,8 +199,136 @@ def claims_markdown(rows, column: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def mujoco_notes(args, cycle_rows, binned) -> dict[float, str]:
+    """mass -> why its panel has no curve: no policy run at that mass, no cycles, or where
+    its valid cycles' start speeds lie when no bin has enough of them."""
+    notes = {}
+    for mass in args.grid.masses_kg:
+        mine = [r for r in cycle_rows if r["mass_kg"] == mass and r["valid"]]
+        if args.source == "policy" and not any(r["mass_kg"] == mass for r in cycle_rows):
+            notes[mass] = f"no policy run at {mass:g} kg among the --run-dir given: not drawn"
+        elif not mine:
+            notes[mass] = f"no valid cycles at {mass:g} kg"
+        elif curves.reached_range(binned, mass) is None:
+            low, high = np.percentile([r["speed_mps"] for r in mine], [5, 95])
+            notes[mass] = (
+                f"no bin with {args.min_cycles} cycles: {len(mine)} valid cycles, start "
+                f"speeds {low:.2f}-{high:.2f} m/s (5-95 %), below or beside the bins"
+            )
+    return notes
+
+
+def mujoco_claims(args, binned, notes) -> str:
+    """The header (cycles, bins, reached ranges) and the claims on every pair of masses
+    whose panels have drawn bins, the first pair being the paper's."""
+    drawn = [r for r in binned if r["valid"]]
+    lines = [
+        f"MuJoCo walker, {args.source}: bins of {2 * args.bins.speed_half_width:g} m/s (start "
+        f"speed) x {2 * args.bins.accel_half_width:g} m/s^2 (achieved a_aver) with at least "
+        f"{args.min_cycles} cycles: {len(drawn)} of {len(binned)} drawn.",
+        "",
+    ]
+    for mass in args.grid.masses_kg:
+        span = curves.reached_range(binned, mass)
+        reach = f"bins drawn from {span[0]:+.1f} to {span[1]:+.1f} m/s^2" if span else ""
+        lines.append(f"- {mass:g} kg: {notes.get(mass, reach)}")
+    lines.append("")
+    masses = [m for m in args.grid.masses_kg if curves.reached_range(binned, m) is not None]
+    pairs = [(a, b) for i, a in enumerate(masses) for b in masses[i + 1 :]]
+    first = tuple(sorted(args.grid.masses_kg[:2]))
+    if len(first) < 2:
+        lines += ["Claims not judged: they compare two masses; the grid has one.", ""]
+    elif first not in [tuple(sorted(p)) for p in pairs]:
+        lines.append(
+            f"Claims on {first[0]:g} vs {first[-1]:g} kg (the paper's pair) not judged: "
+            "they need drawn bins at both masses."
+        )
+        lines.append("")
+    for pair in sorted(pairs, key=lambda pair: tuple(sorted(pair)) != first):
+        judged = [r for r in binned if r["mass_kg"] in pair]
+        small, large = sorted(pair)
+        lines.append(f"#### {small:g} kg (small) vs {large:g} kg (large)")
+        lines.append("")
+        lines.append(claims_markdown(judged, "recovery_ratio"))
+        lines.append(claims_markdown(judged, "recovery_ratio_cavagna"))
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def main_mujoco(args) -> int:
+    source = args.source
+    print(
+        f"[recovery_curves] {source}: {len(args.jobs)} MuJoCo walks x {args.seeds} seeds...",
+        flush=True,
+    )
+    start = time.perf_counter()
+    rows = suite.walk(args.jobs, workers=args.workers, progress=not args.no_progress)
+    elapsed = time.perf_counter() - start
+    cycle_rows = curves.cycle_curve_rows(rows, source)
+    binned = [
+        r for r in curves.bin_cycles(cycle_rows, args.bins) if r["mass_kg"] in args.grid.masses_kg
+    ]
+    notes = mujoco_notes(args, cycle_rows, binned)
+    valid = sum(r["valid"] for r in cycle_rows)
+    claims = (
+        f"{len(cycle_rows)} cycles ({valid} valid) from {len(args.jobs)} walks x {args.seeds} "
+        f"seeds. Command: `python eval/recovery_curves.py {' '.join(args.argv)}`.\n\n"
+        + mujoco_claims(args, binned, notes)
+    )
+    with cli.output_directory(args.out) as out:
+        curves.write_mujoco_csv(cycle_rows, out / f"recovery_curves_mujoco_{source}.csv")
+        for column, suffix in (("recovery_ratio", ""), ("recovery_ratio_cavagna", "_cavagna")):
+            curves.plot_binned_curves(
+                binned,
+                out / f"recovery_curves_mujoco_{source}{suffix}.png",
+                column=column,
+                masses=args.grid.masses_kg,
+                notes=notes,
+            )
+        (out / f"claims_mujoco_{source}.md").write_text(claims)
+    print(claims, end="")
+    print(
+        f"[recovery_curves] wrote recovery_curves_mujoco_{source}.csv ({len(cycle_rows)} "
+        f"cycles, {elapsed:.1f} s walked), the figures and claims to {args.out}"
+    )
+    return 0
+
+
+def main_combined(args) -> int:
+    analytic_rows = curves.read_csv(args.out / "recovery_curves.csv")
+    cycle_rows = curves.read_mujoco_csv(args.out / "recovery_curves_mujoco_nominal.csv")
+    policy = args.out / "recovery_curves_mujoco_policy.csv"
+    notes = {}
+    if policy.is_file():
+        cycle_rows += curves.read_mujoco_csv(policy)
+    have = {r["mass_kg"] for r in cycle_rows if r["source"] == "policy"}
+    for mass in args.grid.masses_kg:
+        if mass not in have:
+            notes[mass] = f"no policy run at {mass:g} kg"
+    masses = set(args.grid.masses_kg)
+    binned = [r for r in curves.bin_cycles(cycle_rows, args.bins) if r["mass_kg"] in masses]
+    analytic_rows = [r for r in analytic_rows if r["mass_kg"] in masses]
+    missing = sorted(masses - {r["mass_kg"] for r in analytic_rows})
+    if missing:  # e.g. 80 kg beside the committed 0.5 and 30 kg table: walked here (< 1 s)
+        grid = curves.Grid.with_accel_count(missing, args.grid.speeds_mps, curves.FIG5_ACCEL_COUNT)
+        analytic_rows += curves.analytic_rows(grid)
+    for column, suffix in (("recovery_ratio", ""), ("recovery_ratio_cavagna", "_cavagna")):
+        curves.plot_combined(
+            analytic_rows,
+            binned,
+            args.out / f"recovery_curves_combined{suffix}.png",
+            column=column,
+            notes=notes,
+        )
+    print(f"[recovery_curves] wrote recovery_curves_combined.png and _cavagna.png to {args.out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.source in curves.MUJOCO_SOURCES:
+        return main_mujoco(args)
+    if args.source == "combined":
+        return main_combined(args)
     walks = len(args.grid.walks())
     print(
         f"[recovery_curves] {args.source}: {walks} walks ({len(args.grid.masses_kg)} masses x "

@@ -1,21 +1,24 @@
 """Recovery-ratio curves (the paper's Fig. 5): the grid, its table, the paper's claims, the plot.
 
-A *source* produces one row per (mass, speed, acceleration) walk.  ``"analytic"`` is the
-spring-mass-damper walker of eqs. (6)-(7) (:mod:`tendon_walker_env.analytic`); the MuJoCo
-walker under the nominal controller and under a trained policy plug in beside it with the
-same row format, so every figure and claim check below works for all of them.
+A *source* produces rows of the same columns.  ``"analytic"`` is the spring-mass-damper
+walker of eqs. (6)-(7) (:mod:`tendon_walker_env.analytic`), one row per (mass, speed,
+acceleration) walk.  The MuJoCo walker under the nominal controller alone (``"nominal"``)
+and under trained policies (``"policy"``) gives one row per walking cycle
+(:data:`MUJOCO_COLUMNS`, from ``evaluation_suite``'s walks); :func:`bin_cycles` bins them by
+start speed and *achieved* acceleration into rows that :func:`check_claims` and the plots
+read like the analytic ones.
 """
 
 from __future__ import annotations
 
 import csv
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tendon_walker_env import analytic
+from tendon_walker_env import analytic, scaling
 from tendon_walker_env._validate import check_choice, check_int_range, check_positive, check_range
 
 FIG5_MASSES_KG = (0.5, 30.0)
@@ -122,7 +125,8 @@ def walk_row(source: str, result: analytic.WalkResult) -> dict[str, object]:
 
 
 SOURCES: dict[str, Callable[[Grid], list[dict[str, object]]]] = {"analytic": analytic_rows}
-"""Row producers by source name; the MuJoCo sources register here beside the analytic one."""
+"""Row producers of a grid by source name (the MuJoCo sources walk episodes, not a grid:
+``evaluation_suite.nominal_curve_jobs`` and ``policy_curve_jobs``)."""
 
 
 def rows_for(source: str, grid: Grid) -> list[dict[str, object]]:
@@ -309,4 +313,340 @@ def plot_recovery_curves(rows, path: Path, column: str = "recovery_ratio") -> No
     )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- MuJoCo sources
+MUJOCO_SOURCES = ("nominal", "policy")
+"""The MuJoCo walker under the nominal controller alone and under trained policies
+(``evaluation_suite``): one row per walking cycle, binned here into curves."""
+MUJOCO_COLUMNS = (*CSV_COLUMNS, "seed", "cycle", "profile_accel_mps2", "run")
+"""A MuJoCo cycle's row: :data:`CSV_COLUMNS` (``speed_mps`` the cycle's start speed,
+``accel_mps2`` the same per-cycle estimator on the target speed, ``accel_achieved_mps2``
+the walker's; ``k_v_j`` .. ``w_star_j`` and ``cost_of_transport_absolute`` NaN: the env does
+not expose them), plus the reset seed, the cycle's index, the walk's commanded ramp
+acceleration and the policy's run directory (empty for the nominal)."""
+MUJOCO_ACCEL_COUNT = 13
+"""Acceleration bins of a MuJoCo curve, centred evenly over [-1.2, 1.2] m/s^2 (0.2 wide)."""
+MIN_CYCLES = 6
+"""Fewest cycles a bin needs to be drawn or judged (the per-cycle acceleration's SD is
+0.14-0.23 m/s^2 over steady cycles, so a bin of one or two says little)."""
+
+
+def cycle_curve_rows(rows, source: str) -> list[dict[str, object]]:
+    """``evaluation_suite`` cycle rows of ``source``'s controller as :data:`MUJOCO_COLUMNS`
+    rows; ``valid`` when the cycle has an acceleration and a recovery ratio."""
+    check_choice("source", source, MUJOCO_SOURCES)
+    nan = float("nan")
+    out = []
+    for r in rows:
+        if r["level"] != "cycle" or r["controller"] != source:
+            continue
+        speed = float(r["start_speed_mps"])
+        leg = scaling.leg_length_m(float(r["mass_kg"]))
+        froude = scaling.froude_number(speed, leg, scaling.STANDARD_GRAVITY_MPS2)
+        out.append(
+            {
+                "source": source,
+                "mass_kg": float(r["mass_kg"]),
+                "speed_mps": speed,
+                "accel_mps2": float(r["target_accel_mps2"]),
+                "accel_achieved_mps2": float(r["achieved_accel_mps2"]),
+                "froude": froude if np.isfinite(speed) else nan,
+                "recovery_ratio": float(r["recovery_ratio"]),
+                "recovery_ratio_cavagna": float(r["recovery_ratio_cavagna"]),
+                "k_v_j": nan,
+                "p_j": nan,
+                "k_f_j": nan,
+                "w_star_j": nan,
+                "cost_of_transport": float(r["cost_of_transport"]),
+                "cost_of_transport_absolute": nan,
+                "cycle_duration_s": float(r["cycle_duration_s"]),
+                "valid": r["status"] == "ok",
+                "status": r["status"],
+                "seed": int(r["seed"]),
+                "cycle": int(r["cycle"]),
+                "profile_accel_mps2": float(r["accel_mps2"]),
+                "run": r["run"],
+            }
+        )
+    return out
+
+
+def write_mujoco_csv(rows: Sequence[dict[str, object]], path: Path) -> None:
+    """Write MuJoCo cycle rows with :data:`MUJOCO_COLUMNS`."""
+    with Path(path).open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=MUJOCO_COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: row[key] for key in MUJOCO_COLUMNS})
+
+
+def read_mujoco_csv(path: Path) -> list[dict[str, object]]:
+    """Rows written by :func:`write_mujoco_csv`, numbers and booleans restored."""
+    rows = []
+    with Path(path).open(newline="") as handle:
+        for raw in csv.DictReader(handle):
+            row: dict[str, object] = {}
+            for key, value in raw.items():
+                if key in ("source", "status", "run"):
+                    row[key] = value
+                elif key == "valid":
+                    row[key] = value == "True"
+                elif key in ("seed", "cycle"):
+                    row[key] = int(value)
+                else:
+                    row[key] = float(value)
+            rows.append(row)
+    return rows
+
+
+@dataclass(frozen=True)
+class Bins:
+    """How MuJoCo cycles are binned: by start speed around each of ``speeds_mps`` (within
+    half the smallest spacing, 0.05 m/s if one speed) and by *achieved* acceleration around
+    each of ``accels_mps2`` (within half their spacing); a bin with fewer than
+    ``min_cycles`` valid cycles is not a point of the curve."""
+
+    speeds_mps: tuple[float, ...]
+    accels_mps2: tuple[float, ...]
+    min_cycles: int = MIN_CYCLES
+
+    def __post_init__(self) -> None:
+        check_int_range("min_cycles", self.min_cycles, 1)
+        if len(self.accels_mps2) < 2:
+            raise ValueError("accels_mps2 needs at least two bin centres")
+
+    @property
+    def speed_half_width(self) -> float:
+        speeds = np.sort(self.speeds_mps)
+        return float(np.min(np.diff(speeds)) / 2) if speeds.size > 1 else 0.05
+
+    @property
+    def accel_half_width(self) -> float:
+        return float(np.min(np.diff(np.sort(self.accels_mps2))) / 2)
+
+
+def bin_cycles(rows, bins: Bins) -> list[dict[str, object]]:
+    """One row per (source, mass, speed, acceleration bin) of the valid cycles in ``rows``:
+    ``speed_mps`` and ``accel_mps2`` the bin's centres, the cycles' mean achieved
+    acceleration, mean and SD of both recovery ratios and of the cost of transport,
+    ``cycles`` the count, ``valid`` when ``cycles >= bins.min_cycles`` (only those feed
+    :func:`check_claims` and the plots; the other bins keep NaN means)."""
+    valid = [r for r in rows if r["valid"]]
+    out = []
+    for source in sorted({str(r["source"]) for r in valid}):
+        for mass in sorted({r["mass_kg"] for r in valid if r["source"] == source}):
+            mine = [r for r in valid if r["source"] == source and r["mass_kg"] == mass]
+            speed = np.array([r["speed_mps"] for r in mine], dtype=float)
+            accel = np.array([r["accel_achieved_mps2"] for r in mine], dtype=float)
+            for v in bins.speeds_mps:
+                for a in bins.accels_mps2:
+                    inside = (np.abs(speed - v) <= bins.speed_half_width) & (
+                        np.abs(accel - a) <= bins.accel_half_width
+                    )
+                    chosen = [r for r, k in zip(mine, inside, strict=True) if k]
+                    enough = len(chosen) >= bins.min_cycles
+                    row = {
+                        "source": source,
+                        "mass_kg": mass,
+                        "speed_mps": float(v),
+                        "accel_mps2": float(a),
+                        "cycles": len(chosen),
+                        "valid": enough,
+                    }
+                    for column in (
+                        "accel_achieved_mps2",
+                        "recovery_ratio",
+                        "recovery_ratio_cavagna",
+                        "cost_of_transport",
+                    ):
+                        values = np.array([r[column] for r in chosen], dtype=float)
+                        row[column] = float(values.mean()) if enough else float("nan")
+                        row[f"{column}_sd"] = float(values.std(ddof=1)) if enough else float("nan")
+                    out.append(row)
+    return out
+
+
+def reached_range(binned, mass: float) -> tuple[float, float] | None:
+    """The span of accelerations [m/s^2] of ``mass``'s drawn bins (any speed), or None."""
+    accels = [r["accel_mps2"] for r in binned if r["mass_kg"] == mass and r["valid"]]
+    return (min(accels), max(accels)) if accels else None
+
+
+def plot_binned_curves(
+    binned,
+    path: Path,
+    column: str = "recovery_ratio",
+    masses: Sequence[float] | None = None,
+    notes: Mapping[float, str] | None = None,
+) -> None:
+    """Fig. 5 from MuJoCo cycles: one panel per mass, mean ± SD of ``column`` per drawn bin
+    (a curve per speed), the acceleration range no bin reaches shaded, never extrapolated;
+    ``notes`` (mass -> text) is written into a panel (e.g. why it has no curve)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    masses = sorted(masses or {r["mass_kg"] for r in binned})
+    speeds = sorted({r["speed_mps"] for r in binned})
+    sources = sorted({str(r["source"]) for r in binned})
+    fig, axes = plt.subplots(len(masses), 1, figsize=(6.4, 3.2 * len(masses)), sharex=True)
+    axes = np.atleast_1d(axes)
+    colours = plt.cm.viridis(np.linspace(0.05, 0.85, max(len(speeds), 1)))
+    half = _half_width(binned)
+    for ax, mass in zip(axes, masses, strict=True):
+        for k, (colour, speed) in enumerate(zip(colours, speeds, strict=True)):
+            pts = sorted(
+                (
+                    r
+                    for r in binned
+                    if r["mass_kg"] == mass and r["speed_mps"] == speed and r["valid"]
+                ),
+                key=lambda r: r["accel_mps2"],
+            )
+            if not pts:
+                continue
+            a = np.array([r["accel_mps2"] for r in pts]) + (k - len(speeds) / 2) * 0.012
+            ax.errorbar(
+                a,
+                [r[column] for r in pts],
+                yerr=[r[f"{column}_sd"] for r in pts],
+                fmt="o-",
+                ms=3,
+                lw=1,
+                capsize=2,
+                color=colour,
+                label=f"{speed:g} m/s",
+            )
+        _shade_unreached(ax, binned, mass, half)
+        ax.set_title(f"{mass:g} kg walker, MuJoCo ({', '.join(sources)})", fontsize=10)
+        ax.set_ylabel("recovery ratio" if column == "recovery_ratio" else column)
+        ax.set_ylim(0.0, 1.0)
+        ax.set_xlim(-1.3, 1.3)
+        ax.axvline(0.0, color="0.8", lw=0.8, zorder=0)
+        ax.grid(alpha=0.3)
+        if notes and mass in notes:
+            ax.text(
+                0.5,
+                0.5,
+                notes[mass],
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=8,
+                wrap=True,
+            )
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, title="start speed", title_fontsize=8, loc="lower right", ncol=2)
+    axes[-1].set_xlabel("achieved average acceleration over the cycle a_aver [m/s²]")
+    fig.text(
+        0.01,
+        0.005,
+        "mean ± SD over cycles per bin; grey: no bin with enough cycles (not reached)",
+        fontsize=7,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _half_width(binned) -> float:
+    accels = np.unique([r["accel_mps2"] for r in binned])
+    return float(np.min(np.diff(accels)) / 2) if accels.size > 1 else 0.1
+
+
+def _shade_unreached(ax, binned, mass: float, half: float) -> None:
+    """Grey over the accelerations where no bin of ``mass`` (any speed) has enough cycles."""
+    drawn = {r["accel_mps2"] for r in binned if r["mass_kg"] == mass and r["valid"]}
+    for a in sorted({r["accel_mps2"] for r in binned}):
+        if a not in drawn:
+            ax.axvspan(a - half, a + half, color="0.85", zorder=0, lw=0)
+
+
+def plot_combined(
+    analytic_rows,
+    binned,
+    path: Path,
+    column: str = "recovery_ratio",
+    notes: Mapping[float, str] | None = None,
+) -> None:
+    """Analytic curves, nominal and policy bins overlaid: a row of panels per mass, a
+    panel per speed; unreached accelerations of the MuJoCo sources shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    masses = sorted({r["mass_kg"] for r in binned} | {r["mass_kg"] for r in analytic_rows})
+    speeds = sorted({r["speed_mps"] for r in binned})
+    fig, axes = plt.subplots(
+        len(masses),
+        len(speeds),
+        figsize=(3.2 * len(speeds), 2.7 * len(masses)),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+    )
+    style = {"nominal": ("tab:orange", "s"), "policy": ("tab:blue", "o")}
+    half = _half_width(binned)
+    for i, mass in enumerate(masses):
+        for j, speed in enumerate(speeds):
+            ax = axes[i][j]
+            a, y = _curve(analytic_rows, mass, speed, column)
+            if a.size:
+                ax.plot(a, y, "-", color="k", lw=1.2, label="analytic (eqs. 6-7)")
+            for source, (colour, marker) in style.items():
+                pts = sorted(
+                    (
+                        r
+                        for r in binned
+                        if r["source"] == source
+                        and r["mass_kg"] == mass
+                        and r["speed_mps"] == speed
+                        and r["valid"]
+                    ),
+                    key=lambda r: r["accel_mps2"],
+                )
+                if pts:
+                    ax.errorbar(
+                        [r["accel_mps2"] for r in pts],
+                        [r[column] for r in pts],
+                        yerr=[r[f"{column}_sd"] for r in pts],
+                        fmt=marker,
+                        ms=4,
+                        lw=1,
+                        capsize=2,
+                        color=colour,
+                        label=f"MuJoCo, {source}",
+                    )
+            mujoco = [r for r in binned if r["mass_kg"] == mass]
+            if mujoco:
+                _shade_unreached(ax, mujoco, mass, half)
+            if notes and mass in notes and j == 0:
+                ax.text(0.03, 0.04, notes[mass], transform=ax.transAxes, fontsize=6.5, va="bottom")
+            ax.set_title(f"{mass:g} kg, {speed:g} m/s", fontsize=9)
+            ax.set_ylim(0.0, 1.0)
+            ax.set_xlim(-1.3, 1.3)
+            ax.axvline(0.0, color="0.8", lw=0.8, zorder=0)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("RR generalised" if column == "recovery_ratio" else "RR Cavagna")
+            if i == len(masses) - 1:
+                ax.set_xlabel("a_aver [m/s²]")
+    handles = {}
+    for ax in axes.flat:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    fig.legend(handles.values(), handles.keys(), loc="upper center", ncol=3, fontsize=8)
+    fig.text(
+        0.01,
+        0.003,
+        "MuJoCo: mean ± SD over cycles binned by achieved a_aver and start "
+        "speed; grey: accelerations no MuJoCo bin reaches",
+        fontsize=7,
+    )
+    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
+    fig.savefig(path, dpi=110)
     plt.close(fig)

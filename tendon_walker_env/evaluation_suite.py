@@ -11,10 +11,11 @@ cycle's mass, start speed and achieved acceleration (binned: :data:`SPEED_STEP_M
 :data:`ACCEL_STEP_MPS2`), so each controller's cycles are compared with the model at the
 same point of the (speed, a_aver) plane.
 
-:func:`walk` runs jobs over processes (``workers``); on this 2-core machine, with another
-job loading it, the committed 30 kg run's 4 cases x 5 seeds x 2 controllers (1000-step
-episodes) took 14.1 s with one worker and 9.8 s with two (``eval/evaluate.py --workers``,
-measured twice each: 14.1/14.3 and 9.8/10.1 s), so two is the default.
+:func:`walk` runs jobs over processes (``workers``).  Measured on this 2-core machine while
+other jobs loaded it (load average 5.4-5.9), ``eval/evaluate.py`` on the committed 30 kg run
+with its defaults (4 cases x 5 seeds x policy and nominal, 1000-step episodes): one worker
+42.4 and 46.6 s, two workers 34.6 and 23.5 s (two runs each, alternating), so two is the
+default.
 """
 
 from __future__ import annotations
@@ -458,9 +459,9 @@ def markdown(rows: Sequence[Mapping[str, Any]], header: str) -> str:
     for mass, speed, accel in cases:
         where = {"mass_kg": mass, "speed_mps": speed, "accel_mps2": accel}
         seeds = len(_values(episodes, controller="nominal", column="seed", **where))
+        profile = f"accel_mps2 {accel:g} (the run's speed profile)" if accel else "steady"
         lines += [
-            f"### {mass:g} kg, initial speed {speed:g} m/s, ramps at ±{abs(accel):g} m/s^2 "
-            f"({seeds} seeds)",
+            f"### {mass:g} kg, initial speed {speed:g} m/s, {profile} ({seeds} seeds)",
             "",
             "| metric | policy | nominal | policy - nominal | analytic at the policy's "
             "cycles | analytic at the nominal's cycles |",
@@ -624,3 +625,113 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
 def default_workers() -> int:
     """:data:`DEFAULT_WORKERS`, at most the machine's cores."""
     return max(1, min(DEFAULT_WORKERS, os.cpu_count() or 1))
+
+
+# --------------------------------------------------------------------------- Fig. 5 walks
+CURVE_SPEED_BOUNDS_MPS = {0.5: (0.3, 0.8), 30.0: (0.3, 1.4), 80.0: (0.4, 1.6)}
+"""mass [kg] -> (speed_min, speed_max) of the nominal controller's ramp walks [m/s]: wide
+enough that a ramp at 1.2 m/s^2 lasts about a cycle (a narrower band caps the per-cycle
+acceleration below the commanded one), within the speeds each walker reaches (issue 9's
+acceptance table); other masses scale 30 kg's by dynamic similarity."""
+CURVE_RAMP_ACCELS_MPS2 = (0.3, 0.6, 0.9, 1.2)
+"""Ramp accelerations of the nominal controller's Fig. 5 walks [m/s^2] (``"alternating"``
+profile: both signs in every walk), beside one steady walk per speed."""
+
+
+def curve_speed_bounds(mass_kg: float) -> tuple[float, float]:
+    """:data:`CURVE_SPEED_BOUNDS_MPS` of ``mass_kg``, scaled from 30 kg's if absent."""
+    if mass_kg in CURVE_SPEED_BOUNDS_MPS:
+        return CURVE_SPEED_BOUNDS_MPS[mass_kg]
+    from tendon_walker_env import scaling
+
+    factor = math.sqrt(scaling.leg_length_m(mass_kg) / scaling.leg_length_m(30.0))
+    low, high = CURVE_SPEED_BOUNDS_MPS[30.0]
+    return (round(low * factor, 3), round(high * factor, 3))
+
+
+def nominal_curve_jobs(
+    masses_kg: Sequence[float],
+    speeds_mps: Sequence[float],
+    seeds: Sequence[int],
+    ramp_accels_mps2: Sequence[float] = CURVE_RAMP_ACCELS_MPS2,
+    max_episode_steps: int | None = None,
+) -> list[Job]:
+    """The nominal controller's Fig. 5 walks: per mass, one steady walk per speed and one
+    ``"alternating"`` ramp walk per acceleration between :func:`curve_speed_bounds`,
+    starting at the lower bound (a start in the band's middle made the 0.5 kg walker fall
+    within a few cycles); default env keywords otherwise (sensors, noise, episode)."""
+    jobs = []
+    for mass in masses_kg:
+        low, high = curve_speed_bounds(mass)
+        walks = [({"speed_mps": v, "accel_mps2": 0.0}, v, 0.0) for v in speeds_mps]
+        for accel in ramp_accels_mps2:
+            start = low if accel > 0 else high
+            kwargs = {
+                "speed_mps": start,
+                "accel_mps2": accel,
+                "speed_min_mps": low,
+                "speed_max_mps": high,
+                "speed_profile": "alternating",
+            }
+            walks.append((kwargs, start, accel))
+        for kwargs, speed, accel in walks:
+            jobs.append(
+                Job(
+                    Case(float(mass), float(speed), float(accel)),
+                    {"mass_kg": float(mass), **kwargs},
+                    tuple(seeds),
+                    ("nominal",),
+                    max_episode_steps=max_episode_steps,
+                )
+            )
+    return jobs
+
+
+POLICY_TASKS = ("own", "nominal")
+"""What a policy walks for the Fig. 5 curves: its run's own task, or the nominal
+controller's Fig. 5 walks at its run's mass (:func:`nominal_curve_jobs`)."""
+
+
+def policy_curve_jobs(
+    run_dirs: Sequence[Path],
+    seeds: Sequence[int],
+    which: str | int = "best",
+    max_episode_steps: int | None = None,
+    tasks: str = "own",
+    speeds_mps: Sequence[float] = (),
+    ramp_accels_mps2: Sequence[float] = CURVE_RAMP_ACCELS_MPS2,
+) -> list[Job]:
+    """Each run's policy, one episode per seed, on ``tasks`` (:data:`POLICY_TASKS`):
+    ``"own"``, its ``config.yaml``'s task (mass, profile, acceleration: one policy per
+    acceleration from a sweep, or one trained on random accelerations); ``"nominal"``, the
+    nominal controller's walks at ``speeds_mps`` and ``ramp_accels_mps2`` at its mass, its
+    other env keywords kept (a policy outside the accelerations it was trained on).
+    ``run_dir.RunDirError`` naming the file of a bad run (checked here, before any walk)."""
+    if tasks not in POLICY_TASKS:
+        raise ValueError(f"tasks={tasks!r}; expected one of {POLICY_TASKS}")
+    jobs = []
+    for run in run_dirs:
+        config, _ = evaluation.load_run(run, which)
+        base = dict(config.env_kwargs)
+        mass = float(base["mass_kg"])
+        if tasks == "own":
+            walks = [(Case(mass, base["speed_mps"], float(base["accel_mps2"])), base)]
+        else:
+            walks = [
+                (job.case, {**base, "speed_min_mps": None, "speed_max_mps": None, **job.env_kwargs})
+                for job in nominal_curve_jobs([mass], speeds_mps, seeds, ramp_accels_mps2)
+            ]
+        for case, kwargs in walks:
+            jobs.append(
+                Job(
+                    case,
+                    kwargs,
+                    tuple(seeds),
+                    ("policy",),
+                    run_dir=str(run),
+                    checkpoint=which,
+                    max_episode_steps=max_episode_steps,
+                    env_id=config.env_id,
+                )
+            )
+    return jobs

@@ -1,0 +1,314 @@
+"""eval/evaluate.py and the MuJoCo sources of eval/recovery_curves.py on the committed run."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import itertools
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tendon_walker_env import curves
+from tendon_walker_env import evaluation_suite as suite
+from tendon_walker_env.training import evaluation
+from tendon_walker_env.training import run_dir as rd
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
+STEPS = "250"  # 5 s at 30 kg: 4-5 whole cycles, two or three with an acceleration
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "eval" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+evaluate = _script("evaluate")
+recovery_curves = _script("recovery_curves")
+
+
+def _read(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    with path.open(newline="") as handle:
+        reader = csv.DictReader(handle)
+        return list(reader.fieldnames or []), list(reader)
+
+
+def test_evaluate_writes_every_column_and_row(tmp_path):
+    out = tmp_path / "ev"
+    argv = ["--run-dir", str(RUN), "--out", str(out), "--seeds", "2", "--accels", "0", "0.7"]
+    assert evaluate.main([*argv, "--max-episode-steps", STEPS, "--workers", "1"]) == 0
+    header, rows = _read(out / "evaluation.csv")
+    assert tuple(header) == suite.COLUMNS
+    episodes = [r for r in rows if r["level"] == "episode"]
+    cycles = [r for r in rows if r["level"] == "cycle"]
+    assert {r["level"] for r in rows} == {"episode", "cycle"}
+    for controller in ("policy", "nominal"):
+        mine = [r for r in episodes if r["controller"] == controller]
+        # One row per case x seed, each case with both held-out seeds.
+        assert sorted((float(r["accel_mps2"]), int(r["seed"])) for r in mine) == [
+            (a, s) for a in (0.0, 0.7) for s in (2_000_000, 2_000_001)
+        ]
+        ok = [r for r in cycles if r["controller"] == controller and r["status"] == "ok"]
+        matched = [r for r in cycles if r["matched_to"] == controller]
+        assert ok and len(matched) == len(ok)  # the model walked every ok cycle once
+        model_episodes = [r for r in episodes if r["matched_to"] == controller]
+        assert len(model_episodes) == len({(r["accel_mps2"], r["seed"]) for r in ok})
+        for row in mine:
+            assert float(row["fell"]) in (0.0, 1.0) and float(row["distance_m"]) > 0.0
+            for column in ("recovery_ratio", "cost_of_transport", "tracking_rms_rad"):
+                assert math.isfinite(float(row[column])), column
+        for row in ok:
+            assert abs(float(row["achieved_accel_mps2"])) < 3.0
+            assert 0.0 < float(row["cycle_duration_s"]) < 3.0
+            assert math.isfinite(float(row["recovery_ratio_cavagna"]))
+    assert all(r["run"] == str(RUN) for r in episodes if r["controller"] == "policy")
+    text = (out / "evaluation.md").read_text()
+    assert "policy - nominal" in text and "Distance from the analytic model" in text
+    assert (out / "evaluation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cycle_rows_agree_with_the_episode_metrics():
+    """The per-cycle ratios are the env's, as the episode metrics average them."""
+    config, checkpoint = evaluation.load_run(RUN, "best")
+    evaluator = evaluation.Evaluator(
+        config.env_id, config.env_kwargs, [2_000_000], record_cycles=True, max_episode_steps=400
+    )
+    try:
+        (episode,) = evaluator.run(evaluation.checkpoint_act(checkpoint))
+        (cycles,) = evaluator.cycles()
+    finally:
+        evaluator.close()
+    ratios = [c["recovery_ratio"] for c in cycles if math.isfinite(c["recovery_ratio"])]
+    assert len(cycles) >= 6 and len(ratios) >= len(cycles) - 1
+    assert np.mean(ratios) == pytest.approx(episode["recovery_ratio"], rel=1e-12)
+    assert sum(c["distance_m"] for c in cycles) < episode["distance_m"]
+    for before, cycle in itertools.pairwise(cycles):
+        assert cycle["start_step"] == before["start_step"] + round(before["duration_s"] / 0.02)
+        if math.isfinite(cycle["achieved_accel_mps2"]) and math.isfinite(
+            before["achieved_accel_mps2"]
+        ):
+            assert cycle["start_speed_mps"] == pytest.approx(before["end_speed_mps"])
+
+
+def _copy_run(tmp_path: Path) -> Path:
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("config.yaml", "metadata.json"):
+        shutil.copy(RUN / name, run / name)
+    shutil.copytree(RUN / "best", run / "best")
+    shutil.copytree(RUN / "final", run / "final")
+    return run
+
+
+def _corrupt_model(run: Path) -> str:
+    (run / "best" / "model.zip").write_bytes(b"not a zip")
+    return "best/model.zip does not match"
+
+
+def _missing_model(run: Path) -> str:
+    (run / "best" / "model.zip").unlink()
+    return "best/model.zip is missing"
+
+
+def _other_statistics(run: Path) -> str:
+    shutil.copy(run / "final" / "vecnormalize.pkl", run / "best" / "vecnormalize.pkl")
+    return "best/vecnormalize.pkl does not match"
+
+
+def _missing_statistics(run: Path) -> str:
+    (run / "best" / "vecnormalize.pkl").unlink()
+    return "best/vecnormalize.pkl is missing"
+
+
+def _corrupt_manifest(run: Path) -> str:
+    (run / "best" / "checkpoint.json").write_text("{")
+    return "best/checkpoint.json is corrupt"
+
+
+def _moved_block(run: Path) -> str:
+    metadata = json.loads((run / "metadata.json").read_text())
+    metadata["env"]["observation_structure"]["forward_speed"] = [15, 16]
+    (run / "metadata.json").write_text(json.dumps(metadata))
+    return "metadata.json records observation_structure"
+
+
+def _fewer_actuators(run: Path) -> str:
+    metadata = json.loads((run / "metadata.json").read_text())
+    metadata["env"]["action_shape"] = [6]
+    (run / "metadata.json").write_text(json.dumps(metadata))
+    return "metadata.json records action_shape"
+
+
+def _bad_config(run: Path) -> str:
+    (run / "config.yaml").write_text("env_id: TendonWalker-v0\nbogus_key: 1\n")
+    return "config.yaml is not a valid training configuration"
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        _corrupt_model,
+        _missing_model,
+        _other_statistics,
+        _missing_statistics,
+        _corrupt_manifest,
+        _moved_block,
+        _fewer_actuators,
+        _bad_config,
+    ],
+)
+def test_a_bad_run_directory_exits_2_naming_the_file_and_writes_nothing(tmp_path, capsys, damage):
+    run = _copy_run(tmp_path)
+    message = damage(run)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        evaluate.main(["--run-dir", str(run), "--out", str(out), "--seeds", "1"])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+    # The same check guards the policy source of the recovery curves.
+    with pytest.raises(SystemExit) as exit_info:
+        recovery_curves.main(["--source", "policy", "--run-dir", str(run), "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--checkpoint", "newest"], "argument --checkpoint"),
+        (["--checkpoint", "123"], "checkpoints/step_000000123 is not a complete checkpoint"),
+        (["--accels", "2"], "argument --accels"),
+        (["--accels", "0.7", "0.7"], "--accels repeats 0.7"),
+        (["--seeds", "0"], "argument --seeds"),
+        (["--workers", "0"], "argument --workers"),
+    ],
+)
+def test_bad_flags_exit_2(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        evaluate.main(["--run-dir", str(RUN), "--out", str(out), *args])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_not_a_run_directory_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        evaluate.main(["--run-dir", str(tmp_path), "--out", str(tmp_path / "out")])
+    assert exit_info.value.code == 2
+    assert "is not a run directory" in capsys.readouterr().err
+
+
+def test_recovery_curves_nominal_writes_the_analytic_columns_and_more(tmp_path):
+    out = tmp_path / "fig5"
+    argv = ["--source", "nominal", "--out", str(out), "--masses", "30", "--speeds", "0.8"]
+    argv += ["--seeds", "1", "--ramp-accels", "0.6", "--max-episode-steps", STEPS]
+    assert recovery_curves.main([*argv, "--workers", "1", "--no-progress"]) == 0
+    header, rows = _read(out / "recovery_curves_mujoco_nominal.csv")
+    assert tuple(header[: len(curves.CSV_COLUMNS)]) == curves.CSV_COLUMNS
+    assert tuple(header) == curves.MUJOCO_COLUMNS
+    assert {"seed", "cycle"} <= set(header)
+    assert rows and {r["source"] for r in rows} == {"nominal"}
+    # One steady walk and one ramp walk, one seed each.
+    assert {float(r["profile_accel_mps2"]) for r in rows} == {0.0, 0.6}
+    for name in (
+        "recovery_curves_mujoco_nominal.png",
+        "recovery_curves_mujoco_nominal_cavagna.png",
+    ):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (
+        "Claims not judged: they compare two masses"
+        in (out / "claims_mujoco_nominal.md").read_text()
+    )
+
+
+def test_recovery_curves_policy_says_when_a_mass_has_no_run(tmp_path):
+    out = tmp_path / "fig5"
+    argv = ["--source", "policy", "--run-dir", str(RUN), "--out", str(out)]
+    argv += ["--masses", "0.5", "30", "--seeds", "1", "--max-episode-steps", STEPS]
+    assert recovery_curves.main([*argv, "--workers", "1", "--no-progress"]) == 0
+    rows = curves.read_mujoco_csv(out / "recovery_curves_mujoco_policy.csv")
+    assert rows and {r["mass_kg"] for r in rows} == {30.0}
+    assert {r["run"] for r in rows} == {str(RUN)}
+    claims = (out / "claims_mujoco_policy.md").read_text()
+    assert "no policy run at 0.5 kg" in claims and "(the paper's pair) not judged" in claims
+
+
+def _cycle(accel: float, speed: float = 0.8, rr: float = 0.5) -> dict:
+    return {
+        "source": "nominal",
+        "mass_kg": 30.0,
+        "speed_mps": speed,
+        "accel_achieved_mps2": accel,
+        "recovery_ratio": rr,
+        "recovery_ratio_cavagna": rr / 2,
+        "cost_of_transport": 1.0,
+        "valid": True,
+    }
+
+
+def test_binning_never_reports_a_bin_without_enough_cycles():
+    rng = np.random.default_rng(0)
+    rows = [
+        _cycle(a, s)
+        for a, s in zip(rng.normal(0, 0.4, 300), rng.uniform(0.55, 1.0, 300), strict=True)
+    ]
+    rows += [{**_cycle(0.0), "valid": False, "recovery_ratio": float("nan")}] * 50
+    bins = curves.Bins((0.6, 0.7, 0.8, 0.9), tuple(np.linspace(-1.2, 1.2, 13)), min_cycles=8)
+    binned = curves.bin_cycles(rows, bins)
+    assert len(binned) == 4 * 13
+    assert any(r["valid"] for r in binned) and any(not r["valid"] for r in binned)
+    for r in binned:
+        inside = [
+            c
+            for c in rows
+            if c["valid"]
+            and abs(c["speed_mps"] - r["speed_mps"]) <= 0.05 + 1e-12
+            and abs(c["accel_achieved_mps2"] - r["accel_mps2"]) <= 0.1 + 1e-12
+        ]
+        assert r["cycles"] == len(inside)
+        assert r["valid"] == (len(inside) >= 8)
+        if not r["valid"]:
+            assert math.isnan(r["recovery_ratio"]) and math.isnan(r["recovery_ratio_sd"])
+    # Only drawn bins reach the claims: a curve of too-few-cycle bins has no slope.
+    span = curves.reached_range(binned, 30.0)
+    assert span is not None and -1.2 < span[0] and span[1] < 1.2
+
+
+def test_bins_reject_bad_settings():
+    with pytest.raises(ValueError, match="min_cycles"):
+        curves.Bins((0.8,), (-1.0, 0.0, 1.0), min_cycles=0)
+    with pytest.raises(ValueError, match="accels_mps2"):
+        curves.Bins((0.8,), (0.0,))
+
+
+@pytest.mark.slow
+def test_two_workers_give_the_same_rows_as_one(tmp_path):
+    jobs = suite.nominal_curve_jobs([30.0], [0.8], [2_000_000], [0.6], max_episode_steps=150)
+    one = suite.walk(jobs, workers=1, progress=False)
+    two = suite.walk(jobs, workers=2, progress=False)
+    assert len(one) == len(two) > 2
+    for a, b in zip(one, two, strict=True):
+        assert a.keys() == b.keys()
+        for key in a:
+            same = a[key] == b[key] or (
+                isinstance(a[key], float) and math.isnan(a[key]) and math.isnan(b[key])
+            )
+            assert same, key
+
+
+def test_checkpoint_layout_matches_the_committed_run():
+    config, checkpoint = evaluation.load_run(RUN, "final")
+    assert rd.load_metadata(RUN)["env"]["observation_shape"] == [47]
+    assert checkpoint.manifest["reason"] == "final" and config.env_kwargs["accel_mps2"] == 0.7
