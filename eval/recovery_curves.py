@@ -128,7 +128,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    mujoco = args.source in curves.MUJOCO_SOURCES
+    mujoco = args.source in (*curves.MUJOCO_SOURCES, "combined")
     if args.accel_count is None:
         args.accel_count = curves.MUJOCO_ACCEL_COUNT if mujoco else curves.FIG5_ACCEL_COUNT
     if args.run_dir and args.source != "policy":
@@ -300,12 +300,24 @@ def main_combined(args) -> int:
     notes = {}
     if policy.is_file():
         cycle_rows += curves.read_mujoco_csv(policy)
-    have = {r["mass_kg"] for r in cycle_rows if r["source"] == "policy"}
-    for mass in args.grid.masses_kg:
-        if mass not in have:
-            notes[mass] = f"no policy run at {mass:g} kg"
     masses = set(args.grid.masses_kg)
     binned = [r for r in curves.bin_cycles(cycle_rows, args.bins) if r["mass_kg"] in masses]
+    for mass in args.grid.masses_kg:
+        parts = []
+        for source in curves.MUJOCO_SOURCES:
+            mine = [r for r in cycle_rows if r["source"] == source and r["mass_kg"] == mass]
+            drawn = [r for r in binned if r["source"] == source and r["mass_kg"] == mass]
+            valid = [r["speed_mps"] for r in mine if r["valid"]]
+            if source == "policy" and not mine:
+                parts.append(f"no policy run at {mass:g} kg")
+            elif valid and not any(r["valid"] for r in drawn):
+                low, high = np.percentile(valid, [5, 95])
+                parts.append(
+                    f"{source}: no bin with {args.min_cycles} cycles (starts {low:.2f}-"
+                    f"{high:.2f} m/s)"
+                )
+        if parts:
+            notes[mass] = "; ".join(parts)
     analytic_rows = [r for r in analytic_rows if r["mass_kg"] in masses]
     missing = sorted(masses - {r["mass_kg"] for r in analytic_rows})
     if missing:  # e.g. 80 kg beside the committed 0.5 and 30 kg table: walked here (< 1 s)
@@ -319,7 +331,43 @@ def main_combined(args) -> int:
             column=column,
             notes=notes,
         )
-    print(f"[recovery_curves] wrote recovery_curves_combined.png and _cavagna.png to {args.out}")
+    text = [
+        "MuJoCo bins (at least "
+        f"{args.min_cycles} cycles; {2 * args.bins.speed_half_width:g} m/s x "
+        f"{2 * args.bins.accel_half_width:g} m/s^2) against the analytic walker at the same "
+        "accelerations (`curves.compare_to_analytic`). Command: `python eval/recovery_curves.py "
+        f"{' '.join(args.argv)}`.",
+        "",
+    ]
+    for column in ("recovery_ratio", "recovery_ratio_cavagna"):
+        comparisons = curves.compare_to_analytic(analytic_rows, binned, column)
+        text.append(curves.comparison_markdown(comparisons))
+        for source in curves.MUJOCO_SOURCES:
+            mine = [c for c in comparisons if c["source"] == source]
+            if not mine:
+                continue
+            mean = np.mean([c["mean_difference"] for c in mine])
+            zero = [c["difference_at_zero"] for c in mine if np.isfinite(c["difference_at_zero"])]
+            ratio = [
+                c["slope"] / c["slope_analytic"]
+                for c in mine
+                if np.isfinite(c["slope"])
+                and np.isfinite(c["slope_analytic"])
+                and c["slope_analytic"] != 0.0
+            ]
+            text.append(
+                f"{source}, {column}: mean difference over {len(mine)} curves {mean:+.3f}; at "
+                f"a = 0 {np.mean(zero):+.3f} (range {min(zero):+.3f} to {max(zero):+.3f})"
+                if zero
+                else f"{source}, {column}: mean difference over {len(mine)} curves {mean:+.3f}"
+            )
+            if ratio:
+                text[-1] += f"; slope ratio MuJoCo/analytic median {np.median(ratio):.2f}"
+            text[-1] += "."
+            text.append("")
+    (args.out / "recovery_curves_combined.md").write_text("\n".join(text))
+    print("\n".join(text))
+    print(f"[recovery_curves] wrote recovery_curves_combined.png, _cavagna.png, .md to {args.out}")
     return 0
 
 

@@ -12,6 +12,7 @@ read like the analytic ones.
 from __future__ import annotations
 
 import csv
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -522,7 +523,9 @@ def plot_binned_curves(
             )
         _shade_unreached(ax, binned, mass, half)
         ax.set_title(f"{mass:g} kg walker, MuJoCo ({', '.join(sources)})", fontsize=10)
-        ax.set_ylabel("recovery ratio" if column == "recovery_ratio" else column)
+        ax.set_ylabel(
+            "recovery ratio" if column == "recovery_ratio" else "recovery ratio (Cavagna)"
+        )
         ax.set_ylim(0.0, 1.0)
         ax.set_xlim(-1.3, 1.3)
         ax.axvline(0.0, color="0.8", lw=0.8, zorder=0)
@@ -531,7 +534,7 @@ def plot_binned_curves(
             ax.text(
                 0.5,
                 0.5,
-                notes[mass],
+                textwrap.fill(notes[mass], 60),
                 transform=ax.transAxes,
                 ha="center",
                 va="center",
@@ -573,7 +576,7 @@ def plot_combined(
     notes: Mapping[float, str] | None = None,
 ) -> None:
     """Analytic curves, nominal and policy bins overlaid: a row of panels per mass, a
-    panel per speed; unreached accelerations of the MuJoCo sources shaded."""
+    panel per speed; the accelerations no MuJoCo bin of the panel reaches shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -621,11 +624,12 @@ def plot_combined(
                         color=colour,
                         label=f"MuJoCo, {source}",
                     )
-            mujoco = [r for r in binned if r["mass_kg"] == mass]
+            mujoco = [r for r in binned if r["mass_kg"] == mass and r["speed_mps"] == speed]
             if mujoco:
                 _shade_unreached(ax, mujoco, mass, half)
             if notes and mass in notes and j == 0:
-                ax.text(0.03, 0.04, notes[mass], transform=ax.transAxes, fontsize=6.5, va="bottom")
+                text = textwrap.fill(notes[mass], 40)
+                ax.text(0.03, 0.04, text, transform=ax.transAxes, fontsize=6.5, va="bottom")
             ax.set_title(f"{mass:g} kg, {speed:g} m/s", fontsize=9)
             ax.set_ylim(0.0, 1.0)
             ax.set_xlim(-1.3, 1.3)
@@ -644,9 +648,77 @@ def plot_combined(
         0.01,
         0.003,
         "MuJoCo: mean ± SD over cycles binned by achieved a_aver and start "
-        "speed; grey: accelerations no MuJoCo bin reaches",
+        "speed; grey: accelerations no MuJoCo bin of the panel reaches",
         fontsize=7,
     )
     fig.tight_layout(rect=(0, 0.02, 1, 0.95))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def compare_to_analytic(analytic_rows, binned, column: str = "recovery_ratio") -> list[dict]:
+    """Per MuJoCo source, mass and speed: its drawn bins against the analytic curve at the
+    same accelerations (the curve interpolated at the bin centres it spans; bins outside it
+    are left out): how many bins, the mean difference MuJoCo - analytic, the difference at
+    the a = 0 bin, and both least-squares slopes dRR/da over those bins [s^2/m]."""
+    out = []
+    for source in sorted({str(r["source"]) for r in binned}):
+        for mass in sorted({r["mass_kg"] for r in binned}):
+            for speed in sorted({r["speed_mps"] for r in binned}):
+                pts = sorted(
+                    (
+                        r
+                        for r in binned
+                        if r["source"] == source
+                        and r["mass_kg"] == mass
+                        and r["speed_mps"] == speed
+                        and r["valid"]
+                    ),
+                    key=lambda r: r["accel_mps2"],
+                )
+                a_model, y_model = _curve(analytic_rows, mass, speed, column)
+                if not pts or a_model.size < 2:
+                    continue
+                a = np.array([r["accel_mps2"] for r in pts])
+                y = np.array([r[column] for r in pts])
+                inside = (a >= a_model.min()) & (a <= a_model.max())
+                if not inside.any():
+                    continue
+                a, y = a[inside], y[inside]
+                model = np.interp(a, a_model, y_model)
+                zero = np.flatnonzero(np.isclose(a, 0.0))
+                out.append(
+                    {
+                        "source": source,
+                        "mass_kg": mass,
+                        "speed_mps": speed,
+                        "column": column,
+                        "bins": int(a.size),
+                        "span": (float(a.min()), float(a.max())),
+                        "mean_difference": float(np.mean(y - model)),
+                        "difference_at_zero": float(y[zero[0]] - model[zero[0]])
+                        if zero.size
+                        else float("nan"),
+                        "slope": _slope(a, y),
+                        "slope_analytic": _slope(a, model),
+                    }
+                )
+    return out
+
+
+def comparison_markdown(comparisons) -> str:
+    """The table of :func:`compare_to_analytic` rows."""
+    lines = [
+        "| source | mass | speed | RR form | bins (a range) | MuJoCo - analytic, mean | at a = 0 "
+        "| slope MuJoCo / analytic [s^2/m] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in comparisons:
+        form = "generalised" if c["column"] == "recovery_ratio" else "Cavagna"
+        lo, hi = c["span"]
+        lines.append(
+            f"| {c['source']} | {c['mass_kg']:g} kg | {c['speed_mps']:g} m/s | {form} | "
+            f"{c['bins']} ({lo:+.1f} to {hi:+.1f}) | {c['mean_difference']:+.3f} | "
+            f"{c['difference_at_zero']:+.3f} | {c['slope']:+.3f} / {c['slope_analytic']:+.3f} |"
+        )
+    return "\n".join(lines) + "\n"

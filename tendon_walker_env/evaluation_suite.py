@@ -581,10 +581,14 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
         ax.set_xlabel("commanded ramp accel. [m/s²]", fontsize=8)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
+    # A cycle that barely moves has a huge cost of transport: clip the axis, not the data.
+    cot = np.array([r["cost_of_transport"] for r in cycles], dtype=float)
+    cot = cot[np.isfinite(cot)]
+    cot_top = 1.1 * float(np.percentile(cot, 98)) if cot.size else 1.0
     bottom = [
         ("recovery_ratio", "generalised RR per cycle", (-0.2, 1.2)),
         ("recovery_ratio_cavagna", "Cavagna RR per cycle", (0.0, 1.0)),
-        ("cost_of_transport", "cost of transport per cycle", None),
+        ("cost_of_transport", "CoT per cycle (to its 98th pct.)", (0.0, cot_top)),
     ]
     for k, (column, label, ylim) in enumerate(bottom):
         for j, controller in enumerate(("policy", "nominal")):

@@ -233,6 +233,25 @@ def test_recovery_curves_nominal_writes_the_analytic_columns_and_more(tmp_path):
     )
 
 
+def test_recovery_curves_combined_overlays_the_three_sources(tmp_path, capsys):
+    out = tmp_path / "fig5"
+    with pytest.raises(SystemExit) as exit_info:
+        recovery_curves.main(["--source", "combined", "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert "recovery_curves.csv: run --source analytic first" in capsys.readouterr().err
+    grid = ["--masses", "30", "--speeds", "0.8"]
+    assert recovery_curves.main(["--source", "analytic", "--out", str(out), *grid]) == 0
+    nominal = ["--source", "nominal", "--out", str(out), *grid, "--seeds", "2"]
+    nominal += ["--ramp-accels", "0.6", "--max-episode-steps", "400", "--min-cycles", "2"]
+    assert recovery_curves.main([*nominal, "--workers", "1", "--no-progress"]) == 0
+    argv = ["--source", "combined", "--out", str(out), *grid, "--min-cycles", "2"]
+    assert recovery_curves.main(argv) == 0
+    for name in ("recovery_curves_combined.png", "recovery_curves_combined_cavagna.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    text = (out / "recovery_curves_combined.md").read_text()
+    assert "| nominal | 30 kg | 0.8 m/s | generalised |" in text
+
+
 def test_recovery_curves_policy_says_when_a_mass_has_no_run(tmp_path):
     out = tmp_path / "fig5"
     argv = ["--source", "policy", "--run-dir", str(RUN), "--out", str(out)]

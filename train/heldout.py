@@ -3,13 +3,15 @@
     python train/heldout.py RUN_DIR [--checkpoint best] [--seeds 10] [--out DIR]
 
 Loads the checkpoint (its model and its own VecNormalize statistics, checked to belong
-together) and the run's env keywords from ``RUN_DIR`` alone, runs one deterministic episode
+together), the run's env keywords and its env layout (checked against the env this version
+builds: ``evaluation.load_run``) from ``RUN_DIR`` alone, runs one deterministic episode
 per seed for the policy and for the nominal controller (zero residual) on the same seeds
 (``tendon_walker_env.training.evaluation.evaluate_run``; seeds from 2,000,000 on, never used
 in training or in the periodic evaluation), and prints a markdown table: each metric's mean
 and range over the seeds for both, and the policy's change.  With ``--out`` it also writes
 ``DIR/heldout.md`` and ``DIR/heldout.csv`` (one row per controller and seed).  A missing or
-corrupt run directory or checkpoint exits 2 naming the file.
+corrupt run directory or checkpoint exits 2 naming the file.  ``eval/evaluate.py`` runs
+the same episodes over more cases, per cycle, and against the analytic model too.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 
 from tendon_walker_env import cli
 from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.evaluation import HELD_OUT_FIRST_SEED, evaluate_run
+from tendon_walker_env.training.evaluation import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
 
 SEEDS = cli.bounded_int(1, 100)
 ROWS = (
@@ -98,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"argument --checkpoint: {which!r} is not best, final, latest or a step count")
     if not rd.is_run_dir(args.run_dir):
         parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
-    seeds = tuple(range(HELD_OUT_FIRST_SEED, HELD_OUT_FIRST_SEED + args.seeds))
+    seeds = held_out_seeds(args.seeds)
     try:
         evaluation = evaluate_run(args.run_dir, which, seeds)
     except (rd.RunDirError, ValueError) as error:
