@@ -24,8 +24,8 @@ import csv
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -141,8 +141,6 @@ class Job:
     checkpoint: str | int = "best"
     max_episode_steps: int | None = None
     env_id: str = ENV_ID
-    labels: dict[str, Any] = field(default_factory=dict)
-    """Extra columns for every row of the job (e.g. the profile of a recovery-curve walk)."""
 
 
 _LOADED: dict[tuple[str, str | int], Any] = {}  # checkpoints loaded in this process
@@ -162,7 +160,7 @@ def _init_worker() -> None:
 
 
 def run_job(job: Job) -> list[dict[str, Any]]:
-    """The episode and cycle rows (:data:`COLUMNS` plus ``job.labels``) of one job."""
+    """The episode and cycle rows (:data:`COLUMNS`) of one job."""
     evaluator = evaluation.Evaluator(
         job.env_id,
         job.env_kwargs,
@@ -189,7 +187,6 @@ def run_job(job: Job) -> list[dict[str, Any]]:
                     "speed_mps": _speed(job),
                     "accel_mps2": job.case.accel_mps2,
                     "seed": seed,
-                    **job.labels,
                 }
                 rows.append({**base, **_episode_row(episode)})
                 rows.extend({**base, **_cycle_row(c, episode["fell"])} for c in cycles)
@@ -272,8 +269,6 @@ def walk(jobs: Sequence[Job], workers: int = DEFAULT_WORKERS, progress: bool = T
         else:
             with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
                 futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
-                from concurrent.futures import as_completed
-
                 for future in as_completed(futures):
                     results[futures[future]] = future.result()
                     bar.update()
@@ -380,8 +375,8 @@ def write_csv(rows: Sequence[Mapping[str, Any]], path: Path, columns=COLUMNS) ->
         writer.writerows(rows)
 
 
-def _values(rows, **match) -> np.ndarray:
-    column = match.pop("column")
+def _values(rows, column: str, **match) -> np.ndarray:
+    """``column`` of the rows whose keys equal ``match``'s values."""
     chosen = [r[column] for r in rows if all(r[k] == v for k, v in match.items())]
     return np.array(chosen, dtype=float)
 

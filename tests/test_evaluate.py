@@ -11,6 +11,7 @@ import shutil
 import sys
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -97,6 +98,74 @@ def test_cycle_rows_agree_with_the_episode_metrics():
             before["achieved_accel_mps2"]
         ):
             assert cycle["start_speed_mps"] == pytest.approx(before["end_speed_mps"])
+
+
+class _UniformAcceleration(gymnasium.Env):
+    """A walker whose position follows x = v0 t + a t^2 / 2 exactly, with a cycle every
+    ``period`` steps and an energy ratio per cycle: the cycle estimator's known answer."""
+
+    observation_space = gymnasium.spaces.Box(-1.0, 1.0, (1,))
+    action_space = gymnasium.spaces.Box(-1.0, 1.0, (1,))
+    dt, mass_kg, gravity_mps2 = 0.02, 30.0, 9.81
+    v0, accel, period, power_w = 0.6, 0.25, 37, 50.0
+
+    def reset(self, *, seed=None, options=None):
+        self.k = 0
+        return np.zeros(1), self._info()
+
+    def step(self, action):
+        self.k += 1
+        return np.zeros(1), 0.0, False, self.k >= 400, self._info()
+
+    def _info(self):
+        t = self.k * self.dt
+        cycles = (self.k + 11) // self.period  # the episode starts inside a cycle
+        return {
+            "cycle_count": cycles,
+            "x_position": self.v0 * t + self.accel * t**2 / 2,
+            "target_velocity": self.v0 + self.accel * t,
+            "tracking_rms": 0.01 * (1 + self.k % 2),
+            "actuator_positive_work": self.power_w * t,
+            # At the 4th boundary the env has no new ratio and repeats the last one.
+            "recovery_ratio": 0.5 + 0.01 * (3 if cycles == 4 else cycles) if cycles > 1 else None,
+            "recovery_ratio_cavagna": 0.3 if cycles > 1 else None,
+        }
+
+
+def test_cycle_estimator_recovers_a_known_uniform_acceleration():
+    env = evaluation.CycleRecorder(_UniformAcceleration())
+    env.reset(seed=0)
+    truncated = False
+    while not truncated:
+        *_, truncated, _ = env.step(np.zeros(1))
+    cycles = env.cycles()
+    fake = _UniformAcceleration
+    duration = fake.period * fake.dt
+    assert len(cycles) == (400 + 11) // fake.period - 1
+    inner = cycles[1:-1]
+    assert [math.isnan(c["achieved_accel_mps2"]) for c in cycles] == [True] + [False] * len(
+        inner
+    ) + [True]
+    for c in cycles:
+        start_s = c["start_step"] * fake.dt
+        assert c["duration_s"] == pytest.approx(duration)
+        # The mean speed over a cycle of a uniformly accelerating body is its mid-cycle speed.
+        mid = fake.v0 + fake.accel * (start_s + duration / 2)
+        assert c["cycle_speed_mps"] == pytest.approx(mid, rel=1e-12)
+        assert c["cost_of_transport"] == pytest.approx(
+            fake.power_w * duration / (fake.mass_kg * fake.gravity_mps2 * c["distance_m"])
+        )
+        assert c["tracking_rms_rad"] == pytest.approx(math.sqrt((0.01**2 + 0.02**2) / 2), 1e-2)
+    for c in inner:
+        start_s = c["start_step"] * fake.dt
+        assert c["achieved_accel_mps2"] == pytest.approx(fake.accel, rel=1e-9)
+        assert c["start_speed_mps"] == pytest.approx(fake.v0 + fake.accel * start_s, rel=1e-9)
+        # The target speed, integrated per step, through the same estimator.
+        assert c["target_accel_mps2"] == pytest.approx(fake.accel, rel=1e-9)
+    # A cycle's ratio is the env's at its end; a repeated one (no new value) is not credited.
+    ratios = [c["recovery_ratio"] for c in cycles[:4]]
+    assert ratios[:2] == pytest.approx([0.52, 0.53]) and math.isnan(ratios[2])
+    assert ratios[3] == pytest.approx(0.55)
 
 
 def _copy_run(tmp_path: Path) -> Path:
