@@ -365,6 +365,15 @@ def main_combined(args) -> int:
                 text[-1] += f"; slope ratio MuJoCo/analytic median {np.median(ratio):.2f}"
             text[-1] += "."
             text.append("")
+    for column in ("recovery_ratio", "recovery_ratio_cavagna", "cost_of_transport"):
+        diff = curves.bin_differences(binned, "policy", "nominal", column)
+        if diff.size:
+            text.append(
+                f"policy - nominal, {column}, over the {diff.size} bins both drew: mean "
+                f"{diff.mean():+.3f} (range {diff.min():+.3f} to {diff.max():+.3f}; policy "
+                f"higher in {int((diff > 0).sum())})."
+            )
+            text.append("")
     (args.out / "recovery_curves_combined.md").write_text("\n".join(text))
     print("\n".join(text))
     print(f"[recovery_curves] wrote recovery_curves_combined.png, _cavagna.png, .md to {args.out}")

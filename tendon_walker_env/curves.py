@@ -722,3 +722,14 @@ def comparison_markdown(comparisons) -> str:
             f"{c['difference_at_zero']:+.3f} | {c['slope']:+.3f} / {c['slope_analytic']:+.3f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def bin_differences(binned, source: str, reference: str, column: str) -> np.ndarray:
+    """``source``'s minus ``reference``'s ``column`` over the bins (mass, speed, acceleration)
+    both drew."""
+    drawn = {}
+    for r in binned:
+        if r["valid"] and r["source"] in (source, reference):
+            drawn.setdefault((r["mass_kg"], r["speed_mps"], r["accel_mps2"]), {})[r["source"]] = r
+    pairs = [v for v in drawn.values() if len(v) == 2]
+    return np.array([v[source][column] - v[reference][column] for v in pairs], dtype=float)

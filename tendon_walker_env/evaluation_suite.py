@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 
 from tendon_walker_env import ENV_ID, analytic
+from tendon_walker_env._validate import check_int_range, check_positive, check_range
+from tendon_walker_env.config import ACCEL_RANGE_MPS2
 from tendon_walker_env.training import evaluation
 
 DEFAULT_WORKERS = 2
@@ -115,6 +117,12 @@ class Case:
     speed_mps: float | None
     accel_mps2: float
 
+    def __post_init__(self) -> None:
+        check_positive("mass_kg", self.mass_kg)
+        if self.speed_mps is not None:
+            check_positive("speed_mps", self.speed_mps)
+        check_range("accel_mps2", self.accel_mps2, *ACCEL_RANGE_MPS2)
+
     def env_kwargs(self, base: Mapping[str, Any]) -> dict[str, Any]:
         """``base`` (the run's env keywords) with this case's mass, speed and acceleration."""
         return {
@@ -141,6 +149,19 @@ class Job:
     checkpoint: str | int = "best"
     max_episode_steps: int | None = None
     env_id: str = ENV_ID
+
+    def __post_init__(self) -> None:
+        if not self.seeds:
+            raise ValueError("seeds is empty; give at least one reset seed")
+        unknown = set(self.controllers) - {"policy", "nominal"}
+        if not self.controllers or unknown:
+            raise ValueError(
+                f"controllers={self.controllers!r}; expected some of 'policy', 'nominal'"
+            )
+        if "policy" in self.controllers and self.run_dir is None:
+            raise ValueError("the policy controller needs run_dir")
+        if self.max_episode_steps is not None:
+            check_int_range("max_episode_steps", self.max_episode_steps, 1)
 
 
 _LOADED: dict[tuple[str, str | int], Any] = {}  # checkpoints loaded in this process
@@ -174,10 +195,8 @@ def run_job(job: Job) -> list[dict[str, Any]]:
             if controller == "policy":
                 act = evaluation.checkpoint_act(_checkpoint(str(job.run_dir), job.checkpoint))
                 episodes = evaluator.run(act)
-            elif controller == "nominal":
-                episodes = evaluator.nominal()
             else:
-                raise ValueError(f"controller {controller!r}; expected policy or nominal")
+                episodes = evaluator.nominal()
             for seed, episode, cycles in zip(job.seeds, episodes, evaluator.cycles(), strict=True):
                 base = {
                     "controller": controller,

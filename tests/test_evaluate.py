@@ -374,6 +374,22 @@ def test_binning_never_reports_a_bin_without_enough_cycles():
     assert span is not None and -1.2 < span[0] and span[1] < 1.2
 
 
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: suite.Case(0.0, None, 0.7), "mass_kg"),
+        (lambda: suite.Case(30.0, -1.0, 0.7), "speed_mps"),
+        (lambda: suite.Case(30.0, None, 1.5), "accel_mps2"),
+        (lambda: suite.Job(suite.Case(30.0, None, 0.0), {}, (), ("nominal",)), "seeds"),
+        (lambda: suite.Job(suite.Case(30.0, None, 0.0), {}, (1,), ("random",)), "controllers"),
+        (lambda: suite.Job(suite.Case(30.0, None, 0.0), {}, (1,), ("policy",)), "run_dir"),
+    ],
+)
+def test_cases_and_jobs_reject_bad_values(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
 def test_bins_reject_bad_settings():
     with pytest.raises(ValueError, match="min_cycles"):
         curves.Bins((0.8,), (-1.0, 0.0, 1.0), min_cycles=0)
@@ -400,3 +416,18 @@ def test_checkpoint_layout_matches_the_committed_run():
     config, checkpoint = evaluation.load_run(RUN, "final")
     assert rd.load_metadata(RUN)["env"]["observation_shape"] == [47]
     assert checkpoint.manifest["reason"] == "final" and config.env_kwargs["accel_mps2"] == 0.7
+
+
+def test_policy_on_the_nominal_walks_keeps_its_run_keywords():
+    seeds = evaluation.held_out_seeds(2)
+    own = suite.policy_curve_jobs([RUN], seeds)
+    walks = suite.policy_curve_jobs([RUN], seeds, tasks="nominal", speeds_mps=(0.7, 0.8))
+    nominal = suite.nominal_curve_jobs([30.0], (0.7, 0.8), seeds)
+    assert [job.case for job in own] == [suite.Case(30.0, None, 0.7)]
+    assert [job.case for job in walks] == [job.case for job in nominal]
+    for job, reference in zip(walks, nominal, strict=True):
+        assert job.controllers == ("policy",) and job.run_dir == str(RUN)
+        assert {k: job.env_kwargs[k] for k in reference.env_kwargs} == reference.env_kwargs
+        assert job.env_kwargs["residual_scale"] == own[0].env_kwargs["residual_scale"]
+    with pytest.raises(ValueError, match="tasks"):
+        suite.policy_curve_jobs([RUN], seeds, tasks="any")

@@ -297,7 +297,8 @@ class Evaluator:
         self._nominal: tuple[dict[str, float], ...] | None = None
 
     def cycles(self) -> tuple[list[dict[str, float]], ...]:
-        """Each seed's cycles (:data:`CYCLE_METRICS`) in the last :meth:`run`, in seed order."""
+        """Each seed's cycles (:data:`CYCLE_METRICS`) in the last episodes run, in seed order
+        (:meth:`nominal`'s only on the call that runs them: it caches its metrics, not these)."""
         if not self.record_cycles:
             raise ValueError("this Evaluator was made with record_cycles=False")
         return tuple(env.env.cycles() for env in self.envs)
