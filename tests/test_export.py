@@ -3,9 +3,8 @@ onnxruntime, the normaliser inside, the manifest, refusals of corrupt or mismatc
 the controller-side runtime in closed loop against the simulated robot, and the shipped
 policy.
 
-The source checkpoint is the benchmark run ``docs/runs/bench_accel0.7_seed0`` when the
-checkout has it (``.gitignore``'s ``runs/`` keeps it out of git), else a run of a few hundred
-steps trained here.
+The source checkpoint is the committed benchmark run ``docs/runs/bench_accel0.7_seed0``, the
+run the shipped policy was exported from.
 """
 
 import importlib.util
@@ -25,9 +24,7 @@ from tendon_walker_env import export as ex
 from tendon_walker_env.config import EnvConfig
 from tendon_walker_env.env import TendonWalkerEnv
 from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.config import TrainConfig
 from tendon_walker_env.training.evaluation import checkpoint_act, make_env
-from tendon_walker_env.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARK_RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
@@ -50,23 +47,9 @@ def _load_script(name: str):
 
 
 @pytest.fixture(scope="module")
-def source_run(tmp_path_factory) -> Path:
-    if (BENCHMARK_RUN / rd.BEST_DIR / rd.MANIFEST_FILE).is_file():
-        return BENCHMARK_RUN
-    run = tmp_path_factory.mktemp("runs") / "tiny"
-    config = TrainConfig.from_dict(
-        {
-            "env_kwargs": {"accel_mps2": 0.7},
-            "total_timesteps": 512,
-            "n_envs": 2,
-            "checkpoint_every_steps": 256,
-            "eval_every_steps": 256,
-            "eval_episodes": 1,
-            "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2},
-        }
-    )
-    train(config, run, verbose=0)
-    return run
+def source_run() -> Path:
+    assert (BENCHMARK_RUN / rd.BEST_DIR / rd.MANIFEST_FILE).is_file(), BENCHMARK_RUN
+    return BENCHMARK_RUN
 
 
 @pytest.fixture(scope="module")
@@ -430,10 +413,6 @@ def test_the_shipped_policy_loads_and_walks(backend):
     assert np.abs(walk.residuals).max() > 0.0
 
 
-@pytest.mark.skipif(
-    not (BENCHMARK_RUN / rd.BEST_DIR / rd.MANIFEST_FILE).is_file(),
-    reason="docs/runs/bench_accel0.7_seed0 is not in this checkout (.gitignore's runs/)",
-)
 def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
     shipped = ex.load_export(SHIPPED)
     checkpoint = rd.read_manifest(BENCHMARK_RUN / rd.BEST_DIR)
