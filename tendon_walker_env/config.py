@@ -364,8 +364,10 @@ class ControllerConfig:
             [rad per L]; default 0 (SIMBICON's c_d; applied continuously during swing a
             positive c_d lengthens a late step further, which stalls the walk).
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
-            default 0.3 (SIMBICON's c_v, here on v - v*; 0 loses balance, 0.6 shortens the
-            steps of a slow walker so much that its speed cannot recover).
+            default 0.6 (SIMBICON's c_v, here on v - v*; 0 loses balance; against 0.3 it
+            cuts the falls of the acceptance table's ramp walks from 57 to 5 of 120 and of
+            its steady walks from 6 to 1 of 75, and the env's default episode at 0.7 m/s^2
+            no longer falls; 0.45 and 0.8 fall more on ramps or track steady speeds worse).
         swing_time_ts: Nominal swing duration in units of the pendulum time sqrt(L/g) (not
             seconds) [-]; default 1.5 (0.41 s at 30 kg, 0.20 s at 0.5 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
@@ -416,7 +418,7 @@ class ControllerConfig:
     stance_knee_kp: float = 1.5
     stance_ankle_kp: float = 0.6
     placement_cd: float = 0.0
-    placement_cv: float = 0.3
+    placement_cv: float = 0.6
     swing_time_ts: float = 1.5
     speed_lean_gain: float = 1.5
     speed_push_gain: float = 0.0

@@ -193,7 +193,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
       ...), speeds derived from the mass, ``control_period_s`` rounded to whole ticks, every
       reward term a reward in [0, weight] with the recovery ratio credited every step, and
       the ``"alternating"`` speed profile as the default (the ramp-then-hold profile is
-      ``speed_profile="single"``).
+      ``speed_profile="single"``).  Before release, too, the nominal controller's
+      foot-placement gain ``placement_cv`` went from 0.3 to 0.6: the default episode at
+      ``accel_mps2=0.7`` no longer falls under a zero action (0 of 20 seeds, against 4).
     """
 
     __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))

@@ -1,5 +1,6 @@
 """Blocks (b) and (c): inverse dynamics, actuator mapping, phase events, determinism."""
 
+import collections
 import importlib.util
 import itertools
 from pathlib import Path
@@ -114,20 +115,23 @@ def _run(ctrl, model, data, seconds):
 
 
 def test_touchdowns_switch_stance_and_two_steps_make_a_cycle():
-    """Each step the controller counts is a real touchdown: the new stance foot is on the
-    floor in the simulation (its touch sensors, not the controller's switches), the stance
-    alternates, and every second step ends a cycle."""
+    """Each step the controller counts is a real touchdown: the new stance foot was on the
+    floor in the simulation (its touch sensors, not the controller's switches) within the
+    switches' latency (a heel strike may bounce off before the controller hears of it), the
+    stance alternates, and every second step ends a cycle."""
     model, data, ctrl = _walker()
     touch = {
         side: [model.sensor(f"{part}_{side}_touch").adr[0] for part in ("heel", "toe")]
         for side in ("left", "right")
     }
+    recent = collections.deque(maxlen=ctrl.sensors.latency_ticks + 1)
     stances, cycle_ends = [], []
     for _ in range(int(3.0 / ctrl.control_period_s)):
+        recent.append({side: data.sensordata[adr].max() > 0.0 for side, adr in touch.items()})
         data.ctrl[:] = ctrl.update(data)
         if ctrl.step_completed:
             side = ("left", "right")[ctrl.stance_side]
-            assert data.sensordata[touch[side]].max() > 0.0, "a step without a touchdown"
+            assert any(r[side] for r in recent), "a step without a touchdown"
             stances.append(ctrl.stance_side)
             cycle_ends.append(ctrl.cycle_completed)
         else:

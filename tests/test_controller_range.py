@@ -72,11 +72,14 @@ def _steady(mass_kg: float, speed_mps: float, seconds: float = 6.0, seed: int = 
 
 
 def test_a_settled_steady_walk_keeps_a_foot_on_the_ground():
-    # The 0.5 kg walker at Froude 0.2 (0.60 m/s): flight 0-0.5 % over 20 s in the acceptance
-    # table; at Froude 0.05 the stance leg rebounds (14-28 % at 0.5 and 30 kg).
+    # The 0.5 kg walker at Froude 0.2 (0.60 m/s): flight 0.5-1.0 % over 20 s in the
+    # acceptance table, all of it in the start-up from the initial state (1.7-3.5 % of the
+    # first 6 s, none after 2 s, seeds 0-2); at Froude 0.05 the stance leg rebounds (10-19 %
+    # at 0.5, 30 and 80 kg).
     walk = _steady(0.5, 0.6)
     assert not walk.fell
-    assert walk.flight_fraction() < 0.02
+    settled = walk.series["time_s"] > 2.0
+    assert 1.0 - np.mean(walk.series["foot_contact"][settled]) < 0.005
 
 
 def test_walkers_at_the_same_froude_number_walk_alike_in_dimensionless_units():
