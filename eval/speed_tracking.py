@@ -16,7 +16,8 @@ noise scale 1, seeds 0..N-1) at 0.5, 30 and 80 kg and marks each requirement met
 - flight (control ticks, i.e. physics steps, with no foot touch sensor reading a force)
   below 2 % on steady walks and 5 % on ramps;
 - cost of transport (positive actuator work / m g d) <= 0.5 at Froude 0.2 at 30 and 80 kg,
-  and the strings lowering it by >= 15 % against the same walks with ``tendons=False``;
+  and the strings lowering it by >= 15 % against the same walks with ``tendons=False``
+  (both means over the seeds where neither walk fell);
 - Cavagna's recovery ratio >= 0.55 at 80 kg at its best steady speed (the generalised
   ratio of eqs. 1-4 beside it);
 - the env's default episode (``TendonWalker-v0``, 30 kg, ``accel_mps2=0.7``, zero action):
@@ -319,13 +320,17 @@ def summary_rows(runs: list[dict], env_runs: list[dict]) -> list[tuple[str, str,
         speed = round(froude_speed_mps(mass, COT_FROUDE), 3)
         on = select(kind="steady", mass_kg=mass, tendons=True, target_mps=speed)
         off = select(kind="steady", mass_kg=mass, tendons=False, target_mps=speed)
-        cot_on = float(np.mean([r["cost_of_transport"] for r in on]))
-        cot_off = float(np.mean([r["cost_of_transport"] for r in off]))
+        # Paired by seed, over the seeds where neither walk fell: a fall's few metres make
+        # its cost of transport several times a walk's and would decide the comparison.
+        fell = {r["seed"] for r in on + off if r["fell"]}
+        cot_on = float(np.mean([r["cost_of_transport"] for r in on if r["seed"] not in fell]))
+        cot_off = float(np.mean([r["cost_of_transport"] for r in off if r["seed"] not in fell]))
         gain = 1.0 - cot_on / cot_off
+        paired = f" ({len(on) - len(fell)} seeds where neither fell)" if fell else ""
         rows.append(
             (
                 f"CoT <= {COT_MAX:g} at Froude {COT_FROUDE:g} ({speed:.2f} m/s), {mass:g} kg",
-                f"{cot_on:.2f} with strings, {cot_off:.2f} without",
+                f"{cot_on:.2f} with strings, {cot_off:.2f} without{paired}",
                 _mark(cot_on <= COT_MAX),
                 f"{sum(r['fell'] for r in on + off)}/{len(on + off)}",
             )
