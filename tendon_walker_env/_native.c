@@ -84,6 +84,7 @@
     X(cadence_factor_range, 2)                                                             \
     X(placement_cd_per_m, 1)                                                               \
     X(placement_cv_per_mps, 1)                                                             \
+    X(placement_ca_per_mps2, 1)                                                            \
     X(swing_thigh_tau, 1)                                                                  \
     X(swing_knee_peak_tau, 1)                                                              \
     X(swing_knee_extended_tau, 1)                                                          \
@@ -588,7 +589,8 @@ static void references(const tw_context *c) {
     }
     double placement =
         s[S_touchdown_thigh_rad] + p[P_placement_cd_per_m] * s[S_reach_m + stance] +
-        p[P_placement_cv_per_mps] * (s[S_forward_speed_mps] - s[S_target_speed_mps]);
+        p[P_placement_cv_per_mps] * (s[S_forward_speed_mps] - s[S_target_speed_mps]) -
+        p[P_placement_ca_per_mps2] * s[S_target_accel_mps2];
     double thigh_tau = p[P_swing_thigh_tau];
     blend(s[S_swing_start_rad], placement, swing_tau / thigh_tau, thigh_tau * swing_time, out);
     q_ref[sw + HIP] = out[0] + pitch;

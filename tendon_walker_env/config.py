@@ -368,6 +368,13 @@ class ControllerConfig:
             cuts the falls of the acceptance table's ramp walks from 57 to 5 of 120 and of
             its steady walks from 6 to 1 of 75, and the env's default episode at 0.7 m/s^2
             no longer falls; 0.45 and 0.8 fall more on ramps or track steady speeds worse).
+        placement_ca: Foot-placement gain on the target acceleration [rad per g], in [-5, 5]:
+            the swing thigh's touchdown angle moves back by ``placement_ca a* / g``, so a
+            walker told to speed up lands closer under its centre of mass and tips forward,
+            and one told to slow down lands further ahead; default 0.  On +-0.7 m/s^2 ramps
+            (seeds 0-2, 12 s) 3.0 raises the ramp-averaged acceleration at 30 kg from
+            +0.33 / -0.35 to +0.95 / -0.62 m/s^2, but 11 of 18 ramp walks fall (none at 0)
+            and flight doubles; 1.0-2.0 fall too: a setting for a search, not a default.
         swing_time_ts: Nominal swing duration in units of the pendulum time sqrt(L/g) (not
             seconds) [-]; default 1.5 (0.41 s at 30 kg, 0.20 s at 0.5 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
@@ -419,6 +426,7 @@ class ControllerConfig:
     stance_ankle_kp: float = 0.6
     placement_cd: float = 0.0
     placement_cv: float = 0.6
+    placement_ca: float = 0.0
     swing_time_ts: float = 1.5
     speed_lean_gain: float = 1.5
     speed_push_gain: float = 0.0
@@ -449,6 +457,7 @@ class ControllerConfig:
         check_range("stance_ankle_kp", self.stance_ankle_kp, 0.0, 100.0)
         check_range("placement_cd", self.placement_cd, -5.0, 5.0)
         check_range("placement_cv", self.placement_cv, -5.0, 5.0)
+        check_range("placement_ca", self.placement_ca, -5.0, 5.0)
         check_range("speed_lean_gain", self.speed_lean_gain, -5.0, 5.0)
         check_range("speed_push_gain", self.speed_push_gain, -5.0, 5.0)
         check_range("swing_time_ts", self.swing_time_ts, 0.2, 5.0)

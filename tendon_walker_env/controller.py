@@ -19,7 +19,8 @@ steps; the command is held in between) and returns the actuator command:
    swing foot pitch (world), stance knee, stance-ankle push-off.  The swing thigh's final
    angle is the nominal angle for the planned step speed ``v* + dv_step`` plus SIMBICON
    foot placement ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance
-   ankle; v: measured forward speed), which is how the walker balances.
+   ankle; v: measured forward speed), which is how the walker balances, minus
+   ``c_a a* / g`` (a*: the target acceleration; ``placement_ca``, default 0).
 4. **Speed**: the target acceleration plus a proportional term on the speed error (v_mean:
    the boom's x rate averaged over about a swing) plus a once-per-step integral of the
    step-speed error (the boom's x travel over the step) is the acceleration demanded of
@@ -349,6 +350,7 @@ class NominalController:
         self.cop_gain_per_s = c.cop_speed_gain / self.time_scale_s
         self.speed_ki_per_s = c.speed_ki / self.time_scale_s
         self.speed_integral_max_mps2 = c.speed_integral_max_g * self.gravity_mps2
+        self.placement_ca_per_mps2 = c.placement_ca / self.gravity_mps2
         self.placement_cv_per_mps = c.placement_cv / math.sqrt(
             self.gravity_mps2 * self.leg_length_m
         )
@@ -394,6 +396,7 @@ class NominalController:
             "cadence_factor_range": nominal_gait.CADENCE_FACTOR_RANGE,
             "placement_cd_per_m": self.placement_cd_per_m,
             "placement_cv_per_mps": self.placement_cv_per_mps,
+            "placement_ca_per_mps2": self.placement_ca_per_mps2,
             "swing_thigh_tau": nominal_gait.SWING_THIGH_TAU,
             "swing_knee_peak_tau": nominal_gait.SWING_KNEE_PEAK_TAU,
             "swing_knee_extended_tau": nominal_gait.SWING_KNEE_EXTENDED_TAU,
@@ -652,6 +655,7 @@ class NominalController:
             self._touchdown_thigh_rad
             + self.placement_cd_per_m * self._reach_m[stance]
             + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
+            - self.placement_ca_per_mps2 * self.target_accel_mps2
         )
         thigh, thigh_rate, thigh_acc = gait.swing_thigh(
             swing_tau, self._swing_start_rad, placement, duration

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
 from tendon_walker_env.model import build_model
 from tendon_walker_env.simulation import initial_state
@@ -61,6 +61,26 @@ def test_internal_model_round_trip_of_the_feedforward():
     mujoco.mj_forward(m, check)
     np.testing.assert_allclose(check.qacc, wanted, atol=1e-8)
     np.testing.assert_allclose(wanted[ctrl.leg_dofs], ctrl.qdd_ref)
+
+
+def test_the_target_acceleration_moves_the_foot_placement_back():
+    """With ``placement_ca`` the swing thigh's final angle moves back by placement_ca a* / g
+    [rad] (a walker told to speed up lands closer under itself), and not at all without."""
+    angles = {}
+    for gain in (0.0, 2.0):
+        _, data, ctrl = _walker(ideal=True)
+        ctrl.cfg = ControllerConfig(placement_ca=gain)
+        ctrl._set_gains()
+        ctrl.update(data)
+        ctrl.swing_clock_s = ctrl.step_duration_s  # the thigh's blend is over
+        for accel in (0.0, 0.7):
+            ctrl.target_accel_mps2 = accel
+            ctrl._references()
+            angles[gain, accel] = float(ctrl.q_ref[3 * (1 - ctrl.stance_side)])
+    g = ctrl.gravity_mps2
+    assert angles[0.0, 0.7] == angles[0.0, 0.0]
+    assert angles[2.0, 0.0] == pytest.approx(angles[0.0, 0.0], abs=1e-12)
+    assert angles[2.0, 0.7] - angles[2.0, 0.0] == pytest.approx(-2.0 * 0.7 / g, rel=1e-9)
 
 
 @pytest.mark.parametrize("actuation", ["proximal", "direct"])

@@ -69,7 +69,12 @@ CASES = {
         WalkerConfig(mass_kg=80),
         GaitConfig(speed_mps=1.4, accel_mps2=-1.2, speed_min_mps=0.6, speed_max_mps=1.4),
         SensorConfig(),
-        {"cadence_exponent": 0.6, "step_speed_min_fraction": 0.4, "step_speed_ki": 0.8},
+        {
+            "cadence_exponent": 0.6,
+            "step_speed_min_fraction": 0.4,
+            "step_speed_ki": 0.8,
+            "placement_ca": 2.0,
+        },
     ),
     "0.5kg-ideal": (
         WalkerConfig(mass_kg=0.5),
