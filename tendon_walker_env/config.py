@@ -373,7 +373,7 @@ class ControllerConfig:
             walker told to speed up lands closer under its centre of mass and tips forward,
             and one told to slow down lands further ahead; default 0.  On +-0.7 m/s^2 ramps
             (seeds 0-2, 12 s) 3.0 raises the ramp-averaged acceleration at 30 kg from
-            +0.33 / -0.35 to +0.95 / -0.62 m/s^2, but 11 of 18 ramp walks fall (none at 0)
+            +0.33 / -0.35 to +0.95 / -0.62 m/s^2, but 13 of 18 ramp walks fall (none at 0)
             and flight doubles; 1.0-2.0 fall too: a setting for a search, not a default.
         swing_time_ts: Nominal swing duration in units of the pendulum time sqrt(L/g) (not
             seconds) [-]; default 1.5 (0.41 s at 30 kg, 0.20 s at 0.5 kg).
