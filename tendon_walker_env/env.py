@@ -15,7 +15,12 @@ from gymnasium import spaces, utils
 from tendon_walker_env import energetics
 from tendon_walker_env import model as walker_model
 from tendon_walker_env._validate import check_choice
-from tendon_walker_env.config import RENDER_MODES, EnvConfig, env_arguments_table
+from tendon_walker_env.config import (
+    RENDER_MODES,
+    EnvConfig,
+    env_arguments_table,
+    settings_record,
+)
 from tendon_walker_env.sensors import CONTACT_SWITCHES
 from tendon_walker_env.simulation import Simulation, StepResult
 
@@ -376,6 +381,15 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """Residual per unit of action, ``residual_scale * limit_i`` per actuator [N m or N]
         (the Action Space's scaling; a view, do not write)."""
         return self._residual_per_action
+
+    def nominal_settings(self) -> dict[str, dict[str, Any]]:
+        """The walker's, resolved gait's, sensors' and nominal controller's settings
+        (``config.settings_record``): the nominal walk a residual trained on this env is a
+        correction of.  Run directories and exports record them; evaluation, export and the
+        hardware runtime refuse a checkpoint whose recorded settings differ."""
+        return settings_record(
+            self.walker_config, self.controller.gait_cfg, self.sensor_config, self.controller_config
+        )
 
     def observation(self) -> np.ndarray:
         """The observation of the controller's state now (a new array), as ``reset`` and

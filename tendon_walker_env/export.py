@@ -65,6 +65,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from tendon_walker_env.config import settings_differences
+
 SCHEMA = "tendon_walker_env.export"
 SCHEMA_VERSION = 1
 ONNX_FILE = "policy.onnx"
@@ -576,10 +578,7 @@ def build_manifest(
         },
         "c": {"header": C_HEADER_FILE, "source": C_SOURCE_FILE, "function": "tw_policy_infer"},
         "settings": {
-            "walker": dataclasses.asdict(env.walker_config),
-            "gait": dataclasses.asdict(env.gait_config),
-            "sensors": dataclasses.asdict(env.sensor_config),
-            "controller": dataclasses.asdict(env.controller_config),
+            **env.nominal_settings(),
             "controller_implementation": type(env.controller).__name__,
         },
         "source": dict(source),
@@ -609,6 +608,7 @@ def export_run(
 
     from tendon_walker_env.env import TendonWalkerEnv
     from tendon_walker_env.training import run_dir as rd
+    from tendon_walker_env.training.evaluation import check_layout
 
     run_dir, out = Path(run_dir), Path(out)
     if out.exists():
@@ -623,6 +623,7 @@ def export_run(
     config = rd.load_config(run_dir)
     path = rd.checkpoint_path(run_dir, checkpoint)
     loaded = rd.load_checkpoint(path)
+    check_layout(run_dir, config, loaded)
     metadata = rd.load_metadata(run_dir)
     env = TendonWalkerEnv(**config.env_kwargs)
     try:
@@ -999,10 +1000,22 @@ class ControllerRuntime:
         facts = json.loads(json.dumps(_layout_facts(self.env)))
         for key, value in facts.items():
             if manifest[key] != value:
+                self.env.close()
                 raise ExportError(
                     f"{self.export.path / MANIFEST_FILE}: its {key!r} differs from what this "
                     "package builds from its env_kwargs; export the run again with this package"
                 )
+        current = self.env.nominal_settings()
+        if sensor_overrides:  # the sensors were changed on purpose; the rest must agree
+            del current["sensors"]
+        differences = settings_differences(manifest["settings"], current)
+        if differences:
+            self.env.close()
+            raise ExportError(
+                f"{self.export.path / MANIFEST_FILE}: the residual corrects another nominal "
+                f"walk than this package builds ({'; '.join(differences[:5])}); run it with the "
+                "package version it was exported with, or train and export again"
+            )
         self.controller = self.env.controller
         self._frame = self.env.data  # the readings go here; the controller reads nothing else
         self._residual_fn = (

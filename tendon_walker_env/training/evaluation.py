@@ -17,6 +17,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from tendon_walker_env.config import settings_differences
 from tendon_walker_env.training import run_dir as rd
 from tendon_walker_env.training.metrics import (
     EPISODE_METRICS_KEY,
@@ -376,9 +377,10 @@ LAYOUT_KEYS = ("observation_shape", "action_shape", "observation_structure", "ac
 
 def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
     """Raise ``run_dir.RunDirError`` naming the file unless the env that ``config`` builds
-    has the observation and action layout recorded in the run's ``metadata.json`` and the
-    shapes ``checkpoint``'s model takes and returns: a checkpoint of another env version
-    (a block moved, an actuator added) would otherwise run on the wrong inputs silently."""
+    has the observation and action layout and the nominal controller's settings recorded in
+    the run's ``metadata.json`` and the shapes ``checkpoint``'s model takes and returns: a
+    checkpoint of another env version (a block moved, an actuator added, a controller gain
+    changed) would otherwise run on the wrong inputs, or correct another walk, silently."""
     metadata_path = Path(run_dir) / rd.METADATA_FILE
     recorded = rd.load_metadata(run_dir).get("env")
     if not isinstance(recorded, Mapping):
@@ -394,6 +396,17 @@ def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
                 f"{metadata_path} records {key} {recorded.get(key)} but this version's "
                 f"{config.env_id} (with {Path(run_dir) / rd.CONFIG_FILE}'s keywords) has "
                 f"{layout[key]}: the checkpoint was trained on another env layout"
+            )
+    # Runs recorded before the settings were (format 1 without "settings") are not checked.
+    if "settings" in recorded:
+        differences = settings_differences(recorded["settings"], layout["settings"])
+        if differences:
+            shown = "; ".join(differences[:5]) + ("; ..." if len(differences) > 5 else "")
+            raise rd.RunDirError(
+                f"{metadata_path}: the checkpoint's residual corrects another nominal walk than "
+                f"this version's {config.env_id} builds ({len(differences)} settings differ: "
+                f"{shown}); evaluate it with the version it was trained with (its git commit is "
+                "in the same file), or train again"
             )
     model_file = Path(checkpoint.path) / rd.MODEL_FILE
     for name, space in (("observation", "observation_space"), ("action", "action_space")):

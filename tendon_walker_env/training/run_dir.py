@@ -232,7 +232,8 @@ def record_session(run_dir: Path, command: Sequence[str] | None, start_step: int
 
 def env_layout(env: Any) -> dict[str, Any]:
     """What a checkpoint's user must know of the env it was trained on: the observation and
-    action shapes and layout, and the env step [s]."""
+    action shapes and layout, the env step [s], and the settings of the nominal walk the
+    residual corrects (``env.nominal_settings()``)."""
     inner = env.unwrapped
     return {
         "observation_shape": list(env.observation_space.shape),
@@ -243,6 +244,7 @@ def env_layout(env: Any) -> dict[str, Any]:
         "actuator_names": list(inner.actuator_names),
         "dt_s": float(inner.dt),
         "controller": type(inner.controller).__name__,
+        "settings": inner.nominal_settings(),
     }
 
 
