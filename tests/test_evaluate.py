@@ -217,6 +217,13 @@ def _fewer_actuators(run: Path) -> str:
     return "metadata.json records action_shape"
 
 
+def _other_controller_gain(run: Path) -> str:
+    metadata = json.loads((run / "metadata.json").read_text())
+    metadata["env"]["settings"]["controller"]["placement_cv"] += 0.1
+    (run / "metadata.json").write_text(json.dumps(metadata))
+    return "controller.placement_cv: recorded"
+
+
 def _bad_config(run: Path) -> str:
     (run / "config.yaml").write_text("env_id: TendonWalker-v0\nbogus_key: 1\n")
     return "config.yaml is not a valid training configuration"
@@ -232,6 +239,7 @@ def _bad_config(run: Path) -> str:
         _corrupt_manifest,
         _moved_block,
         _fewer_actuators,
+        _other_controller_gain,
         _bad_config,
     ],
 )

@@ -278,6 +278,19 @@ def test_a_manifest_this_package_would_not_build_is_refused_by_the_runtime(expor
         ex.ControllerRuntime(directory)
 
 
+def test_a_policy_for_another_nominal_walk_is_refused_by_the_runtime(exported, tmp_path):
+    directory = _copy(exported, tmp_path)
+    _edit_manifest(directory, lambda m: m["settings"]["controller"].update(placement_cv=0.25))
+    ex.load_export(directory)  # consistent in itself
+    with pytest.raises(
+        ex.ExportError, match=r"another nominal walk .*controller\.placement_cv: recorded 0\.25"
+    ):
+        ex.ControllerRuntime(directory)
+    # Overriding the sensors for hardware leaves the controller's settings checked.
+    with pytest.raises(ex.ExportError, match=r"controller\.placement_cv"):
+        ex.ControllerRuntime(directory, sensor_noise_scale=0.0)
+
+
 def test_the_runtime_refuses_ideal_sensors(exported, tmp_path):
     directory = _copy(exported, tmp_path)
     _edit_manifest(directory, lambda m: m["env_kwargs"].__setitem__("ideal_sensors", True))
