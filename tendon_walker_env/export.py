@@ -969,8 +969,10 @@ class ControllerRuntime:
             measurement pipeline (quantisation, latency, velocity filter) is the env's.
 
     Raises:
-        ExportError: for a bad export, a layout this package no longer builds, ideal
-            sensors (they read the true state), an unknown backend or override.
+        ExportError: for a bad export, a layout this package no longer builds, walker, gait,
+            sensor or controller settings other than the manifest's (the residual would
+            correct another nominal walk; the sensors are not compared when overridden),
+            ideal sensors (they read the true state), an unknown backend or override.
     """
 
     def __init__(
