@@ -188,6 +188,13 @@ class GaitConfig:
             plantar-flexed ankle moves the centre of pressure to the toe, which brakes: the
             controller's centre-of-pressure shift is what propels the walker).
         trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.05.
+        swing_foot_pitch_rad: World pitch the swing foot is held at, toe up negative [rad],
+            in [-0.3, 0.1], for toe clearance and a heel-first strike; default -0.1.
+            -0.05 lands the foot flatter: on 24 screening walks (3 seeds x 10 s; 30 kg at
+            0.59, 0.84, 1.19 m/s, 80 kg at 0.7, 1.0 m/s, 0.5 kg at 0.42 m/s, ramps at 30 kg
+            +0.7 and 80 kg -0.7 m/s^2) the flight fraction falls from 8.9 % to 4.9 % mean
+            (31.6 % to 12.5 % worst), no walk falls either way; 0 (flat) scuffs the toe and 4
+            of the 24 walks stall.
     """
 
     speed_mps: float | None = None
@@ -201,6 +208,7 @@ class GaitConfig:
     stance_knee_flexion_rad: float = 0.15
     push_off_rad: float = 0.0
     trunk_lean_rad: float = 0.05
+    swing_foot_pitch_rad: float = -0.1
 
     def __post_init__(self) -> None:
         check_range("accel_mps2", self.accel_mps2, *ACCEL_RANGE_MPS2)
@@ -224,6 +232,7 @@ class GaitConfig:
         check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
         check_range("push_off_rad", self.push_off_rad, 0.0, 0.6)
         check_range("trunk_lean_rad", self.trunk_lean_rad, -0.3, 0.3)
+        check_range("swing_foot_pitch_rad", self.swing_foot_pitch_rad, -0.3, 0.1)
 
     def resolved(self, leg_length_m: float, gravity_mps2: float) -> GaitConfig:
         """A copy with every ``None`` speed derived for a leg of ``leg_length_m`` [m] under

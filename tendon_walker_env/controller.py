@@ -403,7 +403,7 @@ class NominalController:
             "swing_knee_touchdown_rad": nominal_gait.SWING_KNEE_TOUCHDOWN_RAD,
             "swing_knee_flexion_rad": gait_cfg.swing_knee_flexion_rad,
             "touchdown_leg_fraction": nominal_gait.TOUCHDOWN_LEG_FRACTION,
-            "swing_foot_pitch_rad": nominal_gait.SWING_FOOT_PITCH_RAD,
+            "swing_foot_pitch_rad": gait_cfg.swing_foot_pitch_rad,
             "swing_ankle_max_rad": nominal_gait.SWING_ANKLE_MAX_RAD,
             "stance_knee_settle_tau": nominal_gait.STANCE_KNEE_SETTLE_TAU,
             "stance_knee_flexion_rad": gait_cfg.stance_knee_flexion_rad,

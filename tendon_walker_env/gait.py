@@ -35,8 +35,6 @@ SWING_KNEE_EXTENDED_TAU = 0.85
 """Normalised swing time by which the knee has re-extended for touchdown [-]."""
 SWING_KNEE_TOUCHDOWN_RAD = 0.08
 """Swing-knee flexion at touchdown [rad]: nearly straight, as in human heel strike."""
-SWING_FOOT_PITCH_RAD = -0.1
-"""World pitch of the swing foot, toe up [rad], for toe clearance and a heel-first strike."""
 SWING_ANKLE_MAX_RAD = 0.5
 """Largest swing-ankle dorsiflexion the swing-foot target may ask for [rad]."""
 SWING_THIGH_TAU = 0.55
@@ -257,12 +255,13 @@ class NominalGait:
         return blend(peak, SWING_KNEE_TOUCHDOWN_RAD, local, span * duration)
 
     def swing_ankle(self, shank_rotation_rad: float, shank_rate_radps: float):
-        """Swing-ankle dorsiflexion [rad], rate, acceleration that keep the foot toe-up.
+        """Swing-ankle dorsiflexion [rad], rate, acceleration that hold the foot at the world
+        pitch ``GaitConfig.swing_foot_pitch_rad`` (toe up).
 
         ``shank_rotation_rad`` is the shank's measured world rotation about +y (positive
         with the foot behind the knee); the foot's world pitch is that minus the ankle angle.
         """
-        angle = shank_rotation_rad - SWING_FOOT_PITCH_RAD
+        angle = shank_rotation_rad - self.gait.swing_foot_pitch_rad
         if angle > SWING_ANKLE_MAX_RAD:
             return SWING_ANKLE_MAX_RAD, 0.0, 0.0
         return angle, shank_rate_radps, 0.0

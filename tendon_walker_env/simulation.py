@@ -47,7 +47,7 @@ from tendon_walker_env.config import (
     WalkerConfig,
 )
 from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
-from tendon_walker_env.gait import SWING_ANKLE_MAX_RAD, SWING_FOOT_PITCH_RAD
+from tendon_walker_env.gait import SWING_ANKLE_MAX_RAD
 from tendon_walker_env.native import NativeController, NativeUnavailableError, load_error
 
 INSTABILITY_WARNINGS = (
@@ -187,7 +187,7 @@ def initial_state(
     data.qpos[qadr("hip_left")] = lean + swing_thigh
     data.qpos[qadr("knee_left")] = swing_knee
     data.qpos[qadr("ankle_left")] = min(
-        swing_knee - swing_thigh - SWING_FOOT_PITCH_RAD, SWING_ANKLE_MAX_RAD
+        swing_knee - swing_thigh - gait_cfg.swing_foot_pitch_rad, SWING_ANKLE_MAX_RAD
     )
     # The stance leg rotates forward over its foot at about v / leg.
     omega = speed / (thigh_m + shank_m)

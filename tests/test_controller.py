@@ -11,8 +11,9 @@ import pytest
 
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
+from tendon_walker_env.gait import SWING_ANKLE_MAX_RAD
 from tendon_walker_env.model import build_model
-from tendon_walker_env.simulation import initial_state
+from tendon_walker_env.simulation import Simulation, initial_state
 
 _spec = importlib.util.spec_from_file_location(
     "make_controller_reference", Path(__file__).parent / "data" / "make_controller_reference.py"
@@ -268,3 +269,30 @@ def test_commands_replay_the_recorded_reference(case_index):
     worst, ticks = _replay(case_index)
     assert ticks > 1000
     assert worst <= 1e-9
+
+
+def _swing_foot_pitches_rad(pitch_rad: float) -> np.ndarray:
+    """World pitch of the swing foot [rad] in late swing of a 3 s walk at 30 kg, where its
+    ankle's reference is not capped (``gait.SWING_ANKLE_MAX_RAD``)."""
+    walker = WalkerConfig()
+    gait = GaitConfig(speed_mps=0.8, swing_foot_pitch_rad=pitch_rad)
+    sim = Simulation(walker, gait, SensorConfig(), ControllerConfig(), ticks_per_step=1)
+    sim.reset(np.random.default_rng(0), 1.0)
+    ctrl, zero, pitches = sim.controller, np.zeros(sim.model.nu), []
+    for _ in range(round(3.0 / sim.dt_s)):
+        assert sim.healthy(sim.step(zero))
+        swing = 3 * (1 - ctrl.stance_side)
+        late = 0.6 <= ctrl.swing_clock_s / ctrl.step_duration_s <= 0.95
+        if late and ctrl.q_ref[swing + 2] < SWING_ANKLE_MAX_RAD:
+            hip, knee, ankle = ctrl.q_meas[swing : swing + 3]
+            pitches.append(ctrl.trunk_pitch_rad - hip + knee - ankle)  # shank minus ankle
+    return np.array(pitches)
+
+
+def test_the_swing_foot_is_held_at_the_configured_pitch():
+    toe_up, flatter = _swing_foot_pitches_rad(-0.1), _swing_foot_pitches_rad(-0.05)
+    # Measured (seed 0): medians -0.068 and -0.041 rad; the swing ankle's PD lags its reference.
+    assert toe_up.size > 100 and flatter.size > 100
+    assert np.median(toe_up) == pytest.approx(-0.1, abs=0.04)
+    assert np.median(flatter) == pytest.approx(-0.05, abs=0.04)
+    assert np.median(flatter) - np.median(toe_up) > 0.015

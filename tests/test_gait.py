@@ -47,6 +47,22 @@ def test_swing_references_reach_their_targets():
     assert gait.swing_knee(1.0, 0.15) == pytest.approx((SWING_KNEE_TOUCHDOWN_RAD, 0.0, 0.0))
 
 
+@pytest.mark.parametrize("pitch", [-0.1, -0.05, 0.0])
+def test_swing_ankle_holds_the_configured_foot_pitch(pitch):
+    gait = NominalGait(GaitConfig(swing_foot_pitch_rad=pitch), leg_length_m=0.72, swing_time_s=0.4)
+    # The foot's world pitch is the shank's rotation minus the ankle angle.
+    angle, rate, acceleration = gait.swing_ankle(0.2, 1.5)
+    assert 0.2 - angle == pytest.approx(pitch)
+    assert (rate, acceleration) == (1.5, 0.0)
+    assert gait.swing_ankle(0.9, 1.5) == (0.5, 0.0, 0.0)  # dorsiflexion capped
+
+
+@pytest.mark.parametrize("pitch", [-0.31, 0.11, math.nan])
+def test_swing_foot_pitch_out_of_range_is_refused(pitch):
+    with pytest.raises(ValueError, match="swing_foot_pitch_rad"):
+        GaitConfig(swing_foot_pitch_rad=pitch)
+
+
 def test_faster_target_places_the_foot_further_ahead():
     gait = NominalGait(GaitConfig(), leg_length_m=0.72, swing_time_s=0.4)
     assert gait.touchdown_thigh_angle_rad(1.0) > gait.touchdown_thigh_angle_rad(0.5) > 0.0

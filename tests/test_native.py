@@ -76,6 +76,12 @@ CASES = {
             "placement_ca": 2.0,
         },
     ),
+    "30kg-flatter-swing-foot": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.59, accel_mps2=0.7, steady_cycles=1, swing_foot_pitch_rad=-0.05),
+        SensorConfig(),
+        {},
+    ),
     "0.5kg-ideal": (
         WalkerConfig(mass_kg=0.5),
         GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6),
