@@ -190,11 +190,12 @@ class GaitConfig:
         trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.05.
         swing_foot_pitch_rad: World pitch the swing foot is held at, toe up negative [rad],
             in [-0.3, 0.1], for toe clearance and a heel-first strike; default -0.1.
-            -0.05 lands the foot flatter: on 24 screening walks (3 seeds x 10 s; 30 kg at
-            0.59, 0.84, 1.19 m/s, 80 kg at 0.7, 1.0 m/s, 0.5 kg at 0.42 m/s, ramps at 30 kg
-            +0.7 and 80 kg -0.7 m/s^2) the flight fraction falls from 8.9 % to 4.9 % mean
-            (31.6 % to 12.5 % worst), no walk falls either way; 0 (flat) scuffs the toe and 4
-            of the 24 walks stall.
+            -0.05 lands the foot flatter: in the acceptance table (5 seeds x 20 s) mean
+            flight falls from 3.4 / 4.3 / 5.4 % to 3.2 / 3.4 / 3.5 % steady and from 8.4 /
+            9.9 / 13.6 % to 6.1 / 8.2 / 11.2 % on ramps (0.5 / 30 / 80 kg; worst walks
+            still 20 and 24 %), cost of transport from 1.23 / 1.29 to 1.13 / 1.17 (30 / 80
+            kg), but falls rise from 1 to 2 of 75 steady and 5 to 9 of 120 ramp walks; 0
+            (flat) scuffs the toe: 4 of 24 screening walks stall.
     """
 
     speed_mps: float | None = None
@@ -830,10 +831,16 @@ def settings_record(
     return record
 
 
+SETTINGS_ADDED = {("gait", "swing_foot_pitch_rad"): -0.1}
+"""(group, field) -> the value the walk had before the field was a setting: a record made
+before then, which lacks the field, agrees with a current value equal to this one."""
+
+
 def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> list[str]:
     """``"group.field: recorded R, this version C"`` for every setting of ``current``
     (:func:`settings_record`) that ``recorded`` lacks or holds with another value; empty
-    when they agree."""
+    when they agree.  A field ``recorded`` lacks that :data:`SETTINGS_ADDED` lists agrees
+    when its current value is the one listed there."""
     differences = []
     recorded = recorded if isinstance(recorded, dict) else {}
     for group, values in current.items():
@@ -841,6 +848,8 @@ def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> l
         stored = stored if isinstance(stored, dict) else {}
         for key, value in values.items():
             if key not in stored:
+                if (group, key) in SETTINGS_ADDED and SETTINGS_ADDED[group, key] == value:
+                    continue  # recorded before the field existed, and the same walk
                 differences.append(f"{group}.{key}: not recorded, this version {value!r}")
             elif stored[key] != value:
                 differences.append(

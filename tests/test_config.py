@@ -15,6 +15,8 @@ from tendon_walker_env.config import (
     SensorConfig,
     WalkerConfig,
     env_arguments_table,
+    settings_differences,
+    settings_record,
 )
 from tendon_walker_env.controller import NominalController
 from tendon_walker_env.model import build_model
@@ -333,3 +335,19 @@ def test_env_arguments_table_lists_every_field_with_its_default():
         assert meaning == f.metadata["doc"]
         # The documented default is the one a bare EnvConfig() has.
         assert getattr(EnvConfig(), f.name) == f.default
+
+
+def test_a_record_from_before_a_setting_existed_agrees_only_at_the_old_value():
+    walker, sensors, controller = WalkerConfig(), SensorConfig(), ControllerConfig()
+    old = settings_record(walker, GaitConfig(), sensors, controller)
+    del old["gait"]["swing_foot_pitch_rad"]  # as a run recorded before the field existed
+    same = settings_record(walker, GaitConfig(), sensors, controller)
+    other = settings_record(walker, GaitConfig(swing_foot_pitch_rad=-0.05), sensors, controller)
+    assert settings_differences(old, same) == []
+    assert settings_differences(old, other) == [
+        "gait.swing_foot_pitch_rad: not recorded, this version -0.05"
+    ]
+    del old["gait"]["trunk_lean_rad"]  # a field without an old value is still a difference
+    assert settings_differences(old, same) == [
+        "gait.trunk_lean_rad: not recorded, this version 0.05"
+    ]
