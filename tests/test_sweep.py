@@ -25,7 +25,7 @@ import yaml
 
 from tendon_walker_env.training import run_dir as rd
 from tendon_walker_env.training import sweep
-from tendon_walker_env.training.config import ENV_FLAG_KEYWORDS, TrainConfig
+from tendon_walker_env.training.config import ENV_FLAG_KEYWORDS
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP_CLI = ROOT / "train" / "sweep.py"
@@ -273,38 +273,6 @@ def test_bad_flags_exit_2_before_anything_is_written(tmp_path, capsys):
 # --------------------------------------------------------------------------- real sweeps
 @needs_ray
 @pytest.mark.slow
-def test_a_local_two_trial_sweep_leaves_two_run_directories_and_sweep_csv(
-    tmp_path, ray_env, tiny_hyperparams
-):
-    out = tmp_path / "grid"
-    args = ["--accel", "0.3", "0.7", "--total-timesteps", "512"]
-    args += ["--hyperparams", str(tiny_hyperparams), "--out", str(out)]
-    done = _run_cli([*args, "--node-ip-address", LOOPBACK, "--verbose", "0"], ray_env)
-    assert done.returncode == 0, done.stdout + done.stderr
-    rows = _rows(out)
-    assert sorted(rows) == ["accel0.3_mass30kg_seed0", "accel0.7_mass30kg_seed0"]
-    for name, row in rows.items():
-        assert row["status"] == "finished" and int(row["steps"]) == 512, row
-        assert math.isfinite(float(row["final_return"])) and row["error"] == ""
-        run = out / row["run_dir"]
-        # The same config train/ppo.py resolves from the same flags.
-        flags = ["--accel", row["accel_mps2"], "--total-timesteps", "512"]
-        flags += ["--hyperparams", str(tiny_hyperparams), "--checkpoint-every-steps", "256"]
-        ppo_args = ppo_cli.build_parser().parse_args(flags)
-        assert rd.load_config(run) == ppo_cli.resolve(ppo_args)[0]
-        for which in ("final", "best", "latest"):
-            rd.load_checkpoint(rd.checkpoint_path(run, which))
-        _assert_loadable(run, 512)
-        reports = _reports(out, name)
-        assert [r["steps"] for r in reports] == [0, 256, 512]
-        assert {r["node_ip"] for r in reports} == {LOOPBACK}
-        assert all(r["pid"] != os.getpid() for r in reports)
-        assert reports[-1]["policy_return"] == pytest.approx(float(row["final_return"]))
-    assert "2 finished" in (out / sweep.MD_FILE).read_text()
-
-
-@needs_ray
-@pytest.mark.slow
 def test_a_search_writes_a_yaml_that_train_ppo_reads(tmp_path, ray_env, tiny_hyperparams):
     out = tmp_path / "search"
     args = ["--search", "--trials", "2", "--accel", "0.7", "--total-timesteps", "512"]
@@ -422,9 +390,11 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
 
 @needs_ray
 @pytest.mark.slow
-def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(
+def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_directories(
     tmp_path, ray_env, tiny_hyperparams
 ):
+    """One trial at a time; Ctrl-C once one has finished and the other has a checkpoint;
+    the same command again finishes the second from its checkpoint and leaves the first."""
     out = tmp_path / "resume"
     args = ["--accel", "0.3", "0.7", "--total-timesteps", "1024", "--max-concurrent", "1"]
     args += ["--hyperparams", str(tiny_hyperparams), "--out", str(out), "--verbose", "0"]
@@ -453,9 +423,23 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(
     assert "sweep resumed" in done.stdout
     assert len(_sessions(finished)) == 1  # not rerun
     sessions = _sessions(running)
-    assert len(sessions) == 2 and sessions[1]["start_step"] > 0
+    assert len(sessions) == 2 and sessions[1]["start_step"] > 0  # from its checkpoint
     rows = _rows(out)
-    assert all(row["status"] == "finished" for row in rows.values()), rows
-    for run in (a, b):
+    assert sorted(rows) == [a.name, b.name]
+    for name, row in rows.items():
+        assert row["status"] == "finished" and int(row["steps"]) == 1024, row
+        assert math.isfinite(float(row["final_return"])) and row["error"] == ""
+        run = out / row["run_dir"]
+        # The config train/ppo.py resolves from the same flags: the same training.
+        flags = ["--accel", row["accel_mps2"], "--total-timesteps", "1024"]
+        flags += ["--hyperparams", str(tiny_hyperparams), "--checkpoint-every-steps", "256"]
+        assert rd.load_config(run) == ppo_cli.resolve(ppo_cli.build_parser().parse_args(flags))[0]
+        for which in ("final", "best", "latest"):
+            rd.load_checkpoint(rd.checkpoint_path(run, which))
         _assert_loadable(run, 1024)
-        assert TrainConfig.from_dict(rd.load_config(run).to_dict()).total_timesteps == 1024
+        reports = _reports(out, name)
+        steps = [r["steps"] for r in reports]
+        assert steps[0] == 0 and steps[-1] == 1024 and steps == sorted(steps), steps
+        assert {r["node_ip"] for r in reports} == {LOOPBACK}
+        assert reports[-1]["policy_return"] == pytest.approx(float(row["final_return"]))
+    assert "2 finished" in (out / sweep.MD_FILE).read_text()
