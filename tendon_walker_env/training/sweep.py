@@ -238,7 +238,13 @@ def trial_configs(spec: SweepSpec) -> dict[str, TrainConfig]:
         for mass in spec.masses_kg or (None,):
             for offset in range(spec.seeds):
                 config = resolve(accel, mass, offset)
-                configs[grid_trial_name(config)] = config
+                name = grid_trial_name(config)
+                if name in configs:
+                    raise ValueError(
+                        f"two trials would share the name {name}: --accel or "
+                        "--mass values differ below 6 significant digits"
+                    )
+                configs[name] = config
     return configs
 
 
