@@ -439,7 +439,9 @@ def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_director
         _assert_loadable(run, 1024)
         reports = _reports(out, name)
         steps = [r["steps"] for r in reports]
-        assert steps[0] == 0 and steps[-1] == 1024 and steps == sorted(steps), steps
+        # Tune keeps a restored trial's reports from its restore on.
+        expected = [0, 256, 512, 768, 1024] if run == finished else sorted(steps)
+        assert steps == expected and steps[-1] == 1024, steps
         assert {r["node_ip"] for r in reports} == {LOOPBACK}
         assert reports[-1]["policy_return"] == pytest.approx(float(row["final_return"]))
     assert "2 finished" in (out / sweep.MD_FILE).read_text()
