@@ -234,12 +234,11 @@ def test_every_corner_of_the_search_space_is_a_valid_config(tiny_hyperparams):
     spec = sweep.SweepSpec(mode="search", hyperparams=str(tiny_hyperparams))
     base = sweep.trial_configs(spec)["base"].replace(n_envs=1)
     for pick in (min, max):
-        params = {"name": None, "configs": {"base": base.to_dict()}, "ppo": {}}
-        params["policy_kwargs"] = {}
+        params = {"name": None, "ppo": {}, "policy_kwargs": {}}
         for dotted, (_, values) in sweep.SEARCH_SPACE.items():
             section, key = dotted.split(".")
             params[section][key] = pick(values)
-        config = sweep.trial_config(params)
+        config = sweep.trial_config(params, {"base": base.to_dict()})
         assert config.ppo.batch_size <= config.ppo.n_steps * config.n_envs
 
 

@@ -2,9 +2,10 @@
 hyperparameters with ASHA early stopping.  ``train/sweep.py`` is the command line.
 
 Every trial is one call of :func:`tendon_walker_env.training.trainer.train`, the function
-``train/ppo.py`` calls, with the trial's complete :class:`TrainConfig` (passed through Tune's
-``param_space``: a restored trial runs in another worker, whose environment is not the
-driver's).  It leaves a normal run directory, which evaluation and export read unchanged.
+``train/ppo.py`` calls, with the trial's complete :class:`TrainConfig`, resolved by the
+driver and passed with ``tune.with_parameters`` (a restored trial runs in another worker,
+whose environment is not the driver's; Tune's ``param_space`` holds only the trial's name or
+sampled values).  It leaves a normal run directory, which evaluation and export read unchanged.
 Each periodic evaluation is reported to Tune (:func:`report_metrics`: ``steps`` and the
 ``policy_*`` / ``nominal_*`` means of ``evaluations.csv``) with a copy of the run's
 checkpoint written at that step; the last report carries ``final/``.
@@ -264,9 +265,11 @@ def _tune_dirname(trial: Any) -> str:
     return trial_name(trial.config, trial.trial_id)
 
 
-def trial_config(params: Mapping[str, Any]) -> TrainConfig:
-    """A trial's TrainConfig from its Tune ``config`` (the ``param_space`` entry)."""
-    configs = params["configs"]
+def trial_config(
+    params: Mapping[str, Any], configs: Mapping[str, Mapping[str, Any]]
+) -> TrainConfig:
+    """A trial's TrainConfig from its Tune ``config`` (its entry of :func:`param_space`) and
+    the sweep's configs (:func:`trial_configs` as ``to_dict`` data)."""
     if params.get("name"):
         return TrainConfig.from_dict(configs[params["name"]])
     data = json.loads(json.dumps(configs["base"]))
@@ -285,17 +288,14 @@ def sampled_values(params: Mapping[str, Any]) -> dict[str, Any]:
     return values
 
 
-def param_space(spec: SweepSpec, configs: Mapping[str, TrainConfig], sweep_dir: Path) -> dict:
-    """Tune's ``param_space``: everything a trial needs, nothing read from the driver."""
+def param_space(spec: SweepSpec, configs: Mapping[str, TrainConfig]) -> dict:
+    """Tune's ``param_space``: the trial's name (grid) or its sampled hyperparameters
+    (search).  The configs themselves reach the trials through ``tune.with_parameters``
+    (Ray's object store), which keeps Tune's tables and state small."""
     _, tune = import_ray()
-    space: dict[str, Any] = {
-        "sweep_dir": str(sweep_dir),
-        "configs": {name: config.to_dict() for name, config in configs.items()},
-    }
     if spec.mode == "grid":
-        space["name"] = tune.grid_search(list(configs))
-        return space
-    space["name"] = None
+        return {"name": tune.grid_search(list(configs))}
+    space: dict[str, Any] = {"name": None}
     domains = {
         "loguniform": lambda bounds: tune.loguniform(*bounds),
         "uniform": lambda bounds: tune.uniform(*bounds),
@@ -325,10 +325,14 @@ def _evaluation_row(evaluation: Any) -> dict[str, Any]:
     return row
 
 
-def run_trial(params: dict[str, Any]) -> None:
+def run_trial(
+    params: dict[str, Any], *, configs: Mapping[str, Mapping[str, Any]], sweep_dir: str
+) -> None:
     """Tune's trainable: train one trial into its run directory, reporting each evaluation.
 
-    ``params`` is the trial's entry of :func:`param_space`.  The final evaluation is
+    ``params`` is the trial's entry of :func:`param_space`; ``configs`` and ``sweep_dir``
+    come through ``tune.with_parameters`` (nothing is read from the worker's environment,
+    which on a cluster or after a restore is not the driver's).  The final evaluation is
     reported after ``final/`` is written, with it as the checkpoint; a run that a previous
     attempt finished is reported from its ``evaluations.csv`` without training.
     """
@@ -339,8 +343,8 @@ def run_trial(params: dict[str, Any]) -> None:
 
     context = tune.get_context()
     name = trial_name(params, context.get_trial_id())
-    config = trial_config(params)
-    run = Path(params["sweep_dir"]) / RUNS_DIR / name
+    config = trial_config(params, configs)
+    run = Path(sweep_dir) / RUNS_DIR / name
     where = {"node_id": ray.get_runtime_context().get_node_id(), "pid": os.getpid()}
     deferred: list[dict[str, Any]] = []
 
@@ -477,7 +481,10 @@ def run_sweep(
     _, tune = import_ray()
     sample = next(iter(configs.values()))
     cpus = sample.n_envs if sample.vec_env == "subproc" else 1
-    trainable = tune.with_resources(run_trial, {"cpu": cpus})
+    data = {name: config.to_dict() for name, config in configs.items()}
+    trainable = tune.with_resources(
+        tune.with_parameters(run_trial, configs=data, sweep_dir=str(sweep_dir)), {"cpu": cpus}
+    )
     experiment = sweep_dir / TUNE_DIR
     metric, mode = f"policy_{spec.metric}", METRIC_GOALS[spec.metric]
     try:
@@ -487,7 +494,7 @@ def run_sweep(
         else:
             tuner = tune.Tuner(
                 trainable,
-                param_space=param_space(spec, configs, sweep_dir),
+                param_space=param_space(spec, configs),
                 tune_config=_tune_config(spec, sample, metric, mode, max_concurrent),
                 run_config=tune.RunConfig(
                     name=TUNE_DIR,
@@ -499,7 +506,7 @@ def run_sweep(
         grid = tuner.fit()
     finally:
         ray.shutdown()
-    rows = sweep_rows(spec, grid, sweep_dir)
+    rows = sweep_rows(spec, grid, configs, sweep_dir)
     write_tables(sweep_dir, spec, rows)
     best = None
     if spec.mode == "search":
@@ -541,8 +548,11 @@ def _tune_config(
 
 
 # --------------------------------------------------------------------------- tables
-def sweep_rows(spec: SweepSpec, grid: Any, sweep_dir: Path) -> list[dict[str, Any]]:
+def sweep_rows(
+    spec: SweepSpec, grid: Any, configs: Mapping[str, TrainConfig], sweep_dir: Path
+) -> list[dict[str, Any]]:
     """One ``sweep.csv`` row per trial of Tune's result grid, read from its run directory."""
+    data = {name: config.to_dict() for name, config in configs.items()}
     rows = []
     for result in grid:
         name = Path(result.path).name
@@ -550,13 +560,13 @@ def sweep_rows(spec: SweepSpec, grid: Any, sweep_dir: Path) -> list[dict[str, An
         params = result.config or {}
         row: dict[str, Any] = {"trial": name}
         if spec.mode == "grid":
-            config = TrainConfig.from_dict(params["configs"][name])
+            config = configs[name]
             row["accel_mps2"] = config.env_kwargs[ENV_FLAG_KEYWORDS["accel"]]
             row["mass_kg"] = config.mass_kg
             row["seed"] = config.seed
         else:
             row.update(sampled_values(params))
-            config = trial_config(params)
+            config = trial_config(params, data)
         row.update(_run_columns(run, config))
         row["wall_time_s"] = round(float(result.metrics.get("time_total_s", math.nan)), 1)
         row["node_ip"] = result.metrics.get("node_ip", "")
