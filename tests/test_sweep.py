@@ -354,23 +354,27 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
     """Trial A's worker is killed once (retried: it finishes from its checkpoint); trial B's
     twice with --max-failures 1 (reported with its error); both run dirs stay loadable."""
     out = tmp_path / "faults"
-    args = ["--accel", "0.3", "0.7", "--total-timesteps", "2048", "--max-failures", "1"]
+    args = ["--accel", "0.3", "0.7", "--total-timesteps", "3072", "--max-failures", "1"]
     args += ["--hyperparams", str(tiny_hyperparams), "--out", str(out), "--verbose", "0"]
     driver = _start_cli([*args, "--node-ip-address", LOOPBACK], ray_env, tmp_path / "log")
     a, b = "accel0.3_mass30kg_seed0", "accel0.7_mass30kg_seed0"
     try:
+        # Each kill follows a report with a checkpoint and comes well before the trial's last
+        # (3072 steps), so that it lands mid-run; B's first early enough for a second.
+        plan = {a: [2304], b: [768, 2304]}
         killed: dict[str, list[int]] = {a: [], b: []}
-        for name, times in ((a, 1), (b, 2)):
-            for _ in range(times):
-
-                def running_after_a_checkpoint(name=name):
-                    reports = [r for r in _reports(out, name) if r["steps"] > 0]
-                    fresh = [r for r in reports if r["pid"] not in killed[name]]
-                    return fresh[-1]["pid"] if fresh else None
-
-                pid = _wait_for(running_after_a_checkpoint, 90, f"{name} to report", driver)
-                os.kill(pid, signal.SIGKILL)
-                killed[name].append(pid)
+        deadline = time.monotonic() + 120
+        while any(plan.values()):
+            assert driver.poll() is None, f"the sweep exited ({driver.returncode}) before {plan}"
+            assert time.monotonic() < deadline, f"timed out waiting to kill {plan}"
+            for name, thresholds in plan.items():
+                reports = [r for r in _reports(out, name) if r["pid"] not in killed[name]]
+                reports = [r for r in reports if r["steps"] > 0]
+                if thresholds and reports and reports[-1]["steps"] <= thresholds[0]:
+                    os.kill(reports[-1]["pid"], signal.SIGKILL)
+                    killed[name].append(reports[-1]["pid"])
+                    thresholds.pop(0)
+            time.sleep(0.1)
         driver.wait(timeout=150)
     finally:
         if driver.poll() is None:
@@ -383,7 +387,7 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
     assert len(sessions) == 2 and sessions[1]["start_step"] > 0  # continued, not restarted
     assert rows[b]["status"] == "error" and "died" in rows[b]["error"].lower(), rows[b]
     assert f"{b}: " in log
-    _assert_loadable(out / rows[a]["run_dir"], 2048)
+    _assert_loadable(out / rows[a]["run_dir"], 3072)
     _assert_loadable(out / rows[b]["run_dir"], 256)
 
 
