@@ -79,6 +79,19 @@ def _marked_pids(marker: str) -> list[int]:
     return found
 
 
+def _trial_workers(trial: str, marker: str) -> list[int]:
+    """Marked processes working in a directory named ``trial``: Tune's trial actor changes
+    to its trial's working directory (``.../working_dirs/<trial>`` in Ray's session)."""
+    pids = []
+    for pid in _marked_pids(marker):
+        try:
+            if Path(os.readlink(f"/proc/{pid}/cwd")).name == trial:
+                pids.append(pid)
+        except OSError:
+            continue
+    return pids
+
+
 def _end(pids: list[int], sig: int) -> None:
     for pid in pids:
         try:
@@ -359,8 +372,10 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
     driver = _start_cli([*args, "--node-ip-address", LOOPBACK], ray_env, tmp_path / "log")
     a, b = "accel0.3_mass30kg_seed0", "accel0.7_mass30kg_seed0"
     try:
-        # Each kill follows a report with a checkpoint and comes well before the trial's last
-        # (3072 steps), so that it lands mid-run; B's first early enough for a second.
+        # Each kill comes after a checkpoint and well before the trial's end (3072 steps), so
+        # that it lands mid-run; B's first early enough for a second.  The trial's worker is
+        # found by its working directory; the progress is the run directory's, written at
+        # once (Tune's result.json is buffered).
         plan = {a: [2304], b: [768, 2304]}
         killed: dict[str, list[int]] = {a: [], b: []}
         deadline = time.monotonic() + 120
@@ -368,13 +383,15 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
             assert driver.poll() is None, f"the sweep exited ({driver.returncode}) before {plan}"
             assert time.monotonic() < deadline, f"timed out waiting to kill {plan}"
             for name, thresholds in plan.items():
-                reports = [r for r in _reports(out, name) if r["pid"] not in killed[name]]
-                reports = [r for r in reports if r["steps"] > 0]
-                if thresholds and reports and reports[-1]["steps"] <= thresholds[0]:
-                    os.kill(reports[-1]["pid"], signal.SIGKILL)
-                    killed[name].append(reports[-1]["pid"])
-                    thresholds.pop(0)
-            time.sleep(0.1)
+                checkpoints = rd.list_checkpoints(out / sweep.RUNS_DIR / name)
+                workers = _trial_workers(name, ray_env[MARKER])
+                workers = [pid for pid in workers if pid not in killed[name]]
+                if thresholds and workers and checkpoints:
+                    if checkpoints[-1].steps <= thresholds[0]:
+                        os.kill(workers[0], signal.SIGKILL)
+                        killed[name].append(workers[0])
+                        thresholds.pop(0)
+            time.sleep(0.05)
         driver.wait(timeout=150)
     finally:
         if driver.poll() is None:
