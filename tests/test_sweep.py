@@ -61,29 +61,42 @@ def tiny_hyperparams(tmp_path) -> Path:
 
 
 # --------------------------------------------------------------------------- Ray processes
-def _marked_pids(marker: str) -> list[int]:
-    """Live processes whose environment holds ``MARKER=marker`` (zombies are dead)."""
-    needle = f"{MARKER}={marker}".encode()
-    found = []
+def _marked_pids(marker: str, temp: str) -> list[int]:
+    """Live processes of a test's Ray (zombies are dead): those whose environment holds
+    ``MARKER=marker``, those with a file or working directory in its Ray directory ``temp``
+    (Ray's agents retitle themselves over their environment), and their descendants."""
+    needle, parents, mine = f"{MARKER}={marker}".encode(), {}, set()
     for entry in os.listdir("/proc"):
         if not entry.isdigit() or int(entry) == os.getpid():
             continue
+        pid, proc = int(entry), Path(f"/proc/{entry}")
         try:
-            if needle not in Path(f"/proc/{entry}/environ").read_bytes().split(b"\0"):
+            fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+            if fields[0] == "Z":
                 continue
-            state = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            parents[pid] = int(fields[1])
+            if needle in (proc / "environ").read_bytes().split(b"\0"):
+                mine.add(pid)
+                continue
+            links = [os.readlink(proc / "cwd")]
+            links += [os.readlink(fd) for fd in (proc / "fd").iterdir()]
         except OSError:
             continue
-        if state != "Z":
-            found.append(int(entry))
-    return found
+        if any(link.startswith(temp + "/") for link in links):
+            mine.add(pid)
+    grown = True
+    while grown:
+        children = {pid for pid, parent in parents.items() if parent in mine} - mine
+        mine |= children
+        grown = bool(children)
+    return sorted(mine)
 
 
-def _trial_workers(trial: str, marker: str) -> list[int]:
+def _trial_workers(trial: str, env: dict) -> list[int]:
     """Marked processes working in a directory named ``trial``: Tune's trial actor changes
     to its trial's working directory (``.../working_dirs/<trial>`` in Ray's session)."""
     pids = []
-    for pid in _marked_pids(marker):
+    for pid in _marked_pids(env[MARKER], env["RAY_TMPDIR"]):
         try:
             if Path(os.readlink(f"/proc/{pid}/cwd")).name == trial:
                 pids.append(pid)
@@ -116,14 +129,13 @@ def ray_env(tmp_path):
         "PYTHONUNBUFFERED": "1",
     }
     yield env
-    pids = _marked_pids(marker)
-    _end(pids, signal.SIGTERM)
+    _end(_marked_pids(marker, str(temp)), signal.SIGTERM)
     deadline = time.monotonic() + 10
-    while _marked_pids(marker) and time.monotonic() < deadline:
+    while _marked_pids(marker, str(temp)) and time.monotonic() < deadline:
         time.sleep(0.2)
-    _end(_marked_pids(marker), signal.SIGKILL)
+    _end(_marked_pids(marker, str(temp)), signal.SIGKILL)
     time.sleep(0.5)
-    left = _marked_pids(marker)
+    left = _marked_pids(marker, str(temp))
     shutil.rmtree(temp, ignore_errors=True)
     assert not left, f"Ray processes left running: {left}"
 
@@ -384,7 +396,7 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
             assert time.monotonic() < deadline, f"timed out waiting to kill {plan}"
             for name, thresholds in plan.items():
                 checkpoints = rd.list_checkpoints(out / sweep.RUNS_DIR / name)
-                workers = _trial_workers(name, ray_env[MARKER])
+                workers = _trial_workers(name, ray_env)
                 workers = [pid for pid in workers if pid not in killed[name]]
                 if thresholds and workers and checkpoints:
                     if checkpoints[-1].steps <= thresholds[0]:
