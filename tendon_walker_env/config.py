@@ -364,8 +364,17 @@ class ControllerConfig:
             [rad per L]; default 0 (SIMBICON's c_d; applied continuously during swing a
             positive c_d lengthens a late step further, which stalls the walk).
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
-            default 0.3 (SIMBICON's c_v, here on v - v*; 0 loses balance, 0.6 shortens the
-            steps of a slow walker so much that its speed cannot recover).
+            default 0.6 (SIMBICON's c_v, here on v - v*; 0 loses balance; against 0.3 it
+            cuts the falls of the acceptance table's ramp walks from 57 to 5 of 120 and of
+            its steady walks from 6 to 1 of 75, and the env's default episode at 0.7 m/s^2
+            no longer falls; 0.45 and 0.8 fall more on ramps or track steady speeds worse).
+        placement_ca: Foot-placement gain on the target acceleration [rad per g], in [-5, 5]:
+            the swing thigh's touchdown angle moves back by ``placement_ca a* / g``, so a
+            walker told to speed up lands closer under its centre of mass and tips forward,
+            and one told to slow down lands further ahead; default 0.  On +-0.7 m/s^2 ramps
+            (seeds 0-2, 12 s) 3.0 raises the ramp-averaged acceleration at 30 kg from
+            +0.33 / -0.35 to +0.95 / -0.62 m/s^2, but 13 of 18 ramp walks fall (none at 0)
+            and flight doubles; 1.0-2.0 fall too: a setting for a search, not a default.
         swing_time_ts: Nominal swing duration in units of the pendulum time sqrt(L/g) (not
             seconds) [-]; default 1.5 (0.41 s at 30 kg, 0.20 s at 0.5 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
@@ -416,7 +425,8 @@ class ControllerConfig:
     stance_knee_kp: float = 1.5
     stance_ankle_kp: float = 0.6
     placement_cd: float = 0.0
-    placement_cv: float = 0.3
+    placement_cv: float = 0.6
+    placement_ca: float = 0.0
     swing_time_ts: float = 1.5
     speed_lean_gain: float = 1.5
     speed_push_gain: float = 0.0
@@ -447,6 +457,7 @@ class ControllerConfig:
         check_range("stance_ankle_kp", self.stance_ankle_kp, 0.0, 100.0)
         check_range("placement_cd", self.placement_cd, -5.0, 5.0)
         check_range("placement_cv", self.placement_cv, -5.0, 5.0)
+        check_range("placement_ca", self.placement_ca, -5.0, 5.0)
         check_range("speed_lean_gain", self.speed_lean_gain, -5.0, 5.0)
         check_range("speed_push_gain", self.speed_push_gain, -5.0, 5.0)
         check_range("swing_time_ts", self.swing_time_ts, 0.2, 5.0)
@@ -783,3 +794,51 @@ def env_arguments_table() -> str:
         lines.append(f"| ``{f.name}`` | {_default_text(f.default)} | {f.metadata['doc']} |")
     lines.append(f"| ``render_mode`` | None | {_RENDER_MODE_DOC} |")
     return "\n".join(lines)
+
+
+IMPLEMENTATION_FIELDS = {"controller": ("backend",)}
+"""Settings that choose how, not what, is computed (the compiled and the Python controller
+walk bit for bit alike): left out of :func:`settings_record`."""
+
+
+def settings_record(
+    walker: WalkerConfig, gait: GaitConfig, sensors: SensorConfig, controller: ControllerConfig
+) -> dict[str, dict[str, Any]]:
+    """The resolved walker, gait, sensor and controller settings, JSON-ready (tuples as
+    lists), as a run directory and an export record them: a checkpoint's residual is only
+    meaningful on top of the nominal controller these settings build."""
+    record = {}
+    for name, cfg in (
+        ("walker", walker),
+        ("gait", gait),
+        ("sensors", sensors),
+        ("controller", controller),
+    ):
+        values = dataclasses.asdict(cfg)
+        for key in IMPLEMENTATION_FIELDS.get(name, ()):
+            values.pop(key)
+        record[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+    return record
+
+
+def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> list[str]:
+    """``"group.field: recorded R, this version C"`` for every setting of ``current``
+    (:func:`settings_record`) that ``recorded`` lacks or holds with another value; empty
+    when they agree."""
+    differences = []
+    recorded = recorded if isinstance(recorded, dict) else {}
+    for group, values in current.items():
+        stored = recorded.get(group)
+        stored = stored if isinstance(stored, dict) else {}
+        for key, value in values.items():
+            if key not in stored:
+                differences.append(f"{group}.{key}: not recorded, this version {value!r}")
+            elif stored[key] != value:
+                differences.append(
+                    f"{group}.{key}: recorded {stored[key]!r}, this version {value!r}"
+                )
+        differences.extend(
+            f"{group}.{key}: recorded {stored[key]!r}, unknown to this version"
+            for key in sorted(set(stored) - set(values))
+        )
+    return differences

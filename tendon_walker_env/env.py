@@ -15,7 +15,12 @@ from gymnasium import spaces, utils
 from tendon_walker_env import energetics
 from tendon_walker_env import model as walker_model
 from tendon_walker_env._validate import check_choice
-from tendon_walker_env.config import RENDER_MODES, EnvConfig, env_arguments_table
+from tendon_walker_env.config import (
+    RENDER_MODES,
+    EnvConfig,
+    env_arguments_table,
+    settings_record,
+)
 from tendon_walker_env.sensors import CONTACT_SWITCHES
 from tendon_walker_env.simulation import Simulation, StepResult
 
@@ -71,8 +76,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ``actuation="proximal"``, ``6`` for ``"direct"``; names in ``env.unwrapped.actuator_names``).
     Element ``i`` adds ``action[i] * residual_scale * limit_i`` to the nominal command, where
     ``limit_i = max(|low_i|, |high_i|)`` of the actuator's ``ctrlrange`` (N m for motors, N of
-    tension for cables); the sum is clipped to ``ctrlrange``, so a cable never pushes.  The
-    residual is held for the whole control period; the nominal controller itself ticks every
+    tension for cables; ``residual_scale * limit_i`` is ``env.unwrapped.residual_per_action``);
+    the sum is clipped to ``ctrlrange``, so a cable never pushes.  The residual is held for
+    the whole control period; the nominal controller itself ticks every
     ``ControllerConfig.control_substeps`` physics steps within it.  Actions outside [-1, 1]
     are clipped to it; an action of the wrong shape or with a non-finite element raises
     ``ValueError``.  A zero action gives exactly the nominal controller's walk.
@@ -193,7 +199,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
       ...), speeds derived from the mass, ``control_period_s`` rounded to whole ticks, every
       reward term a reward in [0, weight] with the recovery ratio credited every step, and
       the ``"alternating"`` speed profile as the default (the ramp-then-hold profile is
-      ``speed_profile="single"``).
+      ``speed_profile="single"``).  Before release, too, the nominal controller's
+      foot-placement gain ``placement_cv`` went from 0.3 to 0.6: the default episode at
+      ``accel_mps2=0.7`` no longer falls under a zero action (0 of 20 seeds, against 4).
     """
 
     __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))
@@ -367,6 +375,27 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             bound = bounds[name]
             low[block], high[block] = bound if isinstance(bound, tuple) else (-bound, bound)
         return low, high
+
+    @property
+    def residual_per_action(self) -> np.ndarray:
+        """Residual per unit of action, ``residual_scale * limit_i`` per actuator [N m or N]
+        (the Action Space's scaling; a view, do not write)."""
+        return self._residual_per_action
+
+    def nominal_settings(self) -> dict[str, dict[str, Any]]:
+        """The walker's, resolved gait's, sensors' and nominal controller's settings
+        (``config.settings_record``): the nominal walk a residual trained on this env is a
+        correction of.  Run directories and exports record them; evaluation, export and the
+        hardware runtime refuse a checkpoint whose recorded settings differ."""
+        return settings_record(
+            self.walker_config, self.controller.gait_cfg, self.sensor_config, self.controller_config
+        )
+
+    def observation(self) -> np.ndarray:
+        """The observation of the controller's state now (a new array), as ``reset`` and
+        ``step`` return it; for a controller ticked outside ``step`` (the hardware runtime of
+        ``tendon_walker_env.export``)."""
+        return self._observation()
 
     # ------------------------------------------------------------------ episode
     def _episode_reset(self) -> None:

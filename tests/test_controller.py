@@ -1,5 +1,6 @@
 """Blocks (b) and (c): inverse dynamics, actuator mapping, phase events, determinism."""
 
+import collections
 import importlib.util
 import itertools
 from pathlib import Path
@@ -8,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
 from tendon_walker_env.model import build_model
 from tendon_walker_env.simulation import initial_state
@@ -60,6 +61,26 @@ def test_internal_model_round_trip_of_the_feedforward():
     mujoco.mj_forward(m, check)
     np.testing.assert_allclose(check.qacc, wanted, atol=1e-8)
     np.testing.assert_allclose(wanted[ctrl.leg_dofs], ctrl.qdd_ref)
+
+
+def test_the_target_acceleration_moves_the_foot_placement_back():
+    """With ``placement_ca`` the swing thigh's final angle moves back by placement_ca a* / g
+    [rad] (a walker told to speed up lands closer under itself), and not at all without."""
+    angles = {}
+    for gain in (0.0, 2.0):
+        _, data, ctrl = _walker(ideal=True)
+        ctrl.cfg = ControllerConfig(placement_ca=gain)
+        ctrl._set_gains()
+        ctrl.update(data)
+        ctrl.swing_clock_s = ctrl.step_duration_s  # the thigh's blend is over
+        for accel in (0.0, 0.7):
+            ctrl.target_accel_mps2 = accel
+            ctrl._references()
+            angles[gain, accel] = float(ctrl.q_ref[3 * (1 - ctrl.stance_side)])
+    g = ctrl.gravity_mps2
+    assert angles[0.0, 0.7] == angles[0.0, 0.0]
+    assert angles[2.0, 0.0] == pytest.approx(angles[0.0, 0.0], abs=1e-12)
+    assert angles[2.0, 0.7] - angles[2.0, 0.0] == pytest.approx(-2.0 * 0.7 / g, rel=1e-9)
 
 
 @pytest.mark.parametrize("actuation", ["proximal", "direct"])
@@ -114,20 +135,23 @@ def _run(ctrl, model, data, seconds):
 
 
 def test_touchdowns_switch_stance_and_two_steps_make_a_cycle():
-    """Each step the controller counts is a real touchdown: the new stance foot is on the
-    floor in the simulation (its touch sensors, not the controller's switches), the stance
-    alternates, and every second step ends a cycle."""
+    """Each step the controller counts is a real touchdown: the new stance foot was on the
+    floor in the simulation (its touch sensors, not the controller's switches) within the
+    switches' latency (a heel strike may bounce off before the controller hears of it), the
+    stance alternates, and every second step ends a cycle."""
     model, data, ctrl = _walker()
     touch = {
         side: [model.sensor(f"{part}_{side}_touch").adr[0] for part in ("heel", "toe")]
         for side in ("left", "right")
     }
+    recent = collections.deque(maxlen=ctrl.sensors.latency_ticks + 1)
     stances, cycle_ends = [], []
     for _ in range(int(3.0 / ctrl.control_period_s)):
+        recent.append({side: data.sensordata[adr].max() > 0.0 for side, adr in touch.items()})
         data.ctrl[:] = ctrl.update(data)
         if ctrl.step_completed:
             side = ("left", "right")[ctrl.stance_side]
-            assert data.sensordata[touch[side]].max() > 0.0, "a step without a touchdown"
+            assert any(r[side] for r in recent), "a step without a touchdown"
             stances.append(ctrl.stance_side)
             cycle_ends.append(ctrl.cycle_completed)
         else:
