@@ -33,7 +33,11 @@ TendonWalker-v0:
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
     ortho_init: true             # action head x0.01: the residual starts at ~0
-  env_kwargs: {}
+  env_kwargs:
+    # Twice the env's default residual range: on the controller with placement_cv 0.6 the
+    # benchmark run reached a held-out cost of transport of about 0.55 with it, 0.90 without
+    # (README, "The benchmark run").
+    residual_scale: 0.4
   # Entries {max_mass_kg: M, ...} override the values above for walkers up to M kg; none is
   # needed today: the env derives its target speeds from the mass by dynamic similarity.
   mass_overrides: []

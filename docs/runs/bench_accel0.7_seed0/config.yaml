@@ -12,7 +12,7 @@ env_kwargs:
   tendons: true
   tendon_stiffness_scale: 1.0
   actuation: proximal
-  residual_scale: 0.2
+  residual_scale: 0.4
   tracking_reward_weight: 1.0
   speed_reward_weight: 1.0
   cost_of_transport_reward_weight: 1.0
