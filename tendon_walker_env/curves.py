@@ -136,30 +136,46 @@ def rows_for(source: str, grid: Grid) -> list[dict[str, object]]:
     return SOURCES[source](grid)
 
 
-def write_csv(rows: Sequence[dict[str, object]], path: Path) -> None:
-    """Write rows with :data:`CSV_COLUMNS` (floats with full precision)."""
+_TEXT_COLUMNS = ("source", "status", "run")
+_INT_COLUMNS = ("seed", "cycle")
+
+
+def _write_rows(rows: Sequence[dict[str, object]], path: Path, columns: Sequence[str]) -> None:
     with Path(path).open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=CSV_COLUMNS)
+        writer = csv.DictWriter(handle, fieldnames=list(columns))
         writer.writeheader()
         for row in rows:
-            writer.writerow({key: row[key] for key in CSV_COLUMNS})
+            writer.writerow({key: row[key] for key in columns})
 
 
-def read_csv(path: Path) -> list[dict[str, object]]:
-    """Read rows written by :func:`write_csv`, with numbers and booleans restored."""
+def _read_rows(path: Path) -> list[dict[str, object]]:
+    """CSV rows with their types restored: text, ``valid`` a bool, seeds and cycles ints,
+    every other column a float."""
     rows = []
     with Path(path).open(newline="") as handle:
         for raw in csv.DictReader(handle):
             row: dict[str, object] = {}
             for key, value in raw.items():
-                if key in ("source", "status"):
+                if key in _TEXT_COLUMNS:
                     row[key] = value
                 elif key == "valid":
                     row[key] = value == "True"
+                elif key in _INT_COLUMNS:
+                    row[key] = int(value)
                 else:
                     row[key] = float(value)
             rows.append(row)
     return rows
+
+
+def write_csv(rows: Sequence[dict[str, object]], path: Path) -> None:
+    """Write rows with :data:`CSV_COLUMNS` (floats with full precision)."""
+    _write_rows(rows, path, CSV_COLUMNS)
+
+
+def read_csv(path: Path) -> list[dict[str, object]]:
+    """Read rows written by :func:`write_csv`, with numbers and booleans restored."""
+    return _read_rows(path)
 
 
 def _curve(rows, mass: float, speed: float, column: str = "recovery_ratio"):
@@ -376,30 +392,12 @@ def cycle_curve_rows(rows, source: str) -> list[dict[str, object]]:
 
 def write_mujoco_csv(rows: Sequence[dict[str, object]], path: Path) -> None:
     """Write MuJoCo cycle rows with :data:`MUJOCO_COLUMNS`."""
-    with Path(path).open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=MUJOCO_COLUMNS)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({key: row[key] for key in MUJOCO_COLUMNS})
+    _write_rows(rows, path, MUJOCO_COLUMNS)
 
 
 def read_mujoco_csv(path: Path) -> list[dict[str, object]]:
     """Rows written by :func:`write_mujoco_csv`, numbers and booleans restored."""
-    rows = []
-    with Path(path).open(newline="") as handle:
-        for raw in csv.DictReader(handle):
-            row: dict[str, object] = {}
-            for key, value in raw.items():
-                if key in ("source", "status", "run"):
-                    row[key] = value
-                elif key == "valid":
-                    row[key] = value == "True"
-                elif key in ("seed", "cycle"):
-                    row[key] = int(value)
-                else:
-                    row[key] = float(value)
-            rows.append(row)
-    return rows
+    return _read_rows(path)
 
 
 @dataclass(frozen=True)
