@@ -58,7 +58,6 @@ import subprocess
 import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
@@ -504,16 +503,6 @@ def sensor_layout(model: mujoco.MjModel) -> list[dict[str, Any]]:
     ]
 
 
-def _package_versions() -> dict[str, str | None]:
-    versions: dict[str, str | None] = {}
-    for name in EXPORT_PACKAGES:
-        try:
-            versions[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            versions[name] = None
-    return versions
-
-
 def _layout_facts(env: Any) -> dict[str, Any]:
     """What a runtime must find again in the env it rebuilds from the manifest."""
     return {
@@ -544,7 +533,7 @@ def build_manifest(
 ) -> dict[str, Any]:
     """The manifest of an export (see the module docstring)."""
     from tendon_walker_env.config import EnvConfig
-    from tendon_walker_env.training.run_dir import git_state
+    from tendon_walker_env.training.run_dir import git_state, package_versions
 
     return {
         "schema": SCHEMA,
@@ -582,7 +571,7 @@ def build_manifest(
             "controller_implementation": type(env.controller).__name__,
         },
         "source": dict(source),
-        "exported_by": {"git": git_state(), "packages": _package_versions()},
+        "exported_by": {"git": git_state(), "packages": package_versions(EXPORT_PACKAGES)},
         "sha256": dict(files),
     }
 
