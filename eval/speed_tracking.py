@@ -39,6 +39,7 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -185,36 +186,57 @@ def jobs(seeds: int, seconds: float, ideal: bool, params: dict) -> list[tuple]:
 
 
 def env_default_episode(seed: int) -> dict:
-    """The env's default episode at ``accel_mps2=0.7`` (30 kg) under a zero action."""
+    """The env's default episode at ``accel_mps2=0.7`` (30 kg) under a zero action: whether
+    it fell, its share of ramp time and ramp cycles, and the acceleration it achieved on
+    its up and down ramps (``rollout.ramps`` on the trunk's track, the info's ``x_position``:
+    over the estimator's whole-cycle windows it moves as the centre of mass does)."""
     import gymnasium
 
     env = gymnasium.make("tendon_walker_env:TendonWalker-v0", accel_mps2=0.7)
-    env.reset(seed=seed)
-    ctrl = env.unwrapped.controller
+    _, start = env.reset(seed=seed)
+    ctrl, dt_s = env.unwrapped.controller, env.unwrapped.dt
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     on_ramp, cycle_ramp, cycles, steps, fell = 0, [], 0, 0, False
     current = []
+    com_x, accel, cycle_ticks = [start["x_position"]], [ctrl.target_accel_mps2], []
     while True:
         _, _, terminated, truncated, info = env.step(zero)
         steps += 1
         ramping = ctrl.target_accel_mps2 != 0.0
         on_ramp += ramping
         current.append(ramping)
+        com_x.append(info["x_position"])
+        accel.append(ctrl.target_accel_mps2)
         if info["cycle_count"] > cycles:
             cycles = info["cycle_count"]
             cycle_ramp.append(np.mean(current) > 0.5)
+            cycle_ticks.append(steps)
             current = []
         if terminated or truncated:
             fell = terminated
             break
     env.close()
-    return {
+    track = SimpleNamespace(
+        series={
+            "time_s": dt_s * np.arange(len(com_x)),
+            "com_x_m": np.array(com_x),
+            "target_accel_mps2": np.array(accel),
+        },
+        cycle_ticks=cycle_ticks,
+    )
+    done = [r for r in ramps(track) if math.isfinite(r.achieved_accel_mps2)]
+    row = {
         "seed": seed,
         "fell": fell,
         "ramp_time_fraction": on_ramp / steps,
         "ramp_cycle_fraction": float(np.mean(cycle_ramp)) if cycle_ramp else math.nan,
         "cycles": cycles,
     }
+    for name, sign in (("up", 1.0), ("down", -1.0)):
+        achieved = [r.achieved_accel_mps2 for r in done if r.target_accel_mps2 * sign > 0.0]
+        row[f"{name}_ramps"] = len(achieved)
+        row[f"{name}_accel_mps2"] = float(np.mean(achieved)) if achieved else math.nan
+    return row
 
 
 def _fmt(value: float, digits: int = 2) -> str:
@@ -372,6 +394,21 @@ def summary_rows(runs: list[dict], env_runs: list[dict]) -> list[tuple[str, str,
                 f"{falls}/{len(env_runs)}",
             )
         )
+        for name, accel in (("up", 0.7), ("down", -0.7)):
+            count = sum(r[f"{name}_ramps"] for r in env_runs)
+            total = sum(
+                r[f"{name}_accel_mps2"] * r[f"{name}_ramps"] for r in env_runs if r[f"{name}_ramps"]
+            )
+            mean = total / count if count else math.nan
+            rows.append(
+                (
+                    f"env default episode tracks its {accel:+g} m/s^2 ramps within "
+                    f"+-{TRACKED_TOLERANCE_MPS2:g}",
+                    f"ramp-averaged {_fmt(mean)} m/s^2 ({count} ramps)",
+                    _mark(falls == 0 and abs(mean - accel) <= TRACKED_TOLERANCE_MPS2),
+                    f"{falls}/{len(env_runs)}",
+                )
+            )
     return rows
 
 
@@ -474,9 +511,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load_params(parser: argparse.ArgumentParser, path: Path) -> dict:
-    """The ``--params`` file's controller and gait keywords, checked by their configs."""
+    """The ``--params`` file's controller and gait keywords, checked by their configs (of
+    its ``"mean"`` entry if it has one: ``eval/tune_controller.py``'s search mean)."""
     try:
         loaded = json.loads(path.read_text())
+        loaded = loaded.get("mean", loaded)
         params = {"controller": loaded.get("controller", {}), "gait": loaded.get("gait", {})}
         ControllerConfig(**params["controller"])
         GaitConfig(**params["gait"])

@@ -10,6 +10,21 @@ accelerations).  Needs the ``tune`` extra (``pip install -e ".[tune]"``)::
     python eval/tune_controller.py --generations 60 --popsize 12 --cases 10 --out runs/tune1.json
     python eval/tune_controller.py --generations 25 --popsize 10 --sigma 0.08 \
         --start runs/tune1.json --out runs/tune2.json
+
+``--objective ramps`` (issue 9's second search) starts from the committed defaults
+(``--start defaults``), adds the acceleration-placement gain and the swing-foot pitch to the
+searched box, walks ``RAMP_CASES`` at ``--seeds`` seeds each (100, 101, ...) and weighs a
+fall far above everything else, then ramp tracking (error over the 0.15 m/s^2 tolerance),
+flight, steady speed error and cost of transport::
+
+    python eval/tune_controller.py --objective ramps --start defaults --seeds 2 \
+        --generations 24 --popsize 12 --sigma 0.12 --out runs/tune_ramps.json
+
+The walk is chaotic in its parameters (a change of 1e-9 in one of them moves a walk's cost
+by several per cent), so the best sample of a generation is partly luck; ``--out`` holds
+the best sample and, under ``"mean"``, the search distribution's mean, the estimate to
+check on the held-out table (``eval/speed_tracking.py --params`` reads either: a file
+with a ``"mean"`` entry is read as that).
 """
 
 from __future__ import annotations
@@ -45,7 +60,16 @@ SEARCHED = {
     "stance_knee_flexion_rad": ("gait", 0.05, 0.35),
     "trunk_lean_rad": ("gait", 0.0, 0.15),
 }
-"""The searched parameters, their config and box [low, high]."""
+"""The searched parameters of ``--objective speeds``, their config and box [low, high]."""
+
+SEARCHED_RAMPS = {
+    **SEARCHED,
+    "placement_cv": ("controller", 0.2, 1.0),
+    "placement_ca": ("controller", 0.0, 3.0),
+    "swing_foot_pitch_rad": ("gait", -0.2, -0.02),
+}
+"""``--objective ramps``: the same box with the acceleration placement gain and the swing
+foot's pitch added, and ``placement_cv`` around its default of 0.6."""
 
 TRAINING_CASES = (
     # (mass [kg], speed [m/s], accel [m/s^2], speed min, speed max [m/s], seconds)
@@ -67,20 +91,45 @@ TRAINING_CASES = (
 the first 10 (``--cases 10``); the second, started from the first's result, all 13."""
 TRAINING_SEED = 100
 
+RAMP_CASES = (
+    # (mass [kg], speed [m/s], accel [m/s^2], speed min, speed max [m/s], seconds)
+    (30.0, 0.5, 0.7, 0.5, 1.0, 12.0),  # the env's default episode
+    (30.0, 0.6, 0.0, 0.5, 1.5, 8.0),
+    (30.0, 1.2, 0.0, 0.5, 1.5, 8.0),
+    (30.0, 1.5, 0.0, 0.5, 1.5, 8.0),
+    (30.0, 0.5, 0.7, 0.5, 1.3, 12.0),
+    (30.0, 1.3, -1.0, 0.5, 1.3, 10.0),
+    (30.0, 0.5, 1.2, 0.5, 1.3, 10.0),
+    (80.0, 0.8, 0.0, 0.6, 1.7, 8.0),
+    (80.0, 1.5, 0.0, 0.6, 1.7, 8.0),
+    (80.0, 1.7, 0.0, 0.6, 1.7, 8.0),
+    (80.0, 0.6, 0.7, 0.6, 1.5, 12.0),
+    (80.0, 1.5, -1.2, 0.6, 1.5, 10.0),
+    (0.5, 0.4, 0.0, 0.3, 0.9, 6.0),
+    (0.5, 0.7, 0.0, 0.3, 0.9, 6.0),
+    (0.5, 0.3, 0.7, 0.3, 0.8, 8.0),
+    (0.5, 0.8, -1.0, 0.3, 0.8, 8.0),
+)
+"""Training walks of ``--objective ramps`` (alternating profile, hold 2 cycles), each at
+``--seeds`` seeds from 100; the held-out table (seeds 0-4, 20 s, other speeds and
+accelerations) is ``eval/speed_tracking.py``."""
+RAMP_TOLERANCE_MPS2 = 0.15
 
-def configs(x: np.ndarray) -> tuple[dict, dict]:
-    """(controller keywords, gait keywords) of a point of the unit box."""
+
+def configs(x: np.ndarray, box: dict = SEARCHED) -> tuple[dict, dict]:
+    """(controller keywords, gait keywords) of a point of the unit ``box``."""
     controller, gait = {}, {}
-    for value, (name, (kind, low, high)) in zip(x, SEARCHED.items(), strict=True):
+    for value, (name, (kind, low, high)) in zip(x, box.items(), strict=True):
         v = low + (high - low) * float(np.clip(value, 0.0, 1.0))
         (controller if kind == "controller" else gait)[name] = v
     return controller, gait
 
 
-def case_cost(args: tuple) -> float:
-    """Cost of one training walk with the given parameters (lower is better)."""
-    x, (mass, speed, accel, low, high, seconds), seed = args
-    controller, gait_kw = configs(np.asarray(x))
+def _walk(x, box: dict, case: tuple, seed: int) -> rollout.NominalWalk:
+    """One training walk of ``case`` (alternating profile, hold 2 cycles) at point ``x`` of
+    the unit ``box``, compiled controller, default sensors."""
+    mass, speed, accel, low, high, seconds = case
+    controller, gait_kw = configs(np.asarray(x), box)
     gait = GaitConfig(
         speed_mps=speed,
         accel_mps2=accel,
@@ -90,7 +139,7 @@ def case_cost(args: tuple) -> float:
         hold_cycles=2,
         **gait_kw,
     )
-    walk = rollout.run_nominal_walk(
+    return rollout.run_nominal_walk(
         WalkerConfig(mass_kg=mass),
         gait,
         SensorConfig(),
@@ -98,6 +147,45 @@ def case_cost(args: tuple) -> float:
         seconds=seconds,
         seed=seed,
     )
+
+
+def ramp_case_cost(args: tuple) -> float:
+    """Cost of one ``--objective ramps`` walk (lower is better): a fall 30 + 20 x the time
+    it did not walk; else 10 x flight fraction + 8 x |d / d* - 1| (d the COM's travel,
+    d* the target speed's: a walker that stalls instead of falling pays too), and on a
+    ramp walk 1.5 x the mean over its ramps of min(|achieved - target| / 0.15 m/s^2, 4) +
+    0.1 x CoT, on a steady walk 5 x the relative speed error of the last half + 0.3 x CoT
+    (CoT capped at 5)."""
+    x, case, seed = args
+    seconds, accel = case[5], case[2]
+    walk = _walk(x, SEARCHED_RAMPS, case, seed)
+    if walk.fell:
+        return 30.0 + 20.0 * (1.0 - walk.duration_s / seconds)
+    s = walk.series
+    target_m = float(np.sum(s["target_speed_mps"][1:] * np.diff(s["time_s"])))
+    travel_m = float(s["com_x_m"][-1] - s["com_x_m"][0])
+    cost = 10.0 * walk.flight_fraction() + 8.0 * abs(travel_m / target_m - 1.0)
+    cot = walk.cost_of_transport()
+    cot = min(cot, 5.0) if math.isfinite(cot) else 5.0
+    if accel == 0.0:
+        track = rollout.speed_tracking(walk, window_s=seconds / 2)
+        cost += 5.0 * abs(track.mean_speed_last_mps / track.target_last_mps - 1.0) + 0.3 * cot
+    else:
+        errors = [
+            min(abs(r.achieved_accel_mps2 - r.target_accel_mps2) / RAMP_TOLERANCE_MPS2, 4.0)
+            for r in rollout.ramps(walk)
+            if math.isfinite(r.achieved_accel_mps2)
+        ]
+        cost += 1.5 * (float(np.mean(errors)) if errors else 4.0) + 0.1 * cot
+    return cost
+
+
+def case_cost(args: tuple) -> float:
+    """Cost of one ``--objective speeds`` walk with the given parameters (lower is
+    better)."""
+    x, case, seed = args
+    seconds, accel = case[5], case[2]
+    walk = _walk(x, SEARCHED, case, seed)
     cost = 10.0 * walk.flight_fraction()
     if walk.fell:
         return cost + 10.0 + 10.0 * (1.0 - walk.duration_s / seconds)
@@ -116,12 +204,23 @@ def case_cost(args: tuple) -> float:
 
 
 def total_costs(
-    points: list[np.ndarray], pool: ProcessPoolExecutor, seed: int, cases: tuple
+    points: list[np.ndarray],
+    pool: ProcessPoolExecutor,
+    seed: int,
+    cases: tuple,
+    seeds: int = 1,
+    cost=case_cost,
 ) -> list[float]:
-    """Cost of each point: the sum over the training ``cases``."""
-    jobs = [(np.asarray(p).tolist(), case, seed) for p in points for case in cases]
-    costs = list(pool.map(case_cost, jobs, chunksize=2))
-    n = len(cases)
+    """Cost of each point: the sum over the training ``cases``, each at ``seeds`` seeds
+    from ``seed``."""
+    jobs = [
+        (np.asarray(p).tolist(), case, seed + k)
+        for p in points
+        for case in cases
+        for k in range(seeds)
+    ]
+    costs = list(pool.map(cost, jobs, chunksize=2))
+    n = len(cases) * seeds
     return [float(sum(costs[i * n : (i + 1) * n])) for i in range(len(points))]
 
 
@@ -146,10 +245,16 @@ PREVIOUS_DEFAULTS = {
 """The hand-tuned defaults before the search: the first stage's start."""
 
 
-def start_point(values: dict[str, float] | None = None) -> np.ndarray:
-    """``values`` (default: ``PREVIOUS_DEFAULTS``) in the unit box."""
+def committed_defaults(box: dict) -> dict[str, float]:
+    """The ``ControllerConfig`` / ``GaitConfig`` defaults of this version for ``box``."""
+    objects = {"controller": ControllerConfig(), "gait": GaitConfig()}
+    return {name: float(getattr(objects[kind], name)) for name, (kind, _, _) in box.items()}
+
+
+def start_point(values: dict[str, float] | None = None, box: dict = SEARCHED) -> np.ndarray:
+    """``values`` (default: ``PREVIOUS_DEFAULTS``) in the unit ``box``."""
     values = PREVIOUS_DEFAULTS if values is None else values
-    out = [(values[name] - low) / (high - low) for name, (_, low, high) in SEARCHED.items()]
+    out = [(values[name] - low) / (high - low) for name, (_, low, high) in box.items()]
     return np.clip(np.array(out), 0.0, 1.0)
 
 
@@ -162,7 +267,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1, help="CMA-ES seed")
     parser.add_argument("--out", default=None, help="write the best parameters (JSON) here")
     parser.add_argument(
-        "--start", default=None, help="start from this JSON (an --out of an earlier stage)"
+        "--start",
+        default=None,
+        help="start from this JSON (an --out of an earlier stage) or 'defaults' (this "
+        "version's config defaults); default: PREVIOUS_DEFAULTS",
+    )
+    parser.add_argument(
+        "--objective",
+        choices=("speeds", "ramps"),
+        default="speeds",
+        help="'speeds': TRAINING_CASES and case_cost (the first search); 'ramps': "
+        "RAMP_CASES, ramp_case_cost, SEARCHED_RAMPS; default speeds",
+    )
+    parser.add_argument(
+        "--seeds", type=int, default=1, help="seeds per training case (100, 101, ...)"
     )
     parser.add_argument(
         "--cases", type=int, default=len(TRAINING_CASES), help="use the first N training cases"
@@ -170,41 +288,62 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
-    if not 1 <= args.cases <= len(TRAINING_CASES):
-        parser.error(f"--cases must be in [1, {len(TRAINING_CASES)}]")
+    ramps = args.objective == "ramps"
+    all_cases = RAMP_CASES if ramps else TRAINING_CASES
+    box = SEARCHED_RAMPS if ramps else SEARCHED
+    cost = ramp_case_cost if ramps else case_cost
+    if args.cases == len(TRAINING_CASES) or args.cases > len(all_cases):
+        args.cases = min(args.cases, len(all_cases))
+    if not 1 <= args.cases <= len(all_cases) or args.seeds < 1:
+        parser.error(f"--cases must be in [1, {len(all_cases)}] and --seeds >= 1")
     import cma  # the optional [tune] extra
 
     start = None
-    if args.start:
+    if args.start == "defaults":
+        start = committed_defaults(box)
+    elif args.start:
         with open(args.start) as f:
             earlier = json.load(f)
         start = {**earlier["controller"], **earlier["gait"]}
-    x0 = start_point(start)
-    cases = TRAINING_CASES[: args.cases]
+    x0 = start_point(start, box)
+    cases = all_cases[: args.cases]
     es = cma.CMAEvolutionStrategy(
         x0,
         args.sigma,
         {"bounds": [0.0, 1.0], "popsize": args.popsize, "seed": args.seed, "verbose": -9},
     )
     started = time.monotonic()
+
+    def record(cost_of_best: float, x_best: np.ndarray) -> dict:
+        controller, gait = configs(x_best, box)
+        mean_controller, mean_gait = configs(np.asarray(es.mean), box)
+        return {
+            "cost": cost_of_best,
+            "controller": controller,
+            "gait": gait,
+            "mean": {"controller": mean_controller, "gait": mean_gait},
+        }
+
     with ProcessPoolExecutor(args.workers) as pool:
-        best = total_costs([x0], pool, TRAINING_SEED, cases)[0]
+        best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost)[0]
         best_x = x0
         print(f"start: cost {best:.3f}", flush=True)
         for generation in range(args.generations):
             points = es.ask()
-            costs = total_costs(points, pool, TRAINING_SEED, cases)
+            costs = total_costs(points, pool, TRAINING_SEED, cases, args.seeds, cost)
             es.tell(points, costs)
             k = int(np.argmin(costs))
             if costs[k] < best:
-                best, best_x = costs[k], np.asarray(points[k])
+                best, best_x = costs[k], np.array(points[k])
             print(
                 f"generation {generation + 1}: best {min(costs):.3f} (so far {best:.3f}), "
                 f"{time.monotonic() - started:.0f} s",
                 flush=True,
             )
-    controller, gait = configs(best_x)
-    result = {"cost": best, "controller": controller, "gait": gait}
+            if args.out:  # an interrupted search keeps what it had found
+                with open(args.out, "w") as f:
+                    json.dump(record(best, best_x), f, indent=1)
+    result = record(best, best_x)
     print(json.dumps(result, indent=1))
     if args.out:
         with open(args.out, "w") as f:

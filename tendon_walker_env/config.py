@@ -182,20 +182,20 @@ class GaitConfig:
             bound was reached: a hold of between ``hold_cycles - 1`` and ``hold_cycles``
             cycles).
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
-        stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.15 (keeps the stance
-            leg away from its singular straight pose).
+        stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.107 (keeps the
+            stance leg away from its singular straight pose; searched, see
+            ``ControllerConfig``).
         push_off_rad: Stance-ankle plantar-flexion at the end of stance [rad]; default 0 (a
             plantar-flexed ankle moves the centre of pressure to the toe, which brakes: the
             controller's centre-of-pressure shift is what propels the walker).
-        trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.05.
+        trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.10
+            (searched).
         swing_foot_pitch_rad: World pitch the swing foot is held at, toe up negative [rad],
-            in [-0.3, 0.1], for toe clearance and a heel-first strike; default -0.1.
-            -0.05 lands the foot flatter: in the acceptance table (5 seeds x 20 s) mean
-            flight falls from 3.4 / 4.3 / 5.4 % to 3.2 / 3.4 / 3.5 % steady and from 8.4 /
-            9.9 / 13.6 % to 6.1 / 8.2 / 11.2 % on ramps (0.5 / 30 / 80 kg; worst walks
-            still 20 and 24 %), cost of transport from 1.23 / 1.29 to 1.13 / 1.17 (30 / 80
-            kg), but falls rise from 1 to 2 of 75 steady and 5 to 9 of 120 ramp walks; 0
-            (flat) scuffs the toe: 4 of 24 screening walks stall.
+            in [-0.3, 0.1], for toe clearance and a heel-first strike; default -0.02
+            (searched, at the search box's edge: a nearly flat foot lands without the
+            rebound that launched the flight phases; with the other searched defaults and
+            this pitch at -0.1 mean steady flight at 30 kg is 4.7 % instead of 1.7 %).
+            Before the search it was -0.1, and -0.05 alone raised the falls.
     """
 
     speed_mps: float | None = None
@@ -206,10 +206,10 @@ class GaitConfig:
     speed_profile: str = "single"
     hold_cycles: int = 2
     swing_knee_flexion_rad: float = 0.9
-    stance_knee_flexion_rad: float = 0.15
+    stance_knee_flexion_rad: float = 0.107
     push_off_rad: float = 0.0
-    trunk_lean_rad: float = 0.05
-    swing_foot_pitch_rad: float = -0.1
+    trunk_lean_rad: float = 0.10
+    swing_foot_pitch_rad: float = -0.02
 
     def __post_init__(self) -> None:
         check_range("accel_mps2", self.accel_mps2, *ACCEL_RANGE_MPS2)
@@ -351,6 +351,16 @@ class ControllerConfig:
     Gains are dimensionless so they scale with the walker by dynamic similarity: a
     stiffness ``kp`` in units of m g L per rad, a damping ``kd = kp * td * sqrt(L / g)``.
 
+    The speed-loop, placement, stance and timing defaults (and ``GaitConfig``'s stance-knee
+    flexion, trunk lean and swing-foot pitch) come from issue 9's CMA-ES search over the
+    compiled controller, ``eval/tune_controller.py --objective ramps`` (the search mean,
+    rounded; provenance in ``eval/data/ramp_search_parameters.json``): on the held-out
+    acceptance table (``eval/speed_tracking.py``, seeds 0-4, 20 s) no walk of 205 falls
+    (7 did before), mean flight is 0.5-1.9 % steady and 1.7-3.4 % on ramps (3.4-5.4 and
+    8.4-13.6 % before), the +-0.7 m/s^2 ramps between wide bounds reach +0.50 / -0.61 at
+    30 kg (+0.29 / -0.40 before) and the cost of transport at Froude 0.2 is 1.06-1.09
+    (1.23-1.29).
+
     Attributes:
         control_substeps: Physics steps per control tick (command held in between);
             default 1, i.e. 500 Hz at 30 kg (2 ms), 990 Hz at 0.5 kg, 425 Hz at 80 kg.  The
@@ -364,54 +374,58 @@ class ControllerConfig:
         knee_kp: Swing-knee stiffness [m g L / rad]; default 1.5.
         ankle_kp: Swing-ankle stiffness [m g L / rad]; default 1.5.
         joint_td: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
-        trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default 2.5.
+        trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default
+            2.31.
         trunk_td: Trunk-pitch damping time [sqrt(L/g)]; default 0.12.
-        stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 1.5 (3.0 chatters through
-            the sensing delay and doubles the cost of transport).
-        stance_ankle_kp: Stance-ankle stiffness [m g L / rad]; default 0.6 (a softer ankle
+        stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 1.33 (3.0 chatters
+            through the sensing delay and doubles the cost of transport).
+        stance_ankle_kp: Stance-ankle stiffness [m g L / rad]; default 0.38 (a softer ankle
             lets the foot stay flat and the centre of pressure move).
         placement_cd: Foot-placement gain on the COM's distance ahead of the stance foot
             [rad per L]; default 0 (SIMBICON's c_d; applied continuously during swing a
             positive c_d lengthens a late step further, which stalls the walk).
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
-            default 0.6 (SIMBICON's c_v, here on v - v*; 0 loses balance; against 0.3 it
-            cuts the falls of the acceptance table's ramp walks from 57 to 5 of 120 and of
-            its steady walks from 6 to 1 of 75, and the env's default episode at 0.7 m/s^2
-            no longer falls; 0.45 and 0.8 fall more on ramps or track steady speeds worse).
+            default 0.74 (SIMBICON's c_v, here on v - v*; 0 loses balance; 0.3 fell in 57 of
+            the acceptance table's 120 ramp walks, 0.6 in 5).
         placement_ca: Foot-placement gain on the target acceleration [rad per g], in [-5, 5]:
             the swing thigh's touchdown angle moves back by ``placement_ca a* / g``, so a
             walker told to speed up lands closer under its centre of mass and tips forward,
             and one told to slow down lands further ahead; default 0.  On +-0.7 m/s^2 ramps
             (seeds 0-2, 12 s) 3.0 raises the ramp-averaged acceleration at 30 kg from
             +0.33 / -0.35 to +0.95 / -0.62 m/s^2, but 13 of 18 ramp walks fall (none at 0)
-            and flight doubles; 1.0-2.0 fall too: a setting for a search, not a default.
+            and flight doubles; 1.0-2.0 fall too.  With the searched defaults (acceptance
+            table, 5 seeds x 20 s): 0.2 raises the env's default episode's ramps from +0.27
+            / -0.41 to +0.48 / -0.55 m/s^2 but lowers the wide ramps' +0.50 to +0.40 and
+            doubles ramp flight; 0.4 tracks the default episode (+0.62 / -0.70) but 18 of
+            120 ramp walks fall (none at 0).
         swing_time_ts: Nominal swing duration in units of the pendulum time sqrt(L/g) (not
-            seconds) [-]; default 1.5 (0.41 s at 30 kg, 0.20 s at 0.5 kg).
+            seconds) [-]; default 1.69 (0.46 s at 30 kg, 0.23 s at 0.5 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
-            [rad]; default 1.5 (v_mean: the measured speed averaged over about a swing).
+            [rad]; default 1.0 (v_mean: the measured speed averaged over about a swing).
         speed_push_gain: Extra stance-ankle push-off per unit of the same speed error [rad];
             default 0 (larger values made the 1 m/s walks fall).
         cop_speed_gain: Horizontal acceleration asked of the stance foot's centre of
             pressure per unit of speed error, a = a* + c (v* - v_mean) / sqrt(L/g)
-            [1 / sqrt(L/g)]; default 3.0.  The feedforward shifts the centre of pressure by
+            [1 / sqrt(L/g)]; default 2.66.  The feedforward shifts the centre of pressure by
             -a h / g from under the ankle (h: COM height over the sole), within the foot.
         cop_margin_per_l: How far the shifted centre of pressure stays inside the heel and
             toe contacts [L]; default 0.01.
         speed_ki: Once-per-step integral gain of the outer speed loop [-]: at each touchdown
             the extra acceleration demand grows by ``speed_ki (v* - v_step) / sqrt(L/g)``
-            (v_step: the boom's x travel over the step / its duration); default 0.3.
-        speed_integral_max_g: Bound of that integral [g]; default 0.05 (about what the heel
-            side of the foot can give).
+            (v_step: the boom's x travel over the step / its duration); default 0.48.
+        speed_integral_max_g: Bound of that integral [g]; default 0.062 (about what the
+            heel side of the foot can give).
         step_speed_ki: Once-per-step integral gain on the speed the step length is planned
             for [-]: at each touchdown it grows by ``step_speed_ki (v* - v_step)``; default
-            0.3.  At the gait's near-constant cadence the speed follows the step length.  The
-            integral only lengthens steps (it stays in [0, step_speed_max_fraction v*]):
-            shorter steps do not slow this walker down, the centre of pressure does.
+            0 (off: the search drove it and its bounds to 0; it was 0.3 with an upper bound
+            of 0.15 v*).  At the gait's near-constant cadence the speed follows the step
+            length.  The integral stays in [-step_speed_min_fraction v*,
+            step_speed_max_fraction v*].
         step_speed_max_fraction: Upper bound of that integral as a fraction of v* [-];
-            default 0.15 (0.3 makes too long steps that fall when the target drops).
+            default 0 (0.3 makes too long steps that fall when the target drops).
         step_speed_min_fraction: How far that integral may go below zero, as a fraction of
             v* [-], in [0, 0.9]: a walker that is too fast plans shorter (and, with the
-            cadence law, quicker) steps; default 0 (steps are only lengthened).
+            cadence law, quicker) steps; default 0.09 (moot while ``step_speed_ki`` is 0).
         cadence_exponent: Exponent c [-] of the cadence law: each step lasts
             ``swing_time_ts sqrt(L/g) x clip((v_plan / v_ref)^(-c), 0.6, 1.6)``, v_plan the
             speed the step is planned for, v_ref the speed at Froude 0.2
@@ -430,23 +444,23 @@ class ControllerConfig:
     knee_kp: float = 1.5
     ankle_kp: float = 1.5
     joint_td: float = 0.12
-    trunk_kp: float = 2.5
+    trunk_kp: float = 2.31
     trunk_td: float = 0.12
-    stance_knee_kp: float = 1.5
-    stance_ankle_kp: float = 0.6
+    stance_knee_kp: float = 1.33
+    stance_ankle_kp: float = 0.38
     placement_cd: float = 0.0
-    placement_cv: float = 0.6
+    placement_cv: float = 0.74
     placement_ca: float = 0.0
-    swing_time_ts: float = 1.5
-    speed_lean_gain: float = 1.5
+    swing_time_ts: float = 1.69
+    speed_lean_gain: float = 1.0
     speed_push_gain: float = 0.0
-    cop_speed_gain: float = 3.0
+    cop_speed_gain: float = 2.66
     cop_margin_per_l: float = 0.01
-    speed_ki: float = 0.3
-    speed_integral_max_g: float = 0.05
-    step_speed_ki: float = 0.3
-    step_speed_max_fraction: float = 0.15
-    step_speed_min_fraction: float = 0.0
+    speed_ki: float = 0.48
+    speed_integral_max_g: float = 0.062
+    step_speed_ki: float = 0.0
+    step_speed_max_fraction: float = 0.0
+    step_speed_min_fraction: float = 0.09
     cadence_exponent: float = 0.0
     backend: str = "auto"
 
@@ -594,6 +608,11 @@ class EnvConfig:
     cost_of_transport_scale: float = _field(
         1.0, "step cost of transport at which its term falls to 1/e of its weight [-], > 0"
     )
+    cost_of_transport_window_s: float = _field(
+        0.0,
+        "time constant of the moving average of the step cost of transport that the CoT "
+        "term rewards [s], in [0, 10]; 0: each step's own",
+    )
     control_period_s: float | None = _field(
         None,
         "policy period [s], in (0, 0.2], rounded to whole controller ticks; None: 10 "
@@ -644,6 +663,7 @@ class EnvConfig:
         check_positive("tracking_scale_rad", self.tracking_scale_rad)
         check_positive("speed_scale", self.speed_scale)
         check_positive("cost_of_transport_scale", self.cost_of_transport_scale)
+        check_range("cost_of_transport_window_s", self.cost_of_transport_window_s, 0.0, 10.0)
         if self.control_period_s is not None:
             check_range("control_period_s", self.control_period_s, 0.0, 0.2, low_inclusive=False)
         if self.sensor_latency_s is not None:

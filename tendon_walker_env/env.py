@@ -133,7 +133,11 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     - ``reward_cost_of_transport = cost_of_transport_reward_weight * exp(-c / cost_of_transport_scale)``
       with c = W+ / (m g v* dt) the step's cost of transport: the actuators' positive work in
       the step over the weight times the distance the target speed covers in it (eq. 5 of
-      the step; the target distance keeps it bounded when the walker stands still);
+      the step; the target distance keeps it bounded when the walker stands still), or,
+      with ``cost_of_transport_window_s`` = tau > 0, its exponential moving average
+      c_avg += dt / (dt + tau) (c - c_avg) from the episode's first step (exp is convex:
+      rewarded step by step, work done in bursts earns more than the same work spread out;
+      averaged over about a step it does not);
     - ``reward_recovery = recovery_reward_weight * clip(RR, 0, 1)`` on every step, RR the
       generalised recovery ratio of ``energetics`` over the last completed walking cycle (two
       steps, touchdown to touchdown; the COM sampled once per env step); 0 until the first
@@ -231,6 +235,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         tracking_scale_rad: float = _DEFAULTS.tracking_scale_rad,
         speed_scale: float = _DEFAULTS.speed_scale,
         cost_of_transport_scale: float = _DEFAULTS.cost_of_transport_scale,
+        cost_of_transport_window_s: float = _DEFAULTS.cost_of_transport_window_s,
         control_period_s: float | None = _DEFAULTS.control_period_s,
         ideal_sensors: bool = _DEFAULTS.ideal_sensors,
         sensor_latency_s: float | None = _DEFAULTS.sensor_latency_s,
@@ -406,6 +411,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
         self._recovery: float | None = None
         self._recovery_cavagna: float | None = None
+        self._cot_average: float | None = None
         self._last_obs = np.zeros(self.observation_space.shape)
 
     def _randomize_model(self) -> None:
@@ -528,6 +534,13 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         target = float(ctrl.target_speed_mps)
         speed_error = (speed_mps - target) / (c.speed_scale * self._speed_unit_mps)
         cot_step = positive_j / (self.mass_kg * self.gravity_mps2 * max(target, 1e-6) * self.dt)
+        if c.cost_of_transport_window_s > 0.0:
+            if self._cot_average is None:
+                self._cot_average = cot_step
+            else:
+                alpha = self.dt / (self.dt + c.cost_of_transport_window_s)
+                self._cot_average += alpha * (cot_step - self._cot_average)
+            cot_step = self._cot_average
         recovery = 0.0 if self._recovery is None else min(max(self._recovery, 0.0), 1.0)
         return {
             "reward_tracking": c.tracking_reward_weight

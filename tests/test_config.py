@@ -274,6 +274,7 @@ NON_DEFAULT_ENV = EnvConfig(
     tracking_scale_rad=0.2,
     speed_scale=0.05,
     cost_of_transport_scale=0.5,
+    cost_of_transport_window_s=0.4,
     control_period_s=0.01,
     ideal_sensors=True,
     sensor_latency_s=0.003,
@@ -339,9 +340,10 @@ def test_env_arguments_table_lists_every_field_with_its_default():
 
 def test_a_record_from_before_a_setting_existed_agrees_only_at_the_old_value():
     walker, sensors, controller = WalkerConfig(), SensorConfig(), ControllerConfig()
-    old = settings_record(walker, GaitConfig(), sensors, controller)
+    before = GaitConfig(swing_foot_pitch_rad=-0.1)  # the walk before the field existed
+    old = settings_record(walker, before, sensors, controller)
     del old["gait"]["swing_foot_pitch_rad"]  # as a run recorded before the field existed
-    same = settings_record(walker, GaitConfig(), sensors, controller)
+    same = settings_record(walker, before, sensors, controller)
     other = settings_record(walker, GaitConfig(swing_foot_pitch_rad=-0.05), sensors, controller)
     assert settings_differences(old, same) == []
     assert settings_differences(old, other) == [
@@ -349,5 +351,5 @@ def test_a_record_from_before_a_setting_existed_agrees_only_at_the_old_value():
     ]
     del old["gait"]["trunk_lean_rad"]  # a field without an old value is still a difference
     assert settings_differences(old, same) == [
-        "gait.trunk_lean_rad: not recorded, this version 0.05"
+        f"gait.trunk_lean_rad: not recorded, this version {GaitConfig().trunk_lean_rad!r}"
     ]

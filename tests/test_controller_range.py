@@ -100,3 +100,22 @@ def test_walkers_at_the_same_froude_number_walk_alike_in_dimensionless_units():
     assert speed_30 == pytest.approx(math.sqrt(0.1), rel=0.06)
     assert speed_80 == pytest.approx(speed_30, rel=0.05)
     assert cycle_80 == pytest.approx(cycle_30, rel=0.05)
+
+
+def test_the_env_default_episode_row_measures_its_ramps():
+    """The acceptance table's env-default row (eval/speed_tracking.py) walks the env and
+    measures both ramp directions; the up ramps speed it up and the down ramps slow it
+    down, and no value is a placeholder."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "eval" / "speed_tracking.py"
+    spec = importlib.util.spec_from_file_location("speed_tracking", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    row = module.env_default_episode(0)
+    assert not row["fell"]
+    assert row["up_ramps"] >= 3 and row["down_ramps"] >= 3
+    assert 0.0 < row["up_accel_mps2"] < 1.4
+    assert -1.4 < row["down_accel_mps2"] < 0.0
+    assert 1.0 / 3.0 <= row["ramp_cycle_fraction"] <= 1.0

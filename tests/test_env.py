@@ -419,3 +419,27 @@ def test_each_reward_term_can_move_the_return():
         -((0.039 / c.tracking_scale_rad) ** 2)
     )
     assert tracking * gain >= 10.0
+
+
+@pytest.mark.parametrize("window_s", [0.0, 0.4])
+def test_the_cost_of_transport_term_rewards_the_step_or_its_moving_average(window_s):
+    """The CoT term recomputed from the info's work and target speed: exp(-c / scale) of
+    each step's c = W+ / (m g v* dt), or of its moving average with time constant
+    ``cost_of_transport_window_s``; the average is smoother than the steps."""
+    env = gymnasium.make(ENV_ID, cost_of_transport_window_s=window_s, accel_mps2=0.7)
+    _, _, infos = _rollout(env, 300, 3)
+    u = env.unwrapped
+    weight_n = u.mass_kg * u.gravity_mps2
+    average, steps, terms = None, [], []
+    for before, info in zip(infos[:-1], infos[1:], strict=True):
+        work_j = info["actuator_positive_work"] - before["actuator_positive_work"]
+        c = work_j / (weight_n * info["target_velocity"] * u.dt)
+        steps.append(c)
+        if window_s > 0.0:
+            alpha = u.dt / (u.dt + window_s)
+            average = c if average is None else average + alpha * (c - average)
+            c = average
+        terms.append(c)
+        assert info["reward_cost_of_transport"] == pytest.approx(math.exp(-c), rel=1e-9)
+    if window_s > 0.0:
+        assert np.std(np.diff(terms)) < 0.5 * np.std(np.diff(steps))

@@ -189,7 +189,10 @@ def _missing_model(run: Path) -> str:
 
 
 def _other_statistics(run: Path) -> str:
-    shutil.copy(run / "final" / "vecnormalize.pkl", run / "best" / "vecnormalize.pkl")
+    # Another run's statistics, of the same shape (the benchmark run's best checkpoint may
+    # be its final one, whose statistics are then the same file).
+    other = ROOT / "docs" / "runs" / "mass80_accel0.7_seed0" / "best" / "vecnormalize.pkl"
+    shutil.copy(other, run / "best" / "vecnormalize.pkl")
     return "best/vecnormalize.pkl does not match"
 
 

@@ -145,7 +145,9 @@ def test_env_gives_the_same_episode_with_either_backend(kwargs):
     ]
     assert isinstance(envs[0].unwrapped.controller, native.NativeController)
     assert isinstance(envs[1].unwrapped.controller, NominalController)
-    actions = np.random.default_rng(3).uniform(-1, 1, (150, *envs[0].action_space.shape))
+    # Half-range random residuals: the walk survives them for the 150 steps (full-range ones
+    # topple the default walker after about 115 steps, one cycle).
+    actions = np.random.default_rng(3).uniform(-0.5, 0.5, (150, *envs[0].action_space.shape))
     (obs_n, info_n), (obs_p, info_p) = (env.reset(seed=4) for env in envs)
     np.testing.assert_array_equal(obs_n, obs_p)
     assert info_n == info_p
