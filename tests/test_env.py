@@ -431,7 +431,7 @@ def test_the_cost_of_transport_term_rewards_the_step_or_its_moving_average(windo
     u = env.unwrapped
     weight_n = u.mass_kg * u.gravity_mps2
     average, steps, terms = None, [], []
-    for before, info in zip(infos[:-1], infos[1:], strict=True):
+    for before, info in itertools.pairwise(infos):
         work_j = info["actuator_positive_work"] - before["actuator_positive_work"]
         c = work_j / (weight_n * info["target_velocity"] * u.dt)
         steps.append(c)
