@@ -35,8 +35,8 @@ TendonWalker-v0:
     ortho_init: true             # action head x0.01: the residual starts at ~0
   env_kwargs:
     # Twice the env's default residual range: on the controller with placement_cv 0.6 the
-    # benchmark run reached a held-out cost of transport of about 0.55 with it, 0.90 without
-    # (README, "The benchmark run").
+    # benchmark run reached a held-out cost of transport of about 0.55 with it, 0.90 without;
+    # on today's searched controller it reaches 0.32 (README, "The benchmark run").
     residual_scale: 0.4
   # Entries {max_mass_kg: M, ...} override the values above for walkers up to M kg; none is
   # needed today: the env derives its target speeds from the mass by dynamic similarity.

@@ -21,6 +21,7 @@ env_kwargs:
   tracking_scale_rad: 0.1
   speed_scale: 0.1
   cost_of_transport_scale: 1.0
+  cost_of_transport_window_s: 0.0
   control_period_s: null
   ideal_sensors: false
   sensor_latency_s: null

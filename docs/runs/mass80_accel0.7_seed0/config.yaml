@@ -12,7 +12,7 @@ env_kwargs:
   tendons: true
   tendon_stiffness_scale: 1.0
   actuation: proximal
-  residual_scale: 0.2
+  residual_scale: 0.4
   tracking_reward_weight: 1.0
   speed_reward_weight: 1.0
   cost_of_transport_reward_weight: 1.0
@@ -21,6 +21,7 @@ env_kwargs:
   tracking_scale_rad: 0.1
   speed_scale: 0.1
   cost_of_transport_scale: 1.0
+  cost_of_transport_window_s: 0.0
   control_period_s: null
   ideal_sensors: false
   sensor_latency_s: null
