@@ -93,7 +93,7 @@ TRAINING_SEED = 100
 
 RAMP_CASES = (
     # (mass [kg], speed [m/s], accel [m/s^2], speed min, speed max [m/s], seconds)
-    (30.0, 0.5, 0.7, 0.5, 1.0, 12.0),  # the env's default episode
+    (30.0, 0.5, 0.7, 0.5, 1.0, 12.0),  # the env's default bounds and rate (it holds 1 cycle)
     (30.0, 0.6, 0.0, 0.5, 1.5, 8.0),
     (30.0, 1.2, 0.0, 0.5, 1.5, 8.0),
     (30.0, 1.5, 0.0, 0.5, 1.5, 8.0),
