@@ -198,14 +198,14 @@ def env_default_episode(seed: int) -> dict:
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     on_ramp, cycle_ramp, cycles, steps, fell = 0, [], 0, 0, False
     current = []
-    com_x, accel, cycle_ticks = [start["x_position"]], [ctrl.target_accel_mps2], []
+    x_m, accel, cycle_ticks = [start["x_position"]], [ctrl.target_accel_mps2], []
     while True:
         _, _, terminated, truncated, info = env.step(zero)
         steps += 1
         ramping = ctrl.target_accel_mps2 != 0.0
         on_ramp += ramping
         current.append(ramping)
-        com_x.append(info["x_position"])
+        x_m.append(info["x_position"])
         accel.append(ctrl.target_accel_mps2)
         if info["cycle_count"] > cycles:
             cycles = info["cycle_count"]
@@ -218,8 +218,8 @@ def env_default_episode(seed: int) -> dict:
     env.close()
     track = SimpleNamespace(
         series={
-            "time_s": dt_s * np.arange(len(com_x)),
-            "com_x_m": np.array(com_x),
+            "time_s": dt_s * np.arange(len(x_m)),
+            "com_x_m": np.array(x_m),
             "target_accel_mps2": np.array(accel),
         },
         cycle_ticks=cycle_ticks,
