@@ -41,7 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="evaluate.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--run-dir", type=Path, required=True, help="a run directory of ppo.py")
     parser.add_argument(
-        "--checkpoint", default="best", help="best, final, latest or a step count (default best)"
+        "--checkpoint",
+        type=cli.checkpoint_choice(),
+        default="best",
+        help="best, final, latest or a step count (default best)",
     )
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     parser.add_argument(
@@ -99,18 +102,12 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     """The flags and the jobs; a bad flag or run directory exits 2 naming it."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    which: str | int = args.checkpoint
-    if which.isdigit():
-        which = int(which)
-    elif which not in ("best", "final", "latest"):
-        parser.error(f"argument --checkpoint: {which!r} is not best, final, latest or a step count")
-    args.checkpoint = which
     if not args.prefix or "/" in args.prefix:
         parser.error(f"argument --prefix: {args.prefix!r} must be a non-empty file name stem")
     if not rd.is_run_dir(args.run_dir):
         parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
     try:
-        config, checkpoint = evaluation.load_run(args.run_dir, which)
+        config, checkpoint = evaluation.load_run(args.run_dir, args.checkpoint)
     except (rd.RunDirError, ValueError) as error:
         parser.error(str(error))
     base = dict(config.env_kwargs)
@@ -136,7 +133,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
                         seeds,
                         ("policy", "nominal"),
                         run_dir=str(args.run_dir),
-                        checkpoint=which,
+                        checkpoint=args.checkpoint,
                         max_episode_steps=args.max_episode_steps,
                         env_id=config.env_id,
                     )

@@ -50,7 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"a run directory of train/ppo.py (--source policy; repeat, at most {MAX_RUNS})",
     )
     parser.add_argument(
-        "--checkpoint", default="best", help="checkpoint of every run (default %(default)s)"
+        "--checkpoint",
+        type=cli.checkpoint_choice(),
+        default="best",
+        help="checkpoint of every run: best, final, latest or a step count (default %(default)s)",
     )
     parser.add_argument(
         "--policy-tasks",
@@ -138,10 +141,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             parser.error("--source policy needs at least one --run-dir")
         if len(args.run_dir) > MAX_RUNS:
             parser.error(f"--run-dir given {len(args.run_dir)} times; at most {MAX_RUNS}")
-        which = args.checkpoint
-        args.checkpoint = int(which) if which.isdigit() else which
-        if args.checkpoint not in ("best", "final", "latest") and not which.isdigit():
-            parser.error(f"argument --checkpoint: {which!r} is not best, final, latest or steps")
         try:
             args.jobs = suite.policy_curve_jobs(
                 args.run_dir,

@@ -20,19 +20,9 @@ from pathlib import Path
 
 import torch
 
+from tendon_walker_env import cli
 from tendon_walker_env.export import ExportError, export_run, load_export
 from tendon_walker_env.training.run_dir import RunDirError
-
-
-def checkpoint_choice(text: str) -> str | int:
-    """``best``, ``final`` or a step count."""
-    if text in ("best", "final"):
-        return text
-    if text.isdigit():
-        return int(text)
-    raise argparse.ArgumentTypeError(
-        f"{text!r} is not allowed; expected best, final or a step count"
-    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--checkpoint",
-        type=checkpoint_choice,
+        type=cli.checkpoint_choice(("best", "final")),
         default="best",
         help="best, final or a step count of checkpoints/ (default %(default)s)",
     )

@@ -113,6 +113,21 @@ class BoundedInt:
         return f"bounded_int({self.allowed})"
 
 
+def checkpoint_choice(names: tuple[str, ...] = ("best", "final", "latest")):
+    """argparse type of ``--checkpoint``: one of ``names`` or a step count (an int)."""
+    allowed = ", ".join(names) + " or a step count"
+
+    def parse(text: str) -> str | int:
+        if text in names:
+            return text
+        if text.isdigit():
+            return int(text)
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected {allowed}")
+
+    parse.__name__ = "checkpoint"  # argparse names the type in some messages
+    return parse
+
+
 def finite_float(
     low: float, high: float, *, low_inclusive: bool = True, high_inclusive: bool = True
 ) -> FiniteFloat:

@@ -178,6 +178,22 @@ def read_csv(path: Path) -> list[dict[str, object]]:
     return _read_rows(path)
 
 
+def _valid_bins(binned, mass: float, speed: float, source: str | None = None) -> list:
+    """The valid bins of one (mass, speed) curve (of one ``source``, if given), by
+    acceleration."""
+    return sorted(
+        (
+            r
+            for r in binned
+            if (source is None or r["source"] == source)
+            and r["mass_kg"] == mass
+            and r["speed_mps"] == speed
+            and r["valid"]
+        ),
+        key=lambda r: r["accel_mps2"],
+    )
+
+
 def _curve(rows, mass: float, speed: float, column: str = "recovery_ratio"):
     chosen = [r for r in rows if r["mass_kg"] == mass and r["speed_mps"] == speed and r["valid"]]
     chosen.sort(key=lambda r: r["accel_mps2"])
@@ -497,14 +513,7 @@ def plot_binned_curves(
     half = _half_width(binned)
     for ax, mass in zip(axes, masses, strict=True):
         for k, (colour, speed) in enumerate(zip(colours, speeds, strict=True)):
-            pts = sorted(
-                (
-                    r
-                    for r in binned
-                    if r["mass_kg"] == mass and r["speed_mps"] == speed and r["valid"]
-                ),
-                key=lambda r: r["accel_mps2"],
-            )
+            pts = _valid_bins(binned, mass, speed)
             if not pts:
                 continue
             a = np.array([r["accel_mps2"] for r in pts]) + (k - len(speeds) / 2) * 0.012
@@ -599,17 +608,7 @@ def plot_combined(
             if a.size:
                 ax.plot(a, y, "-", color="k", lw=1.2, label="analytic (eqs. 6-7)")
             for source, (colour, marker) in style.items():
-                pts = sorted(
-                    (
-                        r
-                        for r in binned
-                        if r["source"] == source
-                        and r["mass_kg"] == mass
-                        and r["speed_mps"] == speed
-                        and r["valid"]
-                    ),
-                    key=lambda r: r["accel_mps2"],
-                )
+                pts = _valid_bins(binned, mass, speed, source)
                 if pts:
                     ax.errorbar(
                         [r["accel_mps2"] for r in pts],
@@ -663,17 +662,7 @@ def compare_to_analytic(analytic_rows, binned, column: str = "recovery_ratio") -
     for source in sorted({str(r["source"]) for r in binned}):
         for mass in sorted({r["mass_kg"] for r in binned}):
             for speed in sorted({r["speed_mps"] for r in binned}):
-                pts = sorted(
-                    (
-                        r
-                        for r in binned
-                        if r["source"] == source
-                        and r["mass_kg"] == mass
-                        and r["speed_mps"] == speed
-                        and r["valid"]
-                    ),
-                    key=lambda r: r["accel_mps2"],
-                )
+                pts = _valid_bins(binned, mass, speed, source)
                 a_model, y_model = _curve(analytic_rows, mass, speed, column)
                 if not pts or a_model.size < 2:
                     continue

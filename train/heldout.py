@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("run_dir", type=Path, help="a run directory of train/ppo.py")
     parser.add_argument(
         "--checkpoint",
+        type=cli.checkpoint_choice(),
         default="best",
         help="best, final, latest or a step count (default %(default)s)",
     )
@@ -93,16 +94,11 @@ def table(evaluation) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    which: str | int = args.checkpoint
-    if which.isdigit():
-        which = int(which)
-    elif which not in ("best", "final", "latest"):
-        parser.error(f"argument --checkpoint: {which!r} is not best, final, latest or a step count")
     if not rd.is_run_dir(args.run_dir):
         parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
     seeds = held_out_seeds(args.seeds)
     try:
-        evaluation = evaluate_run(args.run_dir, which, seeds)
+        evaluation = evaluate_run(args.run_dir, args.checkpoint, seeds)
     except (rd.RunDirError, ValueError) as error:
         parser.error(str(error))
     text = table(evaluation)
