@@ -79,7 +79,8 @@ and per controller x case x seed x cycle (``level`` cycle):
   ``tracking_rms_rad``, ``distance_m``, ``fell``, ``return`` as ``metrics.METRIC_GOALS``;
   ``speed_error_mps`` is the episode's RMS speed error; ``achieved_accel_mps2`` and
   ``target_accel_mps2`` are ``ramp_accel_mps2`` and ``ramp_target_accel_mps2`` (mean
-  per-cycle acceleration on ramps, signed so the commanded direction is positive).
+  acceleration over the complete ramps from cycle-averaged speeds, of the walker and of the
+  target's own track, signed so the commanded direction is positive).
 - Cycle rows: :data:`evaluation.CYCLE_METRICS` (``speed_error_mps`` the cycle's mean speed
   minus its mean target; ``achieved_accel_mps2`` signed as measured); ``fell`` is the
   episode's.

@@ -387,15 +387,32 @@ def cycle_speeds(result: NominalWalk) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (t[start] + t[end]), (x[end] - x[start]) / (t[end] - t[start])
 
 
-def ramps(result: NominalWalk) -> list[RampResult]:
-    """Every complete ramp of the target speed in ``result`` (a ramp still running when the
-    walk ends is left out), with the acceleration achieved from cycle-averaged speeds."""
-    s = result.series
-    t, x, accel = s["time_s"], s["com_x_m"], s["target_accel_mps2"]
-    mids, speeds = cycle_speeds(result)
-    cycle_s = float(np.median(np.diff(t[result.cycle_ticks]))) if mids.size else math.nan
+def ramp_windows(
+    time_s: np.ndarray, x_m: np.ndarray, target_accel_mps2: np.ndarray, cycle_s: float
+) -> list[tuple[int, int, float]]:
+    """The acceleration achieved over every complete ramp of a walk, the estimator of the
+    acceptance table (``ramps``) and of the training metrics (``training.metrics``).
+
+    Args:
+        time_s: Sample times [s], increasing.
+        x_m: Forward position at those times [m] (the COM, or the trunk: over whole-cycle
+            windows they move alike).
+        target_accel_mps2: The target speed's acceleration at those times [m/s^2]; a ramp
+            is a maximal run of samples where it is not 0.  A ramp still running at the
+            last sample is not complete and is left out.
+        cycle_s: The averaging window [s]: the walk's median cycle duration.
+
+    Returns:
+        ``(first, stop, achieved)`` per complete ramp: the ramp runs from ``time_s[first]``
+        to ``time_s[stop]`` at ``target_accel_mps2[first]``, and ``achieved`` [m/s^2] is
+        the mean speed over the window ``[t1, t1 + cycle_s]`` after it minus that over
+        ``[t0 - cycle_s, t0]`` before it, over its duration ``t1 - t0``; NaN if a window
+        leaves the samples or ``cycle_s`` is not finite.  Exact for a walker that follows
+        a ramp held at both ends for at least a window, lag included.
+    """
+    t, x = time_s, x_m
     out = []
-    on = np.flatnonzero(np.diff(np.r_[0.0, accel != 0.0, 0.0]))
+    on = np.flatnonzero(np.diff(np.r_[0.0, target_accel_mps2 != 0.0, 0.0]))
     for first, stop in zip(on[::2], on[1::2], strict=True):
         if stop >= t.size:  # still ramping at the end
             continue
@@ -405,6 +422,21 @@ def ramps(result: NominalWalk) -> list[RampResult]:
             v_before = (np.interp(t0, t, x) - np.interp(t0 - cycle_s, t, x)) / cycle_s
             v_after = (np.interp(t1 + cycle_s, t, x) - np.interp(t1, t, x)) / cycle_s
             achieved = float(v_after - v_before) / (t1 - t0)
+        out.append((int(first), int(stop), achieved))
+    return out
+
+
+def ramps(result: NominalWalk) -> list[RampResult]:
+    """Every complete ramp of the target speed in ``result`` (a ramp still running when the
+    walk ends is left out), with the acceleration achieved from cycle-averaged speeds
+    (``ramp_windows`` on the COM's track)."""
+    s = result.series
+    t, x, accel = s["time_s"], s["com_x_m"], s["target_accel_mps2"]
+    mids, speeds = cycle_speeds(result)
+    cycle_s = float(np.median(np.diff(t[result.cycle_ticks]))) if mids.size else math.nan
+    out = []
+    for first, stop, achieved in ramp_windows(t, x, accel, cycle_s):
+        t0, t1 = float(t[first]), float(t[stop])
         later = np.flatnonzero((mids[1:] >= t0) & (mids[1:] <= t1)) + 1
         per_cycle = (speeds[later] - speeds[later - 1]) / (mids[later] - mids[later - 1])
         out.append(RampResult(t0, t1, float(accel[first]), achieved, per_cycle))

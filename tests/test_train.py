@@ -132,10 +132,23 @@ def test_env_kwargs_strings_are_typed_by_the_env_config():
 
 
 # --------------------------------------------------------------------------- metrics
-def test_episode_metrics_of_a_hand_made_episode():
-    """Two steady cycles at 1 m/s, then one at 1.5 m/s during a ramp; dt 0.1 s, 10 steps a
-    cycle.  Per-cycle acceleration: (1.5 - 1) m/s over 1 s between the cycle midpoints."""
-    metrics = EpisodeMetrics(dt_s=0.1, nominal_command=slice(0, 2), residual_scale=0.5)
+def _target_speed_mps(step: int) -> float:
+    """1 m/s; a ramp at +0.5 m/s^2 over steps 21-30 to 1.5, held over 31-40, a ramp at
+    -0.5 over 41-50 back to 1 (dt 0.1 s: the target at the end of each step)."""
+    if step <= 20:
+        return 1.0
+    if step <= 30:
+        return 1.0 + 0.05 * (step - 20)
+    if step <= 40:
+        return 1.5
+    if step <= 50:
+        return 1.5 - 0.05 * (step - 40)
+    return 1.0
+
+
+def _hand_made_episode(metrics: EpisodeMetrics, speed_of_step) -> dict[str, float]:
+    """80 steps of dt 0.1 s, a cycle every 10 (ends at steps 5, 15, ..., 75); the walker
+    moves at ``speed_of_step(step)`` [m/s]; the target follows ``_target_speed_mps``."""
     base = {
         "cycle_count": 0,
         "x_position": 0.0,
@@ -151,40 +164,88 @@ def test_episode_metrics_of_a_hand_made_episode():
     }
     metrics.reset(np.array([0.6, 0.8]), base)
     x, cycle = 0.0, 0
-    for step in range(1, 36):
-        ramp = 20 < step <= 30
-        x += 0.15 if ramp else 0.1
+    for step in range(1, 81):
+        target = _target_speed_mps(step)
+        x += 0.1 * speed_of_step(step)
         if step % 10 == 5:
             cycle += 1
         info = {
             **base,
             "cycle_count": cycle,
             "x_position": x,
-            "target_accel": 0.5 if ramp else 0.0,
-            "target_velocity": 1.0,
-            "x_velocity": 1.2,
-            "recovery_ratio": 0.4 + 0.1 * cycle,
+            "target_accel": 0.5 if 20 < step <= 30 else -0.5 if 40 < step <= 50 else 0.0,
+            "target_velocity": target,
+            "x_velocity": target + 0.2,
+            "recovery_ratio": 0.4 + 0.05 * cycle,
             "recovery_ratio_cavagna": 0.3,
             "cost_of_transport": 0.8,
             "reward_a": 1.0,
             "reward_b": -0.5,
         }
         metrics.step(np.array([2.0, 0.0]), np.array([0.6, 0.8]), 0.5, False, info)
-    m = metrics.summary()
+    return metrics.summary()
+
+
+def test_episode_metrics_of_a_hand_made_episode():
+    """A walker that moves exactly at the target speed.  The ramps' windows are one cycle
+    (1 s) wide: the up ramp runs from t0 = 2.1 s to t1 = 3.1 s, its windows' mean speeds are
+    (9 x 1 + 1.05) / 10 = 1.005 before and (9 x 1.5 + 1.45) / 10 = 1.495 after, so it
+    achieves 0.49 m/s^2; the down ramp (4.1-5.1 s) -0.495."""
+    metrics = EpisodeMetrics(dt_s=0.1, nominal_command=slice(0, 2), residual_scale=0.5)
+    m = _hand_made_episode(metrics, _target_speed_mps)
     assert set(METRIC_GOALS) <= set(m)
-    assert m["return"] == pytest.approx(17.5) and m["length_steps"] == 35
-    assert m["reward_a"] == pytest.approx(35.0) and m["reward_b"] == pytest.approx(-17.5)
-    assert m["fell"] == 0.0 and m["distance_m"] == pytest.approx(x)
+    assert m["return"] == pytest.approx(40.0) and m["length_steps"] == 80
+    assert m["reward_a"] == pytest.approx(80.0) and m["reward_b"] == pytest.approx(-40.0)
+    assert m["fell"] == 0.0 and m["distance_m"] == pytest.approx(
+        sum(0.1 * _target_speed_mps(k) for k in range(1, 81))
+    )
     assert m["cost_of_transport"] == 0.8
     assert m["tracking_rms_rad"] == pytest.approx(0.1)
     assert m["speed_error_rms_mps"] == pytest.approx(0.2)
-    # Cycles end at steps 5, 15, 25, 35; whole cycles: 6-15 (1.0 m/s), 16-25 (1.25), 26-35 (1.25)
-    assert m["ramp_cycles"] == 2  # pairs touching the ramp steps 21-30
-    assert m["ramp_accel_mps2"] == pytest.approx((0.25 + 0.0) / 2)
-    assert m["ramp_target_accel_mps2"] == 0.0  # the target speed stayed 1 m/s
-    assert m["recovery_ratio"] == pytest.approx(np.mean([0.5, 0.6, 0.7, 0.8]))
+    assert m["ramps"] == 2
+    assert m["ramp_up_accel_mps2"] == pytest.approx(0.49)
+    assert m["ramp_down_accel_mps2"] == pytest.approx(-0.495)
+    assert m["ramp_accel_mps2"] == pytest.approx((0.49 + 0.495) / 2)
+    # The walker is the target: the target track's estimate is the same.
+    assert m["ramp_target_accel_mps2"] == pytest.approx(m["ramp_accel_mps2"])
+    assert m["ramp_accel_error_rms_mps2"] == pytest.approx(0.0, abs=1e-12)
+    assert m["recovery_ratio"] == pytest.approx(np.mean(0.4 + 0.05 * np.arange(1, 9)))
     # Residual: clip(2) * 0.5 = 0.5 against a nominal of norm 1.
     assert m["residual_ratio"] == pytest.approx(0.5)
+
+
+def test_episode_metrics_of_a_walker_that_ignores_the_ramps():
+    """Walking on at 1 m/s: nothing achieved; the error is the target's own estimate, what a
+    perfect tracker would have scored (0.49 and -0.495 m/s^2)."""
+    metrics = EpisodeMetrics(dt_s=0.1, nominal_command=slice(0, 2), residual_scale=0.5)
+    m = _hand_made_episode(metrics, lambda step: 1.0)
+    assert m["ramps"] == 2
+    assert m["ramp_accel_mps2"] == pytest.approx(0.0, abs=1e-12)
+    assert m["ramp_up_accel_mps2"] == pytest.approx(0.0, abs=1e-12)
+    assert m["ramp_accel_error_rms_mps2"] == pytest.approx(math.sqrt((0.49**2 + 0.495**2) / 2))
+    assert m["ramp_target_accel_mps2"] == pytest.approx((0.49 + 0.495) / 2)
+
+
+def test_episode_metrics_leave_out_a_ramp_that_runs_past_the_episode():
+    metrics = EpisodeMetrics(dt_s=0.1, nominal_command=slice(0, 2), residual_scale=0.5)
+    base = {"cycle_count": 0, "x_position": 0.0, "target_velocity": 1.0, "target_accel": 0.0}
+    metrics.reset(np.array([0.6, 0.8]), base)
+    for step in range(1, 31):
+        info = {
+            **base,
+            "cycle_count": (step + 5) // 10,
+            "x_position": 0.1 * step,
+            "target_accel": 0.5 if step > 25 else 0.0,
+            "x_velocity": 1.0,
+            "tracking_rms": 0.0,
+            "recovery_ratio": None,
+            "recovery_ratio_cavagna": None,
+            "cost_of_transport": None,
+        }
+        metrics.step(np.zeros(2), np.array([0.6, 0.8]), 0.0, False, info)
+    m = metrics.summary()
+    assert m["ramps"] == 0 and math.isnan(m["ramp_accel_mps2"])
+    assert math.isnan(m["ramp_accel_error_rms_mps2"])
 
 
 def test_nominal_controller_metrics_on_the_real_env():
@@ -194,7 +255,8 @@ def test_nominal_controller_metrics_on_the_real_env():
     assert episode["fell"] == 0.0 and episode["length_steps"] == 1000
     assert episode["residual_ratio"] == 0.0
     assert 0.3 < episode["recovery_ratio"] < 0.7 and 0.5 < episode["cost_of_transport"] < 3.0
-    assert episode["ramp_cycles"] >= 1 and episode["ramp_target_accel_mps2"] > 0.0
+    assert episode["ramps"] >= 2 and episode["ramp_target_accel_mps2"] > 0.3
+    assert episode["ramp_up_accel_mps2"] > 0.0 > episode["ramp_down_accel_mps2"]
     assert 10.0 < episode["distance_m"] < 25.0
 
 

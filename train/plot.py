@@ -31,6 +31,7 @@ DEFAULT_METRICS = (
     "tracking_rms_rad",
     "speed_error_rms_mps",
     "ramp_accel_mps2",
+    "ramp_accel_error_rms_mps2",
     "residual_ratio",
 )
 LABELS = {
@@ -41,7 +42,8 @@ LABELS = {
     "recovery_ratio_cavagna": "recovery ratio, Cavagna [-]",
     "tracking_rms_rad": "joint tracking RMS [rad]",
     "speed_error_rms_mps": "speed error RMS [m/s]",
-    "ramp_accel_mps2": "per-cycle acceleration on ramps [m/s^2]",
+    "ramp_accel_mps2": "acceleration over each ramp [m/s^2]",
+    "ramp_accel_error_rms_mps2": "ramp acceleration error RMS [m/s^2]",
     "residual_ratio": "residual / nominal command [-]",
 }
 

@@ -8,11 +8,12 @@ subprocesses) and from the periodic evaluation.  Nothing here depends on the rew
 the reward terms are summed as they come, whatever they are.
 
 Walking cycles are delimited by the steps on which ``info["cycle_count"]`` increments; the
-partial cycle the episode starts in is not a cycle.  A cycle's average speed is the change of
-``x_position`` over it divided by its duration; the per-cycle acceleration between two
-successive cycles is the change of their average speeds over the time between their
-midpoints (one cycle duration for equal cycles): the paper's a_aver, never the speed at a
-touchdown (impacts make that noisy).
+partial cycle the episode starts in is not a cycle.  The acceleration achieved on a ramp of
+the target speed is that of the acceptance table (``rollout.ramp_windows``): the change of
+the cycle-averaged speed (``x_position`` travelled over one median cycle duration) from
+the cycle-long window that ends where the ramp starts to the one that begins where it ends,
+over the ramp's duration; the paper's a_aver, never the speed at a touchdown (impacts make
+that noisy), and independent of where the ramp falls in the walker's cycle.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+
+from tendon_walker_env.rollout import ramp_windows
 
 METRIC_GOALS: dict[str, str | None] = {
     "return": "max",
@@ -34,9 +37,11 @@ METRIC_GOALS: dict[str, str | None] = {
     "tracking_rms_rad": "min",
     "speed_error_rms_mps": "min",
     "ramp_accel_mps2": None,
+    "ramp_up_accel_mps2": None,
+    "ramp_down_accel_mps2": None,
     "ramp_target_accel_mps2": None,
     "ramp_accel_error_rms_mps2": "min",
-    "ramp_cycles": None,
+    "ramps": None,
     "residual_ratio": None,
 }
 """Every metric of an episode (besides one ``reward_*`` sum per reward term) and whether
@@ -50,11 +55,17 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
 - ``cost_of_transport``: the env's episode cost of transport at the end (positive work) [-].
 - ``tracking_rms_rad``: RMS over steps of the env's per-step ``tracking_rms`` [rad].
 - ``speed_error_rms_mps``: RMS over steps of ``x_velocity - target_velocity`` [m/s].
-- ``ramp_accel_mps2``: mean per-cycle acceleration on ramps (pairs of cycles in which some
-  step has ``target_accel != 0``), signed so that the commanded direction is positive
-  [m/s^2]; ``ramp_target_accel_mps2``: the same estimator applied to ``target_velocity``
-  (what a perfect tracker achieves); ``ramp_accel_error_rms_mps2``: RMS of their difference;
-  ``ramp_cycles``: how many cycle pairs there were (NaN metrics when 0).
+- ``ramp_accel_mps2``: mean over the episode's complete ramps (runs of steps with
+  ``target_accel != 0`` that end before the episode does, with a cycle-long window on both
+  sides) of the acceleration achieved over each, signed so that the commanded direction is
+  positive [m/s^2]; ``ramp_up_accel_mps2`` and ``ramp_down_accel_mps2``: the same over the
+  up and the down ramps alone, signed as measured (a walker that brakes as commanded has a
+  negative ``ramp_down_accel_mps2``); ``ramp_target_accel_mps2``: the same estimator on the
+  target speed's own track (what a perfect tracker scores: below the commanded magnitude
+  when a hold is shorter than a window); ``ramp_accel_error_rms_mps2``: RMS over ramps of
+  the achieved acceleration minus the target track's, ramp by ramp (how closely the walker
+  follows each ramp as this estimator sees it; 0 for a perfect tracker whatever the holds);
+  ``ramps``: how many complete ramps there were (NaN ramp metrics when 0).
 - ``residual_ratio``: size of the residual relative to the nominal command, ``sqrt(sum
   |clip(a) residual_scale|^2 / sum |nominal|^2)`` over steps, both in units of each actuator's
   limit (the observation's ``nominal_command`` block, before the action).
@@ -107,12 +118,11 @@ class EpisodeMetrics:
         self._rewards = dict.fromkeys(self._reward_keys, 0.0)
         self._x_start = float(info[_X])
         self._cycle_count = int(info[_CYCLE])
-        self._boundaries: list[tuple[int, float]] = []  # (step, x_position) at cycle ends
-        self._cycle_targets: list[float] = []  # mean target speed of each cycle
-        self._cycle_ramp: list[bool] = []  # some step of the cycle had target_accel != 0
-        self._cycle_accel_sign: list[float] = []  # sum of target_accel over the cycle
-        self._open_target, self._open_accel, self._open_steps = 0.0, 0.0, 0
-        self._open_ramp = False
+        self._boundaries: list[int] = []  # the steps at which cycles end
+        # Per-step tracks from the reset on: x_position, the target speed's travel, target_accel.
+        self._x_track = [self._x_start]
+        self._target_track = [self._x_start]
+        self._accel_track = [float(info[_A_TARGET])]
         self._recovery: list[tuple[float, float]] = []
         self._tracking_sq, self._speed_sq, self._speed_steps = 0.0, 0.0, 0
         self._residual_sq, self._nominal_sq = 0.0, 0.0
@@ -144,12 +154,10 @@ class EpisodeMetrics:
         if info[_V] is not None:
             self._speed_sq += (float(info[_V]) - float(info[_V_TARGET])) ** 2
             self._speed_steps += 1
-        target_accel = float(info[_A_TARGET])
-        self._open_target += float(info[_V_TARGET])
-        self._open_accel += target_accel
-        self._open_steps += 1
-        self._open_ramp |= target_accel != 0.0
         self._x_end = float(info[_X])
+        self._x_track.append(self._x_end)
+        self._target_track.append(self._target_track[-1] + float(info[_V_TARGET]) * self.dt_s)
+        self._accel_track.append(float(info[_A_TARGET]))
         if int(info[_CYCLE]) > self._cycle_count:
             self._cycle_count = int(info[_CYCLE])
             self._close_cycle(info)
@@ -157,13 +165,7 @@ class EpisodeMetrics:
         self._cost_of_transport = info[_COT]
 
     def _close_cycle(self, info: dict[str, Any]) -> None:
-        if self._boundaries:  # the steps since the last boundary form a whole cycle
-            self._cycle_targets.append(self._open_target / self._open_steps)
-            self._cycle_ramp.append(self._open_ramp)
-            self._cycle_accel_sign.append(self._open_accel)
-        self._boundaries.append((self._steps, self._x_end))
-        self._open_target, self._open_accel, self._open_steps = 0.0, 0.0, 0
-        self._open_ramp = False
+        self._boundaries.append(self._steps)
         recovery = (info[_RR], info[_RR_CAVAGNA])
         # The env reports the last valid cycle's ratio; a repeated value is not a new cycle's.
         if recovery[0] is not None and (not self._recovery or self._recovery[-1] != recovery):
@@ -172,9 +174,8 @@ class EpisodeMetrics:
     def summary(self) -> dict[str, float]:
         """The episode's metrics (:data:`METRIC_GOALS` and one ``reward_*`` sum per term)."""
         steps = max(self._steps, 1)
-        ramp = self._ramp_accelerations()
-        achieved = np.array([a for a, _ in ramp])
-        target = np.array([t for _, t in ramp])
+        commanded, achieved, target = self._ramp_accelerations()
+        signed = np.sign(commanded)
         recovery = np.array(self._recovery).reshape(-1, 2)
         result = {
             "return": self._return,
@@ -190,10 +191,12 @@ class EpisodeMetrics:
             "speed_error_rms_mps": math.sqrt(self._speed_sq / self._speed_steps)
             if self._speed_steps
             else math.nan,
-            "ramp_accel_mps2": _mean(achieved),
-            "ramp_target_accel_mps2": _mean(target),
+            "ramp_accel_mps2": _mean(signed * achieved),
+            "ramp_up_accel_mps2": _mean(achieved[commanded > 0.0]),
+            "ramp_down_accel_mps2": _mean(achieved[commanded < 0.0]),
+            "ramp_target_accel_mps2": _mean(signed * target),
             "ramp_accel_error_rms_mps2": math.sqrt(_mean((achieved - target) ** 2)),
-            "ramp_cycles": float(len(ramp)),
+            "ramps": float(commanded.size),
             "residual_ratio": math.sqrt(self._residual_sq / self._nominal_sq)
             if self._nominal_sq > 0.0
             else math.nan,
@@ -201,25 +204,28 @@ class EpisodeMetrics:
         result.update(self._rewards)
         return result
 
-    def _ramp_accelerations(self) -> list[tuple[float, float]]:
-        """(achieved, target) per-cycle accelerations of the cycle pairs on a ramp [m/s^2],
-        signed by the commanded direction."""
-        cycles = []  # (midpoint time, mean speed) of each whole cycle
-        for (start_step, start_x), (end_step, end_x) in zip(
-            self._boundaries, self._boundaries[1:], strict=False
-        ):
-            duration = (end_step - start_step) * self.dt_s
-            cycles.append(((start_step + end_step) * self.dt_s / 2, (end_x - start_x) / duration))
-        pairs = []
-        for k in range(1, len(cycles)):
-            if not (self._cycle_ramp[k - 1] or self._cycle_ramp[k]):
-                continue
-            sign = math.copysign(1.0, self._cycle_accel_sign[k - 1] + self._cycle_accel_sign[k])
-            gap = cycles[k][0] - cycles[k - 1][0]
-            achieved = (cycles[k][1] - cycles[k - 1][1]) / gap
-            target = (self._cycle_targets[k] - self._cycle_targets[k - 1]) / gap
-            pairs.append((sign * achieved, sign * target))
-        return pairs
+    def _ramp_accelerations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(commanded, achieved, target-track) accelerations of the episode's complete ramps
+        [m/s^2] (``rollout.ramp_windows``; ramps whose windows leave the episode are left
+        out)."""
+        time_s = self.dt_s * np.arange(len(self._x_track))
+        accel = np.array(self._accel_track)
+        cycle_s = (
+            float(np.median(np.diff(self._boundaries))) * self.dt_s
+            if len(self._boundaries) >= 2
+            else math.nan
+        )
+        walker = ramp_windows(time_s, np.array(self._x_track), accel, cycle_s)
+        target = ramp_windows(time_s, np.array(self._target_track), accel, cycle_s)
+        rows = [
+            (accel[first], achieved, ideal)
+            for (first, _, achieved), (_, _, ideal) in zip(walker, target, strict=True)
+            if math.isfinite(achieved)
+        ]
+        if not rows:
+            return np.zeros(0), np.zeros(0), np.zeros(0)
+        commanded, achieved, ideal = np.array(rows).T
+        return commanded, achieved, ideal
 
 
 def _mean(values: np.ndarray) -> float:
