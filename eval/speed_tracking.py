@@ -45,7 +45,7 @@ import numpy as np
 
 from tendon_walker_env import cli, scaling
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import ramps, run_nominal_walk, speed_tracking
+from tendon_walker_env.rollout import ramp_windows, ramps, run_nominal_walk, speed_tracking
 
 MASSES_KG = (0.5, 30.0, 80.0)
 STEADY_FROUDE = (0.05, 0.10, 0.20, 0.30)
@@ -189,7 +189,11 @@ def env_default_episode(seed: int) -> dict:
     """The env's default episode at ``accel_mps2=0.7`` (30 kg) under a zero action: whether
     it fell, its share of ramp time and ramp cycles, and the acceleration it achieved on
     its up and down ramps (``rollout.ramps`` on the trunk's track, the info's ``x_position``:
-    over the estimator's whole-cycle windows it moves as the centre of mass does)."""
+    over the estimator's whole-cycle windows it moves as the centre of mass does) beside
+    what a walker that follows the target speed exactly scores by the same estimator on
+    the same ramps (``rollout.ramp_windows`` on the target speed's track: its holds are
+    shorter than a cycle, so the windows reach into the neighbouring ramps and even a
+    perfect tracker scores below 0.7), and the RMS ramp by ramp of the difference."""
     import gymnasium
 
     env = gymnasium.make("tendon_walker_env:TendonWalker-v0", accel_mps2=0.7)
@@ -199,6 +203,7 @@ def env_default_episode(seed: int) -> dict:
     on_ramp, cycle_ramp, cycles, steps, fell = 0, [], 0, 0, False
     current = []
     x_m, accel, cycle_ticks = [start["x_position"]], [ctrl.target_accel_mps2], []
+    target_m = [start["x_position"]]  # the target speed's own track
     while True:
         _, _, terminated, truncated, info = env.step(zero)
         steps += 1
@@ -206,6 +211,7 @@ def env_default_episode(seed: int) -> dict:
         on_ramp += ramping
         current.append(ramping)
         x_m.append(info["x_position"])
+        target_m.append(target_m[-1] + info["target_velocity"] * dt_s)
         accel.append(ctrl.target_accel_mps2)
         if info["cycle_count"] > cycles:
             cycles = info["cycle_count"]
@@ -224,7 +230,13 @@ def env_default_episode(seed: int) -> dict:
         },
         cycle_ticks=cycle_ticks,
     )
-    done = [r for r in ramps(track) if math.isfinite(r.achieved_accel_mps2)]
+    cycle_s = float(np.median(np.diff(track.series["time_s"][cycle_ticks])))
+    ideal = ramp_windows(track.series["time_s"], np.array(target_m), np.array(accel), cycle_s)
+    pairs = [
+        (r, perfect)
+        for r, (_, _, perfect) in zip(ramps(track), ideal, strict=True)
+        if math.isfinite(r.achieved_accel_mps2)
+    ]
     row = {
         "seed": seed,
         "fell": fell,
@@ -233,9 +245,15 @@ def env_default_episode(seed: int) -> dict:
         "cycles": cycles,
     }
     for name, sign in (("up", 1.0), ("down", -1.0)):
-        achieved = [r.achieved_accel_mps2 for r in done if r.target_accel_mps2 * sign > 0.0]
-        row[f"{name}_ramps"] = len(achieved)
-        row[f"{name}_accel_mps2"] = float(np.mean(achieved)) if achieved else math.nan
+        mine = [(r.achieved_accel_mps2, p) for r, p in pairs if r.target_accel_mps2 * sign > 0.0]
+        row[f"{name}_ramps"] = len(mine)
+        row[f"{name}_accel_mps2"] = float(np.mean([a for a, _ in mine])) if mine else math.nan
+        row[f"{name}_perfect_accel_mps2"] = (
+            float(np.mean([p for _, p in mine])) if mine else math.nan
+        )
+        row[f"{name}_error_ms_m2ps4"] = (  # mean square of achieved - exact, ramp by ramp
+            float(np.mean([(a - p) ** 2 for a, p in mine])) if mine else math.nan
+        )
     return row
 
 
@@ -396,16 +414,20 @@ def summary_rows(runs: list[dict], env_runs: list[dict]) -> list[tuple[str, str,
         )
         for name, accel in (("up", 0.7), ("down", -0.7)):
             count = sum(r[f"{name}_ramps"] for r in env_runs)
-            total = sum(
-                r[f"{name}_accel_mps2"] * r[f"{name}_ramps"] for r in env_runs if r[f"{name}_ramps"]
-            )
-            mean = total / count if count else math.nan
+
+            def ramp_mean(key: str, name: str = name, count: int = count) -> float:
+                weighted = [r[key] * r[f"{name}_ramps"] for r in env_runs if r[f"{name}_ramps"]]
+                return sum(weighted) / count if count else math.nan
+
+            mean, perfect = ramp_mean(f"{name}_accel_mps2"), ramp_mean(f"{name}_perfect_accel_mps2")
+            rms = math.sqrt(ramp_mean(f"{name}_error_ms_m2ps4")) if count else math.nan
             rows.append(
                 (
-                    f"env default episode tracks its {accel:+g} m/s^2 ramps within "
-                    f"+-{TRACKED_TOLERANCE_MPS2:g}",
-                    f"ramp-averaged {_fmt(mean)} m/s^2 ({count} ramps)",
-                    _mark(falls == 0 and abs(mean - accel) <= TRACKED_TOLERANCE_MPS2),
+                    f"env default episode tracks its {accel:+g} m/s^2 ramps: ramp-averaged "
+                    f"within +-{TRACKED_TOLERANCE_MPS2:g} of an exact tracker's",
+                    f"{_fmt(mean)} m/s^2 against {_fmt(perfect)} ({count} ramps; ramp by ramp "
+                    f"RMS {_fmt(rms)})",
+                    _mark(falls == 0 and abs(mean - perfect) <= TRACKED_TOLERANCE_MPS2),
                     f"{falls}/{len(env_runs)}",
                 )
             )

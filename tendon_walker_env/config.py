@@ -358,8 +358,11 @@ class ControllerConfig:
     acceptance table (``eval/speed_tracking.py``, seeds 0-4, 20 s) no walk of 205 falls
     (7 did before), mean flight is 0.5-1.9 % steady and 1.7-3.4 % on ramps (3.4-5.4 and
     8.4-13.6 % before), the +-0.7 m/s^2 ramps between wide bounds reach +0.50 / -0.61 at
-    30 kg (+0.29 / -0.40 before) and the cost of transport at Froude 0.2 is 1.06-1.09
-    (1.23-1.29).
+    30 kg (+0.29 / -0.40 before).  The swing ankle's stiffness, outside that search, was
+    then lowered from 1.5 to 0.5: through the sensing delay the stiffer light foot
+    chattered, and the positive work of the chatter was most of the walker's cost of
+    transport (1.06-1.09 at Froude 0.2 with 1.5; 0.44 with 0.5; 0.60 with 1.5 and no
+    latency), with no fall in the acceptance table either way.
 
     Attributes:
         control_substeps: Physics steps per control tick (command held in between);
@@ -372,7 +375,9 @@ class ControllerConfig:
             slowly and ``mj_inverse`` is the controller's costliest call.
         hip_kp: Swing-hip stiffness [m g L / rad]; default 1.5.
         knee_kp: Swing-knee stiffness [m g L / rad]; default 1.5.
-        ankle_kp: Swing-ankle stiffness [m g L / rad]; default 1.5.
+        ankle_kp: Swing-ankle stiffness [m g L / rad]; default 0.5 (1.5 made the light foot
+            chatter through the sensing delay and more than doubled the cost of transport;
+            0.4 and 0.6 walk as 0.5 does).
         joint_td: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
         trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default
             2.31.
@@ -442,7 +447,7 @@ class ControllerConfig:
     feedforward_substeps: int = 2
     hip_kp: float = 1.5
     knee_kp: float = 1.5
-    ankle_kp: float = 1.5
+    ankle_kp: float = 0.5
     joint_td: float = 0.12
     trunk_kp: float = 2.31
     trunk_td: float = 0.12

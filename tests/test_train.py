@@ -597,10 +597,17 @@ def test_heldout_judges_a_run_from_its_directory_alone(smoke_run, tmp_path, caps
     assert rows[0].startswith("controller,seed,fell") and len(rows) == 1 + 2 * 2
     # The nominal rows are the zero residual: its residual ratio is exactly 0.
     assert all(line.split(",")[-1] == "0.0" for line in rows if line.startswith("nominal"))
+    # A variant of the run's task: both controllers walk it, and the table says so.
+    variant = tmp_path / "variant"
+    argv = [str(run), "--checkpoint", "final", "--seeds", "1", "--out", str(variant)]
+    assert heldout.main([*argv, "--env-kwargs", "hold_cycles=3"]) == 0
+    assert "on the run's task with hold_cycles=3" in (variant / "heldout.md").read_text()
     for argv, message in (
         ([str(tmp_path)], "is not a run directory"),
         ([str(run), "--checkpoint", "123"], "step_000000123"),
         ([str(run), "--checkpoint", "worst"], "--checkpoint"),
+        ([str(run), "--env-kwargs", "hold_cycles=0"], "hold_cycles"),
+        ([str(run), "--env-kwargs", "no_such_keyword=1"], "no_such_keyword"),
     ):
         with pytest.raises(SystemExit) as exit_info:
             heldout.main([*argv, "--out", str(tmp_path / "never")])

@@ -1,6 +1,7 @@
 """Judge a trained run on held-out seeds: its policy against the nominal controller alone.
 
     python train/heldout.py RUN_DIR [--checkpoint best] [--seeds 10] [--out DIR]
+        [--env-kwargs KEY=VALUE ...]
 
 Loads the checkpoint (its model and its own VecNormalize statistics, checked to belong
 together), the run's env keywords and its env layout (checked against the env this version
@@ -8,9 +9,12 @@ builds: ``evaluation.load_run``) from ``RUN_DIR`` alone, runs one deterministic 
 per seed for the policy and for the nominal controller (zero residual) on the same seeds
 (``tendon_walker_env.training.evaluation.evaluate_run``; seeds from 2,000,000 on, never used
 in training or in the periodic evaluation), and prints a markdown table: each metric's mean
-and range over the seeds for both, and the policy's change.  With ``--out`` it also writes
-``DIR/heldout.md`` and ``DIR/heldout.csv`` (one row per controller and seed).  A missing or
-corrupt run directory or checkpoint exits 2 naming the file.  ``eval/evaluate.py`` runs
+and range over the seeds for both, and the policy's change.  ``--env-kwargs`` evaluates both
+on a variant of the run's task (e.g. ``hold_cycles=3``: longer holds between the ramps,
+which the cycle-averaged ramp estimator can resolve); the table's first line names it.
+With ``--out`` it also writes ``DIR/heldout.md`` and ``DIR/heldout.csv`` (one row per
+controller and seed).  A missing or corrupt run directory or checkpoint, or a bad env
+keyword, exits 2 naming it.  ``eval/evaluate.py`` runs
 the same episodes over more cases, per cycle, and against the analytic model too.
 """
 
@@ -22,8 +26,11 @@ import math
 import sys
 from pathlib import Path
 
+from ppo import split_pairs
+
 from tendon_walker_env import cli
 from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.training.config import env_kwargs_from_strings
 from tendon_walker_env.training.evaluation import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
 
 SEEDS = cli.bounded_int(1, 100)
@@ -63,6 +70,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"held-out episodes, {SEEDS.allowed}, seeds {HELD_OUT_FIRST_SEED}.. (default 10)",
     )
     parser.add_argument("--out", type=cli.output_dir, default=None, help="write the table here")
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a variant of the run's task: these env keywords over the run's, typed by the "
+        "env's config (e.g. hold_cycles=3); default: the run's task",
+    )
     return parser
 
 
@@ -74,11 +89,16 @@ def _cell(values: list[float]) -> str:
     return f"{mean:.3g} ({min(finite):.3g} to {max(finite):.3g})"
 
 
-def table(evaluation) -> str:
-    """The markdown table of an ``Evaluation``: mean (range) per metric, and the change."""
+def table(evaluation, env_overrides: dict | None = None) -> str:
+    """The markdown table of an ``Evaluation``: mean (range) per metric, and the change;
+    ``env_overrides``: the task variant it ran, named in the first line."""
+    variant = ""
+    if env_overrides:
+        shown = ", ".join(f"{key}={value!r}" for key, value in env_overrides.items())
+        variant = f" on the run's task with {shown}"
     lines = [
-        f"{len(evaluation.seeds)} held-out seeds ({evaluation.seeds[0]}...), checkpoint at "
-        f"{evaluation.steps:,} steps; mean (min to max) over the seeds:",
+        f"{len(evaluation.seeds)} held-out seeds ({evaluation.seeds[0]}...){variant}, "
+        f"checkpoint at {evaluation.steps:,} steps; mean (min to max) over the seeds:",
         "",
         "| metric | policy | nominal controller | change |",
         "|---|---|---|---|",
@@ -101,10 +121,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
     seeds = held_out_seeds(args.seeds)
     try:
-        evaluation = evaluate_run(args.run_dir, args.checkpoint, seeds)
+        overrides = env_kwargs_from_strings(split_pairs(args.env_kwargs))
+        evaluation = evaluate_run(args.run_dir, args.checkpoint, seeds, overrides)
     except (rd.RunDirError, ValueError) as error:
         parser.error(str(error))
-    text = table(evaluation)
+    text = table(evaluation, overrides)
     print(text, end="")
     if args.out is not None:
         with cli.output_directory(args.out) as out:

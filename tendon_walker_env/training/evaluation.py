@@ -434,15 +434,21 @@ def held_out_seeds(count: int) -> tuple[int, ...]:
 
 
 def evaluate_run(
-    run_dir: Any, which: str | int = "best", seeds: Sequence[int] | None = None
+    run_dir: Any,
+    which: str | int = "best",
+    seeds: Sequence[int] | None = None,
+    env_overrides: Mapping[str, Any] | None = None,
 ) -> Evaluation:
     """The checkpoint ``which`` (best, final, latest or a step count) of ``run_dir`` against
     the nominal controller, on ``seeds`` (default: 10 held-out seeds from
-    ``HELD_OUT_FIRST_SEED``), with the run's own env keywords.  Raises
-    ``run_dir.RunDirError`` naming a missing, corrupt or mismatched file (:func:`load_run`)."""
+    ``HELD_OUT_FIRST_SEED``), with the run's own env keywords updated by ``env_overrides``
+    (a variant of the task, e.g. ``{"hold_cycles": 3}``; both controllers walk it).  Raises
+    ``run_dir.RunDirError`` naming a missing, corrupt or mismatched file (:func:`load_run`)
+    and ``ValueError`` naming a bad override (the env's own check)."""
     config, checkpoint = load_run(run_dir, which)
     seeds = held_out_seeds(10) if seeds is None else seeds
-    evaluator = Evaluator(config.env_id, config.env_kwargs, seeds)
+    env_kwargs = {**config.env_kwargs, **(env_overrides or {})}
+    evaluator = Evaluator(config.env_id, env_kwargs, seeds)
     try:
         return evaluator.evaluate(checkpoint_act(checkpoint), int(checkpoint.manifest["steps"]))
     finally:

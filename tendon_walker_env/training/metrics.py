@@ -125,7 +125,8 @@ class EpisodeMetrics:
         self._accel_track = [float(info[_A_TARGET])]
         self._recovery: list[tuple[float, float]] = []
         self._tracking_sq, self._speed_sq, self._speed_steps = 0.0, 0.0, 0
-        self._residual_sq, self._nominal_sq = 0.0, 0.0
+        self._actions: list[np.ndarray] = []  # each step's action
+        self._nominals: list[np.ndarray] = []  # the nominal command block the action corrected
         self._terminated = False
         self._cost_of_transport: float | None = None
         self._x_end = self._x_start
@@ -139,11 +140,9 @@ class EpisodeMetrics:
         info: dict[str, Any],
     ) -> None:
         """Add one ``env.step(action)`` and what it returned."""
-        # np.minimum/np.maximum: np.clip's dispatch costs more on 10 elements, every step.
-        residual = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
-        nominal = self._obs[self.nominal_command]
-        self._residual_sq += float(np.dot(residual, residual)) * self.residual_scale**2
-        self._nominal_sq += float(np.dot(nominal, nominal))
+        # Kept (copies) and reduced once in summary(): cheaper than two reductions per step.
+        self._actions.append(np.array(action, dtype=np.float64))
+        self._nominals.append(np.array(self._obs[self.nominal_command], dtype=np.float64))
         self._obs = obs
         self._steps += 1
         self._return += float(reward)
@@ -197,12 +196,19 @@ class EpisodeMetrics:
             "ramp_target_accel_mps2": _mean(signed * target),
             "ramp_accel_error_rms_mps2": math.sqrt(_mean((achieved - target) ** 2)),
             "ramps": float(commanded.size),
-            "residual_ratio": math.sqrt(self._residual_sq / self._nominal_sq)
-            if self._nominal_sq > 0.0
-            else math.nan,
+            "residual_ratio": self._residual_ratio(),
         }
         result.update(self._rewards)
         return result
+
+    def _residual_ratio(self) -> float:
+        if not self._actions:
+            return math.nan
+        residual = np.clip(np.array(self._actions), -1.0, 1.0) * self.residual_scale
+        nominal_sq = float(np.sum(np.square(np.array(self._nominals))))
+        return (
+            math.sqrt(float(np.sum(np.square(residual))) / nominal_sq) if nominal_sq else math.nan
+        )
 
     def _ramp_accelerations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(commanded, achieved, target-track) accelerations of the episode's complete ramps
