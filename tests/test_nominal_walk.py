@@ -127,9 +127,9 @@ def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
         (0.8, 0.05),
         # The searched defaults (issue 9) walk 1.0 m/s targets at 0.90 m/s (seeds 0-3).
         (1.0, 0.12),
-        # ... and 0.6 m/s targets at 0.49-0.51 m/s: a known shortfall of the searched
-        # defaults, reported in the README's acceptance section (issue 9 stays open).
-        pytest.param(0.6, 0.1, marks=pytest.mark.xfail(strict=True, reason="issue 9")),
+        # ... and 0.6 m/s (the searched defaults with the stiff swing ankle stalled here at
+        # 0.49-0.51 m/s).
+        (0.6, 0.1),
     ],
 )
 def test_thirty_kilogram_walker_tracks_a_steady_target(speed_mps, rel):
@@ -143,10 +143,9 @@ def test_thirty_kilogram_walker_tracks_a_steady_target(speed_mps, rel):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 9: the searched defaults can stall at 0.6 m/s")
 def test_a_slow_walk_does_not_walk_backwards():
-    """Seed 0 at a 0.6 m/s target walks backwards (-0.30 m/s over the last 10 s) with the
-    searched defaults; the previous defaults walked it at 0.56 m/s."""
+    """Seed 0 at a 0.6 m/s target walked backwards (-0.30 m/s over the last 10 s) with the
+    searched defaults and the stiff swing ankle (``ankle_kp`` 1.5); it walks now."""
     from tendon_walker_env.rollout import speed_tracking
 
     result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(speed_mps=0.6), seed=0)
