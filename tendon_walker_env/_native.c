@@ -12,9 +12,9 @@
  *
  * No MuJoCo header is included: the caller passes opaque mjModel / mjData pointers, the
  * addresses of the MjData arrays read or written here, and the addresses of the four
- * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel) from the
- * libmujoco the Python bindings loaded.  So this file does not depend on the layout of
- * MuJoCo's structs and builds without MuJoCo.
+ * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel) and of its
+ * global timer callback mjcb_time, from the libmujoco the Python bindings loaded.  So this
+ * file does not depend on the layout of MuJoCo's structs and builds without MuJoCo.
  *
  * Memory layout: the caller owns every buffer.  Parameters (set once) and state (set at
  * reset, advanced here) are flat double arrays whose fields are listed by the X-macros
@@ -231,7 +231,8 @@
     X(mj_step)                                                                             \
     X(mj_inverse)                                                                          \
     X(mj_jac)                                                                              \
-    X(mj_subtreeVel)
+    X(mj_subtreeVel)                                                                       \
+    X(mjcb_time) /* &mjcb_time, MuJoCo's global timer callback (see timers_off) */
 
 /* Result of tw_env_step: X(name), one double each, in this order (simulation.StepResult
  * holds the same names in the same order; the Python side checks it at load).  Sums run
@@ -758,7 +759,25 @@ int tw_sizes(int *out) {
 }
 
 /* One control tick; the noise of this tick is the first TW_NOISE entries of context.noise. */
-void tw_tick(const tw_context *c) { tick(c, (const double *)c->noise); }
+/* MuJoCo times each stage of its pipeline into mjData.timer through the global callback
+ * mjcb_time, which the Python bindings install: two clock reads per stage, about a tenth
+ * of an env step of this walker.  The compiled entry points run MuJoCo with the callback
+ * unset and put it back before they return, so their calls add no durations to
+ * mjData.timer (its counts still advance; nothing else changes: the timers only record). */
+static void *timers_off(const tw_context *c) {
+    void **callback = (void **)c->mjcb_time;
+    void *saved = *callback;
+    *callback = NULL;
+    return saved;
+}
+
+static void timers_on(const tw_context *c, void *saved) { *(void **)c->mjcb_time = saved; }
+
+void tw_tick(const tw_context *c) {
+    void *timer = timers_off(c);
+    tick(c, (const double *)c->noise);
+    timers_on(c, timer);
+}
 
 static double instability_count(const tw_context *c) {
     const double *p = c->params;
@@ -789,7 +808,7 @@ int tw_set_action(const tw_context *c, const double *action) {
  * ctrl = clip(command + residual, ctrlrange) (tick k uses noise row k); then the divergence
  * check and, if the state is sound, mj_subtreeVel.  Writes the R_COUNT values TW_RESULT
  * names into `out`. */
-void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
+static void env_step(const tw_context *c, int ticks, int substeps, double *out) {
     const double *p = c->params;
     double *s = c->state;
     int nu = (int)p[P_nu];
@@ -853,6 +872,12 @@ void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
         out[R_com_x_m] = com[0];
         out[R_x_velocity_mps] = qvel[(int)p[P_measured_dofs]];
     }
+}
+
+void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
+    void *timer = timers_off(c);
+    env_step(c, ticks, substeps, out);
+    timers_on(c, timer);
 }
 
 /* A module object, so that the library can be found with importlib like any extension. */

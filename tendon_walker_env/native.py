@@ -17,7 +17,10 @@ steps, actuator work, divergence check, COM velocity, string energy) in one call
 
 The compiled core calls four MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac`` and
 ``mj_subtreeVel``, of the libmujoco that the ``mujoco`` Python bindings loaded, through
-function pointers, and reads MjData arrays through their addresses; it includes no MuJoCo
+function pointers, and reads MjData arrays through their addresses.  Its calls run with
+MuJoCo's profiling timers off (the global ``mjcb_time`` unset for their duration and put
+back after), so the ``timer`` durations of an ``MjData`` stepped here stay 0 (their counts
+still advance); it includes no MuJoCo
 header, so it does not depend on the layout of MuJoCo's structs.  It refuses an ``MjData``
 of another model (``ValueError``).  A MuJoCo *error* (not a warning; the walker's model
 raises none in normal use) inside a compiled call cannot become a Python exception and may
@@ -132,7 +135,9 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
 @functools.cache
 def _mujoco_functions() -> dict[str, int]:
     """Addresses of the four MuJoCo functions the compiled core calls, in the libmujoco the
-    bindings loaded: mj_step, mj_inverse, mj_jac, mj_subtreeVel."""
+    bindings loaded: mj_step, mj_inverse, mj_jac, mj_subtreeVel; and of the global timer
+    callback ``mjcb_time``, which the core's calls run without (``_native.c``,
+    ``timers_off``)."""
     folder = os.path.dirname(mujoco.__file__)
     candidates = sorted(
         glob.glob(os.path.join(folder, "libmujoco*.so*"))
@@ -142,10 +147,12 @@ def _mujoco_functions() -> dict[str, int]:
     if not candidates:
         raise NativeUnavailableError(f"no MuJoCo shared library found in {folder}")
     lib = ctypes.CDLL(candidates[0])
-    return {
+    addresses = {
         name: ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
         for name in ("mj_step", "mj_inverse", "mj_jac", "mj_subtreeVel")
     }
+    addresses["mjcb_time"] = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mjcb_time"))
+    return addresses
 
 
 def load_error() -> NativeUnavailableError | OSError | None:
