@@ -60,9 +60,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ``abs(accel_mps2)`` for the rest of the episode, each next ramp starting at the
     ``hold_cycles``-th cycle completion after a bound was reached (the paper's
     "interchanged accelerations and decelerations"; at ``accel_mps2=0.7``, 30 kg and the
-    default bounds 0.5-1.0 m/s, 49 % of the episode's cycles and 48 % of its time are on
-    ramps, 5 seeds under a zero action, ``eval/speed_tracking.py``; the nominal controller
-    alone falls in 1 of those 5); with
+    default bounds 0.5-1.0 m/s, 55 % of the episode's cycles and 53 % of its time are on
+    ramps, 5 seeds under a zero action, ``eval/speed_tracking.py``, where the nominal
+    controller alone falls in none); with
     ``"random"`` the same, each ramp's magnitude uniform in [0.25, 1] x
     ``abs(accel_mps2)``, drawn at reset from the episode's seed; with ``"single"`` the
     first bound is held to the end.  ``accel_mps2=0`` (the default) walks at

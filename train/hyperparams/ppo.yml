@@ -35,9 +35,19 @@ TendonWalker-v0:
     ortho_init: true             # action head x0.01: the residual starts at ~0
   env_kwargs:
     # Twice the env's default residual range: on the controller with placement_cv 0.6 the
-    # benchmark run reached a held-out cost of transport of about 0.55 with it, 0.90 without;
-    # on today's searched controller it reaches 0.32 (README, "The benchmark run").
+    # benchmark run reached a held-out cost of transport of about 0.55 with it, 0.90 without.
     residual_scale: 0.4
+    # Hold each speed bound for 1-2 cycles (the env's default is 0-1): a ramp's cycle-long
+    # windows then see steady speed on both sides, so the acceleration a policy achieves on
+    # it can be measured, and the ramps stop coming in step with the gait, where a policy
+    # learns the rhythm instead of the ramps (README, "The benchmark run").
+    hold_cycles: 2
+    # Twice the env's default weights on cost of transport and recovery ratio: with the
+    # soft swing ankle the nominal walk costs half what it did, and at weight 1 the
+    # benchmark run stopped at a held-out cost of transport of 0.46-0.57 with a recovery
+    # ratio at or below the nominal's; at 2 it reaches 0.32 and 0.57 (README).
+    cost_of_transport_reward_weight: 2.0
+    recovery_reward_weight: 2.0
   # Entries {max_mass_kg: M, ...} override the values above for walkers up to M kg; none is
   # needed today: the env derives its target speeds from the mass by dynamic similarity.
   mass_overrides: []
