@@ -101,7 +101,7 @@ METRICS = (
     ("cost_of_transport", "cost of transport (positive work) [-]"),
     ("tracking_rms_rad", "joint tracking RMS [rad]"),
     ("speed_error_mps", "speed error RMS [m/s]"),
-    ("achieved_accel_mps2", "per-cycle acceleration on ramps, commanded direction [m/s^2]"),
+    ("achieved_accel_mps2", "acceleration over each ramp, cycle windows, commanded sign [m/s^2]"),
     ("distance_m", "distance [m]"),
     ("fell", "falls (fraction of episodes)"),
     ("return", "episode return"),

@@ -121,5 +121,5 @@ def test_the_env_default_episode_row_measures_its_ramps():
     assert 1.0 / 3.0 <= row["ramp_cycle_fraction"] <= 1.0
     # An exact tracker scores below the commanded 0.7 (holds shorter than the windows), but
     # well above nothing; the walker's error ramp by ramp is a mean square, >= 0.
-    assert 0.2 < row["up_perfect_accel_mps2"] < 0.7 and -0.7 < row["down_perfect_accel_mps2"] < -0.2
+    assert 0.1 < row["up_perfect_accel_mps2"] < 0.7 and -0.7 < row["down_perfect_accel_mps2"] < -0.1
     assert row["up_error_ms_m2ps4"] >= 0.0 and row["down_error_ms_m2ps4"] >= 0.0

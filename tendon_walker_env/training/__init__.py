@@ -2,7 +2,7 @@
 
 - :mod:`.config`: the frozen, typed :class:`TrainConfig` and the YAML hyperparameter files;
 - :mod:`.metrics`: per-episode metrics from the env's ``info`` (recovery ratios, cost of
-  transport, tracking, speed error, per-cycle acceleration on ramps, residual size, ...);
+  transport, tracking, speed error, acceleration achieved over ramps, residual size, ...);
 - :mod:`.evaluation`: deterministic evaluation of a policy and of the nominal controller on
   the same seeds;
 - :mod:`.run_dir`: the run directory's layout, metadata and checkpoints (model and
