@@ -370,10 +370,11 @@ def test_the_runtime_reproduces_the_env_driven_by_the_export_bit_for_bit(source_
 def test_the_runtime_follows_the_sb3_evaluation_rollout(exported, recorded):
     """Against the env's evaluation rollout under SB3: the same observations and actions to
     1e-6 over the first 4 policy steps (0.08 s; on the shipped run's three held-out seeds
-    they part after 4, 15 and 13 steps, on eight seeds after 4-20).  Beyond, onnxruntime's and torch's float32
-    sums (4e-7 apart) part: the walk amplifies a 1e-7 change of the actions to O(1) changes
-    of the observations within about 20-50 steps (quantised encoders, foot switches), so no
-    second implementation can follow it to 1e-6 for a whole episode.  Both walk on."""
+    they part after 4, 15 and 13 steps, on eight seeds after 4-20).  Beyond, onnxruntime's
+    and torch's float32 sums (4e-7 apart) part: the walk amplifies a 1e-7 change of the
+    actions to O(1) changes of the observations within about 20-50 steps (quantised
+    encoders, foot switches), so no second implementation can follow it to 1e-6 for a whole
+    episode.  Both walk on."""
     observations, actions = recorded[0]
     runtime = ex.ControllerRuntime(exported)
     walk = ex.run_closed_loop(runtime, SEEDS[0], 10 * len(actions))

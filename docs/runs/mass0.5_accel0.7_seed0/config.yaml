@@ -8,15 +8,15 @@ env_kwargs:
   speed_max_mps: null
   steady_cycles: 2
   speed_profile: alternating
-  hold_cycles: 1
+  hold_cycles: 2
   tendons: true
   tendon_stiffness_scale: 1.0
   actuation: proximal
   residual_scale: 0.4
   tracking_reward_weight: 1.0
   speed_reward_weight: 1.0
-  cost_of_transport_reward_weight: 1.0
-  recovery_reward_weight: 1.0
+  cost_of_transport_reward_weight: 2.0
+  recovery_reward_weight: 2.0
   healthy_reward: 1.0
   tracking_scale_rad: 0.1
   speed_scale: 0.1
