@@ -57,6 +57,8 @@ COLUMNS = (
     "cycle_duration_s",
     "achieved_accel_mps2",
     "target_accel_mps2",
+    "achieved_up_accel_mps2",
+    "achieved_down_accel_mps2",
     "recovery_ratio",
     "recovery_ratio_cavagna",
     "cost_of_transport",
@@ -80,7 +82,10 @@ and per controller x case x seed x cycle (``level`` cycle):
   ``speed_error_mps`` is the episode's RMS speed error; ``achieved_accel_mps2`` and
   ``target_accel_mps2`` are ``ramp_accel_mps2`` and ``ramp_target_accel_mps2`` (mean
   acceleration over the complete ramps from cycle-averaged speeds, of the walker and of the
-  target's own track, signed so the commanded direction is positive).
+  target's own track, signed so the commanded direction is positive);
+  ``achieved_up_accel_mps2`` and ``achieved_down_accel_mps2`` are ``ramp_up_accel_mps2`` and
+  ``ramp_down_accel_mps2`` (the walker's, over the up and the down ramps alone, signed as
+  measured; NaN in cycle and analytic rows).
 - Cycle rows: :data:`evaluation.CYCLE_METRICS` (``speed_error_mps`` the cycle's mean speed
   minus its mean target; ``achieved_accel_mps2`` signed as measured); ``fell`` is the
   episode's.
@@ -102,6 +107,8 @@ METRICS = (
     ("tracking_rms_rad", "joint tracking RMS [rad]"),
     ("speed_error_mps", "speed error RMS [m/s]"),
     ("achieved_accel_mps2", "acceleration over each ramp, cycle windows, commanded sign [m/s^2]"),
+    ("achieved_up_accel_mps2", "the same over the up ramps [m/s^2]"),
+    ("achieved_down_accel_mps2", "the same over the down ramps, signed as measured [m/s^2]"),
     ("distance_m", "distance [m]"),
     ("fell", "falls (fraction of episodes)"),
     ("return", "episode return"),
@@ -235,6 +242,8 @@ def _episode_row(episode: Mapping[str, float]) -> dict[str, Any]:
         "cycle_duration_s": nan,
         "achieved_accel_mps2": episode["ramp_accel_mps2"],
         "target_accel_mps2": episode["ramp_target_accel_mps2"],
+        "achieved_up_accel_mps2": episode["ramp_up_accel_mps2"],
+        "achieved_down_accel_mps2": episode["ramp_down_accel_mps2"],
         "recovery_ratio": episode["recovery_ratio"],
         "recovery_ratio_cavagna": episode["recovery_ratio_cavagna"],
         "cost_of_transport": episode["cost_of_transport"],
@@ -261,6 +270,8 @@ def _cycle_row(cycle: Mapping[str, float], fell: float) -> dict[str, Any]:
         "cycle_duration_s": cycle["duration_s"],
         "achieved_accel_mps2": cycle["achieved_accel_mps2"],
         "target_accel_mps2": cycle["target_accel_mps2"],
+        "achieved_up_accel_mps2": math.nan,
+        "achieved_down_accel_mps2": math.nan,
         "recovery_ratio": cycle["recovery_ratio"],
         "recovery_ratio_cavagna": cycle["recovery_ratio_cavagna"],
         "cost_of_transport": cycle["cost_of_transport"],
@@ -523,6 +534,58 @@ _MODEL_COLUMNS = ("recovery_ratio", "recovery_ratio_cavagna", "cost_of_transport
 
 
 # --------------------------------------------------------------------------- plots
+def _ramp_panel(ax, episodes, groups, styles) -> None:
+    """The MuJoCo controllers' acceleration achieved over the up ramps (filled markers,
+    solid) and the magnitude of that over the down ramps (open markers, dashed) against
+    the commanded magnitude: one mean over directions would let over-braking pass for
+    tracking."""
+    for controller in ("policy", "nominal"):
+        colour, marker, name = styles[(controller, "")]
+        for mass, speed in groups:
+            accels = sorted(
+                {
+                    r["accel_mps2"]
+                    for r in episodes
+                    if (r["mass_kg"], r["speed_mps"]) == (mass, speed)
+                }
+            )
+            first = (mass, speed) == groups[0]
+            for column, sign, style in (
+                ("achieved_up_accel_mps2", 1.0, {"ls": "-", "mfc": colour}),
+                ("achieved_down_accel_mps2", -1.0, {"ls": "--", "mfc": "none"}),
+            ):
+                means, sds = [], []
+                for accel in accels:
+                    v = sign * _values(
+                        episodes,
+                        controller=controller,
+                        matched_to="",
+                        column=column,
+                        mass_kg=mass,
+                        speed_mps=speed,
+                        accel_mps2=accel,
+                    )
+                    v = v[np.isfinite(v)]
+                    means.append(v.mean() if v.size else np.nan)
+                    sds.append(v.std(ddof=1) if v.size > 1 else 0.0)
+                direction = "up" if sign > 0 else "|down|"
+                ax.errorbar(
+                    np.array(accels) + (-0.01 if controller == "policy" else 0.01),
+                    means,
+                    yerr=sds,
+                    color=colour,
+                    marker=marker,
+                    ms=5,
+                    capsize=2,
+                    lw=1,
+                    label=f"{name}, {direction}" if first else None,
+                    **style,
+                )
+    grid = np.array(sorted({r["accel_mps2"] for r in episodes}))
+    ax.plot(grid, np.abs(grid), color="0.6", lw=0.8, ls=":", label="commanded")
+    ax.legend(fontsize=6)
+
+
 def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     """Two rows of panels: each episode metric against the commanded acceleration (mean ±
     SD over seeds; policy, nominal, and the analytic model at each one's cycles), then every
@@ -541,7 +604,7 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
         ("cost_of_transport", "cost of transport"),
         ("tracking_rms_rad", "tracking RMS [rad]"),
         ("speed_error_mps", "speed error RMS [m/s]"),
-        ("achieved_accel_mps2", "ramp accel. achieved [m/s²]"),
+        ("achieved_accel_mps2", "ramp accel. achieved, up and |down| [m/s²]"),
     ]
     styles = {
         ("policy", ""): ("tab:blue", "o", "policy"),
@@ -551,7 +614,11 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     }
     fig, axes = plt.subplots(2, 6, figsize=(19, 6.4))
     for ax, (column, label) in zip(axes[0], top, strict=True):
+        if column == "achieved_accel_mps2":
+            _ramp_panel(ax, episodes, groups, styles)
         for (controller, matched), (colour, marker, name) in styles.items():
+            if column == "achieved_accel_mps2":
+                break  # drawn by _ramp_panel: up and down apart
             if controller == "analytic" and column not in _MODEL_COLUMNS:
                 continue
             for mass, speed in groups:
@@ -589,9 +656,6 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
                     lw=1,
                     label=name if (mass, speed) == groups[0] else None,
                 )
-        if column == "achieved_accel_mps2":
-            grid = np.array(sorted({r["accel_mps2"] for r in episodes}))
-            ax.plot(grid, np.abs(grid), color="0.6", lw=0.8, ls="--", label="commanded")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("commanded ramp accel. [m/s²]", fontsize=8)
         ax.grid(alpha=0.3)

@@ -67,7 +67,13 @@ def test_evaluate_writes_every_column_and_row(tmp_path):
             assert float(row["fell"]) in (0.0, 1.0) and float(row["distance_m"]) > 0.0
             for column in ("recovery_ratio", "cost_of_transport", "tracking_rms_rad"):
                 assert math.isfinite(float(row[column])), column
+        for row in mine:  # up and down apart: both NaN without ramps, signed as measured
+            up, down = float(row["achieved_up_accel_mps2"]), float(row["achieved_down_accel_mps2"])
+            if float(row["accel_mps2"]) == 0.0:
+                assert math.isnan(up) and math.isnan(down)
+            assert not up < -3.0 and not down > 3.0
         for row in ok:
+            assert math.isnan(float(row["achieved_up_accel_mps2"]))  # an episode figure
             assert abs(float(row["achieved_accel_mps2"])) < 3.0
             assert 0.0 < float(row["cycle_duration_s"]) < 3.0
             assert math.isfinite(float(row["recovery_ratio_cavagna"]))
