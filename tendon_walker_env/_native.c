@@ -758,12 +758,13 @@ int tw_sizes(int *out) {
     return 0;
 }
 
-/* One control tick; the noise of this tick is the first TW_NOISE entries of context.noise. */
 /* MuJoCo times each stage of its pipeline into mjData.timer through the global callback
- * mjcb_time, which the Python bindings install: two clock reads per stage, about a tenth
- * of an env step of this walker.  The compiled entry points run MuJoCo with the callback
- * unset and put it back before they return, so their calls add no durations to
- * mjData.timer (its counts still advance; nothing else changes: the timers only record). */
+ * mjcb_time, which the Python bindings install: two clock reads per stage, 6.5 % of an env
+ * step of this walker in a perf profile.  The compiled entry points run MuJoCo with the
+ * callback unset and put it back before they return, so their calls add no durations to
+ * mjData.timer (its counts still advance; nothing else changes: the timers only record).
+ * The callback is a process global: compiled calls on two threads at once may leave it
+ * unset for good, which stops MuJoCo's timers and nothing else. */
 static void *timers_off(const tw_context *c) {
     void **callback = (void **)c->mjcb_time;
     void *saved = *callback;
@@ -773,6 +774,7 @@ static void *timers_off(const tw_context *c) {
 
 static void timers_on(const tw_context *c, void *saved) { *(void **)c->mjcb_time = saved; }
 
+/* One control tick; the noise of this tick is the first TW_NOISE entries of context.noise. */
 void tw_tick(const tw_context *c) {
     void *timer = timers_off(c);
     tick(c, (const double *)c->noise);

@@ -17,11 +17,11 @@ steps, actuator work, divergence check, COM velocity, string energy) in one call
 
 The compiled core calls four MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac`` and
 ``mj_subtreeVel``, of the libmujoco that the ``mujoco`` Python bindings loaded, through
-function pointers, and reads MjData arrays through their addresses.  Its calls run with
+function pointers, and reads MjData arrays through their addresses; it includes no MuJoCo
+header, so it does not depend on the layout of MuJoCo's structs.  Its calls run with
 MuJoCo's profiling timers off (the global ``mjcb_time`` unset for their duration and put
 back after), so the ``timer`` durations of an ``MjData`` stepped here stay 0 (their counts
-still advance); it includes no MuJoCo
-header, so it does not depend on the layout of MuJoCo's structs.  It refuses an ``MjData``
+still advance).  It refuses an ``MjData``
 of another model (``ValueError``).  A MuJoCo *error* (not a warning; the walker's model
 raises none in normal use) inside a compiled call cannot become a Python exception and may
 abort the process; the Python backend raises it.  Not thread-safe: one controller (and the

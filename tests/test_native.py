@@ -334,3 +334,30 @@ def test_a_controller_constant_is_one_edit_in_python(monkeypatch):
         data.ctrl[:] = command
         mujoco.mj_step(model, data)
     assert max(p % 0.5 for p in phases) <= 0.3 + 1e-12  # half of the patched 0.6
+
+
+def test_the_compiled_step_runs_without_mujoco_timers_and_restores_the_callback():
+    """The bindings' timer callback (``mjcb_time``) is unset only inside the compiled
+    calls: afterwards it is the same as before, and the steps' ``mj_step`` timings stay 0
+    while their count advances (a reset's own ``mj_forward`` keeps its timing)."""
+    import ctypes
+
+    callback = ctypes.c_void_p.from_address(native._mujoco_functions()["mjcb_time"])
+    before = callback.value
+    env = gymnasium.make("TendonWalker-v0")
+    env.reset(seed=0)
+    data = env.unwrapped.data
+    data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration = 0.0
+    data.timer[mujoco.mjtTimer.mjTIMER_STEP].number = 0
+    for _ in range(3):
+        env.step(np.zeros(env.action_space.shape))
+    assert callback.value == before
+    step = data.timer[mujoco.mjtTimer.mjTIMER_STEP]
+    sim = env.unwrapped._simulation
+    assert step.number == 3 * sim.ticks_per_step * sim.physics_substeps
+    assert step.duration == 0.0
+    # Outside the compiled calls MuJoCo times as before (when the bindings installed a timer).
+    if before:
+        mujoco.mj_step(env.unwrapped.model, data)
+        assert data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0
+    env.close()
