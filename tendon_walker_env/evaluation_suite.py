@@ -534,6 +534,29 @@ _MODEL_COLUMNS = ("recovery_ratio", "recovery_ratio_cavagna", "cost_of_transport
 
 
 # --------------------------------------------------------------------------- plots
+def _case_means(episodes, column: str, controller: str, matched: str, mass, speed, sign=1.0):
+    """(commanded accelerations, mean, SD over seeds of ``sign * column``) of one
+    controller's episodes at one mass and start speed, one entry per commanded acceleration."""
+    accels = sorted(
+        {r["accel_mps2"] for r in episodes if (r["mass_kg"], r["speed_mps"]) == (mass, speed)}
+    )
+    means, sds = [], []
+    for accel in accels:
+        v = sign * _values(
+            episodes,
+            controller=controller,
+            matched_to=matched,
+            column=column,
+            mass_kg=mass,
+            speed_mps=speed,
+            accel_mps2=accel,
+        )
+        v = v[np.isfinite(v)]
+        means.append(v.mean() if v.size else np.nan)
+        sds.append(v.std(ddof=1) if v.size > 1 else 0.0)
+    return np.array(accels), means, sds
+
+
 def _ramp_panel(ax, episodes, groups, styles) -> None:
     """The MuJoCo controllers' acceleration achieved over the up ramps (filled markers,
     solid) and the magnitude of that over the down ramps (open markers, dashed) against
@@ -542,35 +565,17 @@ def _ramp_panel(ax, episodes, groups, styles) -> None:
     for controller in ("policy", "nominal"):
         colour, marker, name = styles[(controller, "")]
         for mass, speed in groups:
-            accels = sorted(
-                {
-                    r["accel_mps2"]
-                    for r in episodes
-                    if (r["mass_kg"], r["speed_mps"]) == (mass, speed)
-                }
-            )
             first = (mass, speed) == groups[0]
             for column, sign, style in (
                 ("achieved_up_accel_mps2", 1.0, {"ls": "-", "mfc": colour}),
                 ("achieved_down_accel_mps2", -1.0, {"ls": "--", "mfc": "none"}),
             ):
-                means, sds = [], []
-                for accel in accels:
-                    v = sign * _values(
-                        episodes,
-                        controller=controller,
-                        matched_to="",
-                        column=column,
-                        mass_kg=mass,
-                        speed_mps=speed,
-                        accel_mps2=accel,
-                    )
-                    v = v[np.isfinite(v)]
-                    means.append(v.mean() if v.size else np.nan)
-                    sds.append(v.std(ddof=1) if v.size > 1 else 0.0)
+                accels, means, sds = _case_means(
+                    episodes, column, controller, "", mass, speed, sign
+                )
                 direction = "up" if sign > 0 else "|down|"
                 ax.errorbar(
-                    np.array(accels) + (-0.01 if controller == "policy" else 0.01),
+                    accels + (-0.01 if controller == "policy" else 0.01),
                     means,
                     yerr=sds,
                     color=colour,
@@ -622,30 +627,10 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
             if controller == "analytic" and column not in _MODEL_COLUMNS:
                 continue
             for mass, speed in groups:
-                accels = sorted(
-                    {
-                        r["accel_mps2"]
-                        for r in episodes
-                        if (r["mass_kg"], r["speed_mps"]) == (mass, speed)
-                    }
-                )
-                means, sds = [], []
-                for accel in accels:
-                    v = _values(
-                        episodes,
-                        controller=controller,
-                        matched_to=matched,
-                        column=column,
-                        mass_kg=mass,
-                        speed_mps=speed,
-                        accel_mps2=accel,
-                    )
-                    v = v[np.isfinite(v)]
-                    means.append(v.mean() if v.size else np.nan)
-                    sds.append(v.std(ddof=1) if v.size > 1 else 0.0)
+                accels, means, sds = _case_means(episodes, column, controller, matched, mass, speed)
                 shift = {"policy": -0.01, "nominal": 0.01}.get(matched or controller, 0.0)
                 ax.errorbar(
-                    np.array(accels) + shift,
+                    accels + shift,
                     means,
                     yerr=sds,
                     color=colour,
