@@ -123,3 +123,26 @@ def test_the_env_default_episode_row_measures_its_ramps():
     # well above nothing; the walker's error ramp by ramp is a mean square, >= 0.
     assert 0.1 < row["up_perfect_accel_mps2"] < 0.7 and -0.7 < row["down_perfect_accel_mps2"] < -0.1
     assert row["up_error_ms_m2ps4"] >= 0.0 and row["down_error_ms_m2ps4"] >= 0.0
+
+
+def test_the_soft_swing_ankle_removes_the_chatter_cost():
+    """eval/chatter_table.py: with the committed swing-ankle stiffness the walk costs well
+    under half of what the stiff ankle (1.5 m g L/rad) costs through the default sensors'
+    delay, while with ideal sensors (no delay, the chatter's cause) the two cost alike."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "eval" / "chatter_table.py"
+    spec = importlib.util.spec_from_file_location("chatter_table", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    walker, gait = WalkerConfig(mass_kg=30.0), GaitConfig(speed_mps=0.8)
+    committed = ControllerConfig().ankle_kp
+    soft = module.walk_row(walker, gait, 3.0, 0, {}, committed)
+    stiff = module.walk_row(walker, gait, 3.0, 0, {}, module.STIFF_ANKLE_KP)
+    assert not soft[1] and not stiff[1]
+    assert soft[0] < 0.5 * stiff[0]  # measured 0.48 against 1.36
+    ideal_soft = module.walk_row(walker, gait, 3.0, 0, {"ideal": True}, committed)
+    ideal_stiff = module.walk_row(walker, gait, 3.0, 0, {"ideal": True}, module.STIFF_ANKLE_KP)
+    assert ideal_soft[0] == pytest.approx(ideal_stiff[0], rel=0.1)  # 0.86 and 0.87
+    assert "| default sensors |" in module.table(walker, gait, 1.0, 0)
