@@ -71,6 +71,19 @@ SEARCHED_RAMPS = {
 """``--objective ramps``: the same box with the acceleration placement gain and the swing
 foot's pitch added, and ``placement_cv`` around its default of 0.6."""
 
+SEARCHED_GAINS = {
+    **SEARCHED_RAMPS,
+    "hip_kp": ("controller", 0.8, 2.5),
+    "knee_kp": ("controller", 0.4, 2.0),
+    "ankle_kp": ("controller", 0.2, 1.5),
+    "joint_td": ("controller", 0.06, 0.2),
+}
+"""``--objective gains``: the ramps box with the swing gains added, which the searches
+before left at their hand-set values (the swing ankle's 1.5 chattered: issue 9)."""
+
+BOXES = {"speeds": SEARCHED, "ramps": SEARCHED_RAMPS, "gains": SEARCHED_GAINS}
+"""Each objective's searched box."""
+
 TRAINING_CASES = (
     # (mass [kg], speed [m/s], accel [m/s^2], speed min, speed max [m/s], seconds)
     (30.0, 0.6, 0.0, 0.5, 1.5, 8.0),
@@ -156,9 +169,9 @@ def ramp_case_cost(args: tuple) -> float:
     ramp walk 1.5 x the mean over its ramps of min(|achieved - target| / 0.15 m/s^2, 4) +
     0.1 x CoT, on a steady walk 5 x the relative speed error of the last half + 0.3 x CoT
     (CoT capped at 5)."""
-    x, case, seed = args
+    x, case, seed, *objective = args  # the objective whose box x is in (default ramps)
     seconds, accel = case[5], case[2]
-    walk = _walk(x, SEARCHED_RAMPS, case, seed)
+    walk = _walk(x, BOXES[objective[0] if objective else "ramps"], case, seed)
     if walk.fell:
         return 30.0 + 20.0 * (1.0 - walk.duration_s / seconds)
     s = walk.series
@@ -210,11 +223,13 @@ def total_costs(
     cases: tuple,
     seeds: int = 1,
     cost=case_cost,
+    objective: str | None = None,
 ) -> list[float]:
     """Cost of each point: the sum over the training ``cases``, each at ``seeds`` seeds
     from ``seed``."""
+    tail = () if objective is None else (objective,)
     jobs = [
-        (np.asarray(p).tolist(), case, seed + k)
+        (np.asarray(p).tolist(), case, seed + k, *tail)
         for p in points
         for case in cases
         for k in range(seeds)
@@ -274,10 +289,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--objective",
-        choices=("speeds", "ramps"),
+        choices=tuple(BOXES),
         default="speeds",
         help="'speeds': TRAINING_CASES and case_cost (the first search); 'ramps': "
-        "RAMP_CASES, ramp_case_cost, SEARCHED_RAMPS; default speeds",
+        "RAMP_CASES, ramp_case_cost, SEARCHED_RAMPS; 'gains': the same with SEARCHED_GAINS "
+        "(the swing gains too); default speeds",
     )
     parser.add_argument(
         "--seeds", type=int, default=1, help="seeds per training case (100, 101, ...)"
@@ -288,9 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
-    ramps = args.objective == "ramps"
+    ramps = args.objective in ("ramps", "gains")
     all_cases = RAMP_CASES if ramps else TRAINING_CASES
-    box = SEARCHED_RAMPS if ramps else SEARCHED
+    box = BOXES[args.objective]
     cost = ramp_case_cost if ramps else case_cost
     if args.cases == len(TRAINING_CASES) or args.cases > len(all_cases):
         args.cases = min(args.cases, len(all_cases))
@@ -325,12 +341,13 @@ def main(argv: list[str] | None = None) -> int:
         }
 
     with ProcessPoolExecutor(args.workers) as pool:
-        best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost)[0]
+        tag = args.objective if args.objective == "gains" else None
+        best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag)[0]
         best_x = x0
         print(f"start: cost {best:.3f}", flush=True)
         for generation in range(args.generations):
             points = es.ask()
-            costs = total_costs(points, pool, TRAINING_SEED, cases, args.seeds, cost)
+            costs = total_costs(points, pool, TRAINING_SEED, cases, args.seeds, cost, tag)
             es.tell(points, costs)
             k = int(np.argmin(costs))
             if costs[k] < best:
