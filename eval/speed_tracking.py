@@ -39,7 +39,6 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -188,12 +187,12 @@ def jobs(seeds: int, seconds: float, ideal: bool, params: dict) -> list[tuple]:
 def env_default_episode(seed: int) -> dict:
     """The env's default episode at ``accel_mps2=0.7`` (30 kg) under a zero action: whether
     it fell, its share of ramp time and ramp cycles, and the acceleration it achieved on
-    its up and down ramps (``rollout.ramps`` on the trunk's track, the info's ``x_position``:
-    over the estimator's whole-cycle windows it moves as the centre of mass does) beside
-    what a walker that follows the target speed exactly scores by the same estimator on
-    the same ramps (``rollout.ramp_windows`` on the target speed's track: its holds are
-    shorter than a cycle, so the windows reach into the neighbouring ramps and even a
-    perfect tracker scores below 0.7), and the RMS ramp by ramp of the difference."""
+    its up and down ramps (``rollout.ramp_windows`` on the trunk's track, the info's
+    ``x_position``: over the estimator's whole-cycle windows it moves as the centre of mass
+    does) beside what a walker that follows the target speed exactly scores by the same
+    estimator on the same ramps (on the target speed's own track: the holds are shorter
+    than a cycle, so the windows reach into the neighbouring ramps and even a perfect
+    tracker scores below 0.7), and the RMS ramp by ramp of the difference."""
     import gymnasium
 
     env = gymnasium.make("tendon_walker_env:TendonWalker-v0", accel_mps2=0.7)
@@ -222,20 +221,14 @@ def env_default_episode(seed: int) -> dict:
             fell = terminated
             break
     env.close()
-    track = SimpleNamespace(
-        series={
-            "time_s": dt_s * np.arange(len(x_m)),
-            "com_x_m": np.array(x_m),
-            "target_accel_mps2": np.array(accel),
-        },
-        cycle_ticks=cycle_ticks,
-    )
-    cycle_s = float(np.median(np.diff(track.series["time_s"][cycle_ticks])))
-    ideal = ramp_windows(track.series["time_s"], np.array(target_m), np.array(accel), cycle_s)
-    pairs = [
-        (r, perfect)
-        for r, (_, _, perfect) in zip(ramps(track), ideal, strict=True)
-        if math.isfinite(r.achieved_accel_mps2)
+    time_s, accel = dt_s * np.arange(len(x_m)), np.array(accel)
+    cycle_s = float(np.median(np.diff(time_s[cycle_ticks]))) if len(cycle_ticks) >= 2 else math.nan
+    walker = ramp_windows(time_s, np.array(x_m), accel, cycle_s)
+    exact = ramp_windows(time_s, np.array(target_m), accel, cycle_s)
+    pairs = [  # (commanded, achieved, an exact tracker's) per complete ramp
+        (accel[first], achieved, perfect)
+        for (first, _, achieved), (_, _, perfect) in zip(walker, exact, strict=True)
+        if math.isfinite(achieved)
     ]
     row = {
         "seed": seed,
@@ -245,7 +238,7 @@ def env_default_episode(seed: int) -> dict:
         "cycles": cycles,
     }
     for name, sign in (("up", 1.0), ("down", -1.0)):
-        mine = [(r.achieved_accel_mps2, p) for r, p in pairs if r.target_accel_mps2 * sign > 0.0]
+        mine = [(a, p) for commanded, a, p in pairs if commanded * sign > 0.0]
         row[f"{name}_ramps"] = len(mine)
         row[f"{name}_accel_mps2"] = float(np.mean([a for a, _ in mine])) if mine else math.nan
         row[f"{name}_perfect_accel_mps2"] = (

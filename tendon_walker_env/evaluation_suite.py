@@ -619,11 +619,11 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     }
     fig, axes = plt.subplots(2, 6, figsize=(19, 6.4))
     for ax, (column, label) in zip(axes[0], top, strict=True):
+        # The ramp panel draws up and down ramps apart; the others one curve per controller.
+        curves = () if column == "achieved_accel_mps2" else styles.items()
         if column == "achieved_accel_mps2":
             _ramp_panel(ax, episodes, groups, styles)
-        for (controller, matched), (colour, marker, name) in styles.items():
-            if column == "achieved_accel_mps2":
-                break  # drawn by _ramp_panel: up and down apart
+        for (controller, matched), (colour, marker, name) in curves:
             if controller == "analytic" and column not in _MODEL_COLUMNS:
                 continue
             for mass, speed in groups:
