@@ -203,6 +203,7 @@ def test_episode_metrics_of_a_hand_made_episode():
     assert m["tracking_rms_rad"] == pytest.approx(0.1)
     assert m["speed_error_rms_mps"] == pytest.approx(0.2)
     assert m["ramps"] == 2
+    assert m["ramp_time_fraction"] == pytest.approx(20 / 80)  # two ramps of 1 s in 8 s
     assert m["ramp_up_accel_mps2"] == pytest.approx(0.49)
     assert m["ramp_down_accel_mps2"] == pytest.approx(-0.495)
     assert m["ramp_accel_mps2"] == pytest.approx((0.49 + 0.495) / 2)

@@ -48,6 +48,7 @@ ROWS = (
     ("ramp_target_accel_mps2", "the same estimator on the target speed's track [m/s^2]"),
     ("ramp_accel_error_rms_mps2", "ramp by ramp, achieved minus the target's, RMS [m/s^2]"),
     ("ramps", "complete ramps per episode"),
+    ("ramp_time_fraction", "time on ramps (fraction of the episode) [-]"),
     ("distance_m", "distance [m]"),
     ("residual_ratio", "residual / nominal command [-]"),
 )

@@ -42,6 +42,7 @@ METRIC_GOALS: dict[str, str | None] = {
     "ramp_target_accel_mps2": None,
     "ramp_accel_error_rms_mps2": "min",
     "ramps": None,
+    "ramp_time_fraction": None,
     "residual_ratio": None,
 }
 """Every metric of an episode (besides one ``reward_*`` sum per reward term) and whether
@@ -65,7 +66,9 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
   when a hold is shorter than a window); ``ramp_accel_error_rms_mps2``: RMS over ramps of
   the achieved acceleration minus the target track's, ramp by ramp (how closely the walker
   follows each ramp as this estimator sees it; 0 for a perfect tracker whatever the holds);
-  ``ramps``: how many complete ramps there were (NaN ramp metrics when 0).
+  ``ramps``: how many complete ramps there were (NaN ramp metrics when 0);
+  ``ramp_time_fraction``: the fraction of the episode's steps on which the target speed
+  ramps (``target_accel != 0``), complete ramps or not [-].
 - ``residual_ratio``: size of the residual relative to the nominal command, ``sqrt(sum
   |clip(a) residual_scale|^2 / sum |nominal|^2)`` over steps, both in units of each actuator's
   limit (the observation's ``nominal_command`` block, before the action).
@@ -196,6 +199,7 @@ class EpisodeMetrics:
             "ramp_target_accel_mps2": _mean(signed * target),
             "ramp_accel_error_rms_mps2": math.sqrt(_mean((achieved - target) ** 2)),
             "ramps": float(commanded.size),
+            "ramp_time_fraction": float(np.count_nonzero(self._accel_track[1:])) / steps,
             "residual_ratio": self._residual_ratio(),
         }
         result.update(self._rewards)
