@@ -225,8 +225,11 @@ class NominalController:
         # The controller's internal dynamics model: the same robot without constraints.
         # Contact forces are what the stance-foot wrench stands for; joint-limit forces
         # would turn measurement noise near a limit into huge torques.
+        # Its sensors are off: mj_inverse would compute them, and nothing reads them.
         self.id_model = copy.deepcopy(model)
-        self.id_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self.id_model.opt.disableflags |= int(
+            mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
+        )
         self.id_data = mujoco.MjData(self.id_model)
         self._jacp = np.zeros((3, model.nv))
         n = len(LEG_JOINT_NAMES)

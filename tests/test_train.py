@@ -382,12 +382,16 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
     a = train(tiny(**one_update), tmp_path / "a", verbose=0)
     b = train(tiny(**one_update), tmp_path / "b", verbose=0)
     c = train(tiny(**one_update, seed=1), tmp_path / "c", verbose=0)
-    assert a.steps == b.steps == c.steps == 128
+    # The suite's own VecEnv (the default) and SB3's DummyVecEnv stack train alike.
+    d = train(tiny(**one_update, vec_env="dummy"), tmp_path / "d", verbose=0)
+    assert tiny().vec_env == "inline"
+    assert a.steps == b.steps == c.steps == d.steps == 128
     same = policy_parameters(tmp_path / "a" / rd.FINAL_DIR)
-    assert all(
-        torch.equal(x, y)
-        for x, y in zip(same, policy_parameters(tmp_path / "b" / rd.FINAL_DIR), strict=True)
-    )
+    for other in ("b", "d"):
+        assert all(
+            torch.equal(x, y)
+            for x, y in zip(same, policy_parameters(tmp_path / other / rd.FINAL_DIR), strict=True)
+        )
     assert not all(
         torch.equal(x, y)
         for x, y in zip(same, policy_parameters(tmp_path / "c" / rd.FINAL_DIR), strict=True)

@@ -28,6 +28,7 @@ from tendon_walker_env.training.config import (
     DEFAULT_HYPERPARAMETERS,
     ENV_FLAG_KEYWORDS,
     MASS_KEYWORD,
+    VEC_ENVS,
     EnvConfig,
     TrainConfig,
     env_kwargs_from_strings,
@@ -134,8 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--vec-env",
-        choices=("dummy", "subproc"),
-        help=f"envs in this process or one process each (default {file['vec_env']})",
+        choices=VEC_ENVS,
+        help="envs in this process stepped by the suite's own VecEnv (inline), the same "
+        f"through SB3's DummyVecEnv (dummy), or one process each (subproc) (default "
+        f"{file['vec_env']})",
     )
     run.add_argument(
         "--seed",

@@ -67,9 +67,11 @@ TRAINABLE_ENV_IDS = (ENV_ID,)
 """Env ids :func:`tendon_walker_env.training.train` accepts (it evaluates the nominal
 controller alone, which only these envs have)."""
 
-VEC_ENVS = ("dummy", "subproc")
-"""``"dummy"``: every env in the training process (fastest on 2 cores); ``"subproc"``: one
-process per env."""
+VEC_ENVS = ("inline", "dummy", "subproc")
+"""``"inline"``: every env in the training process, stepped by the suite's own
+``vec_env.WalkerVecEnv`` (fastest on 2 cores); ``"dummy"``: the same through SB3's
+``DummyVecEnv`` with Gymnasium's wrappers and SB3's ``Monitor``; ``"subproc"``: one process
+per env."""
 
 ACTIVATIONS = ("tanh", "relu", "elu")
 """Allowed ``PolicyConfig.activation_fn`` values (names of ``torch.nn`` modules, lower case)."""
@@ -180,7 +182,8 @@ class TrainConfig:
         total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
             default 1,000,000.
         n_envs: Envs stepped together, in [1, 64]; default 2.
-        vec_env: ``"dummy"`` (default; all envs in this process) or ``"subproc"``.
+        vec_env: ``"inline"`` (default; all envs in this process, ``vec_env.WalkerVecEnv``),
+            ``"dummy"`` (the same through SB3's ``DummyVecEnv``) or ``"subproc"``.
         seed: Seed of the policy, of SB3 and of env ``i``'s first reset (``seed + i``).
         device: Torch device, ``"cpu"`` (default; an MLP policy is faster there), ``"cuda"``,
             ``"cuda:N"`` or ``"auto"``.
@@ -208,7 +211,7 @@ class TrainConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     total_timesteps: int = 1_000_000
     n_envs: int = 2
-    vec_env: str = "dummy"
+    vec_env: str = "inline"
     seed: int = 0
     device: str = "cpu"
     torch_threads: int = 1

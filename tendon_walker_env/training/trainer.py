@@ -5,8 +5,10 @@ config, a Ray Tune trial with its trial's config (it runs in a worker thread: si
 handling is then left to Tune, and ``on_evaluation`` reports to it).  The env stack, inside
 out: ``gymnasium.make(env_id, **env_kwargs)`` (with its ``TimeLimit``), the per-episode
 metrics (``metrics.EpisodeMetricsWrapper``), SB3's ``Monitor``; several envs in one process
-(``DummyVecEnv``) or one per process (``SubprocVecEnv``); ``VecNormalize`` on observations
-and rewards, whose statistics are saved beside every checkpoint.
+(``DummyVecEnv``) or one per process (``SubprocVecEnv``); or, by default, the suite's
+``vec_env.WalkerVecEnv``, which returns the same as the in-process stack without its wrappers;
+``VecNormalize`` on observations and rewards, whose statistics are saved beside every
+checkpoint.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from tendon_walker_env.training.config import (
     TrainConfig,
 )
 from tendon_walker_env.training.evaluation import Evaluation, Evaluator, make_env
+from tendon_walker_env.training.vec_env import WalkerVecEnv
 
 _ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
 
@@ -71,15 +74,17 @@ def _sigint_ignored() -> Iterator[None]:
 
 
 def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
-    """``config.n_envs`` monitored envs with per-episode metrics; env ``i`` first resets with
-    seed ``seed + i``.  Not yet normalised (:func:`normalize`)."""
+    """``config.n_envs`` monitored envs with per-episode metrics, as ``config.vec_env`` asks;
+    env ``i`` first resets with seed ``seed + i``.  Not yet normalised (:func:`normalize`)."""
     factories = [
         functools.partial(_monitored_env, config.env_id, dict(config.env_kwargs))
         for _ in range(config.n_envs)
     ]
-    if config.vec_env == "subproc":
+    if config.vec_env == "inline":
+        venv: VecEnv = WalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
+    elif config.vec_env == "subproc":
         with _sigint_ignored():
-            venv: VecEnv = SubprocVecEnv(factories, start_method="fork")
+            venv = SubprocVecEnv(factories, start_method="fork")
     else:
         venv = DummyVecEnv(factories)
     venv.seed(seed)

@@ -5,7 +5,7 @@
 TendonWalker-v0:
   total_timesteps: 1000000
   n_envs: 2                      # two envs in one process: the fastest set-up on 2 cores
-  vec_env: dummy
+  vec_env: inline                # in this process, the suite's own VecEnv: dummy's results, faster
   torch_threads: 1               # torch's default of 2 threads made PPO 4-12x slower here
   normalize_observations: true
   normalize_rewards: true
@@ -42,10 +42,6 @@ TendonWalker-v0:
     # it can be measured, and the ramps stop coming in step with the gait, where a policy
     # learns the rhythm instead of the ramps (README, "The benchmark run").
     hold_cycles: 2
-    # One steady cycle before the first ramp (the env's default is 2): the time on ramps is
-    # then a third of the episode under the nominal controller (0.336 on seeds 0-11; 0.30
-    # with 2), as issue 10 asks of the training task.
-    steady_cycles: 1
     # Twice the env's default weights on cost of transport and recovery ratio: with the
     # soft swing ankle the nominal walk costs half what it did, and at weight 1 the
     # benchmark run stopped at a held-out cost of transport of 0.46-0.57 with a recovery
