@@ -80,8 +80,9 @@ def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
         functools.partial(_monitored_env, config.env_id, dict(config.env_kwargs))
         for _ in range(config.n_envs)
     ]
+    venv: VecEnv
     if config.vec_env == "inline":
-        venv: VecEnv = WalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
+        venv = WalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
     elif config.vec_env == "subproc":
         with _sigint_ignored():
             venv = SubprocVecEnv(factories, start_method="fork")
