@@ -1,7 +1,7 @@
 """Benchmark: SB3 PPO training throughput on TendonWalker-v0 against Gymnasium's Walker2d-v5.
 
     python bench/bench_train.py [--rounds 30] [--hyperparams FILE]
-                                [--vec-env inline|dummy|subproc]
+                                [--vec-env inline|dummy|subproc] [--concurrent SWAPS]
 
 Both train in this one process with identical PPO settings (the hyperparameter file's
 TendonWalker-v0 entry: n_envs, n_steps, batch size, epochs, network, VecNormalize on
@@ -24,12 +24,21 @@ ratio of the summed timings.
 fps = env steps per wall second, updates included (and per CPU second of this process,
 which the other processes of a shared machine disturb less).
 
+``--concurrent SWAPS`` measures the other way round: the two train at the same time, each in
+its own process pinned to its own core (``--rounds`` iterations each), so that they share
+the machine's load of the same seconds; then they swap cores, ``SWAPS`` times in all.  The
+ratio of each run's summed timings is reported per core assignment, and their geometric
+mean (which cancels a difference between the two cores).  Needs two cores.
+
 Target (issue 10): TendonWalker-v0 >= 0.95x Walker2d-v5.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import multiprocessing
+import os
 import time
 from pathlib import Path
 
@@ -50,6 +59,7 @@ from tendon_walker_env.training.evaluation import Evaluator
 from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
 
 ROUNDS = cli.bounded_int(3, 1000)
+SWAPS = cli.bounded_int(2, 100)
 
 
 class Trainer:
@@ -81,6 +91,45 @@ def walker2d(config, seed: int) -> Trainer:
     return Trainer(make_ppo(config, normalize(env, config)))
 
 
+def _concurrent_worker(which: str, core: int, config, rounds: int, barrier, results) -> None:
+    """One side of ``--concurrent``: train ``which`` on ``core`` after both are ready."""
+    os.sched_setaffinity(0, {core})
+    torch.set_num_threads(config.torch_threads)
+    trainer = tendon_walker(config, 0) if which == "ours" else walker2d(config, 0)
+    barrier.wait()
+    results.put((which, sum(trainer.iterate()[0] for _ in range(rounds))))
+
+
+def concurrent(config, rounds: int, swaps: int) -> None:
+    """``--concurrent``: both at once, one per core, swapping cores ``swaps`` times."""
+    context = multiprocessing.get_context("spawn")
+    ratios = []
+    for swap in range(swaps):
+        cores = (0, 1) if swap % 2 == 0 else (1, 0)
+        barrier, results = context.Barrier(2), context.Queue()
+        workers = [
+            context.Process(
+                target=_concurrent_worker, args=(which, core, config, rounds, barrier, results)
+            )
+            for which, core in zip(("ours", "theirs"), cores, strict=True)
+        ]
+        for worker in workers:
+            worker.start()
+        seconds = dict(results.get() for _ in workers)
+        for worker in workers:
+            worker.join()
+        ratios.append(seconds["theirs"] / seconds["ours"])
+        print(
+            f"TendonWalker-v0 on core {cores[0]}, Walker2d-v5 on core {cores[1]}: ratio "
+            f"{ratios[-1]:.3f}x",
+            flush=True,
+        )
+    print(
+        f"ratio, geometric mean over the {swaps} runs: "
+        f"{math.exp(np.mean(np.log(ratios))):.3f}x; target >= 0.95"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=ROUNDS, default=30, help="paired PPO iterations")
@@ -88,10 +137,21 @@ def main() -> None:
     parser.add_argument(
         "--vec-env", choices=VEC_ENVS, help="TendonWalker's VecEnv (default: the file's)"
     )
+    parser.add_argument(
+        "--concurrent",
+        type=SWAPS,
+        metavar="SWAPS",
+        help="train both at once, one per core, swapping cores SWAPS times (see above)",
+    )
     args = parser.parse_args()
     config = resolve_train_config(args.hyperparams)
     if args.vec_env is not None:
         config = config.replace(vec_env=args.vec_env)
+    if args.concurrent is not None:
+        if len(os.sched_getaffinity(0)) < 2:
+            parser.error("--concurrent needs two cores")
+        concurrent(config, args.rounds, args.concurrent)
+        return
     torch.set_num_threads(config.torch_threads)
     ppo = config.ppo
     print(
