@@ -76,18 +76,19 @@ def _sigint_ignored() -> Iterator[None]:
 def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
     """``config.n_envs`` monitored envs with per-episode metrics, as ``config.vec_env`` asks;
     env ``i`` first resets with seed ``seed + i``.  Not yet normalised (:func:`normalize`)."""
-    factories = [
-        functools.partial(_monitored_env, config.env_id, dict(config.env_kwargs))
-        for _ in range(config.n_envs)
-    ]
     venv: VecEnv
     if config.vec_env == "inline":
         venv = WalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
-    elif config.vec_env == "subproc":
-        with _sigint_ignored():
-            venv = SubprocVecEnv(factories, start_method="fork")
     else:
-        venv = DummyVecEnv(factories)
+        factories = [
+            functools.partial(_monitored_env, config.env_id, dict(config.env_kwargs))
+            for _ in range(config.n_envs)
+        ]
+        if config.vec_env == "subproc":
+            with _sigint_ignored():
+                venv = SubprocVecEnv(factories, start_method="fork")
+        else:
+            venv = DummyVecEnv(factories)
     venv.seed(seed)
     return venv
 
