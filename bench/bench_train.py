@@ -2,6 +2,7 @@
 
     python bench/bench_train.py [--rounds 30] [--hyperparams FILE]
                                 [--vec-env inline|dummy|subproc] [--concurrent SWAPS]
+                                [--normalize compiled|stock] [--walker2d-normalize stock|compiled]
 
 Both train in this one process with identical PPO settings (the hyperparameter file's
 TendonWalker-v0 entry: n_envs, n_steps, batch size, epochs, network, VecNormalize on
@@ -18,8 +19,12 @@ ratio of the summed timings.
   periodic evaluations and checkpoints (timed separately: one evaluation's wall time); by
   default the hyperparameter file's ``vec_env`` (``inline``: the suite's ``WalkerVecEnv``),
   ``--vec-env dummy`` for SB3's ``DummyVecEnv`` stack with Gymnasium's wrappers and
-  ``Monitor``, which trains to the same policy;
-- Walker2d-v5 trains with plain SB3 (``Monitor``, ``DummyVecEnv``, ``VecNormalize``).
+  ``Monitor``, which trains to the same policy; with the suite's ``VecNormalize``, whose
+  training step is compiled (``WalkerVecNormalize``, SB3's numbers bit for bit), or
+  ``--normalize stock`` for SB3's own;
+- Walker2d-v5 trains with plain SB3 (``Monitor``, ``DummyVecEnv``, ``VecNormalize``), or
+  ``--walker2d-normalize compiled`` with the suite's ``VecNormalize``: like for like, which
+  leaves the envs and the observation and action sizes as the difference.
 
 fps = env steps per wall second, updates included (and per CPU second of this process,
 which the other processes of a shared machine disturb less).
@@ -30,7 +35,7 @@ the machine's load of the same seconds; then they swap cores, ``SWAPS`` times in
 ratio of each run's summed timings is reported per core assignment, and their geometric
 mean (which cancels a difference between the two cores).  Needs two cores.
 
-Target (issue 10): TendonWalker-v0 >= 0.95x Walker2d-v5.
+Target (issue 10): TendonWalker-v0 >= 0.95x Walker2d-v5 on plain SB3 (the defaults).
 """
 
 from __future__ import annotations
@@ -58,6 +63,8 @@ from tendon_walker_env.training.config import (
 from tendon_walker_env.training.evaluation import Evaluator
 from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
 
+NORMALIZE = ("compiled", "stock")
+
 ROUNDS = cli.bounded_int(3, 1000)
 SWAPS = cli.bounded_int(2, 100)
 
@@ -78,29 +85,32 @@ class Trainer:
         return time.perf_counter() - wall, time.process_time() - cpu
 
 
-def tendon_walker(config, seed: int) -> Trainer:
-    venv = normalize(make_training_env(config, seed=seed), config)
+def tendon_walker(config, seed: int, compiled: bool = True) -> Trainer:
+    venv = normalize(make_training_env(config, seed=seed), config, compiled=compiled)
     return Trainer(make_ppo(config, venv), EpisodeMetricsCallback())
 
 
-def walker2d(config, seed: int) -> Trainer:
+def walker2d(config, seed: int, compiled: bool = False) -> Trainer:
     env = DummyVecEnv(
         [lambda: Monitor(gymnasium.make("Walker2d-v5")) for _ in range(config.n_envs)]
     )
     env.seed(seed)
-    return Trainer(make_ppo(config, normalize(env, config)))
+    return Trainer(make_ppo(config, normalize(env, config, compiled=compiled)))
 
 
-def _concurrent_worker(which: str, core: int, config, rounds: int, barrier, results) -> None:
+def _concurrent_worker(
+    which: str, core: int, config, compiled: bool, rounds: int, barrier, results
+) -> None:
     """One side of ``--concurrent``: train ``which`` on ``core`` after both are ready."""
     os.sched_setaffinity(0, {core})
     torch.set_num_threads(config.torch_threads)
-    trainer = tendon_walker(config, 0) if which == "ours" else walker2d(config, 0)
+    make = tendon_walker if which == "ours" else walker2d
+    trainer = make(config, 0, compiled)
     barrier.wait()
     results.put((which, sum(trainer.iterate()[0] for _ in range(rounds))))
 
 
-def concurrent(config, rounds: int, swaps: int) -> None:
+def concurrent(config, compiled: dict[str, bool], rounds: int, swaps: int) -> None:
     """``--concurrent``: both at once, one per core, swapping cores ``swaps`` times."""
     context = multiprocessing.get_context("spawn")
     ratios = []
@@ -109,7 +119,8 @@ def concurrent(config, rounds: int, swaps: int) -> None:
         barrier, results = context.Barrier(2), context.Queue()
         workers = [
             context.Process(
-                target=_concurrent_worker, args=(which, core, config, rounds, barrier, results)
+                target=_concurrent_worker,
+                args=(which, core, config, compiled[which], rounds, barrier, results),
             )
             for which, core in zip(("ours", "theirs"), cores, strict=True)
         ]
@@ -143,14 +154,30 @@ def main() -> None:
         metavar="SWAPS",
         help="train both at once, one per core, swapping cores SWAPS times (see above)",
     )
+    parser.add_argument(
+        "--normalize",
+        choices=NORMALIZE,
+        default="compiled",
+        help="TendonWalker's VecNormalize: the suite's (compiled step) or SB3's (stock)",
+    )
+    parser.add_argument(
+        "--walker2d-normalize",
+        choices=NORMALIZE,
+        default="stock",
+        help="Walker2d's VecNormalize: SB3's (stock, the target's) or the suite's (compiled)",
+    )
     args = parser.parse_args()
+    compiled = {
+        "ours": args.normalize == "compiled",
+        "theirs": args.walker2d_normalize == "compiled",
+    }
     config = resolve_train_config(args.hyperparams)
     if args.vec_env is not None:
         config = config.replace(vec_env=args.vec_env)
     if args.concurrent is not None:
         if len(os.sched_getaffinity(0)) < 2:
             parser.error("--concurrent needs two cores")
-        concurrent(config, args.rounds, args.concurrent)
+        concurrent(config, compiled, args.rounds, args.concurrent)
         return
     torch.set_num_threads(config.torch_threads)
     ppo = config.ppo
@@ -158,10 +185,12 @@ def main() -> None:
         f"PPO: {config.n_envs} envs (TendonWalker-v0: {config.vec_env}), n_steps {ppo.n_steps}, "
         f"batch {ppo.batch_size}, {ppo.n_epochs} epochs, net "
         f"{list(config.policy_kwargs.net_arch.pi)}, {config.torch_threads} torch thread(s), "
-        f"device {config.device}; {args.rounds} rounds of one PPO iteration each",
+        f"device {config.device}; VecNormalize: TendonWalker-v0 {args.normalize}, Walker2d-v5 "
+        f"{args.walker2d_normalize}; {args.rounds} rounds of one PPO iteration each",
         flush=True,
     )
-    ours, theirs = tendon_walker(config, 0), walker2d(config, 0)
+    ours = tendon_walker(config, 0, compiled["ours"])
+    theirs = walker2d(config, 0, compiled["theirs"])
     steps = ours.steps
     times = np.zeros((args.rounds, 4))  # our wall, CPU; their wall, CPU [s]
     for r in range(args.rounds):

@@ -7,6 +7,9 @@
   the same seeds;
 - :mod:`.run_dir`: the run directory's layout, metadata and checkpoints (model and
   VecNormalize statistics checked to belong together);
+- :mod:`.vec_env`: ``WalkerVecEnv``, the in-process envs as one SB3 VecEnv without wrappers;
+- :mod:`.vec_normalize`: ``WalkerVecNormalize``, SB3's VecNormalize with a compiled training
+  step (the same numbers);
 - :mod:`.callbacks`: the SB3 callbacks (TensorBoard metrics, checkpoints, evaluations);
 - :mod:`.trainer`: :func:`train`, one run into a run directory (what ``train/ppo.py`` and a
   Ray Tune trial call).

@@ -425,8 +425,10 @@ class LoadedCheckpoint:
 
 def load_statistics(path: Path) -> Any:
     """The VecNormalize of a ``vecnormalize.pkl`` without an env (``set_venv`` to attach one;
-    ``normalize_obs`` works without)."""
+    ``normalize_obs`` works without), as the suite's ``WalkerVecNormalize``."""
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from tendon_walker_env.training.vec_normalize import compiled
 
     try:
         with open(path, "rb") as handle:
@@ -437,7 +439,7 @@ def load_statistics(path: Path) -> Any:
         raise RunDirError(
             f"{path} holds a {type(statistics).__name__}, not VecNormalize statistics"
         )
-    return statistics
+    return compiled(statistics)
 
 
 def load_checkpoint(checkpoint: Path, *, env: Any = None, device: str = "cpu") -> LoadedCheckpoint:

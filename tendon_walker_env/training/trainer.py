@@ -47,6 +47,7 @@ from tendon_walker_env.training.config import (
 )
 from tendon_walker_env.training.evaluation import Evaluation, Evaluator, make_env
 from tendon_walker_env.training.vec_env import WalkerVecEnv
+from tendon_walker_env.training.vec_normalize import WalkerVecNormalize
 
 _ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
 
@@ -93,10 +94,12 @@ def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
     return venv
 
 
-def normalize(venv: VecEnv, config: TrainConfig) -> VecNormalize:
+def normalize(venv: VecEnv, config: TrainConfig, *, compiled: bool = True) -> VecNormalize:
     """Fresh ``VecNormalize`` statistics around ``venv`` as ``config`` asks (always a
-    VecNormalize, possibly normalising nothing, so every checkpoint has statistics)."""
-    return VecNormalize(
+    VecNormalize, possibly normalising nothing, so every checkpoint has statistics): the
+    suite's ``vec_normalize.WalkerVecNormalize``, whose training step is compiled, or with
+    ``compiled=False`` SB3's own (the same numbers, slower)."""
+    return (WalkerVecNormalize if compiled else VecNormalize)(
         venv,
         training=True,
         norm_obs=config.normalize_observations,
