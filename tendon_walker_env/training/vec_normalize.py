@@ -1,10 +1,11 @@
 """``WalkerVecNormalize``: SB3's ``VecNormalize`` with its training step in compiled code.
 
-``VecNormalize.step_wait`` spends about 50 us of Python and NumPy call overhead per vector
-step on arrays of a few dozen numbers: two ``RunningMeanStd`` updates (a dozen NumPy calls
-each), the observation and reward normalisation, and a deep copy of the observations.  At
-this suite's two envs and ~200 us per vector step that is a fifth of the env-side time of
-a rollout.  ``WalkerVecNormalize`` does the same arithmetic in one call into
+``VecNormalize.step_wait`` spends about 120 us of Python and NumPy call overhead on each
+vector step of this suite's two envs, on arrays of a few dozen numbers: two
+``RunningMeanStd`` updates (a dozen NumPy calls each), the observation and reward
+normalisation, and a deep copy of the observations.  Next to the envs' ~330 us that is a
+quarter of a rollout's env-side time (measured inside a training; the README's "Training
+throughput").  ``WalkerVecNormalize`` does the same arithmetic in one call into
 ``_vec_normalize.c`` and gives the same numbers bit for bit: observations, rewards, the
 discounted returns and both statistics, step after step (``tests/test_vec_normalize.py``
 runs both side by side).  Everything else is ``VecNormalize``'s own: reset, the terminal
