@@ -70,7 +70,7 @@ class WalkerVecNormalize(VecNormalize):
         returns = np.empty(self.returns.shape)
         mean, var = np.empty(obs_rms.mean.shape), np.empty(obs_rms.var.shape)
         obs_rms.count, ret_mean, ret_var, ret_rms.count = _compiled.step(
-            obs,
+            np.ascontiguousarray(obs),  # the same array unless a VecEnv returns a view
             rewards,
             dones,
             self.returns,
