@@ -3,6 +3,7 @@
     python bench/bench_train.py [--rounds 30] [--hyperparams FILE]
                                 [--vec-env inline|dummy|subproc] [--concurrent SWAPS]
                                 [--normalize compiled|stock] [--walker2d-normalize stock|compiled]
+                                [--breakdown]
 
 Both train in this one process with identical PPO settings (the hyperparameter file's
 TendonWalker-v0 entry: n_envs, n_steps, batch size, epochs, network, VecNormalize on
@@ -34,6 +35,10 @@ its own process pinned to its own core (``--rounds`` iterations each), so that t
 the machine's load of the same seconds; then they swap cores, ``SWAPS`` times in all.  The
 ratio of each run's summed timings is reported per core assignment, and their geometric
 mean (which cancels a difference between the two cores).  Needs two cores.
+
+``--breakdown`` reports instead where an env step's time goes on each, from the wall time of
+SB3's own calls inside the same iterations (the envs' ``step_wait``, VecNormalize's share,
+the policy's forward pass, the rollout buffer, the rest of the rollout, the update).
 
 Target (issue 10): TendonWalker-v0 >= 0.95x Walker2d-v5 on plain SB3 (the defaults).
 """
@@ -141,6 +146,65 @@ def concurrent(config, compiled: dict[str, bool], rounds: int, swaps: int) -> No
     )
 
 
+class _Timed:
+    """Replaces ``owner.name`` by a wrapper that adds each call's wall time to ``seconds``."""
+
+    def __init__(self, owner, name: str) -> None:
+        self.seconds, self._call = 0.0, getattr(owner, name)
+        setattr(owner, name, self)
+
+    def __call__(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return self._call(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+
+BREAKDOWN = (
+    ("the envs (the VecEnv's step_wait)", "env"),
+    ("VecNormalize's own share of step_wait", "normalize"),
+    ("the policy's forward pass", "forward"),
+    ("the rollout buffer's add", "buffer"),
+    ("the rest of the rollout (callbacks, SB3's loop)", "rest"),
+    ("the update (PPO.train)", "update"),
+)
+
+
+def breakdown(trainers: dict[str, Trainer], rounds: int) -> None:
+    """``--breakdown``: where one env step's time goes, for each, over ``rounds`` iterations
+    alternated between them (wall time of SB3's calls, timed from outside)."""
+    timed = {}
+    for which, trainer in trainers.items():
+        model = trainer.model
+        timed[which] = {
+            "collect": _Timed(model, "collect_rollouts"),
+            "step": _Timed(model.env, "step_wait"),
+            "env": _Timed(model.env.venv, "step_wait"),
+            "forward": _Timed(model.policy, "forward"),
+            "buffer": _Timed(model.rollout_buffer, "add"),
+            "update": _Timed(model, "train"),
+        }
+    for r in range(rounds):
+        for trainer in trainers.values() if r % 2 == 0 else reversed(trainers.values()):
+            trainer.iterate()
+    steps = {which: trainer.steps * rounds for which, trainer in trainers.items()}
+    us = {}  # per env step [us]
+    for which, t in timed.items():
+        seconds = {key: timer.seconds for key, timer in t.items()}
+        seconds["normalize"] = seconds["step"] - seconds["env"]
+        seconds["rest"] = seconds["collect"] - sum(
+            seconds[key] for key in ("step", "forward", "buffer")
+        )
+        us[which] = {key: 1e6 * value / steps[which] for key, value in seconds.items()}
+    names = list(trainers)
+    print(f"per env step [us], {rounds} iterations each: " + " / ".join(names))
+    for label, key in BREAKDOWN:
+        print(f"  {label:50s} " + " / ".join(f"{us[n][key]:6.1f}" for n in names))
+    totals = [us[n]["collect"] + us[n]["update"] for n in names]
+    print(f"  {'in all':50s} " + " / ".join(f"{t:6.1f}" for t in totals))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=ROUNDS, default=30, help="paired PPO iterations")
@@ -165,6 +229,11 @@ def main() -> None:
         choices=NORMALIZE,
         default="stock",
         help="Walker2d's VecNormalize: SB3's (stock, the target's) or the suite's (compiled)",
+    )
+    parser.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="instead of the ratio: where an env step's time goes, on each (see above)",
     )
     args = parser.parse_args()
     compiled = {
@@ -191,6 +260,9 @@ def main() -> None:
     )
     ours = tendon_walker(config, 0, compiled["ours"])
     theirs = walker2d(config, 0, compiled["theirs"])
+    if args.breakdown:
+        breakdown({"TendonWalker-v0": ours, "Walker2d-v5": theirs}, args.rounds)
+        return
     steps = ours.steps
     times = np.zeros((args.rounds, 4))  # our wall, CPU; their wall, CPU [s]
     for r in range(args.rounds):
