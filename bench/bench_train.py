@@ -205,9 +205,14 @@ def breakdown(trainers: dict[str, Trainer], rounds: int) -> None:
     print(f"  {'in all':50s} " + " / ".join(f"{t:6.1f}" for t in totals))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rounds", type=ROUNDS, default=30, help="paired PPO iterations")
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench_train.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--rounds",
+        type=ROUNDS,
+        default=30,
+        help=f"paired PPO iterations, {ROUNDS.allowed} (default %(default)s)",
+    )
     parser.add_argument("--hyperparams", type=Path, default=DEFAULT_HYPERPARAMETERS)
     parser.add_argument(
         "--vec-env", choices=VEC_ENVS, help="TendonWalker's VecEnv (default: the file's)"
@@ -216,7 +221,7 @@ def main() -> None:
         "--concurrent",
         type=SWAPS,
         metavar="SWAPS",
-        help="train both at once, one per core, swapping cores SWAPS times (see above)",
+        help=f"train both at once, one per core, swapping cores SWAPS times, {SWAPS.allowed}",
     )
     parser.add_argument(
         "--normalize",
@@ -235,19 +240,27 @@ def main() -> None:
         action="store_true",
         help="instead of the ratio: where an env step's time goes, on each (see above)",
     )
-    args = parser.parse_args()
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
     compiled = {
         "ours": args.normalize == "compiled",
         "theirs": args.walker2d_normalize == "compiled",
     }
-    config = resolve_train_config(args.hyperparams)
+    try:
+        config = resolve_train_config(args.hyperparams)
+    except (OSError, ValueError) as error:
+        parser.error(f"--hyperparams: {error}")
     if args.vec_env is not None:
         config = config.replace(vec_env=args.vec_env)
     if args.concurrent is not None:
         if len(os.sched_getaffinity(0)) < 2:
             parser.error("--concurrent needs two cores")
         concurrent(config, compiled, args.rounds, args.concurrent)
-        return
+        return 0
     torch.set_num_threads(config.torch_threads)
     ppo = config.ppo
     print(
@@ -262,7 +275,7 @@ def main() -> None:
     theirs = walker2d(config, 0, compiled["theirs"])
     if args.breakdown:
         breakdown({"TendonWalker-v0": ours, "Walker2d-v5": theirs}, args.rounds)
-        return
+        return 0
     steps = ours.steps
     times = np.zeros((args.rounds, 4))  # our wall, CPU; their wall, CPU [s]
     for r in range(args.rounds):
@@ -304,7 +317,8 @@ def main() -> None:
     )
     model.get_env().close()
     theirs.model.get_env().close()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -26,6 +26,7 @@ SCRIPTS = {
     "bench_analytic": "bench/bench_analytic.py",
     "bench_controller": "bench/bench_controller.py",
     "bench_env": "bench/bench_env.py",
+    "bench_train": "bench/bench_train.py",
 }
 WRITERS = ("nominal_walk", "tendon_table", "filmstrip", "energy_cycle", "recovery_curves")
 """The CLIs with ``--out``."""
@@ -117,6 +118,11 @@ BAD_SIZES = [
     *(("bench_controller", ["--seconds", s], "--seconds") for s in ("0", "-1", "nan", "1e9")),
     ("bench_env", ["--repeats", "0"], "--repeats"),
     *(("bench_env", ["--steps", s], "--steps") for s in ("0", "2", "1e3", "10000000")),
+    *(("bench_train", ["--rounds", r], "--rounds") for r in ("2", "1001", "1.5")),
+    ("bench_train", ["--concurrent", "1"], "--concurrent"),
+    ("bench_train", ["--normalize", "numpy"], "--normalize"),
+    ("bench_train", ["--walker2d-normalize", "fast"], "--walker2d-normalize"),
+    ("bench_train", ["--hyperparams", "/nonexistent/ppo.yml"], "--hyperparams"),
 ]
 
 
