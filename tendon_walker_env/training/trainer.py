@@ -7,7 +7,8 @@ out: ``gymnasium.make(env_id, **env_kwargs)`` (with its ``TimeLimit``), the per-
 metrics (``metrics.EpisodeMetricsWrapper``), SB3's ``Monitor``; several envs in one process
 (``DummyVecEnv``) or one per process (``SubprocVecEnv``); or, by default, the suite's
 ``vec_env.WalkerVecEnv``, which returns the same as the in-process stack without its wrappers;
-``VecNormalize`` on observations and rewards, whose statistics are saved beside every
+``VecNormalize`` on observations and rewards (the suite's ``vec_normalize.WalkerVecNormalize``,
+SB3's numbers with a compiled training step), whose statistics are saved beside every
 checkpoint.
 """
 

@@ -54,7 +54,6 @@ class WalkerVecNormalize(VecNormalize):
             and self.training
             and self.norm_obs
             and self.norm_reward
-            and not isinstance(self.obs_rms, dict)
             and space.dtype == np.float64
             and len(space.shape) == 1
         )
