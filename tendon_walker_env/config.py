@@ -608,15 +608,30 @@ class EnvConfig:
         0.1, "joint tracking error at which its term falls to 1/e of its weight [rad], > 0"
     )
     speed_scale: float = _field(
-        0.1, "speed error at which its term falls to 1/e of its weight [sqrt(g L)], > 0"
+        0.1,
+        "windowed speed error at which the speed term falls to half its weight and the "
+        "efficiency gate to 1/e [sqrt(g L)], > 0",
     )
     cost_of_transport_scale: float = _field(
-        1.0, "step cost of transport at which its term falls to 1/e of its weight [-], > 0"
+        1.0, "cost of transport at which its term falls to 1/e of its gated weight [-], > 0"
+    )
+    speed_window_s: float | None = _field(
+        None,
+        "time constant of the moving averages of the speed error and of the distances walked "
+        "and commanded that the reward sees [s], in (0, 10]; None: "
+        "2 sqrt(L/g) (0.55 s at 30 kg, about one walking step)",
     )
     cost_of_transport_window_s: float = _field(
         0.0,
-        "time constant of the moving average of the step cost of transport that the CoT "
-        "term rewards [s], in [0, 10]; 0: each step's own",
+        "time constant of the moving average of the actuators' positive work in the "
+        "rewarded cost of transport [s], in [0, 10]; 0: each step's own work",
+    )
+    nominal_speed_factor: float = _field(
+        1.0,
+        "the nominal controller is commanded this multiple of the task's target-speed "
+        "profile (speeds and accelerations) [-], in [0.25, 1.5]; 1: the task itself. A "
+        "diagnostic of the reward: the observation and the controller see the command, "
+        "the reward the task",
     )
     control_period_s: float | None = _field(
         None,
@@ -668,7 +683,10 @@ class EnvConfig:
         check_positive("tracking_scale_rad", self.tracking_scale_rad)
         check_positive("speed_scale", self.speed_scale)
         check_positive("cost_of_transport_scale", self.cost_of_transport_scale)
+        if self.speed_window_s is not None:
+            check_range("speed_window_s", self.speed_window_s, 0.0, 10.0, low_inclusive=False)
         check_range("cost_of_transport_window_s", self.cost_of_transport_window_s, 0.0, 10.0)
+        check_range("nominal_speed_factor", self.nominal_speed_factor, 0.25, 1.5)
         if self.control_period_s is not None:
             check_range("control_period_s", self.control_period_s, 0.0, 0.2, low_inclusive=False)
         if self.sensor_latency_s is not None:
@@ -682,7 +700,7 @@ class EnvConfig:
         check_int_range("height", self.height, 16, 4096)
         check_choice("controller_backend", self.controller_backend, CONTROLLER_BACKENDS)
         leg = scaling.leg_length_m(self.mass_kg)
-        self.gait().resolved(leg, scaling.STANDARD_GRAVITY_MPS2)
+        self.commanded_gait(leg, scaling.STANDARD_GRAVITY_MPS2)
 
     def _pitch_range(self) -> tuple[float, float]:
         value = self.healthy_pitch_range_rad
@@ -763,6 +781,29 @@ class EnvConfig:
             speed_profile=self.speed_profile,
             hold_cycles=self.hold_cycles,
         )
+
+    def commanded_gait(self, leg_length_m: float, gravity_mps2: float) -> GaitConfig:
+        """The profile the nominal controller is commanded: :meth:`gait` resolved for a leg
+        of ``leg_length_m`` [m] under ``gravity_mps2`` [m/s^2], its speeds and acceleration
+        times ``nominal_speed_factor`` (the same profile at 1).  ``ValueError`` names the
+        field a factor pushes out of its range."""
+        task = self.gait().resolved(leg_length_m, gravity_mps2)
+        factor = self.nominal_speed_factor
+        if factor == 1.0:
+            return task
+        assert task.speed_mps is not None and task.speed_min_mps is not None
+        assert task.speed_max_mps is not None
+        try:
+            commanded = dataclasses.replace(
+                task,
+                speed_mps=task.speed_mps * factor,
+                speed_min_mps=task.speed_min_mps * factor,
+                speed_max_mps=task.speed_max_mps * factor,
+                accel_mps2=task.accel_mps2 * factor,
+            )
+            return commanded.resolved(leg_length_m, gravity_mps2)
+        except ValueError as error:
+            raise ValueError(f"nominal_speed_factor={factor!r} is not allowed: {error}") from None
 
     def sensors(self) -> SensorConfig:
         """The measurement system: ``SensorConfig``'s noise levels x ``sensor_noise_scale``."""

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces, utils
 
-from tendon_walker_env import energetics
+from tendon_walker_env import energetics, scaling
 from tendon_walker_env import model as walker_model
 from tendon_walker_env._validate import check_choice
 from tendon_walker_env.config import (
@@ -34,6 +34,12 @@ MAX_RATE_RADPS = 100.0
 """Bound of the angular-rate observations [rad/s]; a walking joint stays far below it."""
 MAX_SPEED_FROUDE_UNITS = 5.0
 """Bound of the forward-speed observation [sqrt(g L)]: ten times the walk-run transition."""
+SPEED_WINDOW_LEG_TIMES = 2.0
+"""Default time constant of the reward's moving averages [sqrt(L/g)]: about one walking step
+(0.55 s at 30 kg, where a step takes about 0.5 s)."""
+COST_OF_TRANSPORT_FLOOR = 0.25
+"""The rewarded cost of transport divides by the distance walked, never by less than this
+fraction of the target speed's travel over the same window (a stander's is then finite)."""
 
 
 def _rms(values: np.ndarray) -> float:
@@ -124,33 +130,53 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ``reward = reward_tracking + reward_speed + reward_cost_of_transport + reward_recovery +
     reward_alive``, each in ``info`` under that name.  Every term is a reward in
     [0, its weight], so every step the walker stays up is worth more than ending the episode
-    (a fall never pays), and each term can move the return:
+    (a fall never pays).  The efficiency terms are earned only by walking the task: both
+    are multiplied by a gate that closes when the walker does not keep up with the
+    commanded speed profile, so no term can be raised by walking slower than the target,
+    standing or shuffling.  With e the speed error averaged over about one step (below) and
+    sigma = ``speed_scale`` sqrt(g L) (0.27 m/s at 30 kg):
 
     - ``reward_tracking = tracking_reward_weight * exp(-(rms(q_ref - q) / tracking_scale_rad)^2)``
       at the end of the step (the controller's measured joint tracking error);
-    - ``reward_speed = speed_reward_weight * exp(-((v - v*) / (speed_scale sqrt(g L)))^2)``
-      with v the trunk's mean forward speed over the step and v* the target speed;
-    - ``reward_cost_of_transport = cost_of_transport_reward_weight * exp(-c / cost_of_transport_scale)``
-      with c = W+ / (m g v* dt) the step's cost of transport: the actuators' positive work in
-      the step over the weight times the distance the target speed covers in it (eq. 5 of
-      the step; the target distance keeps it bounded when the walker stands still), or,
-      with ``cost_of_transport_window_s`` = tau > 0, its exponential moving average
-      c_avg += dt / (dt + tau) (c - c_avg) from the episode's first step (exp is convex:
-      rewarded step by step, work done in bursts earns more than the same work spread out;
-      averaged over about a step it does not);
-    - ``reward_recovery = recovery_reward_weight * clip(RR, 0, 1)`` on every step, RR the
-      generalised recovery ratio of ``energetics`` over the last completed walking cycle (two
-      steps, touchdown to touchdown; the COM sampled once per env step); 0 until the first
-      complete cycle (the partial cycle that the episode starts in is not credited);
+    - ``reward_speed = speed_reward_weight / (1 + (e / sigma)^2)``: half the weight at
+      e = sigma, and a long tail (0.23 of it at 0.5 m/s, 0.07 at 1 m/s), so a walker far
+      from the target is still pulled back to it;
+    - ``reward_cost_of_transport = cost_of_transport_reward_weight * g * exp(-c /
+      cost_of_transport_scale)`` with the gate g = exp(-(e / sigma)^2) and c = W / (m g
+      max(d, f d*)) the step's cost of transport (eq. 5) over the distance walked: W the
+      actuators' positive work in
+      the step (or, with ``cost_of_transport_window_s`` = tau > 0, its moving average with
+      time constant tau), d and d* the moving averages (time constant ``speed_window_s``)
+      of the distance walked and of the target speed's travel per step, f =
+      ``COST_OF_TRANSPORT_FLOOR`` (0.25: a stander's cost is finite and its gate is shut).
+      The work is the step's own so that each step's effort is paid for in that step; the
+      distance is averaged because a pendulum walk's speed swings within every step;
+    - ``reward_recovery = recovery_reward_weight * g_cycle * clip(min(RR, RR_C), 0, 1)`` on
+      every step, RR and RR_C the generalised (eqs. 1-4) and Cavagna recovery ratios of
+      ``energetics`` over the last completed walking cycle (two steps, touchdown to
+      touchdown; the COM sampled once per env step) and g_cycle the gate of that cycle's
+      mean speed error (distance over duration minus the mean target speed); the smaller
+      of the two forms, so that neither can be inflated while the other collapses (a walk
+      at 0.58 and 0.18 scores 0.18, below the nominal's 0.48 and 0.32 at 0.32); 0 until the
+      first complete cycle (the partial cycle that the episode starts in is not credited);
     - ``reward_alive = healthy_reward``.
 
-    All terms are 0 on a step that ends fallen (with ``terminate_when_unhealthy=False`` a
-    fallen walker earns nothing).  Exchange rates at the default weights (all 1): per step, a unit of recovery ratio is
-    worth as much as lowering the cost of transport from c by ``s exp(c / s)`` (s =
-    ``cost_of_transport_scale``, default 1): 1.5 units at c = 0.4, 3.5 at c = 1.25 (the
-    nominal controller's); over a 1000-step episode a recovery ratio 0.04 higher adds 40 to
-    the return, the nominal walk's tracking (0.04 rad RMS) earns about 860 of a possible
-    1000 and its cost of transport about 290.
+    e is the moving average, time constant ``speed_window_s`` (2 sqrt(L/g), 0.55 s at
+    30 kg, by default), of the step's speed (root displacement over ``dt``) minus the
+    target speed: it follows the ramps but not the speed's swing within each step, which
+    every pendulum walk has; the averages start from the first step's values.  All terms
+    are 0 on a step that ends fallen (with ``terminate_when_unhealthy=False`` a fallen
+    walker earns nothing).
+
+    Exchange rates at the default weights (all 1), per step: on the task (g = 1) a unit of
+    recovery ratio is worth as much as lowering the cost of transport from c by ``s
+    exp(c / s)`` (s = ``cost_of_transport_scale``, default 1): 1.5 units at c = 0.4, 2.5 at
+    c = 0.9 (the nominal controller's).  An averaged speed error of sigma costs half the
+    speed term and 63 % of both efficiency terms; 2 sigma (0.54 m/s at 30 kg) costs 80 %
+    and 98 %.  The nominal controller at ``accel_mps2=0.7`` earns per step about 0.74 for
+    tracking, 0.72 for speed, 0.29 x the CoT weight and 0.24 x the recovery weight
+    (``nominal_speed_factor`` below tests this order: the nominal commanded at 0.5x or
+    0.75x the task's speeds earns less, commanded 1.2x, nearer the target, more).
 
     Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
     equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
@@ -158,7 +184,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
     [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
     [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
-    ``cycle_count``, ``step_count`` (walking steps), ``diverged``.
+    ``cycle_count``, ``step_count`` (walking steps), ``speed_error_windowed`` [m/s] (e
+    above), ``efficiency_gate`` [-] (g above), ``diverged``.  ``target_velocity`` and
+    ``target_accel`` are the task's (the controller's command over ``nominal_speed_factor``).
 
     Energetic quantities use the simulation's true COM and actuator powers (the reward is a
     training signal computed by the simulator); observations use only the sensors.
@@ -235,7 +263,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         tracking_scale_rad: float = _DEFAULTS.tracking_scale_rad,
         speed_scale: float = _DEFAULTS.speed_scale,
         cost_of_transport_scale: float = _DEFAULTS.cost_of_transport_scale,
+        speed_window_s: float | None = _DEFAULTS.speed_window_s,
         cost_of_transport_window_s: float = _DEFAULTS.cost_of_transport_window_s,
+        nominal_speed_factor: float = _DEFAULTS.nominal_speed_factor,
         control_period_s: float | None = _DEFAULTS.control_period_s,
         ideal_sensors: bool = _DEFAULTS.ideal_sensors,
         sensor_latency_s: float | None = _DEFAULTS.sensor_latency_s,
@@ -264,7 +294,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """The frozen, checked keywords (``config.EnvConfig``)."""
         self.render_mode = render_mode
         self.walker_config = self.config.walker()
-        self.gait_config = self.config.gait()
+        leg_m, gravity = self.walker_config.leg_length_m, scaling.STANDARD_GRAVITY_MPS2
+        self.task_gait_config = self.config.gait().resolved(leg_m, gravity)
+        """The task's target-speed profile, every speed resolved (what the reward tracks)."""
+        self.gait_config = self.config.commanded_gait(leg_m, gravity)
         self.sensor_config = self.config.sensors()
         self.controller_config = self.config.controller()
         self._simulation = Simulation(
@@ -278,6 +311,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         sim = self._simulation
         self.model, self.data, self.controller = sim.model, sim.data, sim.controller
         self.gait_config = sim.gait_cfg  # every speed resolved
+        """The profile the nominal controller is commanded, every speed resolved."""
         self.ticks_per_step, self.physics_substeps = sim.ticks_per_step, sim.physics_substeps
         self.dt = sim.dt_s
         """Simulated time per ``env.step`` [s]: the control period actually used."""
@@ -329,6 +363,20 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._weight_n = self.mass_kg * self.gravity_mps2
         self.leg_length_m = sim.leg_length_m
         self._speed_unit_mps = math.sqrt(self.gravity_mps2 * self.leg_length_m)
+        self._speed_scale_mps = self.config.speed_scale * self._speed_unit_mps
+        c = self.config
+        speed_window_s = (
+            SPEED_WINDOW_LEG_TIMES * math.sqrt(self.leg_length_m / self.gravity_mps2)
+            if c.speed_window_s is None
+            else c.speed_window_s
+        )
+        self.speed_window_s = speed_window_s
+        """Time constant of the moving averages of the speed error and of the distances that
+        the reward sees [s] (``speed_window_s`` resolved)."""
+        # Weights of the newest step in the moving averages: speed error, work, distance.
+        alpha_speed = self.dt / (self.dt + speed_window_s)
+        alpha_work = self.dt / (self.dt + c.cost_of_transport_window_s)
+        self._alphas = np.array((alpha_speed, alpha_work, alpha_speed))
         self._root_z_offset_m = sim.root_z_offset_m
 
     @staticmethod
@@ -411,7 +459,14 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
         self._recovery: float | None = None
         self._recovery_cavagna: float | None = None
-        self._cot_average: float | None = None
+        self._averages: np.ndarray | None = None  # speed error [m/s], work [J], distance [m]
+        self._target_step_m = 0.0  # the cost of transport's floor: the target's travel, averaged
+        self._speed_error_mps = 0.0
+        self._gate = 1.0
+        self._cycle_x_m = 0.0  # root x at the open cycle's start
+        self._cycle_target_m = 0.0  # the target speed's travel in the open cycle so far
+        self._cycle_steps = 0
+        self._recovery_gate = 0.0
         self._last_obs = np.zeros(self.observation_space.shape)
 
     def _randomize_model(self) -> None:
@@ -435,6 +490,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         sim = self._simulation
         sim.reset(self.np_random, self.config.reset_noise_scale)
         self._episode_reset()
+        self._cycle_x_m = sim.root_x_m()
         self._needs_reset = False
         self._com_samples.append(sim.com_sample())
         obs = self._observation()
@@ -481,13 +537,18 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self._needs_reset = True
         else:
             self._com_samples.append((result.com_z_m, result.com_vx_mps, result.com_vz_mps))
+            target_mps = self.target_speed_mps()
+            self._cycle_target_m += target_mps * self.dt
+            self._cycle_steps += 1
             if cycle_done:
-                self._close_cycle()
+                self._close_cycle(result.x_after_m)
             obs = self._observation()
             self._last_obs = obs
             healthy = self._simulation.healthy(result, *self._fall_thresholds)
-            speed = (result.x_after_m - result.x_before_m) / self.dt
-            terms = self._reward_terms(speed, result.positive_work_j, healthy, tracking_rms)
+            self._update_averages(
+                result.x_after_m - result.x_before_m, target_mps, result.positive_work_j
+            )
+            terms = self._reward_terms(healthy, tracking_rms)
             terminated = self.config.terminate_when_unhealthy and not healthy
         reward = float(sum(terms.values()))
         info = self._info(
@@ -503,10 +564,19 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self.render()
         return obs, reward, bool(terminated), False, info
 
-    def _close_cycle(self) -> None:
-        """At a cycle's end: its recovery ratio (if it began at a cycle boundary)."""
+    def target_speed_mps(self) -> float:
+        """The task's target speed now [m/s]: the controller's command over
+        ``nominal_speed_factor`` (the command itself at the default factor of 1)."""
+        return float(self.controller.target_speed_mps) / self.config.nominal_speed_factor
+
+    def _close_cycle(self, x_m: float) -> None:
+        """At a cycle's end (root x ``x_m`` [m]): its recovery ratios (if it began at a cycle
+        boundary) and the efficiency gate of its mean speed error."""
         samples = np.array(self._com_samples)
         self._com_samples = [self._com_samples[-1]]
+        distance_m, target_m = x_m - self._cycle_x_m, self._cycle_target_m
+        duration_s = self._cycle_steps * self.dt
+        self._cycle_x_m, self._cycle_target_m, self._cycle_steps = x_m, 0.0, 0
         was_open, self._cycle_open = self._cycle_open, True
         if not was_open or samples.shape[0] < energetics.MIN_SAMPLES:
             return
@@ -519,36 +589,45 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             return
         self._recovery = general.recovery_ratio
         self._recovery_cavagna = classic.recovery_ratio
+        self._recovery_gate = self._gate_of((distance_m - target_m) / duration_s)
 
-    def _reward_terms(
-        self,
-        speed_mps: float,
-        positive_j: float,
-        healthy: bool,
-        tracking_rms: float,
-    ) -> dict[str, float]:
+    def _gate_of(self, speed_error_mps: float) -> float:
+        """The efficiency gate exp(-(e / (speed_scale sqrt(g L)))^2) of a speed error [m/s]."""
+        return math.exp(-((speed_error_mps / self._speed_scale_mps) ** 2))
+
+    def _update_averages(self, moved_m: float, target_mps: float, positive_j: float) -> None:
+        """Advance the moving averages of the speed error, the positive work and the
+        distance by one step (from the first step's values at the episode's first step)."""
+        sample = np.array((moved_m / self.dt - target_mps, positive_j, moved_m))
+        if self._averages is None:
+            self._averages, self._target_step_m = sample, target_mps * self.dt
+        else:
+            self._averages += self._alphas * (sample - self._averages)
+            self._target_step_m += self._alphas[2] * (target_mps * self.dt - self._target_step_m)
+        self._speed_error_mps = float(self._averages[0])
+        self._gate = self._gate_of(self._speed_error_mps)
+
+    def _reward_terms(self, healthy: bool, tracking_rms: float) -> dict[str, float]:
         """The reward terms of the class docstring; all 0 once the walker has fallen."""
         if not healthy:
             return dict.fromkeys(REWARD_TERMS, 0.0)
-        c, ctrl = self.config, self.controller
-        target = float(ctrl.target_speed_mps)
-        speed_error = (speed_mps - target) / (c.speed_scale * self._speed_unit_mps)
-        cot_step = positive_j / (self.mass_kg * self.gravity_mps2 * max(target, 1e-6) * self.dt)
-        if c.cost_of_transport_window_s > 0.0:
-            if self._cot_average is None:
-                self._cot_average = cot_step
-            else:
-                alpha = self.dt / (self.dt + c.cost_of_transport_window_s)
-                self._cot_average += alpha * (cot_step - self._cot_average)
-            cot_step = self._cot_average
-        recovery = 0.0 if self._recovery is None else min(max(self._recovery, 0.0), 1.0)
+        c = self.config
+        assert self._averages is not None
+        work_j, moved_m = float(self._averages[1]), float(self._averages[2])
+        distance_m = max(moved_m, COST_OF_TRANSPORT_FLOOR * self._target_step_m)
+        cost = work_j / (self._weight_n * distance_m)
+        error = self._speed_error_mps / self._speed_scale_mps
+        recovery = 0.0
+        if self._recovery is not None and self._recovery_cavagna is not None:
+            recovery = min(max(min(self._recovery, self._recovery_cavagna), 0.0), 1.0)
         return {
             "reward_tracking": c.tracking_reward_weight
             * math.exp(-((tracking_rms / c.tracking_scale_rad) ** 2)),
-            "reward_speed": c.speed_reward_weight * math.exp(-(speed_error**2)),
+            "reward_speed": c.speed_reward_weight / (1.0 + error * error),
             "reward_cost_of_transport": c.cost_of_transport_reward_weight
-            * math.exp(-cot_step / c.cost_of_transport_scale),
-            "reward_recovery": c.recovery_reward_weight * recovery,
+            * self._gate
+            * math.exp(-cost / c.cost_of_transport_scale),
+            "reward_recovery": c.recovery_reward_weight * self._recovery_gate * recovery,
             "reward_alive": c.healthy_reward,
         }
 
@@ -658,8 +737,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "tracking_rms": tracking_rms,
             "x_position": x_position_m,
             "x_velocity": x_velocity_mps,
-            "target_velocity": ctrl.target_speed_mps,
-            "target_accel": ctrl.target_accel_mps2,
+            "target_velocity": self.target_speed_mps(),
+            "target_accel": float(ctrl.target_accel_mps2) / self.config.nominal_speed_factor,
+            "speed_error_windowed": self._speed_error_mps,
+            "efficiency_gate": self._gate,
             "tendon_elastic_energy": string_energy_j,
             "actuator_positive_work": self._positive_work_j,
             "actuator_absolute_work": self._absolute_work_j,

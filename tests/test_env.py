@@ -164,47 +164,71 @@ def test_bad_actions_raise_a_clear_error(bad):
 
 def test_reward_terms_recomputed_from_the_state_match():
     """Each reward term, recomputed here from the simulation's state by the docstring's
-    formulas (not from the env's own helpers), equals the env's; the reward is their sum."""
+    formulas (not from the env's own reward code), equals the env's; the reward is their sum."""
     env = gymnasium.make(ENV_ID, accel_mps2=0.7).unwrapped
     rng = np.random.default_rng(0)
     env.reset(seed=1)
     m, d, ctrl = env.model, env.data, env.controller
-    weight_n = mujoco.mj_getTotalmass(m) * -m.opt.gravity[2]
-    speed_unit = math.sqrt(-m.opt.gravity[2] * env.walker_config.leg_length_m)
+    g = -m.opt.gravity[2]
+    weight_n = mujoco.mj_getTotalmass(m) * g
+    leg = env.walker_config.leg_length_m
+    sigma = 0.1 * math.sqrt(g * leg)
+    alpha = env.dt / (env.dt + 2.0 * math.sqrt(leg / g))  # the default windows
     trunk = m.body("trunk").id
     root_x = m.joint("root_x").qposadr[0]
     samples = [(d.subtree_com[trunk, 2], d.subtree_linvel[trunk, 0], d.subtree_linvel[trunk, 2])]
-    cycles_seen, work_before, credited, last_ratio = 0, 0.0, 0, 0.0
+    cycles_seen, work_before, credited, last_ratio, cycle_gate = 0, 0.0, 0, 0.0, 0.0
+    cycle_x, cycle_target, cycle_steps = float(d.qpos[root_x]), 0.0, 0
+    averages = None
     for _ in range(200):
         x_before = float(d.qpos[root_x])
         action = rng.uniform(-0.2, 0.2, env.action_space.shape)
         _, reward, terminated, _, info = env.step(action)
         assert not terminated
+        x_after = float(d.qpos[root_x])
         error = ctrl.q_ref - ctrl.q_meas
         expected_tracking = math.exp(-((np.sqrt(np.mean(error**2)) / 0.1) ** 2))
-        speed = (float(d.qpos[root_x]) - x_before) / env.dt
         target = ctrl.target_speed_mps
-        expected_speed = math.exp(-(((speed - target) / (0.1 * speed_unit)) ** 2))
         work = info["actuator_positive_work"] - work_before
         work_before = info["actuator_positive_work"]
-        expected_cot = math.exp(-work / (weight_n * target * env.dt))
+        sample = np.array(((x_after - x_before) / env.dt - target, work, x_after - x_before))
+        target_step = target * env.dt
+        if averages is None:
+            averages, target_average = sample, target_step
+        else:
+            weights = np.array((alpha, 1.0, alpha))  # the default: the step's own work
+            averages = averages + weights * (sample - averages)
+            target_average += alpha * (target_step - target_average)
+        gate = math.exp(-((averages[0] / sigma) ** 2))
+        expected_speed = 1.0 / (1.0 + (averages[0] / sigma) ** 2)
+        cost = averages[1] / (weight_n * max(averages[2], 0.25 * target_average))
+        expected_cot = gate * math.exp(-cost)
         samples.append(
             (d.subtree_com[trunk, 2], d.subtree_linvel[trunk, 0], d.subtree_linvel[trunk, 2])
         )
+        cycle_target += target * env.dt
+        cycle_steps += 1
         if ctrl.cycle_count > cycles_seen:
             if cycles_seen > 0:  # the partial first cycle is not credited
                 z, vx, vz = np.array(samples).T
-                e = energetics.com_energies(z, vx, vz, env.mass_kg, -m.opt.gravity[2])
-                ratio = energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j).recovery_ratio
-                last_ratio = min(max(ratio, 0.0), 1.0)
+                e = energetics.com_energies(z, vx, vz, env.mass_kg, g)
+                general = energetics.recovery_ratio(e.e_kv_j, e.e_kf_j, e.e_p_j).recovery_ratio
+                cavagna = energetics.recovery_ratio_cavagna(
+                    e.e_kv_j, e.e_kf_j, e.e_p_j
+                ).recovery_ratio
+                last_ratio = min(max(min(general, cavagna), 0.0), 1.0)
+                cycle_error = (x_after - cycle_x - cycle_target) / (cycle_steps * env.dt)
+                cycle_gate = math.exp(-((cycle_error / sigma) ** 2))
                 credited += 1
             cycles_seen = ctrl.cycle_count
             samples = samples[-1:]
-        expected_recovery = last_ratio  # every step, the last completed cycle's
+            cycle_x, cycle_target, cycle_steps = x_after, 0.0, 0
+        expected_recovery = cycle_gate * last_ratio  # every step, the last completed cycle's
         assert info["reward_tracking"] == pytest.approx(expected_tracking, rel=1e-9)
         assert info["reward_speed"] == pytest.approx(expected_speed, rel=1e-9)
+        assert info["efficiency_gate"] == pytest.approx(gate, rel=1e-9)
         assert info["reward_cost_of_transport"] == pytest.approx(expected_cot, rel=1e-9)
-        assert info["reward_recovery"] == pytest.approx(expected_recovery, rel=1e-9)
+        assert info["reward_recovery"] == pytest.approx(expected_recovery, rel=1e-9, abs=1e-12)
         assert info["reward_alive"] == 1.0
         assert reward == sum(info[t] for t in env_module.REWARD_TERMS)
     assert credited >= 2, "too few walking cycles completed in 200 steps"
@@ -403,43 +427,35 @@ def test_walking_beats_falling_at_every_step(kwargs):
     assert sum(rewards) > sum(fall_rewards) + 500
 
 
-def test_each_reward_term_can_move_the_return():
-    """At the default weights a realistic change of each metric moves a 1000-step return by
-    at least 10 (recovery ratio +0.04, cost of transport 1.25 -> 0.4, tracking 0.039 ->
-    0.030 rad)."""
-    from tendon_walker_env.config import EnvConfig
-
-    c = EnvConfig()
-    steps = 1000
-    assert steps * c.recovery_reward_weight * 0.04 >= 10.0
-    cot = steps * c.cost_of_transport_reward_weight
-    assert cot * (math.exp(-0.4 / c.cost_of_transport_scale) - math.exp(-1.25)) >= 10.0
-    tracking = steps * c.tracking_reward_weight
-    gain = math.exp(-((0.030 / c.tracking_scale_rad) ** 2)) - math.exp(
-        -((0.039 / c.tracking_scale_rad) ** 2)
-    )
-    assert tracking * gain >= 10.0
-
-
 @pytest.mark.parametrize("window_s", [0.0, 0.4])
-def test_the_cost_of_transport_term_rewards_the_step_or_its_moving_average(window_s):
-    """The CoT term recomputed from the info's work and target speed: exp(-c / scale) of
-    each step's c = W+ / (m g v* dt), or of its moving average with time constant
-    ``cost_of_transport_window_s``; the average is smoother than the steps."""
+def test_the_cost_of_transport_term_divides_the_work_by_the_distance_walked(window_s):
+    """The CoT term recomputed from the info's work and position: g exp(-c / scale) with
+    c = W / (m g max(d, 0.25 d*)), d and d* the moving averages of the distance walked and of
+    the target's travel per step (time constant ``speed_window_s``), W the step's own work
+    (window 0) or its moving average with time constant ``cost_of_transport_window_s``,
+    which is smoother than the steps."""
     env = gymnasium.make(ENV_ID, cost_of_transport_window_s=window_s, accel_mps2=0.7)
     _, _, infos = _rollout(env, 300, 3)
     u = env.unwrapped
     weight_n = u.mass_kg * u.gravity_mps2
-    average, steps, terms = None, [], []
+    alpha_distance = u.dt / (u.dt + u.speed_window_s)
+    alpha_work = 1.0 if window_s == 0.0 else u.dt / (u.dt + window_s)
+    alphas = np.array((alpha_work, alpha_distance, alpha_distance))
+    average, works, costs = None, [], []
     for before, info in itertools.pairwise(infos):
-        work_j = info["actuator_positive_work"] - before["actuator_positive_work"]
-        c = work_j / (weight_n * info["target_velocity"] * u.dt)
-        steps.append(c)
-        if window_s > 0.0:
-            alpha = u.dt / (u.dt + window_s)
-            average = c if average is None else average + alpha * (c - average)
-            c = average
-        terms.append(c)
-        assert info["reward_cost_of_transport"] == pytest.approx(math.exp(-c), rel=1e-9)
+        sample = np.array(
+            (
+                info["actuator_positive_work"] - before["actuator_positive_work"],
+                info["x_position"] - before["x_position"],
+                info["target_velocity"] * u.dt,
+            )
+        )
+        average = sample if average is None else average + alphas * (sample - average)
+        work_j, moved_m, target_m = average
+        c = work_j / (weight_n * max(moved_m, 0.25 * target_m))
+        works.append(sample[0])
+        costs.append(work_j)
+        expected = info["efficiency_gate"] * math.exp(-c)
+        assert info["reward_cost_of_transport"] == pytest.approx(expected, rel=1e-9)
     if window_s > 0.0:
-        assert np.std(np.diff(terms)) < 0.5 * np.std(np.diff(steps))
+        assert np.std(np.diff(costs)) < 0.5 * np.std(np.diff(works))

@@ -50,6 +50,8 @@ ROWS = (
     ("ramps", "complete ramps per episode"),
     ("ramp_time_fraction", "time on ramps (fraction of the episode) [-]"),
     ("distance_m", "distance [m]"),
+    ("target_distance_m", "the target speed's travel over the episode [m]"),
+    ("distance_ratio", "distance / target travel [-]"),
     ("residual_ratio", "residual / nominal command [-]"),
 )
 """The table's rows: metric key and label."""
@@ -90,16 +92,29 @@ def _cell(values: list[float]) -> str:
     return f"{mean:.3g} ({min(finite):.3g} to {max(finite):.3g})"
 
 
-def table(evaluation, env_overrides: dict | None = None) -> str:
+def best_criterion(run_dir: Path) -> str | None:
+    """The criterion that picked ``run_dir``'s ``best/`` (its manifest's ``best_metric``), or
+    None where the manifest does not say."""
+    try:
+        manifest = rd.read_manifest(Path(run_dir) / rd.BEST_DIR)
+    except rd.RunDirError:
+        return None
+    criterion = manifest.get("best_metric")
+    return criterion if isinstance(criterion, str) else None
+
+
+def table(evaluation, env_overrides: dict | None = None, criterion: str | None = None) -> str:
     """The markdown table of an ``Evaluation``: mean (range) per metric, and the change;
-    ``env_overrides``: the task variant it ran, named in the first line."""
+    ``env_overrides``: the task variant it ran, named in the first line; ``criterion``: the
+    best-checkpoint criterion that chose the checkpoint, named there too."""
     variant = ""
     if env_overrides:
         shown = ", ".join(f"{key}={value!r}" for key, value in env_overrides.items())
         variant = f" on the run's task with {shown}"
+    chosen = f" (best by {criterion})" if criterion else ""
     lines = [
         f"{len(evaluation.seeds)} held-out seeds ({evaluation.seeds[0]}...){variant}, "
-        f"checkpoint at {evaluation.steps:,} steps; mean (min to max) over the seeds:",
+        f"checkpoint at {evaluation.steps:,} steps{chosen}; mean (min to max) over the seeds:",
         "",
         "| metric | policy | nominal controller | change |",
         "|---|---|---|---|",
@@ -126,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
         evaluation = evaluate_run(args.run_dir, args.checkpoint, seeds, overrides)
     except (rd.RunDirError, ValueError) as error:
         parser.error(str(error))
-    text = table(evaluation, overrides)
+    criterion = best_criterion(args.run_dir) if args.checkpoint == rd.BEST_DIR else None
+    text = table(evaluation, overrides, criterion)
     print(text, end="")
     if args.out is not None:
         with cli.output_directory(args.out) as out:

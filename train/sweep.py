@@ -27,7 +27,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from tendon_walker_env.training.config import DEFAULT_HYPERPARAMETERS, EnvConfig, TrainConfig
+from tendon_walker_env.training.config import DEFAULT_HYPERPARAMETERS, EnvConfig
 from tendon_walker_env.training.metrics import METRIC_GOALS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -38,7 +38,7 @@ SWEEP_TRAIN_FLAGS = ("total_timesteps", "n_envs", "eval_every_steps", "eval_epis
 
 
 def build_parser() -> argparse.ArgumentParser:
-    env, train = EnvConfig(), TrainConfig()
+    env = EnvConfig()
     parser = argparse.ArgumentParser(
         prog="sweep.py",
         description=__doc__.split("\n\n")[0],
@@ -110,8 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     search.add_argument(
         "--metric",
         choices=ranked,
-        default=train.best_metric,
-        help=f"evaluation metric to rank trials by (default {train.best_metric})",
+        default="return",
+        help="evaluation metric to rank trials by (default return)",
     )
     search.add_argument(
         "--grace-steps",

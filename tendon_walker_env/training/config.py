@@ -11,13 +11,13 @@ against the dataclasses below; an unknown key or a value of the wrong type raise
 ``ValueError`` naming the key, the value and what is allowed.  One entry::
 
     TendonWalker-v0:
-      total_timesteps: 1000000        # TrainConfig fields at the top level
+      total_timesteps: 450000         # TrainConfig fields at the top level
       n_envs: 2
       ppo:                            # PPOConfig: arguments of stable_baselines3.PPO
         learning_rate: 3.0e-4
         n_steps: 1024
       policy_kwargs:                  # PolicyConfig: SB3's policy_kwargs, typed
-        log_std_init: -1.0
+        log_std_init: -1.5
         net_arch: {pi: [64, 64], vf: [64, 64]}
       env_kwargs: {}                  # keywords of gymnasium.make(env_id, ...)
       mass_overrides:                 # optional; the first entry whose max_mass_kg >= the
@@ -48,7 +48,7 @@ import yaml
 from tendon_walker_env import ENV_ID
 from tendon_walker_env._validate import check_choice, check_int_range, check_range
 from tendon_walker_env.config import EnvConfig
-from tendon_walker_env.training.metrics import METRIC_GOALS
+from tendon_walker_env.training.metrics import BEST_METRICS, TASK_RETURN
 
 ENV_FLAG_KEYWORDS: dict[str, str] = {
     "mass": "mass_kg",
@@ -103,9 +103,10 @@ class PolicyConfig:
 
     Attributes:
         log_std_init: Initial log standard deviation of the Gaussian action noise, in
-            [-5, 1]; default -1 (std 0.37 of the [-1, 1] action, i.e. 7 % of an actuator's
-            limit at ``residual_scale`` 0.2: exploration that does not knock the nominal
-            walk over).
+            [-5, 1]; default -1.5 (std 0.22 of the [-1, 1] action, i.e. 9 % of an
+            actuator's limit at ``residual_scale`` 0.4: exploration that keeps the nominal
+            walk's efficiency; at -1 the first 150,000 steps walked at a cost of transport
+            of 1.3-1.7 and a Cavagna recovery ratio of 0.1 before learning back).
         net_arch: Hidden layers of the actor and of the critic.
         activation_fn: ``"tanh"`` (default), ``"relu"`` or ``"elu"``.
         ortho_init: Orthogonal initialisation (default True).  With it SB3 scales the
@@ -113,7 +114,7 @@ class PolicyConfig:
             training starts from the nominal walk.
     """
 
-    log_std_init: float = -1.0
+    log_std_init: float = -1.5
     net_arch: NetArch = field(default_factory=NetArch)
     activation_fn: str = "tanh"
     ortho_init: bool = True
@@ -180,7 +181,7 @@ class TrainConfig:
         env_kwargs: Every keyword of ``gymnasium.make(env_id, ...)``, defaults included
             (:func:`resolve_env_kwargs`); checked by the env's own config.
         total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
-            default 1,000,000.
+            default 450,000.
         n_envs: Envs stepped together, in [1, 64]; default 2.
         vec_env: ``"inline"`` (default; all envs in this process, ``vec_env.WalkerVecEnv``),
             ``"dummy"`` (the same through SB3's ``DummyVecEnv``) or ``"subproc"``.
@@ -201,15 +202,21 @@ class TrainConfig:
         eval_episodes: Episodes per evaluation, seeds ``eval_seed ... eval_seed + n - 1``;
             in [1, 1000]; default 5.
         eval_seed: First evaluation seed; default 1,000,000 (far from the training seeds).
-        best_metric: Evaluation metric that picks ``best/``; default ``"return"`` (the
-            objective PPO maximises).  Any key of ``metrics.METRIC_GOALS`` with a goal.
+        best_metric: Criterion that picks ``best/``; default ``"task_return"``: the highest
+            return among the evaluations in which the policy is no worse than the nominal
+            controller on the same seeds (no more falls, no shorter distance, no higher cost
+            of transport, no larger speed or joint tracking error, neither recovery ratio
+            lower; ``metrics.TASK_CRITERIA``), so that ``best/`` is never a slower or
+            costlier walk than the nominal's when any evaluation qualifies.  Or any key of
+            ``metrics.METRIC_GOALS`` with a goal (``"return"``: the objective PPO
+            maximises).
         ppo: PPO hyperparameters.
         policy_kwargs: Policy network.
     """
 
     env_id: str = ENV_ID
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    total_timesteps: int = 1_000_000
+    total_timesteps: int = 450_000
     n_envs: int = 2
     vec_env: str = "inline"
     seed: int = 0
@@ -223,7 +230,7 @@ class TrainConfig:
     eval_every_steps: int = 50_000
     eval_episodes: int = 5
     eval_seed: int = 1_000_000
-    best_metric: str = "return"
+    best_metric: str = TASK_RETURN
     ppo: PPOConfig = field(default_factory=PPOConfig)
     policy_kwargs: PolicyConfig = field(default_factory=PolicyConfig)
 
@@ -245,8 +252,7 @@ class TrainConfig:
         check_int_range("eval_every_steps", self.eval_every_steps, 1)
         check_int_range("eval_episodes", self.eval_episodes, 1, 1000)
         check_int_range("eval_seed", self.eval_seed, 0, 2**31 - 1 - self.eval_episodes)
-        ranked = [name for name, goal in METRIC_GOALS.items() if goal is not None]
-        check_choice("best_metric", self.best_metric, ranked)
+        check_choice("best_metric", self.best_metric, BEST_METRICS)
         rollout = self.ppo.n_steps * self.n_envs
         if rollout < 2:
             raise ValueError(f"ppo.n_steps * n_envs = {rollout} must be at least 2")

@@ -22,6 +22,9 @@ from tendon_walker_env.training import run_dir as rd
 from tendon_walker_env.training.metrics import (
     EPISODE_METRICS_KEY,
     METRIC_GOALS,
+    TASK_CRITERIA,
+    TASK_RETURN,
+    UNQUALIFIED_OFFSET,
     EpisodeMetricsWrapper,
 )
 
@@ -207,8 +210,31 @@ class Evaluation:
     policy_episodes: tuple[dict[str, float], ...]
     nominal_episodes: tuple[dict[str, float], ...]
 
+    def qualifies(self) -> bool:
+        """Whether the policy is no worse than the nominal controller on these seeds in every
+        way the task asks (``metrics.TASK_CRITERIA``): it falls no more often, walks at least
+        as far, at no higher cost of transport, with no larger speed or joint tracking error
+        and neither recovery ratio lower.  A metric the nominal has no value of (NaN) is not
+        compared; one only the policy lacks disqualifies it."""
+        for metric in TASK_CRITERIA:
+            policy, nominal = self.policy[metric], self.nominal[metric]
+            if math.isnan(nominal):
+                continue
+            if math.isnan(policy):
+                return False
+            if METRIC_GOALS[metric] == "max" and policy < nominal:
+                return False
+            if METRIC_GOALS[metric] == "min" and policy > nominal:
+                return False
+        return True
+
     def score(self, metric: str) -> float:
-        """The policy's ``metric`` oriented so that larger is better (for picking ``best/``)."""
+        """The policy's ``metric`` oriented so that larger is better (for picking ``best/``);
+        ``"task_return"``: the return, less :data:`UNQUALIFIED_OFFSET` unless the policy
+        :meth:`qualifies` (so every qualifying evaluation ranks above every other)."""
+        if metric == TASK_RETURN:
+            penalty = 0.0 if self.qualifies() else UNQUALIFIED_OFFSET
+            return self.policy["return"] - penalty
         goal = METRIC_GOALS[metric]
         if goal is None:
             raise ValueError(f"metric {metric!r} has no better direction")

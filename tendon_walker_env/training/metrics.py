@@ -31,6 +31,8 @@ METRIC_GOALS: dict[str, str | None] = {
     "length_steps": None,
     "fell": "min",
     "distance_m": "max",
+    "target_distance_m": None,
+    "distance_ratio": None,
     "recovery_ratio": "max",
     "recovery_ratio_cavagna": "max",
     "cost_of_transport": "min",
@@ -50,7 +52,9 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
 
 - ``return``: sum of rewards; ``length_steps``: env steps.
 - ``fell``: 1 if the episode terminated (a fall or a diverged simulation), else 0.
-- ``distance_m``: ``x_position`` at the end minus at reset [m].
+- ``distance_m``: ``x_position`` at the end minus at reset [m]; ``target_distance_m``: the
+  target speed's travel over the same steps [m]; ``distance_ratio``: the first over the
+  second [-] (1 for a walker that keeps up with the task; NaN without travel).
 - ``recovery_ratio``, ``recovery_ratio_cavagna``: mean over the episode's completed cycles of
   the env's per-cycle generalised and Cavagna recovery ratios [-] (NaN without a cycle).
 - ``cost_of_transport``: the env's episode cost of transport at the end (positive work) [-].
@@ -73,6 +77,28 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
   |clip(a) residual_scale|^2 / sum |nominal|^2)`` over steps, both in units of each actuator's
   limit (the observation's ``nominal_command`` block, before the action).
 """
+
+TASK_RETURN = "task_return"
+"""The criterion that picks ``best/`` by default (``Evaluation.score``): the highest return
+among the evaluations in which the policy is no worse than the nominal controller on the
+same seeds by every one of :data:`TASK_CRITERIA`; only if none is, the highest return."""
+TASK_CRITERIA = (
+    "fell",
+    "distance_m",
+    "cost_of_transport",
+    "speed_error_rms_mps",
+    "tracking_rms_rad",
+    "recovery_ratio",
+    "recovery_ratio_cavagna",
+)
+"""The metrics in which a ``task_return`` evaluation must be no worse than the nominal's: no
+more falls, no shorter walk, no higher cost of transport, no larger speed or joint tracking
+error, and neither recovery ratio lower."""
+UNQUALIFIED_OFFSET = 1e12
+"""Subtracted from the return of an evaluation that does not qualify (far beyond any return
+the bounded reward terms can add up to)."""
+BEST_METRICS = (TASK_RETURN, *(name for name, goal in METRIC_GOALS.items() if goal is not None))
+"""Every criterion that can pick ``best/``: ``task_return`` and each ranked metric."""
 
 EPISODE_METRICS_KEY = "episode_metrics"
 """The ``info`` key under which :class:`EpisodeMetricsWrapper` puts an episode's metrics."""
@@ -179,11 +205,16 @@ class EpisodeMetrics:
         commanded, achieved, target = self._ramp_accelerations()
         signed = np.sign(commanded)
         recovery = np.array(self._recovery).reshape(-1, 2)
+        target_m = self._target_track[-1] - self._x_start
         result = {
             "return": self._return,
             "length_steps": float(self._steps),
             "fell": 1.0 if self._terminated else 0.0,
             "distance_m": self._x_end - self._x_start,
+            "target_distance_m": target_m,
+            "distance_ratio": (self._x_end - self._x_start) / target_m
+            if target_m > 0.0
+            else math.nan,
             "recovery_ratio": _mean(recovery[:, 0]),
             "recovery_ratio_cavagna": _mean(recovery[:, 1]),
             "cost_of_transport": math.nan

@@ -3,7 +3,7 @@
 # type is an error naming it.  Command-line flags override these values.  Write floats with
 # a decimal point (YAML reads 3e-4 as a string).
 TendonWalker-v0:
-  total_timesteps: 1000000
+  total_timesteps: 450000        # the benchmark meets its held-out targets by 250,000-300,000 (README)
   n_envs: 2                      # two envs in one process: the fastest set-up on 2 cores
   vec_env: inline                # in this process, the suite's own VecEnv: dummy's results, faster
   torch_threads: 1               # torch's default of 2 threads made PPO 4-12x slower here
@@ -15,7 +15,7 @@ TendonWalker-v0:
   eval_every_steps: 50000
   eval_episodes: 5
   eval_seed: 1000000
-  best_metric: return
+  best_metric: task_return
   ppo:
     learning_rate: 3.0e-4
     n_steps: 1024                # per env: 2048 steps per update with 2 envs
@@ -29,7 +29,7 @@ TendonWalker-v0:
     max_grad_norm: 0.5
     target_kl: null
   policy_kwargs:
-    log_std_init: -1.0           # exploration std 0.37 of the action: the walk survives it
+    log_std_init: -1.5           # exploration std 0.22 of the action (9 % of a limit at residual_scale 0.4)
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
     ortho_init: true             # action head x0.01: the residual starts at ~0
@@ -42,11 +42,11 @@ TendonWalker-v0:
     # it can be measured, and the ramps stop coming in step with the gait, where a policy
     # learns the rhythm instead of the ramps (README, "The benchmark run").
     hold_cycles: 2
-    # Twice the env's default weights on cost of transport and recovery ratio: with the
-    # soft swing ankle the nominal walk costs half what it did, and at weight 1 the
-    # benchmark run stopped at a held-out cost of transport of 0.46-0.57 with a recovery
-    # ratio at or below the nominal's; at 2 it reaches 0.32 and 0.57 (README).
-    cost_of_transport_reward_weight: 2.0
+    # Four times the env's default weight on the cost of transport and twice on the recovery
+    # ratio: with the gated reward, weight 2 on the cost of transport learned to keep up
+    # with the ramps long before it learned to walk cheaply (seed 0, exploration std 0.37:
+    # a cost of transport of 1.16 at 350,000 steps, where weight 4 reached 0.74; README).
+    cost_of_transport_reward_weight: 4.0
     recovery_reward_weight: 2.0
   # Entries {max_mass_kg: M, ...} override the values above for walkers up to M kg; none is
   # needed today: the env derives its target speeds from the mass by dynamic similarity.
