@@ -74,7 +74,9 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
     config = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={ACCEL: 0.7})
     assert config.env_kwargs[ACCEL] == 0.7
     assert config.n_envs == 2 and config.torch_threads == 1
-    assert config.policy_kwargs.log_std_init == -1.0
+    entry = yaml.safe_load(DEFAULT_HYPERPARAMETERS.read_text())["TendonWalker-v0"]
+    assert config.policy_kwargs.log_std_init == entry["policy_kwargs"]["log_std_init"]
+    assert config.total_timesteps == entry["total_timesteps"]
     assert config.normalize_observations and config.normalize_rewards
     small = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: 0.5})
     assert small.env_kwargs[MASS] == 0.5  # its speeds follow from the mass in the env
@@ -609,6 +611,14 @@ def test_heldout_judges_a_run_from_its_directory_alone(smoke_run, tmp_path, caps
     argv = [str(run), "--checkpoint", "final", "--seeds", "1", "--out", str(variant)]
     assert heldout.main([*argv, "--env-kwargs", "hold_cycles=3"]) == 0
     assert "on the run's task with hold_cycles=3" in (variant / "heldout.md").read_text()
+    # Several runs (here one twice): each judged on the same seeds, then side by side.
+    both = tmp_path / "both"
+    argv = [str(run), str(run), "--checkpoint", "final", "--seeds", "1", "--out", str(both)]
+    assert heldout.main(argv) == 0
+    text = (both / "heldout.md").read_text()
+    assert "2 runs on the same 1 held-out seeds" in text and text.count("| cost of transport") == 3
+    rows = (both / "heldout.csv").read_text().splitlines()
+    assert rows[0].startswith("run,controller,seed,fell") and len(rows) == 1 + 2 * 2 * 1
     for argv, message in (
         ([str(tmp_path)], "is not a run directory"),
         ([str(run), "--checkpoint", "123"], "step_000000123"),

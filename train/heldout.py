@@ -1,7 +1,7 @@
 """Judge a trained run on held-out seeds: its policy against the nominal controller alone.
 
-    python train/heldout.py RUN_DIR [--checkpoint best] [--seeds 10] [--out DIR]
-        [--env-kwargs KEY=VALUE ...]
+    python train/heldout.py RUN_DIR [RUN_DIR ...] [--checkpoint best] [--seeds 10]
+        [--out DIR] [--env-kwargs KEY=VALUE ...]
 
 Loads the checkpoint (its model and its own VecNormalize statistics, checked to belong
 together), the run's env keywords and its env layout (checked against the env this version
@@ -13,9 +13,13 @@ and range over the seeds for both, and the policy's change.  ``--env-kwargs`` ev
 on a variant of the run's task (e.g. ``hold_cycles=3``: longer holds between the ramps,
 which the cycle-averaged ramp estimator can resolve); the table's first line names it.
 With ``--out`` it also writes ``DIR/heldout.md`` and ``DIR/heldout.csv`` (one row per
-controller and seed).  A missing or corrupt run directory or checkpoint, or a bad env
-keyword, exits 2 naming it.  ``eval/evaluate.py`` runs
-the same episodes over more cases, per cycle, and against the analytic model too.
+controller and seed).  Given several run directories (the same command on several training
+seeds), it judges each on the same held-out seeds and adds a table of every run's policy
+mean side by side with their mean and range and the nominal's: how much the training seed
+moves the result; the CSV then starts with a ``run`` column.  A missing or corrupt run
+directory or checkpoint, or a bad env keyword, exits 2 naming it, before anything is
+written.  ``eval/evaluate.py`` runs the same episodes over more cases, per cycle, and
+against the analytic model too.
 """
 
 from __future__ import annotations
@@ -59,7 +63,9 @@ ROWS = (
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="heldout.py", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path, help="a run directory of train/ppo.py")
+    parser.add_argument(
+        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run directories of train/ppo.py"
+    )
     parser.add_argument(
         "--checkpoint",
         type=cli.checkpoint_choice(),
@@ -130,33 +136,67 @@ def table(evaluation, env_overrides: dict | None = None, criterion: str | None =
     return "\n".join(lines) + "\n"
 
 
+def runs_table(names: list[str], evaluations: list) -> str:
+    """The markdown table of several runs' evaluations on the same held-out seeds: each run's
+    policy mean per metric, their mean (min to max), and the nominal's mean (the same
+    episodes for every run of one task)."""
+    lines = [
+        f"{len(evaluations)} runs on the same {len(evaluations[0].seeds)} held-out seeds; "
+        "each run's policy mean over the seeds:",
+        "",
+        "| metric | " + " | ".join(names) + " | runs: mean (min to max) | nominal controller |",
+        "|---|" + "---|" * (len(names) + 2),
+    ]
+    for key, label in ROWS:
+        means = [e.policy[key] for e in evaluations]
+        nominal = [e.nominal[key] for e in evaluations]
+        cells = [f"{m:.3g}" if math.isfinite(m) else "n/a" for m in [*means, math.nan]]
+        cells[-1] = _cell(means)
+        finite = [n for n in nominal if math.isfinite(n)]
+        cells.append(f"{sum(finite) / len(finite):.3g}" if finite else "n/a")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not rd.is_run_dir(args.run_dir):
-        parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
+    for run_dir in args.run_dirs:
+        if not rd.is_run_dir(run_dir):
+            parser.error(f"{run_dir} is not a run directory of train/ppo.py (no config.yaml)")
     seeds = held_out_seeds(args.seeds)
+    evaluations = []
     try:
         overrides = env_kwargs_from_strings(split_pairs(args.env_kwargs))
-        evaluation = evaluate_run(args.run_dir, args.checkpoint, seeds, overrides)
+        for run_dir in args.run_dirs:
+            evaluations.append(evaluate_run(run_dir, args.checkpoint, seeds, overrides))
     except (rd.RunDirError, ValueError) as error:
         parser.error(str(error))
-    criterion = best_criterion(args.run_dir) if args.checkpoint == rd.BEST_DIR else None
-    text = table(evaluation, overrides, criterion)
+    texts = []
+    for run_dir, evaluation in zip(args.run_dirs, evaluations, strict=True):
+        criterion = best_criterion(run_dir) if args.checkpoint == rd.BEST_DIR else None
+        text = table(evaluation, overrides, criterion)
+        texts.append(text if len(evaluations) == 1 else f"{run_dir}: {text}")
+    if len(evaluations) > 1:
+        texts.append(runs_table([Path(r).name for r in args.run_dirs], evaluations))
+    text = "\n".join(texts)
     print(text, end="")
     if args.out is not None:
+        several = len(evaluations) > 1
         with cli.output_directory(args.out) as out:
             (out / "heldout.md").write_text(text)
             with open(out / "heldout.csv", "w", newline="") as handle:
                 writer = csv.writer(handle)
                 keys = [key for key, _ in ROWS]
-                writer.writerow(["controller", "seed", *keys])
-                for name, episodes in (
-                    ("policy", evaluation.policy_episodes),
-                    ("nominal", evaluation.nominal_episodes),
-                ):
-                    for seed, episode in zip(evaluation.seeds, episodes, strict=True):
-                        writer.writerow([name, seed, *(episode[k] for k in keys)])
+                writer.writerow([*(["run"] if several else []), "controller", "seed", *keys])
+                for run_dir, evaluation in zip(args.run_dirs, evaluations, strict=True):
+                    run = [str(run_dir)] if several else []
+                    for name, episodes in (
+                        ("policy", evaluation.policy_episodes),
+                        ("nominal", evaluation.nominal_episodes),
+                    ):
+                        for seed, episode in zip(evaluation.seeds, episodes, strict=True):
+                            writer.writerow([*run, name, seed, *(episode[k] for k in keys)])
     return 0
 
 

@@ -17,7 +17,7 @@ against the dataclasses below; an unknown key or a value of the wrong type raise
         learning_rate: 3.0e-4
         n_steps: 1024
       policy_kwargs:                  # PolicyConfig: SB3's policy_kwargs, typed
-        log_std_init: -1.5
+        log_std_init: -2.0
         net_arch: {pi: [64, 64], vf: [64, 64]}
       env_kwargs: {}                  # keywords of gymnasium.make(env_id, ...)
       mass_overrides:                 # optional; the first entry whose max_mass_kg >= the
@@ -103,10 +103,11 @@ class PolicyConfig:
 
     Attributes:
         log_std_init: Initial log standard deviation of the Gaussian action noise, in
-            [-5, 1]; default -1.5 (std 0.22 of the [-1, 1] action, i.e. 9 % of an
+            [-5, 1]; default -2 (std 0.135 of the [-1, 1] action, i.e. 5 % of an
             actuator's limit at ``residual_scale`` 0.4: exploration that keeps the nominal
-            walk's efficiency; at -1 the first 150,000 steps walked at a cost of transport
-            of 1.3-1.7 and a Cavagna recovery ratio of 0.1 before learning back).
+            walk's efficiency; with more, the first 150,000-300,000 steps of the benchmark
+            walked at a cost of transport of 1.2-1.7 and a Cavagna recovery ratio of 0.1-0.2
+            before learning back, on some seeds past the end of the run).
         net_arch: Hidden layers of the actor and of the critic.
         activation_fn: ``"tanh"`` (default), ``"relu"`` or ``"elu"``.
         ortho_init: Orthogonal initialisation (default True).  With it SB3 scales the
@@ -114,7 +115,7 @@ class PolicyConfig:
             training starts from the nominal walk.
     """
 
-    log_std_init: float = -1.5
+    log_std_init: float = -2.0
     net_arch: NetArch = field(default_factory=NetArch)
     activation_fn: str = "tanh"
     ortho_init: bool = True

@@ -29,7 +29,7 @@ TendonWalker-v0:
     max_grad_norm: 0.5
     target_kl: null
   policy_kwargs:
-    log_std_init: -1.5           # exploration std 0.22 of the action (9 % of a limit at residual_scale 0.4)
+    log_std_init: -2.0           # exploration std 0.135 of the action (5 % of a limit at residual_scale 0.4)
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
     ortho_init: true             # action head x0.01: the residual starts at ~0
