@@ -557,7 +557,7 @@ def test_help_gives_every_flag_with_unit_and_default():
         assert flag in text, flag
     for unit in ("[m/s^2]", "[m/s]", "[kg]", "[steps]"):
         assert unit in text, unit
-    assert "(default 1,000,000)" in text
+    assert "(default 450,000)" in text
 
 
 def test_walking_beats_falling_in_the_training_configuration():
