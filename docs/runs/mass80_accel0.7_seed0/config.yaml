@@ -15,13 +15,15 @@ env_kwargs:
   residual_scale: 0.4
   tracking_reward_weight: 1.0
   speed_reward_weight: 1.0
-  cost_of_transport_reward_weight: 2.0
+  cost_of_transport_reward_weight: 4.0
   recovery_reward_weight: 2.0
   healthy_reward: 1.0
   tracking_scale_rad: 0.1
   speed_scale: 0.1
   cost_of_transport_scale: 1.0
+  speed_window_s: null
   cost_of_transport_window_s: 0.0
+  nominal_speed_factor: 1.0
   control_period_s: null
   ideal_sensors: false
   sensor_latency_s: null
@@ -36,9 +38,9 @@ env_kwargs:
   width: 480
   height: 480
   controller_backend: auto
-total_timesteps: 1000000
+total_timesteps: 450000
 n_envs: 2
-vec_env: dummy
+vec_env: inline
 seed: 0
 device: cpu
 torch_threads: 1
@@ -50,7 +52,7 @@ checkpoint_every_steps: 100000
 eval_every_steps: 50000
 eval_episodes: 5
 eval_seed: 1000000
-best_metric: return
+best_metric: task_return
 ppo:
   learning_rate: 0.0003
   n_steps: 1024
@@ -64,7 +66,7 @@ ppo:
   max_grad_norm: 0.5
   target_kl: null
 policy_kwargs:
-  log_std_init: -1.0
+  log_std_init: -2.0
   net_arch:
     pi:
     - 64
