@@ -144,13 +144,13 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     - ``reward_cost_of_transport = cost_of_transport_reward_weight * g * exp(-c /
       cost_of_transport_scale)`` with the gate g = exp(-(e / sigma)^2) and c = W / (m g
       max(d, f d*)) the step's cost of transport (eq. 5) over the distance walked: W the
-      actuators' positive work in
-      the step (or, with ``cost_of_transport_window_s`` = tau > 0, its moving average with
-      time constant tau), d and d* the moving averages (time constant ``speed_window_s``)
-      of the distance walked and of the target speed's travel per step, f =
-      ``COST_OF_TRANSPORT_FLOOR`` (0.25: a stander's cost is finite and its gate is shut).
-      The work is the step's own so that each step's effort is paid for in that step; the
-      distance is averaged because a pendulum walk's speed swings within every step;
+      actuators' positive work in the step (or, with ``cost_of_transport_window_s`` = tau
+      > 0, its moving average with time constant tau), d and d* the moving averages (time
+      constant ``speed_window_s``) of the distance walked and of the target speed's travel
+      per step, f = ``COST_OF_TRANSPORT_FLOOR`` (0.25: a stander's cost is finite and its
+      gate is shut).  The work is the step's own so that each step's effort is paid for in
+      that step; the distance is averaged because a pendulum walk's speed swings within
+      every step;
     - ``reward_recovery = recovery_reward_weight * g_cycle * clip(min(RR, RR_C), 0, 1)`` on
       every step, RR and RR_C the generalised (eqs. 1-4) and Cavagna recovery ratios of
       ``energetics`` over the last completed walking cycle (two steps, touchdown to

@@ -107,7 +107,7 @@ class PolicyConfig:
             actuator's limit at ``residual_scale`` 0.4: exploration that keeps the nominal
             walk's efficiency; with more, the first 150,000-300,000 steps of the benchmark
             walked at a cost of transport of 1.2-1.7 and a Cavagna recovery ratio of 0.1-0.2
-            before learning back, on some seeds past the end of the run).
+            before learning back, on one seed of five too late for the run's end).
         net_arch: Hidden layers of the actor and of the critic.
         activation_fn: ``"tanh"`` (default), ``"relu"`` or ``"elu"``.
         ortho_init: Orthogonal initialisation (default True).  With it SB3 scales the
