@@ -181,6 +181,9 @@
     X(touchdown_thigh_rad, 1, P)                                                           \
     X(trunk_lean_ref_rad, 1, F)                                                            \
     X(push_off_ref_rad, 1, F)                                                              \
+    X(gait_duration_fraction, 1, F)                                                        \
+    X(gait_placement_rad, 1, F)                                                            \
+    X(gait_lean_rad, 1, F)                                                                 \
     X(swing_start_rad, 1, P)                                                               \
     X(swing_knee_start_rad, 1, P)                                                          \
     X(stance_knee_start_rad, 1, P)                                                         \
@@ -523,7 +526,8 @@ static void advance_phase(const tw_context *c) {
         s[S_stance_side] = swing;
         integrate_step_speed(c);
         s[S_step_duration_s] =
-            step_duration(c, s[S_target_speed_mps] + s[S_step_speed_offset_mps]);
+            step_duration(c, s[S_target_speed_mps] + s[S_step_speed_offset_mps]) *
+            (1.0 + s[S_gait_duration_fraction]);
         s[S_touchdown_speed_mps] = NAN;
         s[S_step_time_s] = 0.0;
         s[S_swing_clock_s] = 0.0;
@@ -591,7 +595,7 @@ static void references(const tw_context *c) {
     double placement =
         s[S_touchdown_thigh_rad] + p[P_placement_cd_per_m] * s[S_reach_m + stance] +
         p[P_placement_cv_per_mps] * (s[S_forward_speed_mps] - s[S_target_speed_mps]) -
-        p[P_placement_ca_per_mps2] * s[S_target_accel_mps2];
+        p[P_placement_ca_per_mps2] * s[S_target_accel_mps2] + s[S_gait_placement_rad];
     double thigh_tau = p[P_swing_thigh_tau];
     blend(s[S_swing_start_rad], placement, swing_tau / thigh_tau, thigh_tau * swing_time, out);
     q_ref[sw + HIP] = out[0] + pitch;
@@ -619,7 +623,7 @@ static void references(const tw_context *c) {
     qdd_ref[sw + ANKLE] = 0.0;
 
     double speed_error = s[S_target_speed_mps] - s[S_mean_speed_mps];
-    double lean = p[P_trunk_lean_rad] + p[P_lean_per_mps] * speed_error;
+    double lean = p[P_trunk_lean_rad] + p[P_lean_per_mps] * speed_error + s[S_gait_lean_rad];
     lean = py_clamp(lean, -p[P_max_lean_rad], p[P_max_lean_rad]);
     s[S_trunk_lean_ref_rad] = lean;
     s[S_accel_demand_mps2] = s[S_target_accel_mps2] + p[P_cop_gain_per_s] * speed_error +

@@ -508,7 +508,7 @@ _RENDER_MODE_DOC = (
     f"{', '.join(repr(m) for m in RENDER_MODES)} or None; 'rgb_array' renders headless with "
     "MUJOCO_GL=egl"
 )
-_BOOL_FIELDS = ("tendons", "ideal_sensors", "terminate_when_unhealthy")
+_BOOL_FIELDS = ("tendons", "gait_actions", "ideal_sensors", "terminate_when_unhealthy")
 _REWARD_WEIGHTS = (
     "tracking_reward_weight",
     "speed_reward_weight",
@@ -588,6 +588,11 @@ class EnvConfig:
     )
     residual_scale: float = _field(
         0.2, "residual range as a fraction of each actuator's limit [-], in [0, 2]"
+    )
+    gait_actions: bool = _field(
+        False,
+        "append the gait actions (step duration, foot placement, trunk lean; see Action "
+        "Space) to the actuator residuals (True) or not",
     )
     tracking_reward_weight: float = _field(
         1.0, "weight of the joint-tracking term, a reward in [0, weight] [-], in [0, 1000]"

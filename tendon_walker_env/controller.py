@@ -70,7 +70,10 @@ limits), ``command_feedforward`` (property: the feedforward alone mapped to actu
 ``cop_offset_m`` (its shift ahead of the ankle along the sole), ``speed_integral_mps2``,
 ``step_speed_mps`` (boom x travel / duration of the last step), ``step_speed_offset_mps``,
 ``swing_restarts``, ``step_count``, ``cycle_count``, ``step_completed`` and
-``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle).
+``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle), and the
+gait command ``gait_duration_fraction``, ``gait_placement_rad``, ``gait_lean_rad``
+(``set_gait_command``: a step-duration factor ``1 + fraction`` at each touchdown, an offset
+of the swing thigh's touchdown angle, an offset of the trunk's target lean; 0 at reset).
 """
 
 from __future__ import annotations
@@ -130,6 +133,9 @@ STATE_OUTPUTS = (
     "mean_speed_mps",
     "trunk_lean_ref_rad",
     "push_off_ref_rad",
+    "gait_duration_fraction",
+    "gait_placement_rad",
+    "gait_lean_rad",
     "q_meas",
     "qd_meas",
     "q_ref",
@@ -507,6 +513,9 @@ class NominalController:
         self.mean_speed_mps = self.gait_cfg.speed_mps
         self.trunk_lean_ref_rad = self.gait_cfg.trunk_lean_rad
         self.push_off_ref_rad = self.gait_cfg.push_off_rad
+        self.gait_duration_fraction = 0.0
+        self.gait_placement_rad = 0.0
+        self.gait_lean_rad = 0.0
         self._swing_start_rad = 0.0
         self._swing_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
         self._stance_knee_start_rad = self.gait_cfg.stance_knee_flexion_rad
@@ -596,7 +605,7 @@ class NominalController:
             self._integrate_step_speed()
             self.step_duration_s = self.gait.step_duration_s(
                 self.target_speed_mps + self.step_speed_offset_mps
-            )
+            ) * (1.0 + self.gait_duration_fraction)
             self._touchdown_speed_mps = math.nan  # the touchdown angle follows the duration
             self.step_time_s = 0.0
             self.swing_clock_s = 0.0
@@ -659,6 +668,7 @@ class NominalController:
             + self.placement_cd_per_m * self._reach_m[stance]
             + self.placement_cv_per_mps * (self.forward_speed_mps - self.target_speed_mps)
             - self.placement_ca_per_mps2 * self.target_accel_mps2
+            + self.gait_placement_rad
         )
         thigh, thigh_rate, thigh_acc = gait.swing_thigh(
             swing_tau, self._swing_start_rad, placement, duration
@@ -678,7 +688,7 @@ class NominalController:
 
         # Stance hip: the angle that would put the trunk at its target pitch.
         speed_error = self.target_speed_mps - self.mean_speed_mps
-        lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error
+        lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error + self.gait_lean_rad
         lean = self.trunk_lean_ref_rad = min(max(lean, -MAX_LEAN_RAD), MAX_LEAN_RAD)
         self.accel_demand_mps2 = (
             self.target_accel_mps2 + self.cop_gain_per_s * speed_error + self.speed_integral_mps2
@@ -792,6 +802,22 @@ class NominalController:
             t = f + b
             tau.append(-limit if t < -limit else limit if t > limit else t)
         self._command_buffer[:] = tau + self.actuator_command(tau)
+
+    def set_gait_command(
+        self, duration_fraction: float, placement_rad: float, lean_rad: float
+    ) -> None:
+        """Corrections of the gait on top of the nominal plan, held until set again.
+
+        ``duration_fraction`` [-] lengthens (> 0) or shortens every step that starts from
+        now by that fraction of the cadence law's duration (read at each touchdown);
+        ``placement_rad`` moves the swing thigh's touchdown angle forward (a longer step);
+        ``lean_rad`` adds to the trunk's target pitch (forward).  All zero (the reset
+        state) is the nominal gait exactly.  The values are taken as given: bounds are the
+        caller's (``simulation.GAIT_ACTION_LIMITS``).
+        """
+        self.gait_duration_fraction = float(duration_fraction)
+        self.gait_placement_rad = float(placement_rad)
+        self.gait_lean_rad = float(lean_rad)
 
     @property
     def command_feedforward(self) -> np.ndarray:

@@ -22,7 +22,11 @@ from tendon_walker_env.config import (
     settings_record,
 )
 from tendon_walker_env.sensors import CONTACT_SWITCHES
-from tendon_walker_env.simulation import Simulation, StepResult
+from tendon_walker_env.simulation import (
+    GAIT_ACTION_NAMES,
+    Simulation,
+    StepResult,
+)
 
 _NEEDS_RESET = (
     "TendonWalker-v0: call reset() before step(): the env is new, was copied or unpickled "
@@ -94,6 +98,19 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     | 0-1   | hip motors, left / right   | N m  | hip_{left,right}_motor    |
     | 2-5   | knee cables (flexor, extensor) per side | N | knee_{side}_{flexor,extensor} |
     | 6-9   | ankle cables (dorsi-, plantarflexor) per side | N | ankle_{side}_{dorsiflexor,plantarflexor} |
+
+    With ``gait_actions=True`` three gait actions follow the residuals (``Box(-1, 1, (n + 3,))``;
+    names ``simulation.GAIT_ACTION_NAMES``, limits ``GAIT_ACTION_LIMITS``), the
+    trajectory-generator modulation of Iscen et al. (2018): the policy changes when a step
+    ends and where the foot lands, which a joint residual cannot.  Each is clipped to [-1, 1],
+    scaled by its limit and held for the control period; all zero gives exactly the walk
+    without them.
+
+    | index | gait action    | +-1 asks for                                            | unit |
+    |-------|----------------|---------------------------------------------------------|------|
+    | n     | step_duration  | every step that starts (at a touchdown) 30 % longer / shorter than the cadence law's | - |
+    | n + 1 | foot_placement | swing thigh's touchdown angle 0.15 rad further forward / back (a longer / shorter step) | rad |
+    | n + 2 | trunk_lean     | trunk's target pitch 0.1 rad further forward / back       | rad |
 
     ## Observation Space
 
@@ -255,6 +272,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         tendon_stiffness_scale: float = _DEFAULTS.tendon_stiffness_scale,
         actuation: str = _DEFAULTS.actuation,
         residual_scale: float = _DEFAULTS.residual_scale,
+        gait_actions: bool = _DEFAULTS.gait_actions,
         tracking_reward_weight: float = _DEFAULTS.tracking_reward_weight,
         speed_reward_weight: float = _DEFAULTS.speed_reward_weight,
         cost_of_transport_reward_weight: float = _DEFAULTS.cost_of_transport_reward_weight,
@@ -307,6 +325,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self.controller_config,
             ticks_per_step=self._ticks_per_step(),
             residual_scale=self.config.residual_scale,
+            gait_actions=self.config.gait_actions,
         )
         sim = self._simulation
         self.model, self.data, self.controller = sim.model, sim.data, sim.controller
@@ -328,7 +347,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self.model.body_mass.copy(),
         )
         n = self.model.nu
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (sim.action_size,), np.float32)
         self.observation_structure = self._observation_structure(n)
         self._obs_low, self._obs_high = self._observation_bounds()
         self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float64)
@@ -512,10 +531,15 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """``action`` as an array, after checking its shape."""
         a = np.asarray(action)
         if a.shape != self.action_space.shape:
+            gait = (
+                f" then {len(GAIT_ACTION_NAMES)} gait actions ({', '.join(GAIT_ACTION_NAMES)})"
+                if self.config.gait_actions
+                else ""
+            )
             raise ValueError(
                 f"Action dimension mismatch. Expected {self.action_space.shape}, found "
                 f"{a.shape}: TendonWalker-v0 with actuation={self.walker_config.actuation!r} "
-                f"has {self.action_space.shape[0]} actuators ({', '.join(self.actuator_names)})"
+                f"has {self.model.nu} actuators ({', '.join(self.actuator_names)}){gait}"
             )
         return a
 

@@ -610,6 +610,11 @@ def export_run(
         if (out / MANIFEST_FILE).is_file() and not overwrite:
             raise ExportError(f"--out {out} holds an export; pass --overwrite to replace it")
     config = rd.load_config(run_dir)
+    if config.env_kwargs.get("gait_actions"):
+        raise ExportError(
+            f"{run_dir} was trained with gait_actions=True; the export and its runtime "
+            "carry actuator residuals only (train without gait actions to export)"
+        )
     path = rd.checkpoint_path(run_dir, checkpoint)
     loaded = rd.load_checkpoint(path)
     check_layout(run_dir, config, loaded)

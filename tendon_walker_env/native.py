@@ -377,6 +377,15 @@ class NativeController:
         offset, _ = self._layout["params"]["residual_per_action"]
         self._params[offset : offset + self.model.nu] = per_action
 
+    def set_gait_command(
+        self, duration_fraction: float, placement_rad: float, lean_rad: float
+    ) -> None:
+        """As ``NominalController.set_gait_command``."""
+        views = self._views
+        views["gait_duration_fraction"][0] = duration_fraction
+        views["gait_placement_rad"][0] = placement_rad
+        views["gait_lean_rad"][0] = lean_rad
+
     @property
     def result_fields(self) -> tuple[str, ...]:
         """Names of ``step_env``'s results, in order (``simulation.StepResult``'s fields)."""

@@ -6,11 +6,14 @@ step per policy period, with the policy's residual), the nominal-controller roll
 added to ``StepResult`` once is computed the same way everywhere, with either controller
 backend.
 
-One step is: the residual ``clip(action, -1, 1) * residual_per_action`` [actuator units],
-then ``ticks_per_step`` control ticks, each followed by ``ControllerConfig.control_substeps``
-physics steps with ``ctrl = clip(command + residual, ctrlrange)``; the actuators' work summed
-over every physics step and every actuator (``energetics.positive_work_j`` and
-``absolute_work_j`` of the per-step powers: one motor cannot be paid by another's braking);
+One step is: the residual ``clip(action, -1, 1) * residual_per_action`` [actuator units]
+(with ``gait_actions``, the action's last ``len(GAIT_ACTION_NAMES)`` elements are instead
+``clip(., -1, 1) * GAIT_ACTION_LIMITS``, given to the controller's ``set_gait_command``
+and held until the next step), then ``ticks_per_step`` control ticks, each followed by
+``ControllerConfig.control_substeps`` physics steps with
+``ctrl = clip(command + residual, ctrlrange)``; the actuators' work summed over every
+physics step and every actuator (``energetics.positive_work_j`` and ``absolute_work_j`` of
+the per-step powers: one motor cannot be paid by another's braking);
 then the divergence check (a MuJoCo instability warning or a non-finite state) and, if the
 state is sound, ``mj_subtreeVel`` for the COM samples.  With the compiled controller
 (``native.NativeController``) the whole step is one compiled call that gives the same
@@ -57,6 +60,14 @@ INSTABILITY_WARNINGS = (
 )
 """MuJoCo warnings that mean the simulation diverged (MuJoCo resets the state on them)."""
 _INSTABILITY_WARNINGS = np.array(INSTABILITY_WARNINGS)
+
+GAIT_ACTION_NAMES = ("step_duration", "foot_placement", "trunk_lean")
+"""The gait actions, in the order they follow the actuator residuals in an action."""
+GAIT_ACTION_LIMITS = (0.3, 0.15, 0.1)
+"""What a gait action of +-1 asks of the controller (``NominalController.set_gait_command``):
+steps 30 % longer or shorter than the cadence law's [-], the swing thigh's touchdown angle
+0.15 rad further forward or back (about +-0.14 L of step length) [rad], the trunk's target
+pitch 0.1 rad further forward or back [rad]."""
 
 INITIAL_ANGLE_NOISE_RAD = 0.02
 """Half-width of the uniform noise on each joint angle at ``noise_scale = 1`` [rad]."""
@@ -221,11 +232,14 @@ class Simulation:
             env's policy period in ticks for the env.
         residual_scale: Residual per unit of action, as a fraction of each actuator's limit
             ``max(|low|, |high|)`` of its ctrlrange [-]; 0 makes every action nominal.
+        gait_actions: Whether an action carries the gait actions (``GAIT_ACTION_NAMES``)
+            after the nu actuator residuals; default False.
 
     Attributes after construction: ``model``, ``data``, ``controller``, ``gait_cfg`` (the
     controller's, every speed resolved), ``native`` (whether the compiled core steps),
     ``dt_s`` (simulated time per step [s]), ``mass_kg``, ``gravity_mps2``,
-    ``leg_length_m``, ``actuator_limit`` and ``residual_per_action`` [actuator units].
+    ``leg_length_m``, ``actuator_limit`` and ``residual_per_action`` [actuator units],
+    ``gait_actions`` and ``action_size`` (nu, plus the gait actions with them).
     """
 
     def __init__(
@@ -237,6 +251,7 @@ class Simulation:
         *,
         ticks_per_step: int = 1,
         residual_scale: float = 0.0,
+        gait_actions: bool = False,
     ) -> None:
         if isinstance(ticks_per_step, bool) or not isinstance(ticks_per_step, int):
             raise ValueError(f"ticks_per_step={ticks_per_step!r} is not an integer")
@@ -265,6 +280,9 @@ class Simulation:
         self.ctrl_high = m.actuator_ctrlrange[:, 1].copy()
         self.actuator_limit = np.maximum(np.abs(self.ctrl_low), np.abs(self.ctrl_high))
         self.residual_per_action = float(residual_scale) * self.actuator_limit
+        self.gait_actions = bool(gait_actions)
+        self.action_size = m.nu + (len(GAIT_ACTION_NAMES) if self.gait_actions else 0)
+        self._gait_limits = np.array(GAIT_ACTION_LIMITS)
         if self.native:
             self.controller.set_residual_scale(self.residual_per_action)
             if tuple(self.controller.result_fields) != StepResult._fields:
@@ -329,9 +347,14 @@ class Simulation:
     def step(self, action: np.ndarray) -> StepResult:
         """One step (see the module docstring) with ``action`` (length nu, any float dtype).
 
+        With ``gait_actions`` the action has ``action_size`` elements: the residuals, then
+        the gait actions (see the module docstring).
+
         Raises:
             ValueError: if ``action`` has a non-finite element (nothing is changed).
         """
+        if self.gait_actions:
+            action = self._apply_gait_actions(action)
         if self.native:
             ctrl = self.controller
             ctrl.action[:] = action
@@ -339,6 +362,19 @@ class Simulation:
                 ctrl.step_env(self.data, self.ticks_per_step, self.physics_substeps)
             )
         return self._step_python(np.asarray(action, dtype=np.float64))
+
+    def _apply_gait_actions(self, action: np.ndarray) -> np.ndarray:
+        """Give the controller the gait command of ``action``'s tail; return its residual
+        part.  Checks the whole action first, so a bad one changes nothing."""
+        action = np.asarray(action, dtype=np.float64)
+        if not np.isfinite(action).all():
+            raise ValueError(
+                f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
+            )
+        nu = self.model.nu
+        gait = np.minimum(np.maximum(action[nu:], -1.0), 1.0) * self._gait_limits
+        self.controller.set_gait_command(*gait.tolist())
+        return action[:nu]
 
     def _step_python(self, action: np.ndarray) -> StepResult:
         """``step`` with the Python reference controller: what the compiled core's

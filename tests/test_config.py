@@ -266,6 +266,7 @@ NON_DEFAULT_ENV = EnvConfig(
     tendon_stiffness_scale=0.5,
     actuation="direct",
     residual_scale=0.1,
+    gait_actions=True,
     tracking_reward_weight=2.0,
     speed_reward_weight=0.5,
     cost_of_transport_reward_weight=0.25,

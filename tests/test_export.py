@@ -435,3 +435,16 @@ def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
     again = ex.export_run(BENCHMARK_RUN, tmp_path / "again", "best")
     for name in (*ex._EXPORT_FILES, ex.HELDOUT_FILE):
         assert (again / name).read_bytes() == (SHIPPED / name).read_bytes(), name
+
+
+def test_a_run_with_gait_actions_is_refused_by_name(source_run, tmp_path):
+    run = tmp_path / "gait_run"
+    shutil.copytree(source_run, run)
+    config = (run / rd.CONFIG_FILE).read_text()
+    (run / rd.CONFIG_FILE).write_text(
+        config.replace("  tendons: true\n", "  tendons: true\n  gait_actions: true\n")
+    )
+    assert "gait_actions: true" in (run / rd.CONFIG_FILE).read_text()
+    with pytest.raises(ex.ExportError, match=r"gait_actions=True; the export .* residuals only"):
+        ex.export_run(run, tmp_path / "out", "best")
+    assert not (tmp_path / "out").exists()

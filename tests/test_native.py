@@ -136,7 +136,12 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"accel_mps2": 0.7}, {"actuation": "direct", "domain_randomization": 0.2}]
+    "kwargs",
+    [
+        {"accel_mps2": 0.7},
+        {"actuation": "direct", "domain_randomization": 0.2},
+        {"accel_mps2": 0.7, "gait_actions": True},
+    ],
 )
 def test_env_gives_the_same_episode_with_either_backend(kwargs):
     envs = [
