@@ -232,6 +232,12 @@ def mujoco_claims(args, binned, notes) -> str:
         reach = f"bins drawn from {span[0]:+.1f} to {span[1]:+.1f} m/s^2" if span else ""
         lines.append(f"- {mass:g} kg: {notes.get(mass, reach)}")
     lines.append("")
+    lines.append(
+        "Coverage of each panel: the gap-free span of drawn acceleration bins around "
+        "0 m/s^2 [m/s^2] (`curves.panel_coverage`):"
+    )
+    lines.append("")
+    lines.append(curves.coverage_markdown(binned, args.grid.masses_kg))
     masses = [m for m in args.grid.masses_kg if curves.reached_range(binned, m) is not None]
     pairs = [(a, b) for i, a in enumerate(masses) for b in masses[i + 1 :]]
     first = tuple(sorted(args.grid.masses_kg[:2]))

@@ -489,6 +489,43 @@ def reached_range(binned, mass: float) -> tuple[float, float] | None:
     return (min(accels), max(accels)) if accels else None
 
 
+def panel_coverage(binned, mass: float, speed: float) -> tuple[float, float] | None:
+    """The gap-free span of accelerations [m/s^2] of one Fig. 5 panel (``mass``, start
+    ``speed``): from the lowest to the highest drawn bin of the unbroken run of drawn bins
+    that holds the bin nearest 0 m/s^2; None when that bin is not drawn."""
+    rows = sorted(
+        (r for r in binned if r["mass_kg"] == mass and r["speed_mps"] == speed),
+        key=lambda r: r["accel_mps2"],
+    )
+    if not rows:
+        return None
+    centre = min(range(len(rows)), key=lambda k: abs(rows[k]["accel_mps2"]))
+    if not rows[centre]["valid"]:
+        return None
+    low = high = centre
+    while low > 0 and rows[low - 1]["valid"]:
+        low -= 1
+    while high < len(rows) - 1 and rows[high + 1]["valid"]:
+        high += 1
+    return float(rows[low]["accel_mps2"]), float(rows[high]["accel_mps2"])
+
+
+def coverage_markdown(binned, masses: Sequence[float]) -> str:
+    """A table of :func:`panel_coverage`: a row per mass, a column per start speed."""
+    speeds = sorted({r["speed_mps"] for r in binned})
+    lines = [
+        "| walker | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
+        "|---|" + "---|" * len(speeds),
+    ]
+    for mass in masses:
+        cells = []
+        for v in speeds:
+            span = panel_coverage(binned, mass, v)
+            cells.append("none" if span is None else f"{span[0]:+.1f}..{span[1]:+.1f}")
+        lines.append(f"| {mass:g} kg | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def plot_binned_curves(
     binned,
     path: Path,
