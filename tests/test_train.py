@@ -631,3 +631,20 @@ def test_heldout_judges_a_run_from_its_directory_alone(smoke_run, tmp_path, caps
         assert exit_info.value.code == 2
         assert message in capsys.readouterr().err
         assert not (tmp_path / "never").exists()
+
+
+def test_the_runs_table_gives_each_runs_nominal_when_their_tasks_differ():
+    from types import SimpleNamespace
+
+    import heldout
+
+    def judged(policy_cot, nominal_cot):
+        policy = {key: 1.0 for key, _ in heldout.ROWS}
+        nominal = {key: 2.0 for key, _ in heldout.ROWS}
+        policy["cost_of_transport"], nominal["cost_of_transport"] = policy_cot, nominal_cot
+        return SimpleNamespace(seeds=[0, 1], policy=policy, nominal=nominal)
+
+    same = heldout.runs_table(["a", "b"], [judged(0.3, 0.9), judged(0.4, 0.9)])
+    assert "| 0.3 | 0.4 | 0.35 (0.3 to 0.4) | 0.9 |" in same
+    differ = heldout.runs_table(["a", "b"], [judged(0.3, 0.844), judged(0.4, 1.03)])
+    assert "| 0.3 | 0.4 | 0.35 (0.3 to 0.4) | 0.844 / 1.03 |" in differ

@@ -138,8 +138,8 @@ def table(evaluation, env_overrides: dict | None = None, criterion: str | None =
 
 def runs_table(names: list[str], evaluations: list) -> str:
     """The markdown table of several runs' evaluations on the same held-out seeds: each run's
-    policy mean per metric, their mean (min to max), and the nominal's mean (the same
-    episodes for every run of one task)."""
+    policy mean per metric, their mean (min to max), and the nominal's mean: one value when
+    every run has the nominal walk of the same task, else each run's, in the runs' order."""
     lines = [
         f"{len(evaluations)} runs on the same {len(evaluations[0].seeds)} held-out seeds; "
         "each run's policy mean over the seeds:",
@@ -152,8 +152,8 @@ def runs_table(names: list[str], evaluations: list) -> str:
         nominal = [e.nominal[key] for e in evaluations]
         cells = [f"{m:.3g}" if math.isfinite(m) else "n/a" for m in [*means, math.nan]]
         cells[-1] = _cell(means)
-        finite = [n for n in nominal if math.isfinite(n)]
-        cells.append(f"{sum(finite) / len(finite):.3g}" if finite else "n/a")
+        texts = [f"{n:.3g}" if math.isfinite(n) else "n/a" for n in nominal]
+        cells.append(texts[0] if len(set(texts)) == 1 else " / ".join(texts))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
