@@ -233,8 +233,8 @@ def mujoco_claims(args, binned, notes) -> str:
         lines.append(f"- {mass:g} kg: {notes.get(mass, reach)}")
     lines.append("")
     lines.append(
-        "Coverage of each panel: the gap-free span of drawn acceleration bins around "
-        "0 m/s^2 [m/s^2] (`curves.panel_coverage`):"
+        "Coverage of each panel: the longest gap-free span of drawn acceleration bins "
+        "[m/s^2] (`curves.panel_coverage`; `+`: more drawn bins beyond a gap):"
     )
     lines.append("")
     lines.append(curves.coverage_markdown(binned, args.grid.masses_kg))

@@ -489,29 +489,36 @@ def reached_range(binned, mass: float) -> tuple[float, float] | None:
     return (min(accels), max(accels)) if accels else None
 
 
-def panel_coverage(binned, mass: float, speed: float) -> tuple[float, float] | None:
-    """The gap-free span of accelerations [m/s^2] of one Fig. 5 panel (``mass``, start
-    ``speed``): from the lowest to the highest drawn bin of the unbroken run of drawn bins
-    that holds the bin nearest 0 m/s^2; None when that bin is not drawn."""
+def panel_coverage(binned, mass: float, speed: float) -> tuple[float, float, bool] | None:
+    """The gap-free span of accelerations of one Fig. 5 panel (``mass``, start ``speed``):
+    (lowest, highest) drawn bin [m/s^2] of the longest unbroken run of drawn bins (of two
+    equally long, the one nearer 0 m/s^2), and whether drawn bins lie outside it; None when
+    the panel has no drawn bin."""
     rows = sorted(
         (r for r in binned if r["mass_kg"] == mass and r["speed_mps"] == speed),
         key=lambda r: r["accel_mps2"],
     )
-    if not rows:
+    runs, start = [], None
+    for k, row in enumerate([*rows, {"valid": False}]):
+        if row["valid"] and start is None:
+            start = k
+        elif not row["valid"] and start is not None:
+            runs.append((start, k - 1))
+            start = None
+    if not runs:
         return None
-    centre = min(range(len(rows)), key=lambda k: abs(rows[k]["accel_mps2"]))
-    if not rows[centre]["valid"]:
-        return None
-    low = high = centre
-    while low > 0 and rows[low - 1]["valid"]:
-        low -= 1
-    while high < len(rows) - 1 and rows[high + 1]["valid"]:
-        high += 1
-    return float(rows[low]["accel_mps2"]), float(rows[high]["accel_mps2"])
+
+    def nearness(run: tuple[int, int]) -> float:
+        low, high = rows[run[0]]["accel_mps2"], rows[run[1]]["accel_mps2"]
+        return 0.0 if low <= 0.0 <= high else min(abs(low), abs(high))
+
+    low, high = min(runs, key=lambda run: (-(run[1] - run[0]), nearness(run)))
+    return float(rows[low]["accel_mps2"]), float(rows[high]["accel_mps2"]), len(runs) > 1
 
 
 def coverage_markdown(binned, masses: Sequence[float]) -> str:
-    """A table of :func:`panel_coverage`: a row per mass, a column per start speed."""
+    """A table of :func:`panel_coverage`: a row per mass, a column per start speed; a
+    span marked ``+`` has drawn bins beyond a gap as well."""
     speeds = sorted({r["speed_mps"] for r in binned})
     lines = [
         "| walker | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
@@ -521,7 +528,10 @@ def coverage_markdown(binned, masses: Sequence[float]) -> str:
         cells = []
         for v in speeds:
             span = panel_coverage(binned, mass, v)
-            cells.append("none" if span is None else f"{span[0]:+.1f}..{span[1]:+.1f}")
+            if span is None:
+                cells.append("none")
+            else:
+                cells.append(f"{span[0]:+.1f}..{span[1]:+.1f}" + (" +" if span[2] else ""))
         lines.append(f"| {mass:g} kg | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -391,23 +391,25 @@ def test_binning_never_reports_a_bin_without_enough_cycles():
     assert span is not None and -1.2 < span[0] and span[1] < 1.2
 
 
-def test_panel_coverage_is_the_gap_free_span_around_zero():
+def test_panel_coverage_is_the_longest_gap_free_span():
     def row(speed, accel, valid):
         return {"mass_kg": 30.0, "speed_mps": speed, "accel_mps2": accel, "valid": valid}
 
     accels = [round(a, 1) for a in np.linspace(-1.2, 1.2, 13)]
-    # 0.6 m/s: -0.4..+0.6 drawn, a gap at +0.8, +1.0 drawn again (not counted).
+    # 0.6 m/s: -0.4..+0.6 drawn, a gap at +0.8, +1.0 drawn again.
     drawn = {-0.4, -0.2, 0.0, 0.2, 0.4, 0.6, 1.0}
     binned = [row(0.6, a, a in drawn) for a in accels]
-    binned += [row(0.7, a, a != 0.0) for a in accels]  # the centre bin missing: none
+    binned += [row(0.7, a, a in {-0.8, -0.6, 0.4, 0.6}) for a in accels]  # two equal runs
     binned += [row(0.8, a, True) for a in accels]
-    assert curves.panel_coverage(binned, 30.0, 0.6) == (-0.4, 0.6)
-    assert curves.panel_coverage(binned, 30.0, 0.7) is None
-    assert curves.panel_coverage(binned, 30.0, 0.8) == (-1.2, 1.2)
+    binned += [row(0.9, a, False) for a in accels]
+    assert curves.panel_coverage(binned, 30.0, 0.6) == (-0.4, 0.6, True)
+    assert curves.panel_coverage(binned, 30.0, 0.7) == (0.4, 0.6, True)  # the nearer 0
+    assert curves.panel_coverage(binned, 30.0, 0.8) == (-1.2, 1.2, False)
+    assert curves.panel_coverage(binned, 30.0, 0.9) is None
     assert curves.panel_coverage(binned, 80.0, 0.8) is None
     table = curves.coverage_markdown(binned, [30.0, 80.0])
-    assert "| 30 kg | -0.4..+0.6 | none | -1.2..+1.2 |" in table
-    assert "| 80 kg | none | none | none |" in table
+    assert "| 30 kg | -0.4..+0.6 + | +0.4..+0.6 + | -1.2..+1.2 | none |" in table
+    assert "| 80 kg | none | none | none | none |" in table
 
 
 @pytest.mark.parametrize(
