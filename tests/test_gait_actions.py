@@ -2,26 +2,23 @@
 
 Zero gait actions must give the walk without them exactly; each action must move what its
 table row says by the amount its limit says; both controller backends must agree bit for bit
-with the gait command changing under them; bad actions change nothing.
+with the gait command changing under them (``tests/test_native.py``); bad actions change
+nothing.
 """
 
 from __future__ import annotations
 
 import gymnasium
-import mujoco
 import numpy as np
 import pytest
 
 import tendon_walker_env  # noqa: F401
 from tendon_walker_env import native
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import NominalController
-from tendon_walker_env.model import build_model
 from tendon_walker_env.simulation import (
     GAIT_ACTION_LIMITS,
     GAIT_ACTION_NAMES,
     Simulation,
-    initial_state,
 )
 
 BACKENDS = ["python"] + (["native"] if native.available() else [])
@@ -160,36 +157,6 @@ def test_a_bad_gait_action_changes_nothing(backend):
         obs, _, _, _, _ = env.step(action * 0.5)
         obs_twin, _, _, _, _ = twin.step(action * 0.5)
         np.testing.assert_array_equal(obs, obs_twin)
-
-
-@pytest.mark.skipif(not native.available(), reason="the compiled controller is not built")
-def test_both_backends_agree_bit_for_bit_under_a_changing_gait_command():
-    walker = WalkerConfig(mass_kg=30)
-    gait = GaitConfig(speed_mps=0.7, accel_mps2=0.7, steady_cycles=1)
-    model = build_model(walker)
-    data = mujoco.MjData(model)
-    reference = NominalController(model, walker, gait)
-    compiled = native.NativeController(model, walker, gait)
-    initial_state(model, data, walker, gait, np.random.default_rng(1), noise_scale=1.0)
-    reference.reset(data, np.random.default_rng(2))
-    compiled.reset(data, np.random.default_rng(2))
-    commands = np.random.default_rng(9).uniform(-1, 1, (100, 3)) * GAIT_ACTION_LIMITS
-    durations = []
-    for tick in range(round(3.0 / reference.control_period_s)):
-        if tick % 15 == 0:
-            for controller in (reference, compiled):
-                controller.set_gait_command(*commands[(tick // 15) % len(commands)])
-        command = reference.update(data).copy()
-        np.testing.assert_array_equal(compiled.update(data), command, err_msg=f"tick {tick}")
-        expected, got = reference.export_state(), compiled.export_state()
-        for name, values in expected.items():
-            np.testing.assert_array_equal(got[name], values, err_msg=f"{name} at tick {tick}")
-        data.ctrl[:] = command
-        mujoco.mj_step(model, data)
-        if reference.step_completed:
-            durations.append(reference.step_duration_s)
-    # The command changed the plan: steps of several durations, some off the cadence law's.
-    assert len(durations) >= 4 and len(set(durations)) == len(durations)
 
 
 def test_the_env_docstring_states_the_limits_the_code_applies():

@@ -109,19 +109,20 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_native_controller_matches_the_reference_bit_for_bit(case):
-    walker, gait, sensors, gains = CASES[case]
+def _walk_both(walker, gait, sensors, cfg, before_tick=None, after_tick=None):
+    """Both backends on one MjData for 3 s, every state variable compared at every tick;
+    ``before_tick(tick, controllers)`` may change their inputs, ``after_tick(reference)``
+    sees the reference after each tick.  Returns the reference controller."""
     model = build_model(walker)
     data = mujoco.MjData(model)
-    cfg = ControllerConfig(**gains)
     reference = NominalController(model, walker, gait, sensors, cfg)
     compiled = native.NativeController(model, walker, gait, sensors, cfg)
     initial_state(model, data, walker, gait, np.random.default_rng(1), noise_scale=1.0)
     reference.reset(data, np.random.default_rng(2))
     compiled.reset(data, np.random.default_rng(2))
-    ticks = round(3.0 / reference.control_period_s)
-    for tick in range(ticks):
+    for tick in range(round(3.0 / reference.control_period_s)):
+        if before_tick is not None:
+            before_tick(tick, (reference, compiled))
         command = reference.update(data).copy()
         np.testing.assert_array_equal(compiled.update(data), command, err_msg=f"tick {tick}")
         expected, got = reference.export_state(), compiled.export_state()
@@ -130,9 +131,40 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
         data.ctrl[:] = command
         for _ in range(cfg.control_substeps):
             mujoco.mj_step(model, data)
+        if after_tick is not None:
+            after_tick(reference)
+    return reference
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_native_controller_matches_the_reference_bit_for_bit(case):
+    walker, gait, sensors, gains = CASES[case]
+    reference = _walk_both(walker, gait, sensors, ControllerConfig(**gains))
     assert reference.step_count >= 4  # it walked: touchdowns, swings and cycles ran
     if gait.speed_profile != "single":  # ramps ended at a bound and the next ones began
         assert reference.profile.segment >= 3
+
+
+def test_both_backends_agree_bit_for_bit_under_a_changing_gait_command():
+    """The gait actions' inputs (``set_gait_command``) changed every 15 ticks."""
+    commands = np.random.default_rng(9).uniform(-1, 1, (100, 3)) * simulation.GAIT_ACTION_LIMITS
+
+    def set_command(tick, controllers):
+        if tick % 15 == 0:
+            for controller in controllers:
+                controller.set_gait_command(*commands[(tick // 15) % len(commands)])
+
+    durations = []
+
+    def record(reference):
+        if reference.step_completed:
+            durations.append(reference.step_duration_s)
+
+    gait = GaitConfig(speed_mps=0.7, accel_mps2=0.7, steady_cycles=1)
+    cfg = ControllerConfig()
+    _walk_both(WalkerConfig(mass_kg=30), gait, SensorConfig(), cfg, set_command, record)
+    # The command changed the plan: steps of several durations, some off the cadence law's.
+    assert len(durations) >= 4 and len(set(durations)) == len(durations)
 
 
 @pytest.mark.parametrize(
