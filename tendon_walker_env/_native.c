@@ -39,6 +39,7 @@
 #define TW_PROFILE_DRAWS 32 /* gait.PROFILE_DRAWS: the random profile's pre-drawn ramps */
 #define PROFILE_SINGLE 0    /* gait.PROFILE_MODES indices */
 #define PROFILE_RANDOM 2
+#define PROFILE_LEVELS 3
 #define TW_WARNINGS 3 /* the MuJoCo warnings that mean a diverged simulation */
 #define HIP 0
 #define KNEE 1
@@ -158,11 +159,13 @@
     X(ticks_since_feedforward, 1, P)                                                       \
     X(ramp_start_s, 1, P)                                                                  \
     X(ramp_start_speed_mps, 1, P)                                                          \
+    X(ramp_end_speed_mps, 1, P)                                                            \
     X(ramp_accel_mps2, 1, P)                                                               \
     X(hold_speed_mps, 1, P)                                                                \
     X(segment, 1, P)                                                                       \
     X(hold_cycles_done, 1, P)                                                              \
     X(accel_draws, TW_PROFILE_DRAWS, P)                                                    \
+    X(level_draws, TW_PROFILE_DRAWS, P)                                                    \
     X(phase, 1, F)                                                                         \
     X(target_speed_mps, 1, F)                                                              \
     X(target_accel_mps2, 1, F)                                                             \
@@ -448,19 +451,26 @@ static void integrate_step_speed(const tw_context *c) {
 static void start_ramp(const tw_context *c) {
     const double *p = c->params;
     double *s = c->state;
-    double direction;
-    if (s[S_segment] == 0.0) {
-        direction = p[P_accel_mps2] >= 0.0 ? 1.0 : -1.0;
+    long long k = (long long)s[S_segment] % (long long)p[P_profile_draws];
+    double direction, end;
+    if (p[P_profile_mode] == PROFILE_LEVELS) {
+        end = s[S_level_draws + k];
+        direction = end > s[S_hold_speed_mps] ? 1.0 : -1.0;
     } else {
-        direction = s[S_ramp_accel_mps2] > 0.0 ? -1.0 : 1.0;
+        if (s[S_segment] == 0.0) {
+            direction = p[P_accel_mps2] >= 0.0 ? 1.0 : -1.0;
+        } else {
+            direction = s[S_ramp_accel_mps2] > 0.0 ? -1.0 : 1.0;
+        }
+        end = direction > 0.0 ? p[P_speed_max_mps] : p[P_speed_min_mps];
     }
     double magnitude;
-    if (p[P_profile_mode] == PROFILE_RANDOM) {
-        long long k = (long long)s[S_segment] % (long long)p[P_profile_draws];
+    if (p[P_profile_mode] == PROFILE_RANDOM || p[P_profile_mode] == PROFILE_LEVELS) {
         magnitude = s[S_accel_draws + k];
     } else {
         magnitude = fabs(p[P_accel_mps2]);
     }
+    s[S_ramp_end_speed_mps] = end;
     s[S_ramp_accel_mps2] = direction * magnitude;
     s[S_ramp_start_speed_mps] = s[S_hold_speed_mps];
     s[S_ramp_start_s] = s[S_time_s];
@@ -468,12 +478,12 @@ static void start_ramp(const tw_context *c) {
 }
 
 /* gait.SpeedProfile._end_ramp */
-static void end_ramp(const tw_context *c, double bound_mps) {
+static void end_ramp(const tw_context *c, double end_mps) {
     const double *p = c->params;
     double *s = c->state;
     if (p[P_profile_mode] != PROFILE_SINGLE) {
         s[S_ramp_start_s] = NAN;
-        s[S_hold_speed_mps] = bound_mps;
+        s[S_hold_speed_mps] = end_mps;
         s[S_hold_cycles_done] = 0.0;
     }
 }
@@ -558,14 +568,11 @@ static void speed_target(const tw_context *c) {
         s[S_target_speed_mps] = s[S_hold_speed_mps], s[S_target_accel_mps2] = 0.0;
         return;
     }
-    double accel = s[S_ramp_accel_mps2];
+    double accel = s[S_ramp_accel_mps2], end = s[S_ramp_end_speed_mps];
     double speed = s[S_ramp_start_speed_mps] + accel * py_max(s[S_time_s] - s[S_ramp_start_s], 0.0);
-    if (accel > 0.0 && speed >= p[P_speed_max_mps]) {
-        end_ramp(c, p[P_speed_max_mps]);
-        s[S_target_speed_mps] = p[P_speed_max_mps], s[S_target_accel_mps2] = 0.0;
-    } else if (accel < 0.0 && speed <= p[P_speed_min_mps]) {
-        end_ramp(c, p[P_speed_min_mps]);
-        s[S_target_speed_mps] = p[P_speed_min_mps], s[S_target_accel_mps2] = 0.0;
+    if ((accel > 0.0 && speed >= end) || (accel < 0.0 && speed <= end)) {
+        end_ramp(c, end);
+        s[S_target_speed_mps] = end, s[S_target_accel_mps2] = 0.0;
     } else {
         s[S_target_speed_mps] = speed, s[S_target_accel_mps2] = accel;
     }

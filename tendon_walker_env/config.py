@@ -32,7 +32,7 @@ from tendon_walker_env._validate import (
 ACTUATIONS = ("proximal", "direct")
 """Allowed ``WalkerConfig.actuation`` values."""
 
-SPEED_PROFILES = ("single", "alternating", "random")
+SPEED_PROFILES = ("single", "alternating", "random", "levels")
 """Allowed ``GaitConfig.speed_profile`` values (``gait.PROFILE_MODES``)."""
 
 CONTROLLER_BACKENDS = ("auto", "native", "python")
@@ -152,8 +152,11 @@ class GaitConfig:
     (accel < 0) is reached, then, by ``speed_profile``: steady for ever (``"single"``), or
     ``hold_cycles`` steady cycles and a ramp back to the other bound, for ever, at
     ``|accel_mps2|`` (``"alternating"``) or at a magnitude drawn per ramp, uniform in
-    [0.25, 1] x ``|accel_mps2|`` from the controller's reset rng (``"random"``; see
-    ``gait.SpeedProfile``).  A ramp is counted in time from the touchdown that starts it.
+    [0.25, 1] x ``|accel_mps2|`` from the controller's reset rng (``"random"``); or, with
+    ``"levels"``, ramps at such drawn magnitudes to speeds drawn among ``speed_levels``
+    levels evenly over [``speed_min_mps``, ``speed_max_mps``], each level held for
+    ``hold_cycles`` cycles (see ``gait.SpeedProfile``).  A ramp is counted in time from the
+    touchdown that starts it.
 
     The three speeds default to ``None``: derived from the walker by dynamic similarity,
     the 30 kg walker's 0.8, 0.5 and 1.0 m/s at the same Froude number
@@ -175,12 +178,16 @@ class GaitConfig:
         steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts, in
             [0, 1000]; default 2.
         speed_profile: ``"single"`` (default: one ramp, then hold), ``"alternating"`` or
-            ``"random"`` (ramps back and forth between the bounds), see above.
-        hold_cycles: Cycle completions at a bound before the next ramp of the
-            ``"alternating"`` and ``"random"`` profiles, in [1, 1000]; default 2 (the next
-            ramp starts at the ``hold_cycles``-th touchdown that completes a cycle after the
-            bound was reached: a hold of between ``hold_cycles - 1`` and ``hold_cycles``
-            cycles).
+            ``"random"`` (ramps back and forth between the bounds), or ``"levels"`` (ramps
+            between drawn speed levels), see above.
+        speed_levels: Number of speed levels of the ``"levels"`` profile, in [2, 100];
+            default 4 (with bounds 0.6 and 0.9 m/s: the paper's Fig. 5 speeds, 0.6, 0.7,
+            0.8, 0.9).  The bounds must differ when the profile is ``"levels"``.
+        hold_cycles: Cycle completions at a bound (or a level) before the next ramp of the
+            ``"alternating"``, ``"random"`` and ``"levels"`` profiles, in [1, 1000]; default
+            2 (the next ramp starts at the ``hold_cycles``-th touchdown that completes a
+            cycle after the bound was reached: a hold of between ``hold_cycles - 1`` and
+            ``hold_cycles`` cycles).
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
         stance_knee_flexion_rad: Stance-knee flexion [rad]; default 0.107 (keeps the
             stance leg away from its singular straight pose; searched, see
@@ -204,6 +211,7 @@ class GaitConfig:
     speed_max_mps: float | None = None
     steady_cycles: int = 2
     speed_profile: str = "single"
+    speed_levels: int = 4
     hold_cycles: int = 2
     swing_knee_flexion_rad: float = 0.9
     stance_knee_flexion_rad: float = 0.107
@@ -228,6 +236,7 @@ class GaitConfig:
             check_positive("speed_mps", self.speed_mps)
         check_int_range("steady_cycles", self.steady_cycles, 0, 1000)
         check_choice("speed_profile", self.speed_profile, SPEED_PROFILES)
+        check_int_range("speed_levels", self.speed_levels, 2, 100)
         check_int_range("hold_cycles", self.hold_cycles, 1, 1000)
         check_range("swing_knee_flexion_rad", self.swing_knee_flexion_rad, 0.2, 1.6)
         check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
@@ -251,6 +260,11 @@ class GaitConfig:
         high = max(high, speed) if self.speed_max_mps is None else float(self.speed_max_mps)
         gait = dataclasses.replace(self, speed_mps=speed, speed_min_mps=low, speed_max_mps=high)
         gait.check_walkable(leg_length_m, gravity_mps2)
+        if gait.speed_profile == "levels" and not high > low:
+            raise ValueError(
+                f"speed_profile='levels' needs speed_max_mps > speed_min_mps; got "
+                f"speed_min_mps={low!r} and speed_max_mps={high!r}"
+            )
         return gait
 
     def check_walkable(self, leg_length_m: float, gravity_mps2: float) -> None:
@@ -570,12 +584,19 @@ class EnvConfig:
         "'alternating' (ramps at +-abs(accel_mps2) between speed_min_mps and speed_max_mps, "
         "hold_cycles steady cycles between, the first in accel_mps2's direction), 'random' "
         "(the same, each ramp's magnitude uniform in [0.25, 1] x abs(accel_mps2), drawn from "
-        "the reset seed) or 'single' (one ramp to a bound, then hold)",
+        "the reset seed), 'levels' (ramps at such magnitudes between speeds drawn among "
+        "speed_levels levels evenly over [speed_min_mps, speed_max_mps], each held "
+        "hold_cycles cycles) or 'single' (one ramp to a bound, then hold)",
+    )
+    speed_levels: int = _field(
+        GaitConfig.speed_levels,
+        "speed levels of the 'levels' profile, an integer in [2, 100] (4 over 0.6-0.9 m/s: "
+        "the paper's Fig. 5 speeds)",
     )
     hold_cycles: int = _field(
         1,
-        "walking cycles held at a bound between ramps ('alternating', 'random'), an integer "
-        "in [1, 1000]",
+        "walking cycles held at a bound (or level) between ramps ('alternating', 'random', "
+        "'levels'), an integer in [1, 1000]",
     )
     tendons: bool = _field(WalkerConfig.tendons, "elastic strings on (True) or off (False)")
     tendon_stiffness_scale: float = _field(
@@ -784,6 +805,7 @@ class EnvConfig:
             speed_max_mps=self.speed_max_mps,
             steady_cycles=self.steady_cycles,
             speed_profile=self.speed_profile,
+            speed_levels=self.speed_levels,
             hold_cycles=self.hold_cycles,
         )
 

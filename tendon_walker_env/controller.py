@@ -162,11 +162,13 @@ STATE_INTERNAL = (
 """Its internal state variables (attributes with a leading underscore)."""
 PROFILE_STATE = (
     "ramp_start_speed_mps",
+    "ramp_end_speed_mps",
     "ramp_accel_mps2",
     "hold_speed_mps",
     "segment",
     "hold_cycles_done",
     "accel_draws",
+    "level_draws",
 )
 """The speed profile's state variables (attributes of ``gait.SpeedProfile``) beside
 ``ramp_start_s``."""

@@ -74,8 +74,11 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ramps, 5 seeds under a zero action, ``eval/speed_tracking.py``, where the nominal
     controller alone falls in none); with
     ``"random"`` the same, each ramp's magnitude uniform in [0.25, 1] x
-    ``abs(accel_mps2)``, drawn at reset from the episode's seed; with ``"single"`` the
-    first bound is held to the end.  ``accel_mps2=0`` (the default) walks at
+    ``abs(accel_mps2)``, drawn at reset from the episode's seed; with ``"levels"`` ramps at
+    such magnitudes between speeds drawn among ``speed_levels`` levels evenly over the
+    bounds, ``hold_cycles`` cycles at each (the Fig. 5 task: levels at 0.6-0.9 m/s, every
+    hold starts cycles at a panel's speed); with ``"single"`` the first bound is held to
+    the end.  ``accel_mps2=0`` (the default) walks at
     ``speed_mps`` throughout.
     The reward trades tracking of the nominal gait and of the target speed against the cost
     of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
@@ -267,6 +270,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         speed_max_mps: float | None = _DEFAULTS.speed_max_mps,
         steady_cycles: int = _DEFAULTS.steady_cycles,
         speed_profile: str = _DEFAULTS.speed_profile,
+        speed_levels: int = _DEFAULTS.speed_levels,
         hold_cycles: int = _DEFAULTS.hold_cycles,
         tendons: bool = _DEFAULTS.tendons,
         tendon_stiffness_scale: float = _DEFAULTS.tendon_stiffness_scale,

@@ -17,7 +17,8 @@ target speed (a symmetric step of length v* T) plus foot-placement feedback, see
 The target speed follows ``SpeedProfile``: ``steady_cycles`` cycles at the initial speed,
 then a ramp at ``accel_mps2`` until a speed bound, then (by ``speed_profile``) steady for
 ever, or ramps back and forth between the bounds with ``hold_cycles`` steady cycles
-between them, at ``|accel_mps2|`` or at magnitudes drawn at random per ramp.
+between them, at ``|accel_mps2|`` or at magnitudes drawn at random per ramp, or ramps at
+drawn magnitudes between speed levels drawn at random, with holds between them.
 """
 
 from __future__ import annotations
@@ -77,14 +78,20 @@ def blend(start: float, end: float, tau: float, duration_s: float) -> tuple[floa
     return start + delta * s, delta * ds / duration_s, delta * dds / duration_s**2
 
 
-PROFILE_MODES = ("single", "alternating", "random")
+PROFILE_MODES = ("single", "alternating", "random", "levels")
 """Allowed ``GaitConfig.speed_profile`` values (index = the compiled core's mode code)."""
 PROFILE_DRAWS = 32
-"""Ramp accelerations pre-drawn at reset in the ``"random"`` profile; ramp k uses draw
-k mod ``PROFILE_DRAWS`` [-]."""
+"""Ramp accelerations (and, in the ``"levels"`` profile, ramp end speeds) pre-drawn at
+reset in the ``"random"`` and ``"levels"`` profiles; ramp k uses draw k mod
+``PROFILE_DRAWS`` [-]."""
 RANDOM_ACCEL_MIN_FRACTION = 0.25
-"""Lower end of the ``"random"`` profile's ramp accelerations as a fraction of
-``|accel_mps2|`` [-]: each ramp's magnitude is uniform in [0.25, 1] x |accel_mps2|."""
+"""Lower end of the ``"random"`` and ``"levels"`` profiles' ramp accelerations as a
+fraction of ``|accel_mps2|`` [-]: each ramp's magnitude is uniform in [0.25, 1] x
+|accel_mps2|."""
+
+LEVEL_TOLERANCE_MPS = 1e-9
+"""Speeds closer than this are the same level [m/s] (an initial speed given as 0.7 is the
+level linspace puts at 0.7000000000000001)."""
 
 
 @dataclass
@@ -103,33 +110,63 @@ class SpeedProfile:
       PROFILE_DRAWS]``, uniform in [``RANDOM_ACCEL_MIN_FRACTION``, 1] x ``|accel_mps2|``,
       drawn at ``reset`` from the rng the controller is reset with (so a seed gives the
       same walk with either controller backend).
+    - ``"levels"``: ramp k runs from the speed held to ``level_draws[k mod PROFILE_DRAWS]``,
+      one of ``speed_levels`` speeds evenly spaced over [``speed_min_mps``,
+      ``speed_max_mps``] (uniform among those other than the speed it starts from, so
+      the first ramp's direction is the draw's, not ``accel_mps2``'s), at the
+      ``"random"`` profile's magnitudes; the level is held for ``hold_cycles`` completed
+      cycles before the next ramp.  Every cycle of a hold starts at a level, so with
+      levels at the paper's speeds the walk visits each Fig. 5 panel at accelerations
+      of both signs up to ``|accel_mps2|``.
 
     State (exported by the controller): ``ramp_start_s`` (None while no ramp runs),
-    ``ramp_start_speed_mps`` and ``ramp_accel_mps2`` (the running or last ramp's start speed
-    and signed acceleration), ``hold_speed_mps`` (the target while no ramp runs),
-    ``segment`` (ramps started), ``hold_cycles_done`` and ``accel_draws``.
+    ``ramp_start_speed_mps``, ``ramp_end_speed_mps`` and ``ramp_accel_mps2`` (the running or
+    last ramp's start speed, the speed it ends at and its signed acceleration),
+    ``hold_speed_mps`` (the target while no ramp runs), ``segment`` (ramps started),
+    ``hold_cycles_done``, ``accel_draws`` and ``level_draws``.
     """
 
     gait: GaitConfig
     ramp_start_s: float | None = None
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        """A new walk: steady at ``speed_mps``; the ``"random"`` profile draws its ramp
-        accelerations from ``rng`` (nothing is drawn in the other modes; without an rng its
-        draws are 0: ramps of zero acceleration, i.e. steady, until a reset with one)."""
+        """A new walk: steady at ``speed_mps``; the ``"random"`` and ``"levels"`` profiles
+        draw their ramp accelerations (then, ``"levels"``, their end speeds) from ``rng``
+        (nothing is drawn in the other modes; without an rng the draws are 0: ramps of
+        zero acceleration, i.e. steady, until a reset with one)."""
         g = self.gait
         self.ramp_start_s = None
         self.ramp_start_speed_mps = g.speed_mps
+        self.ramp_end_speed_mps = g.speed_max_mps if g.accel_mps2 >= 0.0 else g.speed_min_mps
         self.ramp_accel_mps2 = g.accel_mps2
         self.hold_speed_mps = g.speed_mps
         self.segment = 0
         self.hold_cycles_done = 0
         self.accel_draws = np.zeros(PROFILE_DRAWS)
-        if g.speed_profile == "random" and rng is not None:
+        self.level_draws = np.full(PROFILE_DRAWS, float(g.speed_mps))
+        if g.speed_profile in ("random", "levels") and rng is not None:
             fractions = rng.uniform(RANDOM_ACCEL_MIN_FRACTION, 1.0, PROFILE_DRAWS)
             self.accel_draws = abs(g.accel_mps2) * fractions
+        if g.speed_profile == "levels" and rng is not None:
+            self.level_draws = self._draw_levels(rng)
         if g.steady_cycles == 0:
             self._start_ramp(0.0)
+
+    def speed_levels_mps(self) -> np.ndarray:
+        """The ``"levels"`` profile's speeds [m/s]: ``speed_levels`` evenly over the bounds."""
+        g = self.gait
+        return np.linspace(g.speed_min_mps, g.speed_max_mps, g.speed_levels)
+
+    def _draw_levels(self, rng: np.random.Generator) -> np.ndarray:
+        """Each ramp's end speed [m/s]: a level other than the one the ramp starts from."""
+        levels = self.speed_levels_mps()
+        fractions = rng.uniform(0.0, 1.0, PROFILE_DRAWS)
+        draws, previous = np.empty(PROFILE_DRAWS), float(self.gait.speed_mps)
+        for k, fraction in enumerate(fractions.tolist()):
+            others = levels[np.abs(levels - previous) > LEVEL_TOLERANCE_MPS]
+            pick = min(int(fraction * len(others)), len(others) - 1)
+            previous = draws[k] = float(others[pick])
+        return draws
 
     def start_ramp(self, time_s: float) -> None:
         """Start the first ramp at ``time_s`` [s] if it has not started yet."""
@@ -148,39 +185,43 @@ class SpeedProfile:
 
     def _start_ramp(self, time_s: float) -> None:
         g = self.gait
-        if self.segment == 0:
-            direction = 1.0 if g.accel_mps2 >= 0.0 else -1.0
-        else:  # back towards the other bound
-            direction = -1.0 if self.ramp_accel_mps2 > 0.0 else 1.0
-        if g.speed_profile == "random":
-            magnitude = float(self.accel_draws[self.segment % PROFILE_DRAWS])
+        k = self.segment % PROFILE_DRAWS
+        if g.speed_profile == "levels":
+            end = float(self.level_draws[k])
+            direction = 1.0 if end > self.hold_speed_mps else -1.0
+        else:
+            if self.segment == 0:
+                direction = 1.0 if g.accel_mps2 >= 0.0 else -1.0
+            else:  # back towards the other bound
+                direction = -1.0 if self.ramp_accel_mps2 > 0.0 else 1.0
+            end = g.speed_max_mps if direction > 0.0 else g.speed_min_mps
+        if g.speed_profile in ("random", "levels"):
+            magnitude = float(self.accel_draws[k])
         else:
             magnitude = abs(g.accel_mps2)
+        self.ramp_end_speed_mps = end
         self.ramp_accel_mps2 = direction * magnitude
         self.ramp_start_speed_mps = self.hold_speed_mps
         self.ramp_start_s = time_s
         self.segment += 1
 
-    def _end_ramp(self, bound_mps: float) -> None:
+    def _end_ramp(self, end_mps: float) -> None:
         if self.gait.speed_profile != "single":  # "single" holds the bound for ever
             self.ramp_start_s = None
-            self.hold_speed_mps = bound_mps
+            self.hold_speed_mps = end_mps
             self.hold_cycles_done = 0
 
     def target(self, time_s: float) -> tuple[float, float]:
         """(target speed [m/s], target acceleration [m/s^2]) at ``time_s`` [s]; a ramp that
-        reaches the bound it runs towards ends there."""
-        g = self.gait
+        reaches the speed it runs towards (``ramp_end_speed_mps``: a bound, or the drawn
+        level) ends there."""
         if self.ramp_start_s is None or self.ramp_accel_mps2 == 0.0:
             return self.hold_speed_mps, 0.0
-        accel = self.ramp_accel_mps2
+        accel, end = self.ramp_accel_mps2, self.ramp_end_speed_mps
         speed = self.ramp_start_speed_mps + accel * max(time_s - self.ramp_start_s, 0.0)
-        if accel > 0.0 and speed >= g.speed_max_mps:
-            self._end_ramp(g.speed_max_mps)
-            return g.speed_max_mps, 0.0
-        if accel < 0.0 and speed <= g.speed_min_mps:
-            self._end_ramp(g.speed_min_mps)
-            return g.speed_min_mps, 0.0
+        if (accel > 0.0 and speed >= end) or (accel < 0.0 and speed <= end):
+            self._end_ramp(end)
+            return end, 0.0
         return speed, accel
 
 

@@ -261,6 +261,7 @@ NON_DEFAULT_ENV = EnvConfig(
     speed_max_mps=0.6,
     steady_cycles=3,
     speed_profile="single",
+    speed_levels=5,
     hold_cycles=4,
     tendons=False,
     tendon_stiffness_scale=0.5,

@@ -179,3 +179,54 @@ def test_cadence_law_shortens_steps_with_speed_by_dynamic_similarity():
     assert big_t == pytest.approx(small_t)
     fixed = NominalGait(GaitConfig(), leg_length_m=0.72, swing_time_s=0.4)
     assert fixed.step_duration_s(0.3) == fixed.step_duration_s(1.5) == 0.4
+
+
+def test_levels_profile_ramps_between_drawn_levels_and_holds_each():
+    gait = GaitConfig(
+        speed_mps=0.7,
+        accel_mps2=1.2,
+        speed_min_mps=0.6,
+        speed_max_mps=0.9,
+        steady_cycles=1,
+        speed_profile="levels",
+        speed_levels=4,
+        hold_cycles=2,
+    )
+
+    def walk(seed):
+        profile = SpeedProfile(gait)
+        profile.reset(np.random.default_rng(seed))
+        return profile, _walk_profile(profile, seconds=60.0)
+
+    profile, (_, speeds, accels) = walk(0)
+    levels = profile.speed_levels_mps()
+    np.testing.assert_allclose(levels, [0.6, 0.7, 0.8, 0.9])
+    # Every ramp ends on a level other than the one it started from, and the speed is
+    # held there (a hold) before the next ramp.
+    signs = np.sign(accels)
+    starts = np.flatnonzero((signs[1:] != 0) & (signs[:-1] == 0)) + 1
+    ends = np.flatnonzero((signs[1:] == 0) & (signs[:-1] != 0)) + 1
+    assert len(ends) >= 10
+    for k in ends:
+        assert np.min(np.abs(levels - speeds[k])) < 1e-12
+    for k in starts[1:]:
+        assert np.min(np.abs(levels - speeds[k - 1])) < 1e-12
+    assert np.all(np.abs(np.diff(speeds[ends])) > 0.05)  # a new level each time
+    # Both directions, every level, magnitudes within the random profile's range.
+    assert {1.0, -1.0} <= set(np.unique(signs[starts]))
+    for level in levels:
+        assert np.any(np.abs(speeds[ends] - level) < 1e-12)
+    magnitudes = np.unique(np.abs(accels[accels != 0.0]))
+    assert np.all((magnitudes >= RANDOM_ACCEL_MIN_FRACTION * 1.2 - 1e-12) & (magnitudes <= 1.2))
+    assert speeds.min() >= 0.6 - 1e-12 and speeds.max() <= 0.9 + 1e-12
+    # The draws come from the seed.
+    _, (_, again, _) = walk(0)
+    _, (_, other, _) = walk(1)
+    np.testing.assert_array_equal(speeds, again)
+    assert not np.array_equal(speeds, other)
+
+
+def test_levels_profile_needs_distinct_bounds():
+    gait = GaitConfig(speed_mps=0.7, speed_min_mps=0.7, speed_max_mps=0.7, speed_profile="levels")
+    with pytest.raises(ValueError, match="speed_max_mps > speed_min_mps"):
+        gait.resolved(0.72, 9.81)

@@ -65,6 +65,21 @@ CASES = {
         SensorConfig(),
         {},
     ),
+    "30kg-levels": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(
+            speed_mps=0.7,
+            accel_mps2=1.2,
+            speed_min_mps=0.5,
+            speed_max_mps=0.9,
+            steady_cycles=1,
+            speed_profile="levels",
+            speed_levels=5,
+            hold_cycles=1,
+        ),
+        SensorConfig(),
+        {},
+    ),
     "80kg-cadence-braking": (
         WalkerConfig(mass_kg=80),
         GaitConfig(speed_mps=1.4, accel_mps2=-1.2, speed_min_mps=0.6, speed_max_mps=1.4),
