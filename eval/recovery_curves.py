@@ -217,9 +217,27 @@ def mujoco_notes(args, cycle_rows, binned) -> dict[float, str]:
     return notes
 
 
-def mujoco_claims(args, binned, notes) -> str:
-    """The header (cycles, bins, reached ranges) and the claims on every pair of masses
-    whose panels have drawn bins, the first pair being the paper's."""
+def walk_health(rows, source: str, mass: float) -> str:
+    """How the walks of ``source`` at ``mass`` went: episodes, falls, flight (suite rows)."""
+    episodes = [
+        r
+        for r in rows
+        if r["level"] == "episode" and r["controller"] == source and r["mass_kg"] == mass
+    ]
+    if not episodes:
+        return ""
+    falls = sum(float(r["fell"]) > 0.0 for r in episodes)
+    flight = np.array([float(r["flight_fraction"]) for r in episodes])
+    return (
+        f"; {len(episodes)} walks, {falls} fell; flight (no foot touching, steps) mean "
+        f"{100 * np.nanmean(flight):.1f} %, worst walk {100 * np.nanmax(flight):.1f} %"
+    )
+
+
+def mujoco_claims(args, binned, notes, cycle_rows, rows=()) -> str:
+    """The header (cycles, bins, reached ranges, falls and flight of the walks of ``rows``),
+    each panel's coverage and the reach of one cycle from its speed, and the claims on every
+    pair of masses whose panels have drawn bins, the first pair being the paper's."""
     drawn = [r for r in binned if r["valid"]]
     lines = [
         f"MuJoCo walker, {args.source}: bins of {2 * args.bins.speed_half_width:g} m/s (start "
@@ -230,7 +248,8 @@ def mujoco_claims(args, binned, notes) -> str:
     for mass in args.grid.masses_kg:
         span = curves.reached_range(binned, mass)
         reach = f"bins drawn from {span[0]:+.1f} to {span[1]:+.1f} m/s^2" if span else ""
-        lines.append(f"- {mass:g} kg: {notes.get(mass, reach)}")
+        health = walk_health(rows, args.source, mass)
+        lines.append(f"- {mass:g} kg: {notes.get(mass, reach)}{health}")
     lines.append("")
     lines.append(
         "Coverage of each panel: the longest gap-free span of drawn acceleration bins "
@@ -238,6 +257,18 @@ def mujoco_claims(args, binned, notes) -> str:
     )
     lines.append("")
     lines.append(curves.coverage_markdown(binned, args.grid.masses_kg))
+    lines.append(
+        "Reach of one cycle from each panel's speed: the accelerations [m/s^2] that would "
+        "take a cycle of the panel's median duration (in brackets) to the slowest and the "
+        "fastest cycle speed of these walks at that mass (`curves.panel_reach`); coverage "
+        "beyond them needs a wider speed range or shorter cycles, not better tracking:"
+    )
+    lines.append("")
+    lines.append(
+        curves.reach_markdown(
+            cycle_rows, args.grid.masses_kg, args.grid.speeds_mps, args.bins.speed_half_width
+        )
+    )
     masses = [m for m in args.grid.masses_kg if curves.reached_range(binned, m) is not None]
     pairs = [(a, b) for i, a in enumerate(masses) for b in masses[i + 1 :]]
     first = tuple(sorted(args.grid.masses_kg[:2]))
@@ -277,7 +308,7 @@ def main_mujoco(args) -> int:
     claims = (
         f"{len(cycle_rows)} cycles ({valid} valid) from {len(args.jobs)} walks x {args.seeds} "
         f"seeds. Command: `python eval/recovery_curves.py {' '.join(args.argv)}`.\n\n"
-        + mujoco_claims(args, binned, notes)
+        + mujoco_claims(args, binned, notes, cycle_rows, rows)
     )
     with cli.output_directory(args.out) as out:
         curves.write_mujoco_csv(cycle_rows, out / f"recovery_curves_mujoco_{source}.csv")

@@ -516,6 +516,49 @@ def panel_coverage(binned, mass: float, speed: float) -> tuple[float, float, boo
     return float(rows[low]["accel_mps2"]), float(rows[high]["accel_mps2"]), len(runs) > 1
 
 
+def panel_reach(
+    cycle_rows, mass: float, speed: float, half_width_mps: float
+) -> tuple[float, float, float] | None:
+    """What one cycle can reach from a Fig. 5 panel's speed, given the walks' speed range:
+    (lowest, highest) acceleration [m/s^2] and the cycle duration [s] they assume.
+
+    A cycle's achieved acceleration is its change of cycle-averaged speed over its
+    duration, so from the panel's start ``speed`` [m/s] no cycle can exceed
+    ``(v_fastest - speed) / T`` or fall below ``(v_slowest - speed) / T``: ``T`` the median
+    duration of the valid cycles of ``mass`` starting within ``half_width_mps`` of
+    ``speed``, ``v_fastest`` and ``v_slowest`` the extreme start speeds of all valid cycles
+    of ``mass`` in ``cycle_rows`` (:func:`cycle_curve_rows` rows).  None when the panel has
+    no valid cycle.  A span of the panel's acceleration axis beyond these is out of the
+    walker's reach in these walks, whatever the policy does within a cycle."""
+    mine = [r for r in cycle_rows if r["valid"] and r["mass_kg"] == mass]
+    panel = [r for r in mine if abs(float(r["speed_mps"]) - speed) <= half_width_mps]
+    if not panel:
+        return None
+    duration_s = float(np.median([float(r["cycle_duration_s"]) for r in panel]))
+    speeds = [float(r["speed_mps"]) for r in mine]
+    return (min(speeds) - speed) / duration_s, (max(speeds) - speed) / duration_s, duration_s
+
+
+def reach_markdown(
+    cycle_rows, masses: Sequence[float], speeds: Sequence[float], half_width_mps: float
+) -> str:
+    """A table of :func:`panel_reach`: a row per mass, a column per start speed, each cell
+    ``low..high (T s)``."""
+    lines = [
+        "| walker | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
+        "|---|" + "---|" * len(speeds),
+    ]
+    for mass in masses:
+        cells = []
+        for v in speeds:
+            reach = panel_reach(cycle_rows, mass, v, half_width_mps)
+            cells.append(
+                "none" if reach is None else f"{reach[0]:+.2f}..{reach[1]:+.2f} ({reach[2]:.2f} s)"
+            )
+        lines.append(f"| {mass:g} kg | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def coverage_markdown(binned, masses: Sequence[float]) -> str:
     """A table of :func:`panel_coverage`: a row per mass, a column per start speed; a
     span marked ``+`` has drawn bins beyond a gap as well."""

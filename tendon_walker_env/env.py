@@ -205,7 +205,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
     [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
     ``cycle_count``, ``step_count`` (walking steps), ``speed_error_windowed`` [m/s] (e
-    above), ``efficiency_gate`` [-] (g above), ``diverged``.  ``target_velocity`` and
+    above), ``efficiency_gate`` [-] (g above), ``foot_contact`` (True when a heel or toe
+    touch sensor of either foot reads a force after the step; False in flight),
+    ``diverged``.  ``target_velocity`` and
     ``target_accel`` are the task's (the controller's command over ``nominal_speed_factor``).
 
     Energetic quantities use the simulation's true COM and actuator powers (the reward is a
@@ -381,6 +383,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._residual_per_action = sim.residual_per_action
         self._trunk = sim.trunk_body
         self._strings = sim.string_ids
+        self._touch_adr = [int(self.model.sensor(f"{n}_touch").adr[0]) for n in CONTACT_SWITCHES]
         self.mass_kg = sim.mass_kg
         self.gravity_mps2 = sim.gravity_mps2
         self._weight_n = self.mass_kg * self.gravity_mps2
@@ -774,6 +777,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "actuator_absolute_work": self._absolute_work_j,
             "cycle_count": ctrl.cycle_count,
             "step_count": ctrl.step_count,
+            "foot_contact": any(self.data.sensordata[self._touch_adr] > 0.0),
             "diverged": diverged,
         }
 

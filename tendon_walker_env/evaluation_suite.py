@@ -66,6 +66,7 @@ COLUMNS = (
     "speed_error_mps",
     "distance_m",
     "fell",
+    "flight_fraction",
     "return",
     "status",
 )
@@ -78,7 +79,8 @@ and per controller x case x seed x cycle (``level`` cycle):
 - ``mass_kg``, ``speed_mps`` (the profile's initial speed), ``accel_mps2`` (the commanded
   ramp acceleration): the case; ``seed``: the reset seed; ``cycle``: the cycle's index.
 - Episode rows: ``recovery_ratio``, ``recovery_ratio_cavagna``, ``cost_of_transport``,
-  ``tracking_rms_rad``, ``distance_m``, ``fell``, ``return`` as ``metrics.METRIC_GOALS``;
+  ``tracking_rms_rad``, ``distance_m``, ``fell``, ``flight_fraction``, ``return`` as
+  ``metrics.METRIC_GOALS``;
   ``speed_error_mps`` is the episode's RMS speed error; ``achieved_accel_mps2`` and
   ``target_accel_mps2`` are ``ramp_accel_mps2`` and ``ramp_target_accel_mps2`` (mean
   acceleration over the complete ramps from cycle-averaged speeds, of the walker and of the
@@ -88,7 +90,7 @@ and per controller x case x seed x cycle (``level`` cycle):
   measured; NaN in cycle and analytic rows).
 - Cycle rows: :data:`evaluation.CYCLE_METRICS` (``speed_error_mps`` the cycle's mean speed
   minus its mean target; ``achieved_accel_mps2`` signed as measured); ``fell`` is the
-  episode's.
+  episode's, ``flight_fraction`` NaN.
 - Analytic rows: the model's recovery ratios, cost of transport (positive torque work),
   cycle duration and achieved acceleration; NaN for what it has no counterpart of (tracking,
   speed error, return); its episode row is the mean over the episode's valid matched cycles
@@ -251,6 +253,7 @@ def _episode_row(episode: Mapping[str, float]) -> dict[str, Any]:
         "speed_error_mps": episode["speed_error_rms_mps"],
         "distance_m": episode["distance_m"],
         "fell": episode["fell"],
+        "flight_fraction": episode["flight_fraction"],
         "return": episode["return"],
         "status": "ok",
     }
@@ -279,6 +282,7 @@ def _cycle_row(cycle: Mapping[str, float], fell: float) -> dict[str, Any]:
         "speed_error_mps": cycle["speed_error_mps"],
         "distance_m": cycle["distance_m"],
         "fell": fell,
+        "flight_fraction": math.nan,
         "return": math.nan,
         "status": status,
     }
@@ -371,6 +375,7 @@ def _analytic_cycle(result: analytic.WalkResult | None) -> dict[str, Any]:
         "speed_error_mps": nan,
         "distance_m": nan,
         "fell": nan,
+        "flight_fraction": nan,
         "return": nan,
     }
     if result is None:

@@ -459,3 +459,17 @@ def test_the_cost_of_transport_term_divides_the_work_by_the_distance_walked(wind
         assert info["reward_cost_of_transport"] == pytest.approx(expected, rel=1e-9)
     if window_s > 0.0:
         assert np.std(np.diff(costs)) < 0.5 * np.std(np.diff(works))
+
+
+def test_info_foot_contact_is_the_touch_sensors_and_false_in_the_air():
+    env = gymnasium.make("TendonWalker-v0")
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    contacts = [env.step(zero)[4]["foot_contact"] for _ in range(200)]
+    assert all(isinstance(c, bool) for c in contacts)
+    assert np.mean(contacts) > 0.95  # the nominal walk keeps a foot down
+    inner = env.unwrapped
+    inner.data.qpos[inner.model.joint("root_z").qposadr[0]] += 0.5 * inner.leg_length_m
+    mujoco.mj_forward(inner.model, inner.data)
+    assert env.step(zero)[4]["foot_contact"] is False  # lifted half a leg: no foot touches
+    env.close()

@@ -412,6 +412,24 @@ def test_panel_coverage_is_the_longest_gap_free_span():
     assert "| 80 kg | none | none | none | none |" in table
 
 
+def test_panel_reach_is_the_walks_speed_range_over_one_cycle():
+    def cycle(speed, duration, valid=True, mass=30.0):
+        return {"mass_kg": mass, "speed_mps": speed, "cycle_duration_s": duration, "valid": valid}
+
+    rows = [cycle(0.6, 0.8), cycle(0.62, 1.0), cycle(0.58, 0.9), cycle(0.3, 1.2), cycle(1.1, 0.7)]
+    rows += [cycle(2.0, 0.5, valid=False), cycle(1.5, 0.5, mass=80.0)]  # neither counts
+    low, high, duration = curves.panel_reach(rows, 30.0, 0.6, 0.05)
+    assert duration == pytest.approx(0.9)  # the median of the panel's three cycles
+    assert low == pytest.approx((0.3 - 0.6) / 0.9) and high == pytest.approx((1.1 - 0.6) / 0.9)
+    # A walker that never leaves the panel's speed cannot reach any acceleration.
+    steady = [cycle(0.6, 1.0), cycle(0.6, 1.0)]
+    assert curves.panel_reach(steady, 30.0, 0.6, 0.05) == (0.0, 0.0, 1.0)
+    assert curves.panel_reach(rows, 30.0, 0.8, 0.05) is None
+    table = curves.reach_markdown(rows, [30.0, 80.0], [0.6, 0.8], 0.05)
+    assert "| 30 kg | -0.33..+0.56 (0.90 s) | none |" in table
+    assert "| 80 kg | none | none |" in table
+
+
 @pytest.mark.parametrize(
     ("make", "message"),
     [

@@ -183,6 +183,7 @@ def _hand_made_episode(metrics: EpisodeMetrics, speed_of_step) -> dict[str, floa
             "cost_of_transport": 0.8,
             "reward_a": 1.0,
             "reward_b": -0.5,
+            "foot_contact": step % 8 != 0,  # 10 of the 80 steps in flight
         }
         metrics.step(np.array([2.0, 0.0]), np.array([0.6, 0.8]), 0.5, False, info)
     return metrics.summary()
@@ -215,6 +216,7 @@ def test_episode_metrics_of_a_hand_made_episode():
     assert m["recovery_ratio"] == pytest.approx(np.mean(0.4 + 0.05 * np.arange(1, 9)))
     # Residual: clip(2) * 0.5 = 0.5 against a nominal of norm 1.
     assert m["residual_ratio"] == pytest.approx(0.5)
+    assert m["flight_fraction"] == pytest.approx(10 / 80)
 
 
 def test_episode_metrics_of_a_walker_that_ignores_the_ramps():
@@ -244,6 +246,7 @@ def test_episode_metrics_leave_out_a_ramp_that_runs_past_the_episode():
             "recovery_ratio": None,
             "recovery_ratio_cavagna": None,
             "cost_of_transport": None,
+            "foot_contact": True,
         }
         metrics.step(np.zeros(2), np.array([0.6, 0.8]), 0.0, False, info)
     m = metrics.summary()

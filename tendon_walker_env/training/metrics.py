@@ -46,6 +46,7 @@ METRIC_GOALS: dict[str, str | None] = {
     "ramps": None,
     "ramp_time_fraction": None,
     "residual_ratio": None,
+    "flight_fraction": None,
 }
 """Every metric of an episode (besides one ``reward_*`` sum per reward term) and whether
 smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
@@ -76,6 +77,8 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
 - ``residual_ratio``: size of the residual relative to the nominal command, ``sqrt(sum
   |clip(a) residual_scale|^2 / sum |nominal|^2)`` over steps, both in units of each actuator's
   limit (the observation's ``nominal_command`` block, before the action).
+- ``flight_fraction``: the fraction of the episode's steps after which no foot touched the
+  ground (``info["foot_contact"]`` False) [-]: a walk has none, a run or a hop does.
 """
 
 TASK_RETURN = "task_return"
@@ -114,11 +117,12 @@ _CYCLE, _X, _V, _V_TARGET, _A_TARGET = (
     "target_velocity",
     "target_accel",
 )
-_RR, _RR_CAVAGNA, _COT, _TRACKING = (
+_RR, _RR_CAVAGNA, _COT, _TRACKING, _CONTACT = (
     "recovery_ratio",
     "recovery_ratio_cavagna",
     "cost_of_transport",
     "tracking_rms",
+    "foot_contact",
 )
 
 
@@ -159,6 +163,7 @@ class EpisodeMetrics:
         self._terminated = False
         self._cost_of_transport: float | None = None
         self._x_end = self._x_start
+        self._flight_steps = 0
 
     def step(
         self,
@@ -191,6 +196,7 @@ class EpisodeMetrics:
             self._close_cycle(info)
         self._terminated = bool(terminated)
         self._cost_of_transport = info[_COT]
+        self._flight_steps += not info[_CONTACT]
 
     def _close_cycle(self, info: dict[str, Any]) -> None:
         self._boundaries.append(self._steps)
@@ -232,6 +238,7 @@ class EpisodeMetrics:
             "ramps": float(commanded.size),
             "ramp_time_fraction": float(np.count_nonzero(self._accel_track[1:])) / steps,
             "residual_ratio": self._residual_ratio(),
+            "flight_fraction": self._flight_steps / steps,
         }
         result.update(self._rewards)
         return result
