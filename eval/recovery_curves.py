@@ -359,6 +359,12 @@ def main_combined(args) -> int:
     if missing:  # e.g. 80 kg beside the committed 0.5 and 30 kg table: walked here (< 1 s)
         grid = curves.Grid.with_accel_count(missing, args.grid.speeds_mps, curves.FIG5_ACCEL_COUNT)
         analytic_rows += curves.analytic_rows(grid)
+    reach = {}
+    for mass in args.grid.masses_kg:
+        for speed in args.grid.speeds_mps:
+            found = curves.panel_reach(cycle_rows, mass, speed, args.bins.speed_half_width)
+            if found is not None:
+                reach[mass, speed] = found[:2]
     for column, suffix in (("recovery_ratio", ""), ("recovery_ratio_cavagna", "_cavagna")):
         curves.plot_combined(
             analytic_rows,
@@ -366,6 +372,7 @@ def main_combined(args) -> int:
             args.out / f"recovery_curves_combined{suffix}.png",
             column=column,
             notes=notes,
+            reach=reach,
         )
     text = [
         "MuJoCo bins (at least "

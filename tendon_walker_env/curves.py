@@ -671,9 +671,12 @@ def plot_combined(
     path: Path,
     column: str = "recovery_ratio",
     notes: Mapping[float, str] | None = None,
+    reach: Mapping[tuple[float, float], tuple[float, float]] | None = None,
 ) -> None:
     """Analytic curves, nominal and policy bins overlaid: a row of panels per mass, a
-    panel per speed; the accelerations no MuJoCo bin of the panel reaches shaded."""
+    panel per speed; the accelerations no MuJoCo bin of the panel reaches shaded, and
+    ``reach`` ((mass, speed) -> (lowest, highest) acceleration, e.g. :func:`panel_reach`'s)
+    as dashed lines."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -714,6 +717,9 @@ def plot_combined(
             mujoco = [r for r in binned if r["mass_kg"] == mass and r["speed_mps"] == speed]
             if mujoco:
                 _shade_unreached(ax, mujoco, mass, half)
+            for k, bound in enumerate((reach or {}).get((mass, speed), ())):
+                label = "reach of one cycle (MuJoCo walks' speed range)" if k == 0 else None
+                ax.axvline(bound, color="tab:red", ls="--", lw=0.9, label=label)
             if notes and mass in notes and j == 0:
                 text = textwrap.fill(notes[mass], 40)
                 ax.text(0.03, 0.04, text, transform=ax.transAxes, fontsize=6.5, va="bottom")
@@ -730,12 +736,13 @@ def plot_combined(
     for ax in axes.flat:
         for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, h)
-    fig.legend(handles.values(), handles.keys(), loc="upper center", ncol=3, fontsize=8)
+    fig.legend(handles.values(), handles.keys(), loc="upper center", ncol=4, fontsize=8)
     fig.text(
         0.01,
         0.003,
         "MuJoCo: mean ± SD over cycles binned by achieved a_aver and start "
-        "speed; grey: accelerations no MuJoCo bin of the panel reaches",
+        "speed; grey: accelerations no MuJoCo bin of the panel reaches; dashed: what one "
+        "cycle of the panel can reach within the speeds the MuJoCo walks covered",
         fontsize=7,
     )
     fig.tight_layout(rect=(0, 0.02, 1, 0.95))
