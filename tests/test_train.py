@@ -85,6 +85,31 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
     assert set(config.env_kwargs) >= set(ENV_FLAG_KEYWORDS.values()) | {"residual_scale"}
 
 
+@pytest.mark.parametrize("mass", [0.5, 30.0, 80.0])
+def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
+    """``fig5.yml --mass M`` is the configuration docs/runs/fig5_<M>kg was trained with, and
+    differs from the benchmark's file only by the Fig. 5 task and the run's length."""
+    fig5 = DEFAULT_HYPERPARAMETERS.parent / "fig5.yml"
+    config = resolve_train_config(fig5, env_kwargs={MASS: mass}).to_dict()
+    shipped = yaml.safe_load((ROOT / "docs" / "runs" / f"fig5_{mass:g}kg" / "config.yaml").open())
+    assert config == shipped
+    benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
+    differs = {k for k in config if config[k] != benchmark[k]}
+    assert differs == {"env_kwargs", "total_timesteps"}
+    task = {
+        k for k in config["env_kwargs"] if config["env_kwargs"][k] != benchmark["env_kwargs"][k]
+    }
+    assert task == {
+        "speed_mps",
+        "accel_mps2",
+        "speed_min_mps",
+        "speed_max_mps",
+        "speed_profile",
+        "speed_levels",
+        "gait_actions",
+    }
+
+
 @pytest.mark.parametrize(
     ("entry", "message"),
     [
