@@ -539,44 +539,42 @@ def panel_reach(
     return (min(speeds) - speed) / duration_s, (max(speeds) - speed) / duration_s, duration_s
 
 
+def _panel_table(masses: Sequence[float], speeds: Sequence[float], cell) -> str:
+    """A markdown table, a row per mass and a column per start speed, of ``cell(mass,
+    speed)``."""
+    lines = [
+        "| walker | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
+        "|---|" + "---|" * len(speeds),
+    ]
+    for mass in masses:
+        lines.append(f"| {mass:g} kg | " + " | ".join(cell(mass, v) for v in speeds) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def reach_markdown(
     cycle_rows, masses: Sequence[float], speeds: Sequence[float], half_width_mps: float
 ) -> str:
     """A table of :func:`panel_reach`: a row per mass, a column per start speed, each cell
     ``low..high (T s)``."""
-    lines = [
-        "| walker | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
-        "|---|" + "---|" * len(speeds),
-    ]
-    for mass in masses:
-        cells = []
-        for v in speeds:
-            reach = panel_reach(cycle_rows, mass, v, half_width_mps)
-            cells.append(
-                "none" if reach is None else f"{reach[0]:+.2f}..{reach[1]:+.2f} ({reach[2]:.2f} s)"
-            )
-        lines.append(f"| {mass:g} kg | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+
+    def cell(mass: float, speed: float) -> str:
+        reach = panel_reach(cycle_rows, mass, speed, half_width_mps)
+        return "none" if reach is None else f"{reach[0]:+.2f}..{reach[1]:+.2f} ({reach[2]:.2f} s)"
+
+    return _panel_table(masses, speeds, cell)
 
 
 def coverage_markdown(binned, masses: Sequence[float]) -> str:
     """A table of :func:`panel_coverage`: a row per mass, a column per start speed; a
     span marked ``+`` has drawn bins beyond a gap as well."""
-    speeds = sorted({r["speed_mps"] for r in binned})
-    lines = [
-        "| walker | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
-        "|---|" + "---|" * len(speeds),
-    ]
-    for mass in masses:
-        cells = []
-        for v in speeds:
-            span = panel_coverage(binned, mass, v)
-            if span is None:
-                cells.append("none")
-            else:
-                cells.append(f"{span[0]:+.1f}..{span[1]:+.1f}" + (" +" if span[2] else ""))
-        lines.append(f"| {mass:g} kg | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+
+    def cell(mass: float, speed: float) -> str:
+        span = panel_coverage(binned, mass, speed)
+        if span is None:
+            return "none"
+        return f"{span[0]:+.1f}..{span[1]:+.1f}" + (" +" if span[2] else "")
+
+    return _panel_table(masses, sorted({r["speed_mps"] for r in binned}), cell)
 
 
 def plot_binned_curves(
