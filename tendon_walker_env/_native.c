@@ -36,7 +36,7 @@
 #define TW_MAX_NU 16
 #define TW_MAX_NV 64
 #define TW_MAX_STRINGS 16
-#define TW_PROFILE_DRAWS 32 /* gait.PROFILE_DRAWS: the random profile's pre-drawn ramps */
+#define TW_PROFILE_DRAWS 32 /* gait.PROFILE_DRAWS: the random and levels profiles' draws */
 #define PROFILE_SINGLE 0    /* gait.PROFILE_MODES indices */
 #define PROFILE_RANDOM 2
 #define PROFILE_LEVELS 3

@@ -78,8 +78,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     such magnitudes between speeds drawn among ``speed_levels`` levels evenly over the
     bounds, ``hold_cycles`` cycles at each (the Fig. 5 task, ``train/hyperparams/fig5.yml``:
     levels 0.1 m/s apart that include the panels' 0.6-0.9 m/s, so that holds start cycles
-    at a panel's speed); with ``"single"`` the first bound is held to the end.  ``accel_mps2=0`` (the default) walks at
-    ``speed_mps`` throughout.
+    at a panel's speed); with ``"single"`` the first bound is held to the end.
+    ``accel_mps2=0`` (the default) walks at ``speed_mps`` throughout.
     The reward trades tracking of the nominal gait and of the target speed against the cost
     of transport (eq. 5) and rewards the energy recovery ratio (eqs. 1-4) of every cycle.
 
@@ -201,14 +201,15 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     Raw metrics in ``info`` (``None`` where there is no value yet, so that infos compare
     equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
     completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
-    positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad], ``x_position`` [m], ``x_velocity``
-    [m/s], ``target_velocity`` [m/s], ``target_accel`` [m/s^2], ``tendon_elastic_energy``
-    [J], ``actuator_positive_work`` and ``actuator_absolute_work`` [J] (episode),
-    ``cycle_count``, ``step_count`` (walking steps), ``speed_error_windowed`` [m/s] (e
-    above), ``efficiency_gate`` [-] (g above), ``foot_contact`` (True when a heel or toe
-    touch sensor of either foot reads a force after the step; False in flight),
-    ``diverged``.  ``target_velocity`` and
-    ``target_accel`` are the task's (the controller's command over ``nominal_speed_factor``).
+    positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad],
+    ``x_position`` [m], ``x_velocity`` [m/s], ``target_velocity`` [m/s], ``target_accel``
+    [m/s^2], ``tendon_elastic_energy`` [J], ``actuator_positive_work`` and
+    ``actuator_absolute_work`` [J] (episode), ``cycle_count``, ``step_count`` (walking
+    steps), ``speed_error_windowed`` [m/s] (e above), ``efficiency_gate`` [-] (g above),
+    ``foot_contact`` (True when a heel or toe touch sensor of either foot reads a force
+    after the step; False in flight), ``diverged``.  ``target_velocity`` and
+    ``target_accel`` are the task's (the controller's command over
+    ``nominal_speed_factor``).
 
     Energetic quantities use the simulation's true COM and actuator powers (the reward is a
     training signal computed by the simulator); observations use only the sensors.
