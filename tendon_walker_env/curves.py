@@ -523,13 +523,14 @@ def panel_reach(
     (lowest, highest) acceleration [m/s^2] and the cycle duration [s] they assume.
 
     A cycle's achieved acceleration is its change of cycle-averaged speed over its
-    duration, so from the panel's start ``speed`` [m/s] no cycle can exceed
-    ``(v_fastest - speed) / T`` or fall below ``(v_slowest - speed) / T``: ``T`` the median
-    duration of the valid cycles of ``mass`` starting within ``half_width_mps`` of
-    ``speed``, ``v_fastest`` and ``v_slowest`` the extreme start speeds of all valid cycles
-    of ``mass`` in ``cycle_rows`` (:func:`cycle_curve_rows` rows).  None when the panel has
-    no valid cycle.  A span of the panel's acceleration axis beyond these is out of the
-    walker's reach in these walks, whatever the policy does within a cycle."""
+    duration, so from the panel's start ``speed`` [m/s] a cycle of duration ``T`` can
+    neither exceed ``(v_fastest - speed) / T`` nor fall below ``(v_slowest - speed) / T``:
+    ``T`` the median duration of the valid cycles of ``mass`` starting within
+    ``half_width_mps`` of ``speed``, ``v_fastest`` and ``v_slowest`` the extreme start
+    speeds of all valid cycles of ``mass`` in ``cycle_rows`` (:func:`cycle_curve_rows`
+    rows).  None when the panel has no valid cycle.  A span of the panel's acceleration
+    axis beyond these is out of the walker's reach in these walks unless its cycles get
+    shorter or its speeds wider, whatever the controller does within a cycle."""
     mine = [r for r in cycle_rows if r["valid"] and r["mass_kg"] == mass]
     panel = [r for r in mine if abs(float(r["speed_mps"]) - speed) <= half_width_mps]
     if not panel:
