@@ -7,6 +7,7 @@ import importlib.util
 import itertools
 import json
 import math
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -313,10 +314,11 @@ def test_recovery_curves_nominal_writes_the_analytic_columns_and_more(tmp_path):
         "recovery_curves_mujoco_nominal_cavagna.png",
     ):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert (
-        "Claims not judged: they compare two masses"
-        in (out / "claims_mujoco_nominal.md").read_text()
-    )
+    claims = (out / "claims_mujoco_nominal.md").read_text()
+    assert "Claims not judged: they compare two masses" in claims
+    # Two walks, neither falls; flight is reported; the panel's reach is a table cell.
+    assert "2 walks, 0 fell; flight (no foot touching, steps) mean" in claims
+    assert re.search(r"\| 30 kg \| [-+]\d\.\d\d\.\.[-+]\d\.\d\d \(\d\.\d\d s\) \|", claims)
 
 
 def test_recovery_curves_combined_overlays_the_three_sources(tmp_path, capsys):
