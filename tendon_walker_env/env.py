@@ -384,7 +384,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._residual_per_action = sim.residual_per_action
         self._trunk = sim.trunk_body
         self._strings = sim.string_ids
-        self._touch_adr = [int(self.model.sensor(f"{n}_touch").adr[0]) for n in CONTACT_SWITCHES]
+        self._touch = walker_model.contiguous_index(
+            [self.model.sensor(f"{n}_touch").adr[0] for n in CONTACT_SWITCHES]
+        )
         self.mass_kg = sim.mass_kg
         self.gravity_mps2 = sim.gravity_mps2
         self._weight_n = self.mass_kg * self.gravity_mps2
@@ -778,7 +780,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "actuator_absolute_work": self._absolute_work_j,
             "cycle_count": ctrl.cycle_count,
             "step_count": ctrl.step_count,
-            "foot_contact": any(self.data.sensordata[self._touch_adr] > 0.0),
+            "foot_contact": max(self.data.sensordata[self._touch].tolist()) > 0.0,
             "diverged": diverged,
         }
 

@@ -366,11 +366,7 @@ class Simulation:
     def _apply_gait_actions(self, action: np.ndarray) -> np.ndarray:
         """Give the controller the gait command of ``action``'s tail; return its residual
         part.  Checks the whole action first, so a bad one changes nothing."""
-        action = np.asarray(action, dtype=np.float64)
-        if not np.isfinite(action).all():
-            raise ValueError(
-                f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
-            )
+        action = _finite_action(action)
         nu = self.model.nu
         gait = np.minimum(np.maximum(action[nu:], -1.0), 1.0) * self._gait_limits
         self.controller.set_gait_command(*gait.tolist())
@@ -379,10 +375,7 @@ class Simulation:
     def _step_python(self, action: np.ndarray) -> StepResult:
         """``step`` with the Python reference controller: what the compiled core's
         ``tw_env_step`` does, written with the bindings."""
-        if not np.isfinite(action).all():
-            raise ValueError(
-                f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
-            )
+        _finite_action(action)
         residual = np.minimum(np.maximum(action, -1.0), 1.0) * self.residual_per_action
         m, d, ctrl = self.model, self.data, self.controller
         x_before_m = self.root_x_m()
@@ -432,3 +425,13 @@ class Simulation:
     def _instability_warnings(self) -> int:
         """MuJoCo's count of bad qpos/qvel/qacc events (it resets the state when it sees one)."""
         return int(self.data.warning.number[_INSTABILITY_WARNINGS].sum())
+
+
+def _finite_action(action: np.ndarray) -> np.ndarray:
+    """``action`` as float64; ``ValueError`` naming the non-finite elements' indices."""
+    action = np.asarray(action, dtype=np.float64)
+    if not np.isfinite(action).all():
+        raise ValueError(
+            f"action has non-finite elements at {np.flatnonzero(~np.isfinite(action))}"
+        )
+    return action
