@@ -287,17 +287,19 @@ def test_argument_types_refuse_non_finite_and_out_of_range_values():
     assert math.isclose(cli.finite_float(0, 1, low_inclusive=False)("1e-9"), 1e-9)
 
 
-def _readme_rows() -> dict[str, str]:
+def _bounds_rows() -> dict[str, str]:
+    """The bounds table of ``docs/cli.md``: script -> its row."""
     rows = {}
-    for line in (ROOT / "README.md").read_text().splitlines():
+    for line in (ROOT / "docs" / "cli.md").read_text().splitlines():
         for script in SCRIPTS.values():
             if line.startswith(f"| `{script}`"):
                 rows[script] = line
     return rows
 
 
-def test_readme_states_every_bound_the_clis_enforce():
-    rows = _readme_rows()
+def test_docs_state_every_bound_the_clis_enforce():
+    rows = _bounds_rows()
+    assert set(rows) == set(SCRIPTS.values())
     for name, script in SCRIPTS.items():
         parser = MODULES[name].build_parser()
         for action in parser._actions:

@@ -281,7 +281,7 @@ def test_episode_metrics_leave_out_a_ramp_that_runs_past_the_episode():
 
 def test_nominal_controller_metrics_on_the_real_env():
     # Seed 4: the nominal walk stalls (under 8 m in 20 s) on about 2 of 90 seeds, seed 3
-    # among them (the README, issue 9); this test is about the metrics, not that.
+    # among them (docs/controller.md); this test is about the metrics, not that.
     evaluator = Evaluator("TendonWalker-v0", {ACCEL: 0.7}, [4])
     (episode,) = evaluator.nominal()
     evaluator.close()
