@@ -29,6 +29,7 @@ theme:
 exclude_docs: |
   runs/
   hooks/
+  api/
 
 hooks:
   - docs/hooks/env_page.py
