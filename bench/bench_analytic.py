@@ -19,7 +19,8 @@ import time
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from tendon_walker_env import analytic, cli, curves  # noqa: E402
+from tendon_walker_env import cli  # noqa: E402
+from tendon_walker_env.analysis import analytic, curves  # noqa: E402
 
 REPEATS = cli.bounded_int(1, 100)
 """Timed runs of the grid (about 1.2 s each)."""

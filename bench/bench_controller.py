@@ -23,8 +23,8 @@ import numpy as np
 
 from tendon_walker_env import cli
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.native import NativeUnavailableError
-from tendon_walker_env.simulation import Simulation
+from tendon_walker_env.sim.native import NativeUnavailableError
+from tendon_walker_env.sim.simulation import Simulation
 
 BACKENDS = ("native", "python")
 SECONDS = cli.finite_float(1.0, 600.0)

@@ -37,7 +37,7 @@ import numpy as np
 
 import tendon_walker_env  # noqa: F401
 from tendon_walker_env import cli
-from tendon_walker_env.native import NativeController, NativeUnavailableError
+from tendon_walker_env.sim.native import NativeController, NativeUnavailableError
 
 STEPS = cli.bounded_int(30, 100_000)
 """env.steps per environment and round (a third of them for the Python-controller env);

@@ -43,7 +43,7 @@ from tendon_walker_env.export import (
     load_export,
     run_closed_loop,
 )
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.runs import run_dir as rd
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_POLICY = ROOT / "policies" / "accel0.7_30kg"

@@ -59,13 +59,13 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from tendon_walker_env import cli
-from tendon_walker_env.training.callbacks import EpisodeMetricsCallback
-from tendon_walker_env.training.config import (
+from tendon_walker_env.config.train import (
     DEFAULT_HYPERPARAMETERS,
     VEC_ENVS,
     resolve_train_config,
 )
-from tendon_walker_env.training.evaluation import Evaluator
+from tendon_walker_env.evaluation.evaluator import Evaluator
+from tendon_walker_env.training.callbacks import EpisodeMetricsCallback
 from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
 
 NORMALIZE = ("compiled", "stock")

@@ -21,7 +21,7 @@ import sys
 
 from tendon_walker_env import cli
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import run_nominal_walk
+from tendon_walker_env.sim.rollout import run_nominal_walk
 
 STIFF_ANKLE_KP = 1.5
 """The swing ankle's stiffness before issue 9's fix [m g L / rad]."""

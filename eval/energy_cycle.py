@@ -20,7 +20,8 @@ import csv
 import sys
 from pathlib import Path
 
-from tendon_walker_env import analytic, cli, energetics, scaling
+from tendon_walker_env import cli
+from tendon_walker_env.analysis import analytic, energetics, scaling
 
 SERIES = ("e_kv_j", "e_kf_j", "e_p_j", "e_elastic_j")
 FIG4_MASS_KG = 80.0

@@ -9,8 +9,8 @@ Loads the checkpoint (its model and its own VecNormalize statistics, hashes chec
 deterministic episode per held-out seed (2,000,000, 2,000,001, ...) and case (masses x
 speeds x commanded ramp accelerations; every other env keyword the run's) for the policy and
 for the nominal controller alone, and matches the analytic walker to every cycle
-(``tendon_walker_env.evaluation_suite``).  Writes ``DIR/PREFIX.csv`` (episode and cycle
-rows, ``evaluation_suite.COLUMNS``), ``DIR/PREFIX.md`` (mean ± SD over seeds, the policy's
+(``tendon_walker_env.evaluation.suite``).  Writes ``DIR/PREFIX.csv`` (episode and cycle
+rows, ``evaluation.suite.COLUMNS``), ``DIR/PREFIX.md`` (mean ± SD over seeds, the policy's
 gain, the distance of both MuJoCo controllers from the model) and ``DIR/PREFIX.png``
 (PREFIX ``evaluation`` unless ``--prefix``).  A missing, corrupt or mismatched file of the
 run directory, or a bad flag, exits 2 naming it, before anything is written.
@@ -24,9 +24,9 @@ import time
 from pathlib import Path
 
 from tendon_walker_env import cli
-from tendon_walker_env import evaluation_suite as suite
-from tendon_walker_env.training import evaluation
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.evaluation import evaluator as evaluation
+from tendon_walker_env.evaluation import suite as suite
+from tendon_walker_env.runs import run_dir as rd
 
 SEEDS = cli.bounded_int(1, 100)
 WORKERS = cli.bounded_int(1, 8)

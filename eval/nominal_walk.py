@@ -18,7 +18,7 @@ import sys
 
 from tendon_walker_env import cli
 from tendon_walker_env.config import ACTUATIONS, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import run_nominal_walk, summary_line, write_csv
+from tendon_walker_env.sim.rollout import run_nominal_walk, summary_line, write_csv
 
 SECONDS = cli.finite_float(5.0, 600.0)
 """Simulated time [s]: at least one complete walking cycle at every mass (the first ends

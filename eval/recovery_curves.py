@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tendon_walker_env import cli, curves
-from tendon_walker_env import evaluation_suite as suite
-from tendon_walker_env.training import evaluation
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env import cli
+from tendon_walker_env.analysis import curves
+from tendon_walker_env.evaluation import evaluator as evaluation
+from tendon_walker_env.evaluation import suite as suite
+from tendon_walker_env.runs import run_dir as rd
 
 MAX_MASSES = 6
 MAX_SPEEDS = 20

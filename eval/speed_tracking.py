@@ -42,9 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tendon_walker_env import cli, scaling
+from tendon_walker_env import cli
+from tendon_walker_env.analysis import scaling
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import ramp_windows, ramps, run_nominal_walk, speed_tracking
+from tendon_walker_env.sim.rollout import ramp_windows, ramps, run_nominal_walk, speed_tracking
 
 MASSES_KG = (0.5, 30.0, 80.0)
 STEADY_FROUDE = (0.05, 0.10, 0.20, 0.30)

@@ -22,7 +22,7 @@ import numpy as np
 
 from tendon_walker_env import cli
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import run_nominal_walk, tendon_cycle_stats
+from tendon_walker_env.sim.rollout import run_nominal_walk, tendon_cycle_stats
 
 SECONDS = cli.finite_float(5.0, 600.0)
 """Simulated time of each of the four walks [s]: at least one complete walking cycle at

@@ -38,8 +38,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from tendon_walker_env import rollout
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.sim import rollout
 
 SEARCHED = {
     # name: (config, low, high)

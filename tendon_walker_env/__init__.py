@@ -24,7 +24,7 @@ MAX_EPISODE_STEPS = 1000
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(
         id=ENV_ID,
-        entry_point="tendon_walker_env.env:TendonWalkerEnv",
+        entry_point="tendon_walker_env.envs.tendon_walker:TendonWalkerEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )
 

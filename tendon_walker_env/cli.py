@@ -27,14 +27,14 @@ import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
-from tendon_walker_env import native
+from tendon_walker_env.analysis.scaling import STANDARD_GRAVITY_MPS2
 from tendon_walker_env.config import (
     ACCEL_RANGE_MPS2,
     MASS_RANGE_KG,
     GaitConfig,
     WalkerConfig,
 )
-from tendon_walker_env.scaling import STANDARD_GRAVITY_MPS2
+from tendon_walker_env.sim import native
 
 
 def _number(value: float) -> str:
@@ -320,6 +320,6 @@ def require_native(parser: argparse.ArgumentParser, why: str) -> None:
     error = native.load_error()
     if error is not None:
         parser.error(
-            f"the compiled controller (tendon_walker_env._native) is not available ({error}); "
+            f"the compiled controller (tendon_walker_env.sim._native) is not available ({error}); "
             f"it is built by `pip install -e .` with a C compiler; {why}"
         )

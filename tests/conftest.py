@@ -13,14 +13,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 def pytest_sessionstart(session):
     if os.environ.get("TENDON_WALKER_REQUIRE_COMPILED") != "1":
         return
-    from tendon_walker_env import native
-    from tendon_walker_env.training.vec_normalize import COMPILED_STEP_AVAILABLE
+    from tendon_walker_env.runs.vec_normalize import COMPILED_STEP_AVAILABLE
+    from tendon_walker_env.sim import native
 
     missing = [
         name
         for name, built in (
-            ("tendon_walker_env._native", native.available()),
-            ("tendon_walker_env.training._vec_normalize", COMPILED_STEP_AVAILABLE),
+            ("tendon_walker_env.sim._native", native.available()),
+            ("tendon_walker_env.runs._vec_normalize", COMPILED_STEP_AVAILABLE),
         )
         if not built
     ]

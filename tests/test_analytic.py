@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tendon_walker_env import analytic, scaling
+from tendon_walker_env.analysis import analytic, scaling
 
 
 def _lossless(mass_kg: float = 30.0, **kwargs) -> analytic.WalkerParams:

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from tendon_walker_env import cli, native, scaling
+from tendon_walker_env import cli
+from tendon_walker_env.analysis import scaling
+from tendon_walker_env.sim import native
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = {
@@ -240,7 +242,7 @@ def test_repeated_values_are_refused(name, argv, flag, capsys, tmp_path):
 
 # ----------------------------------------------------------------- no compiler
 def _no_library():
-    raise native.NativeUnavailableError("tendon_walker_env._native is not built")
+    raise native.NativeUnavailableError("tendon_walker_env.sim._native is not built")
 
 
 @pytest.mark.parametrize("name", ["bench_controller", "bench_env"])

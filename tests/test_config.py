@@ -7,7 +7,8 @@ import re
 import numpy as np
 import pytest
 
-from tendon_walker_env import scaling
+from tendon_walker_env.analysis import scaling
+from tendon_walker_env.analysis.scaling import STANDARD_GRAVITY_MPS2, WALK_FROUDE_MAX, froude_number
 from tendon_walker_env.config import (
     ControllerConfig,
     EnvConfig,
@@ -18,9 +19,8 @@ from tendon_walker_env.config import (
     settings_differences,
     settings_record,
 )
-from tendon_walker_env.controller import NominalController
-from tendon_walker_env.model import build_model
-from tendon_walker_env.scaling import STANDARD_GRAVITY_MPS2, WALK_FROUDE_MAX, froude_number
+from tendon_walker_env.sim.controller import NominalController
+from tendon_walker_env.sim.model import build_model
 
 
 @pytest.mark.parametrize(

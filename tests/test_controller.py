@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
-from tendon_walker_env.gait import SWING_ANKLE_MAX_RAD
-from tendon_walker_env.model import build_model
-from tendon_walker_env.simulation import Simulation, initial_state
+from tendon_walker_env.sim.controller import LEG_JOINT_NAMES, NominalController
+from tendon_walker_env.sim.gait import SWING_ANKLE_MAX_RAD
+from tendon_walker_env.sim.model import build_model
+from tendon_walker_env.sim.simulation import Simulation, initial_state
 
 _spec = importlib.util.spec_from_file_location(
     "make_controller_reference", Path(__file__).parent / "data" / "make_controller_reference.py"

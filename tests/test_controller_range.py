@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from tendon_walker_env import scaling
+from tendon_walker_env.analysis import scaling
 from tendon_walker_env.config import ControllerConfig, GaitConfig, WalkerConfig
-from tendon_walker_env.rollout import NominalWalk, cycle_speeds, ramps, run_nominal_walk
+from tendon_walker_env.sim.rollout import NominalWalk, cycle_speeds, ramps, run_nominal_walk
 
 
 def _synthetic_walk(accel_mps2: float, ramp_s: tuple[float, float]) -> NominalWalk:

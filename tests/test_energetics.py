@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tendon_walker_env import energetics
+from tendon_walker_env.analysis import energetics
 
 N = 201
 T = np.linspace(0.0, 1.0, N)

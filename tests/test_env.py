@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 import tendon_walker_env
-from tendon_walker_env import energetics
-from tendon_walker_env import env as env_module
+from tendon_walker_env.analysis import energetics
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.rollout import run_nominal_walk
+from tendon_walker_env.envs import tendon_walker as env_module
+from tendon_walker_env.sim.rollout import run_nominal_walk
 
 ENV_ID = tendon_walker_env.ENV_ID
 

@@ -16,10 +16,10 @@ import gymnasium
 import numpy as np
 import pytest
 
-from tendon_walker_env import curves
-from tendon_walker_env import evaluation_suite as suite
-from tendon_walker_env.training import evaluation
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.analysis import curves
+from tendon_walker_env.evaluation import evaluator as evaluation
+from tendon_walker_env.evaluation import suite as suite
+from tendon_walker_env.runs import run_dir as rd
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"

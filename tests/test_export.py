@@ -22,9 +22,9 @@ import torch
 
 from tendon_walker_env import export as ex
 from tendon_walker_env.config import EnvConfig
-from tendon_walker_env.env import TendonWalkerEnv
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.evaluation import checkpoint_act, make_env
+from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
+from tendon_walker_env.evaluation.evaluator import checkpoint_act, make_env
+from tendon_walker_env.runs import run_dir as rd
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARK_RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
@@ -201,7 +201,7 @@ def _edit_manifest(directory: Path, change) -> None:
 
 
 def _rehash(directory: Path, name: str) -> None:
-    digest = ex._sha256(directory / name)
+    digest = rd.file_sha256(directory / name)
     _edit_manifest(directory, lambda m: m["sha256"].__setitem__(name, digest))
 
 
@@ -319,7 +319,7 @@ def test_the_export_command_writes_refuses_and_overwrites(source_run, tmp_path, 
     cli = _load_script("export")
     out = tmp_path / "cli"
     assert cli.main(["--run-dir", str(source_run), "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} >= {*ex._EXPORT_FILES, ex.MANIFEST_FILE}
+    assert {p.name for p in out.iterdir()} >= {*ex.EXPORT_FILES, ex.MANIFEST_FILE}
     (out / "README.md").write_text("kept")
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["--run-dir", str(source_run), "--out", str(out)])
@@ -433,7 +433,7 @@ def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
     checkpoint = rd.read_manifest(BENCHMARK_RUN / rd.BEST_DIR)
     assert shipped.manifest["source"]["checkpoint_sha256"] == checkpoint["sha256"]
     again = ex.export_run(BENCHMARK_RUN, tmp_path / "again", "best")
-    for name in (*ex._EXPORT_FILES, ex.HELDOUT_FILE):
+    for name in (*ex.EXPORT_FILES, ex.HELDOUT_FILE):
         assert (again / name).read_bytes() == (SHIPPED / name).read_bytes(), name
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tendon_walker_env import curves, energetics
+from tendon_walker_env.analysis import curves, energetics
 
 ROOT = Path(__file__).resolve().parents[1]
 

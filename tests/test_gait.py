@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tendon_walker_env.config import GaitConfig
-from tendon_walker_env.gait import (
+from tendon_walker_env.sim.gait import (
     CADENCE_FACTOR_RANGE,
     CADENCE_REFERENCE_FROUDE,
     RANDOM_ACCEL_MIN_FRACTION,

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import tendon_walker_env  # noqa: F401
-from tendon_walker_env import native
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.simulation import (
+from tendon_walker_env.sim import native
+from tendon_walker_env.sim.simulation import (
     GAIT_ACTION_LIMITS,
     GAIT_ACTION_NAMES,
     Simulation,
@@ -160,7 +160,7 @@ def test_a_bad_gait_action_changes_nothing(backend):
 
 
 def test_the_env_docstring_states_the_limits_the_code_applies():
-    from tendon_walker_env.env import TendonWalkerEnv
+    from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
 
     doc = " ".join(TendonWalkerEnv.__doc__.split())
     duration, placement, lean = GAIT_ACTION_LIMITS

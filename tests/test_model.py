@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from tendon_walker_env import scaling
+from tendon_walker_env.analysis import scaling
 from tendon_walker_env.config import WalkerConfig
-from tendon_walker_env.model import (
+from tendon_walker_env.sim.model import (
     STRINGS,
     actuator_names,
     build_model,

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import tendon_walker_env  # noqa: F401
-from tendon_walker_env import native, simulation
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import NominalController
-from tendon_walker_env.model import build_model
-from tendon_walker_env.simulation import initial_state
+from tendon_walker_env.sim import native, simulation
+from tendon_walker_env.sim.controller import NominalController
+from tendon_walker_env.sim.model import build_model
+from tendon_walker_env.sim.simulation import initial_state
 
 pytestmark = pytest.mark.skipif(
     not native.available(), reason="the compiled controller is not built"
@@ -254,7 +254,7 @@ def test_make_controller_picks_the_backend(monkeypatch):
     assert isinstance(make("auto"), native.NativeController)
 
     def missing():
-        raise native.NativeUnavailableError("tendon_walker_env._native is not built")
+        raise native.NativeUnavailableError("tendon_walker_env.sim._native is not built")
 
     monkeypatch.setattr(native, "_library", missing)
     with pytest.warns(RuntimeWarning, match="using the Python reference controller"):
@@ -364,8 +364,8 @@ def test_a_reference_that_drifts_from_the_core_is_refused_naming_the_field(monke
 def test_a_controller_constant_is_one_edit_in_python(monkeypatch):
     """A module constant of the reference reaches the compiled core as a parameter: changing
     it in Python changes both backends the same way."""
-    from tendon_walker_env import controller as controller_module
-    from tendon_walker_env import gait as gait_module
+    from tendon_walker_env.sim import controller as controller_module
+    from tendon_walker_env.sim import gait as gait_module
 
     monkeypatch.setattr(controller_module, "PHASE_FRACTION_MAX", 0.6)
     monkeypatch.setattr(gait_module, "TOUCHDOWN_LEG_FRACTION", 0.7)

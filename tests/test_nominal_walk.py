@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tendon_walker_env.config import GaitConfig, WalkerConfig
-from tendon_walker_env.rollout import run_nominal_walk, tendon_cycle_stats
+from tendon_walker_env.sim.rollout import run_nominal_walk, tendon_cycle_stats
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -100,7 +100,7 @@ def test_twenty_seconds_without_a_fall(mass, gait):
 
 
 def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
-    from tendon_walker_env.rollout import speed_tracking
+    from tendon_walker_env.sim.rollout import speed_tracking
 
     result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(), seconds=4.0, seed=1)
     track = speed_tracking(result, window_s=2.0)
@@ -133,7 +133,7 @@ def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
     ],
 )
 def test_thirty_kilogram_walker_tracks_a_steady_target(speed_mps, rel):
-    from tendon_walker_env.rollout import speed_tracking
+    from tendon_walker_env.sim.rollout import speed_tracking
 
     gait = GaitConfig(speed_mps=speed_mps)
     result = run_nominal_walk(WalkerConfig(mass_kg=30.0), gait, seconds=20.0, seed=1)
@@ -146,7 +146,7 @@ def test_thirty_kilogram_walker_tracks_a_steady_target(speed_mps, rel):
 def test_a_slow_walk_does_not_walk_backwards():
     """Seed 0 at a 0.6 m/s target walked backwards (-0.30 m/s over the last 10 s) with the
     searched defaults and the stiff swing ankle (``ankle_kp`` 1.5); it walks now."""
-    from tendon_walker_env.rollout import speed_tracking
+    from tendon_walker_env.sim.rollout import speed_tracking
 
     result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(speed_mps=0.6), seed=0)
     assert not result.fell
@@ -157,7 +157,7 @@ def test_a_slow_walk_does_not_walk_backwards():
 def test_the_stall_seed_keeps_walking():
     # Before swing restarts and the centre-of-pressure speed control, this walk stalled
     # in double support with its swing foot dragging behind: 0.095 m/s over the last 10 s.
-    from tendon_walker_env.rollout import speed_tracking
+    from tendon_walker_env.sim.rollout import speed_tracking
 
     result = run_nominal_walk(WalkerConfig(mass_kg=30.0), GaitConfig(speed_mps=0.6), seed=2)
     assert not result.fell

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from tendon_walker_env.config import SensorConfig, WalkerConfig
-from tendon_walker_env.model import build_model
-from tendon_walker_env.sensors import POSITION_JOINTS, MeasurementSystem
+from tendon_walker_env.sim.model import build_model
+from tendon_walker_env.sim.sensors import POSITION_JOINTS, MeasurementSystem
 
 PERIOD_S = 0.002
 

@@ -23,9 +23,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS
+from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.training import sweep
-from tendon_walker_env.training.config import ENV_FLAG_KEYWORDS
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP_CLI = ROOT / "train" / "sweep.py"

@@ -16,16 +16,17 @@ import torch
 import yaml
 from tensorboard.backend.event_processing import event_accumulator
 
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.config import (
+from tendon_walker_env.config.train import (
     DEFAULT_HYPERPARAMETERS,
     ENV_FLAG_KEYWORDS,
+    METRIC_GOALS,
     TrainConfig,
     env_kwargs_from_strings,
     resolve_train_config,
 )
-from tendon_walker_env.training.evaluation import Evaluator
-from tendon_walker_env.training.metrics import METRIC_GOALS, EpisodeMetrics
+from tendon_walker_env.evaluation.evaluator import Evaluator
+from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.tasks.metrics import EpisodeMetrics
 from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize, train
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,8 +9,8 @@ import pytest
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from tendon_walker_env.training.evaluation import make_env
-from tendon_walker_env.training.metrics import EPISODE_METRICS_KEY
+from tendon_walker_env.evaluation.evaluator import make_env
+from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY
 from tendon_walker_env.training.vec_env import WalkerVecEnv
 
 ENV_ID = "TendonWalker-v0"

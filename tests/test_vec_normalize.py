@@ -1,4 +1,4 @@
-"""training.vec_normalize.WalkerVecNormalize against SB3's VecNormalize, bit for bit."""
+"""runs.vec_normalize.WalkerVecNormalize against SB3's VecNormalize, bit for bit."""
 
 from __future__ import annotations
 
@@ -11,14 +11,14 @@ import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.config import TrainConfig
-from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
-from tendon_walker_env.training.vec_normalize import (
+from tendon_walker_env.config.train import TrainConfig
+from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs.vec_normalize import (
     COMPILED_STEP_AVAILABLE,
     WalkerVecNormalize,
     compiled,
 )
+from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
 
 pytestmark = pytest.mark.skipif(
     not COMPILED_STEP_AVAILABLE, reason="the compiled VecNormalize step is not built"
@@ -206,7 +206,7 @@ def test_saved_statistics_are_a_vecnormalize_file_and_load_back_compiled(tmp_pat
 
 
 def test_the_compiled_step_rejects_what_it_cannot_take_and_writes_nothing():
-    from tendon_walker_env.training import _vec_normalize
+    from tendon_walker_env.runs import _vec_normalize
 
     n, d = 2, 3
     obs, rewards, dones = np.ones((n, d)), np.ones(n, np.float32), np.zeros(n, bool)

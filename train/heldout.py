@@ -7,7 +7,7 @@ Loads the checkpoint (its model and its own VecNormalize statistics, checked to 
 together), the run's env keywords and its env layout (checked against the env this version
 builds: ``evaluation.load_run``) from ``RUN_DIR`` alone, runs one deterministic episode
 per seed for the policy and for the nominal controller (zero residual) on the same seeds
-(``tendon_walker_env.training.evaluation.evaluate_run``; seeds from 2,000,000 on, never used
+(``tendon_walker_env.evaluation.evaluator.evaluate_run``; seeds from 2,000,000 on, never used
 in training or in the periodic evaluation), and prints a markdown table: each metric's mean
 and range over the seeds for both, and the policy's change.  ``--env-kwargs`` evaluates both
 on a variant of the run's task (e.g. ``hold_cycles=3``: longer holds between the ramps,
@@ -33,9 +33,9 @@ from pathlib import Path
 from ppo import split_pairs
 
 from tendon_walker_env import cli
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.config import env_kwargs_from_strings
-from tendon_walker_env.training.evaluation import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
+from tendon_walker_env.config.train import env_kwargs_from_strings
+from tendon_walker_env.evaluation.evaluator import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
+from tendon_walker_env.runs import run_dir as rd
 
 SEEDS = cli.bounded_int(1, 100)
 ROWS = (

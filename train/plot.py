@@ -18,9 +18,9 @@ from pathlib import Path
 
 from tensorboard.backend.event_processing import event_accumulator
 
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.config.train import TrainConfig
+from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.training.callbacks import EPISODE, EVAL_NOMINAL, EVAL_POLICY
-from tendon_walker_env.training.config import TrainConfig
 
 DEFAULT_METRICS = (
     "return",

@@ -10,7 +10,7 @@
 Hyperparameters come from --hyperparams (keyed by env id; the mass picks a variant), then
 these flags.  The run directory gets the resolved config, the command, the git commit,
 package versions, TensorBoard logs, checkpoints with their VecNormalize statistics, best/
-and final/ (layout: tendon_walker_env/training/run_dir.py).  Ctrl-C saves a checkpoint and
+and final/ (layout: tendon_walker_env/runs/run_dir.py).  Ctrl-C saves a checkpoint and
 exits (status 130); a second Ctrl-C quits at once and the run stays loadable.  A bad flag
 exits with status 2 before anything is written.
 """
@@ -23,8 +23,7 @@ import sys
 from pathlib import Path
 
 from tendon_walker_env import ENV_ID
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.config import (
+from tendon_walker_env.config.train import (
     DEFAULT_HYPERPARAMETERS,
     ENV_FLAG_KEYWORDS,
     MASS_KEYWORD,
@@ -35,6 +34,7 @@ from tendon_walker_env.training.config import (
     load_hyperparameters,
     resolve_train_config,
 )
+from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.training.trainer import train
 
 TASK_FLAGS = {
@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="KEY=VALUE",
         help="any other env keyword, typed by the env's config: true/false, numbers, none, "
-        "comma-separated tuples (see help(tendon_walker_env.env.TendonWalkerEnv))",
+        "comma-separated tuples (see help(tendon_walker_env.envs.tendon_walker.TendonWalkerEnv))",
     )
 
     run = parser.add_argument_group(f"training (default: {source})")

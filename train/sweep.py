@@ -27,8 +27,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from tendon_walker_env.training.config import DEFAULT_HYPERPARAMETERS, EnvConfig
-from tendon_walker_env.training.metrics import METRIC_GOALS
+from tendon_walker_env.config.train import DEFAULT_HYPERPARAMETERS, METRIC_GOALS, EnvConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ppo import non_negative_int, positive_int, split_pairs
@@ -191,8 +190,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
 
+    from tendon_walker_env.config.train import env_kwargs_from_strings
     from tendon_walker_env.training import sweep
-    from tendon_walker_env.training.config import env_kwargs_from_strings
 
     try:
         overrides = {

@@ -26,9 +26,10 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import TensorBoardOutputFormat
 
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.evaluation import Evaluation, Evaluator, policy_act
-from tendon_walker_env.training.metrics import EPISODE_METRICS_KEY, METRIC_GOALS
+from tendon_walker_env.config.train import METRIC_GOALS
+from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, policy_act
+from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY
 
 EVAL_POLICY, EVAL_NOMINAL, EVAL_GAIN, EPISODE = (
     "eval_policy",

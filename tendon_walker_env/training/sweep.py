@@ -51,15 +51,15 @@ import yaml
 
 from tendon_walker_env import ENV_ID
 from tendon_walker_env._validate import check_choice, check_int_range
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.config import (
+from tendon_walker_env.config.train import (
     ENV_FLAG_KEYWORDS,
     MASS_KEYWORD,
+    METRIC_GOALS,
     TrainConfig,
     load_hyperparameters,
     resolve_train_config,
 )
-from tendon_walker_env.training.metrics import METRIC_GOALS
+from tendon_walker_env.runs import run_dir as rd
 
 TELEMETRY_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0",

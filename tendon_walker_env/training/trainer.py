@@ -35,20 +35,20 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-from tendon_walker_env.training import run_dir as rd
+from tendon_walker_env.config.train import (
+    ENV_FLAG_KEYWORDS,
+    PolicyConfig,
+    TrainConfig,
+)
+from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, make_env
+from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs.vec_normalize import WalkerVecNormalize
 from tendon_walker_env.training.callbacks import (
     EpisodeMetricsCallback,
     PeriodicTasks,
     StopRequest,
 )
-from tendon_walker_env.training.config import (
-    ENV_FLAG_KEYWORDS,
-    PolicyConfig,
-    TrainConfig,
-)
-from tendon_walker_env.training.evaluation import Evaluation, Evaluator, make_env
 from tendon_walker_env.training.vec_env import WalkerVecEnv
-from tendon_walker_env.training.vec_normalize import WalkerVecNormalize
 
 _ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
 

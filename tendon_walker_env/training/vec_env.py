@@ -28,7 +28,7 @@ import gymnasium
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from tendon_walker_env.training.metrics import EPISODE_METRICS_KEY, EpisodeMetrics
+from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetrics
 
 TRUNCATED, TERMINAL_OBSERVATION, EPISODE = "TimeLimit.truncated", "terminal_observation", "episode"
 """The info keys SB3 reads (its ``DummyVecEnv``'s and ``Monitor``'s names)."""

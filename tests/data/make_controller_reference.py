@@ -23,9 +23,9 @@ import mujoco
 import numpy as np
 
 from tendon_walker_env.config import GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import NominalController
-from tendon_walker_env.model import build_model
-from tendon_walker_env.simulation import initial_state
+from tendon_walker_env.sim.controller import NominalController
+from tendon_walker_env.sim.model import build_model
+from tendon_walker_env.sim.simulation import initial_state
 
 PATH = Path(__file__).with_name("controller_reference.npz")
 SECONDS = 3.0

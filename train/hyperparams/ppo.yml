@@ -1,5 +1,5 @@
 # PPO hyperparameters, keyed by env id (as rl-baselines3-zoo's hyperparams/ppo.yml), read by
-# tendon_walker_env.training.config: typed, nothing is evaluated; an unknown key or a wrong
+# tendon_walker_env.config.train: typed, nothing is evaluated; an unknown key or a wrong
 # type is an error naming it.  Command-line flags override these values.  Write floats with
 # a decimal point (YAML reads 3e-4 as a string).
 TendonWalker-v0:

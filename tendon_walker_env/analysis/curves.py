@@ -1,10 +1,10 @@
 """Recovery-ratio curves (the paper's Fig. 5): the grid, its table, the paper's claims, the plot.
 
 A *source* produces rows of the same columns.  ``"analytic"`` is the spring-mass-damper
-walker of eqs. (6)-(7) (:mod:`tendon_walker_env.analytic`), one row per (mass, speed,
+walker of eqs. (6)-(7) (:mod:`tendon_walker_env.analysis.analytic`), one row per (mass, speed,
 acceleration) walk.  The MuJoCo walker under the nominal controller alone (``"nominal"``)
 and under trained policies (``"policy"``) gives one row per walking cycle
-(:data:`MUJOCO_COLUMNS`, from ``evaluation_suite``'s walks); :func:`bin_cycles` bins them by
+(:data:`MUJOCO_COLUMNS`, from ``evaluation.suite``'s walks); :func:`bin_cycles` bins them by
 start speed and *achieved* acceleration into rows that :func:`check_claims` and the plots
 read like the analytic ones.
 """
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tendon_walker_env import analytic, scaling
 from tendon_walker_env._validate import check_choice, check_int_range, check_positive, check_range
+from tendon_walker_env.analysis import analytic, scaling
 
 FIG5_MASSES_KG = (0.5, 30.0)
 """The paper's 'small' and 'larger' walkers of Fig. 5 [kg]."""
@@ -127,7 +127,7 @@ def walk_row(source: str, result: analytic.WalkResult) -> dict[str, object]:
 
 SOURCES: dict[str, Callable[[Grid], list[dict[str, object]]]] = {"analytic": analytic_rows}
 """Row producers of a grid by source name (the MuJoCo sources walk episodes, not a grid:
-``evaluation_suite.nominal_curve_jobs`` and ``policy_curve_jobs``)."""
+``evaluation.suite.nominal_curve_jobs`` and ``policy_curve_jobs``)."""
 
 
 def rows_for(source: str, grid: Grid) -> list[dict[str, object]]:
@@ -352,7 +352,7 @@ def plot_recovery_curves(rows, path: Path, column: str = "recovery_ratio") -> No
 # --------------------------------------------------------------------------- MuJoCo sources
 MUJOCO_SOURCES = ("nominal", "policy")
 """The MuJoCo walker under the nominal controller alone and under trained policies
-(``evaluation_suite``): one row per walking cycle, binned here into curves."""
+(``evaluation.suite``): one row per walking cycle, binned here into curves."""
 MUJOCO_COLUMNS = (*CSV_COLUMNS, "seed", "cycle", "profile_accel_mps2", "run")
 """A MuJoCo cycle's row: :data:`CSV_COLUMNS` (``speed_mps`` the cycle's start speed,
 ``accel_mps2`` the same per-cycle estimator on the target speed, ``accel_achieved_mps2``
@@ -367,7 +367,7 @@ MIN_CYCLES = 6
 
 
 def cycle_curve_rows(rows, source: str) -> list[dict[str, object]]:
-    """``evaluation_suite`` cycle rows of ``source``'s controller as :data:`MUJOCO_COLUMNS`
+    """``evaluation.suite`` cycle rows of ``source``'s controller as :data:`MUJOCO_COLUMNS`
     rows; ``valid`` when the cycle has an acceleration and a recovery ratio."""
     check_choice("source", source, MUJOCO_SOURCES)
     nan = float("nan")

@@ -252,7 +252,7 @@ static PyMethodDef methods[] = {
 static struct PyModuleDef vec_normalize_module = {
     PyModuleDef_HEAD_INIT, "_vec_normalize",
     "Compiled VecNormalize training step; used through "
-    "tendon_walker_env.training.vec_normalize.",
+    "tendon_walker_env.runs.vec_normalize.",
     -1, methods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__vec_normalize(void) { return PyModule_Create(&vec_normalize_module); }

@@ -42,9 +42,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tendon_walker_env import controller as reference
-from tendon_walker_env import model as walker_model
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.sim import controller as reference
+from tendon_walker_env.sim import model as walker_model
 
 _SETUP_ATTRIBUTES = (
     "model",
@@ -89,10 +89,10 @@ def _parse_fields(text: str) -> tuple[dict[str, tuple[int, int]], dict[str, str]
 @functools.cache
 def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
     """The compiled core (ctypes) and its layout; raises NativeUnavailableError."""
-    spec = importlib.util.find_spec("tendon_walker_env._native")
+    spec = importlib.util.find_spec("tendon_walker_env.sim._native")
     if spec is None or spec.origin is None:
         raise NativeUnavailableError(
-            "the compiled controller tendon_walker_env._native is not built; reinstall with "
+            "the compiled controller tendon_walker_env.sim._native is not built; reinstall with "
             "`pip install -e .` (needs a C compiler) or pass backend='python'"
         )
     lib = ctypes.CDLL(spec.origin)
@@ -122,7 +122,7 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
         "warnings": sizes[6],
     }
     if sizes[2] != len(layout["context"]) or sizes[7] != len(layout["result"]):
-        raise NativeUnavailableError("tendon_walker_env._native: layout and sizes disagree")
+        raise NativeUnavailableError("tendon_walker_env.sim._native: layout and sizes disagree")
     layout["context_type"] = type(  # tw_context: one pointer per name, in order
         "Context",
         (ctypes.Structure,),
@@ -290,15 +290,12 @@ class NativeController:
     @staticmethod
     def _step_parameters(model: mujoco.MjModel) -> dict[str, object]:
         """The parameters of ``step_env`` beyond the controller's (set once per model)."""
-        # Imported here: the simulation module builds controllers of both kinds.
-        from tendon_walker_env.simulation import INSTABILITY_WARNINGS
-
         strings = walker_model.string_ids(model)
         return {
             "timestep_s": model.opt.timestep,
             "nq": model.nq,
             "residual_per_action": np.zeros(model.nu),  # set_residual_scale
-            "instability_warnings": INSTABILITY_WARNINGS,
+            "instability_warnings": walker_model.INSTABILITY_WARNINGS,
             "warning_stride": 0,  # set by _bind
             "string_count": len(strings),
             "string_tendons": strings,

@@ -13,7 +13,7 @@ observations' normalisation, ``normalize_obs`` for inference, saving and loading
 
 The compiled step is used when all of these hold, and ``VecNormalize.step_wait`` otherwise:
 
-- the extension ``tendon_walker_env.training._vec_normalize`` is built (it is optional, as
+- the extension ``tendon_walker_env.runs._vec_normalize`` is built (it is optional, as
   the controller's is);
 - NumPy >= 2 (whose promotion rules, NEP 50, make a float32 reward divided by a float64
   statistic a float64, as the C code computes it);
@@ -35,7 +35,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 try:
-    _compiled = importlib.import_module("tendon_walker_env.training._vec_normalize")
+    _compiled = importlib.import_module("tendon_walker_env.runs._vec_normalize")
 except ImportError:  # built without a C compiler: VecNormalize's own step
     _compiled = None
 

@@ -52,8 +52,15 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tendon_walker_env import scaling
+from tendon_walker_env.analysis import scaling
 from tendon_walker_env.config import WalkerConfig
+
+INSTABILITY_WARNINGS = (
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+)
+"""MuJoCo warnings that mean the simulation diverged (MuJoCo resets the state on them)."""
 
 SIDES = ("left", "right")
 LEG_JOINTS = ("hip", "knee", "ankle")

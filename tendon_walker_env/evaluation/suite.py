@@ -31,10 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from tendon_walker_env import ENV_ID, analytic
+from tendon_walker_env import ENV_ID
 from tendon_walker_env._validate import check_int_range, check_positive, check_range
+from tendon_walker_env.analysis import analytic
 from tendon_walker_env.config import ACCEL_RANGE_MPS2
-from tendon_walker_env.training import evaluation
+from tendon_walker_env.evaluation import evaluator as evaluation
 
 DEFAULT_WORKERS = 2
 """Processes for :func:`walk` (measured faster than one on this 2-core machine: see above)."""
@@ -715,7 +716,7 @@ def curve_speed_bounds(mass_kg: float) -> tuple[float, float]:
     """:data:`CURVE_SPEED_BOUNDS_MPS` of ``mass_kg``, scaled from 30 kg's if absent."""
     if mass_kg in CURVE_SPEED_BOUNDS_MPS:
         return CURVE_SPEED_BOUNDS_MPS[mass_kg]
-    from tendon_walker_env import scaling
+    from tendon_walker_env.analysis import scaling
 
     factor = math.sqrt(scaling.leg_length_m(mass_kg) / scaling.leg_length_m(30.0))
     low, high = CURVE_SPEED_BOUNDS_MPS[30.0]

@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tendon_walker_env import energetics
-from tendon_walker_env import sensors as sensors_module
+from tendon_walker_env.analysis import energetics
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.controller import LEG_JOINT_NAMES
-from tendon_walker_env.simulation import Simulation
+from tendon_walker_env.sim import sensors as sensors_module
+from tendon_walker_env.sim.controller import LEG_JOINT_NAMES
+from tendon_walker_env.sim.simulation import Simulation
 
 DEFAULT_NOISE_SCALE = 1.0
 """Initial-state noise of the acceptance runs (see ``simulation.initial_state``)."""
@@ -391,7 +391,7 @@ def ramp_windows(
     time_s: np.ndarray, x_m: np.ndarray, target_accel_mps2: np.ndarray, cycle_s: float
 ) -> list[tuple[int, int, float]]:
     """The acceleration achieved over every complete ramp of a walk, the estimator of the
-    acceptance table (``ramps``) and of the training metrics (``training.metrics``).
+    acceptance table (``ramps``) and of the training metrics (``tasks.metrics``).
 
     Args:
         time_s: Sample times [s], increasing.

@@ -12,21 +12,22 @@ import mujoco
 import numpy as np
 from gymnasium import spaces, utils
 
-from tendon_walker_env import energetics, scaling
-from tendon_walker_env import model as walker_model
 from tendon_walker_env._validate import check_choice
+from tendon_walker_env.analysis import scaling
 from tendon_walker_env.config import (
     RENDER_MODES,
     EnvConfig,
     env_arguments_table,
     settings_record,
 )
-from tendon_walker_env.sensors import CONTACT_SWITCHES
-from tendon_walker_env.simulation import (
+from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.sim.sensors import CONTACT_SWITCHES
+from tendon_walker_env.sim.simulation import (
     GAIT_ACTION_NAMES,
     Simulation,
     StepResult,
 )
+from tendon_walker_env.tasks.reward import REWARD_TERMS, WalkReward
 
 _NEEDS_RESET = (
     "TendonWalker-v0: call reset() before step(): the env is new, was copied or unpickled "
@@ -38,12 +39,6 @@ MAX_RATE_RADPS = 100.0
 """Bound of the angular-rate observations [rad/s]; a walking joint stays far below it."""
 MAX_SPEED_FROUDE_UNITS = 5.0
 """Bound of the forward-speed observation [sqrt(g L)]: ten times the walk-run transition."""
-SPEED_WINDOW_LEG_TIMES = 2.0
-"""Default time constant of the reward's moving averages [sqrt(L/g)]: about one walking step
-(0.55 s at 30 kg, where a step takes about 0.5 s)."""
-COST_OF_TRANSPORT_FLOOR = 0.25
-"""The rewarded cost of transport divides by the distance walked, never by less than this
-fraction of the target speed's travel over the same window (a stander's is then finite)."""
 
 
 def _rms(values: np.ndarray) -> float:
@@ -391,21 +386,17 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.gravity_mps2 = sim.gravity_mps2
         self._weight_n = self.mass_kg * self.gravity_mps2
         self.leg_length_m = sim.leg_length_m
-        self._speed_unit_mps = math.sqrt(self.gravity_mps2 * self.leg_length_m)
-        self._speed_scale_mps = self.config.speed_scale * self._speed_unit_mps
-        c = self.config
-        speed_window_s = (
-            SPEED_WINDOW_LEG_TIMES * math.sqrt(self.leg_length_m / self.gravity_mps2)
-            if c.speed_window_s is None
-            else c.speed_window_s
+        self._reward = WalkReward(
+            self.config,
+            dt_s=self.dt,
+            mass_kg=self.mass_kg,
+            gravity_mps2=self.gravity_mps2,
+            leg_length_m=self.leg_length_m,
         )
-        self.speed_window_s = speed_window_s
+        self._speed_unit_mps = self._reward.speed_unit_mps
+        self.speed_window_s = self._reward.speed_window_s
         """Time constant of the moving averages of the speed error and of the distances that
         the reward sees [s] (``speed_window_s`` resolved)."""
-        # Weights of the newest step in the moving averages: speed error, work, distance.
-        alpha_speed = self.dt / (self.dt + speed_window_s)
-        alpha_work = self.dt / (self.dt + c.cost_of_transport_window_s)
-        self._alphas = np.array((alpha_speed, alpha_work, alpha_speed))
         self._root_z_offset_m = sim.root_z_offset_m
 
     @staticmethod
@@ -481,21 +472,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     # ------------------------------------------------------------------ episode
     def _episode_reset(self) -> None:
-        self._com_samples: list[tuple[float, float, float]] = []
-        self._cycle_open = False
         self._positive_work_j = 0.0
         self._absolute_work_j = 0.0
         self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
-        self._recovery: float | None = None
-        self._recovery_cavagna: float | None = None
-        self._averages: np.ndarray | None = None  # speed error [m/s], work [J], distance [m]
-        self._target_step_m = 0.0  # the cost of transport's floor: the target's travel, averaged
-        self._speed_error_mps = 0.0
-        self._gate = 1.0
-        self._cycle_x_m = 0.0  # root x at the open cycle's start
-        self._cycle_target_m = 0.0  # the target speed's travel in the open cycle so far
-        self._cycle_steps = 0
-        self._recovery_gate = 0.0
+        self._reward.reset(self._simulation.root_x_m(), self._simulation.com_sample())
         self._last_obs = np.zeros(self.observation_space.shape)
 
     def _randomize_model(self) -> None:
@@ -519,9 +499,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         sim = self._simulation
         sim.reset(self.np_random, self.config.reset_noise_scale)
         self._episode_reset()
-        self._cycle_x_m = sim.root_x_m()
         self._needs_reset = False
-        self._com_samples.append(sim.com_sample())
         obs = self._observation()
         self._last_obs = obs
         if self.render_mode == "human":
@@ -570,19 +548,21 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             terminated = True
             self._needs_reset = True
         else:
-            self._com_samples.append((result.com_z_m, result.com_vx_mps, result.com_vz_mps))
             target_mps = self.target_speed_mps()
-            self._cycle_target_m += target_mps * self.dt
-            self._cycle_steps += 1
-            if cycle_done:
-                self._close_cycle(result.x_after_m)
+            reward_state = self._reward
+            reward_state.record(
+                (result.com_z_m, result.com_vx_mps, result.com_vz_mps),
+                target_mps,
+                cycle_done,
+                result.x_after_m,
+            )
             obs = self._observation()
             self._last_obs = obs
             healthy = self._simulation.healthy(result, *self._fall_thresholds)
-            self._update_averages(
+            reward_state.update_averages(
                 result.x_after_m - result.x_before_m, target_mps, result.positive_work_j
             )
-            terms = self._reward_terms(healthy, tracking_rms)
+            terms = reward_state.terms(healthy, tracking_rms)
             terminated = self.config.terminate_when_unhealthy and not healthy
         reward = float(sum(terms.values()))
         info = self._info(
@@ -602,68 +582,6 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """The task's target speed now [m/s]: the controller's command over
         ``nominal_speed_factor`` (the command itself at the default factor of 1)."""
         return float(self.controller.target_speed_mps) / self.config.nominal_speed_factor
-
-    def _close_cycle(self, x_m: float) -> None:
-        """At a cycle's end (root x ``x_m`` [m]): its recovery ratios (if it began at a cycle
-        boundary) and the efficiency gate of its mean speed error."""
-        samples = np.array(self._com_samples)
-        self._com_samples = [self._com_samples[-1]]
-        distance_m, target_m = x_m - self._cycle_x_m, self._cycle_target_m
-        duration_s = self._cycle_steps * self.dt
-        self._cycle_x_m, self._cycle_target_m, self._cycle_steps = x_m, 0.0, 0
-        was_open, self._cycle_open = self._cycle_open, True
-        if not was_open or samples.shape[0] < energetics.MIN_SAMPLES:
-            return
-        times_s = self.dt * np.arange(samples.shape[0])  # one sample per env step
-        try:
-            general, classic = energetics.recovery_from_com(
-                times_s, *samples.T, self.mass_kg, self.gravity_mps2
-            )
-        except ValueError:  # a cycle without energy increments (the walker stood still)
-            return
-        self._recovery = general.recovery_ratio
-        self._recovery_cavagna = classic.recovery_ratio
-        self._recovery_gate = self._gate_of((distance_m - target_m) / duration_s)
-
-    def _gate_of(self, speed_error_mps: float) -> float:
-        """The efficiency gate exp(-(e / (speed_scale sqrt(g L)))^2) of a speed error [m/s]."""
-        return math.exp(-((speed_error_mps / self._speed_scale_mps) ** 2))
-
-    def _update_averages(self, moved_m: float, target_mps: float, positive_j: float) -> None:
-        """Advance the moving averages of the speed error, the positive work and the
-        distance by one step (from the first step's values at the episode's first step)."""
-        sample = np.array((moved_m / self.dt - target_mps, positive_j, moved_m))
-        if self._averages is None:
-            self._averages, self._target_step_m = sample, target_mps * self.dt
-        else:
-            self._averages += self._alphas * (sample - self._averages)
-            self._target_step_m += self._alphas[2] * (target_mps * self.dt - self._target_step_m)
-        self._speed_error_mps = float(self._averages[0])
-        self._gate = self._gate_of(self._speed_error_mps)
-
-    def _reward_terms(self, healthy: bool, tracking_rms: float) -> dict[str, float]:
-        """The reward terms of the class docstring; all 0 once the walker has fallen."""
-        if not healthy:
-            return dict.fromkeys(REWARD_TERMS, 0.0)
-        c = self.config
-        assert self._averages is not None
-        work_j, moved_m = float(self._averages[1]), float(self._averages[2])
-        distance_m = max(moved_m, COST_OF_TRANSPORT_FLOOR * self._target_step_m)
-        cost = work_j / (self._weight_n * distance_m)
-        error = self._speed_error_mps / self._speed_scale_mps
-        recovery = 0.0
-        if self._recovery is not None and self._recovery_cavagna is not None:
-            recovery = min(max(min(self._recovery, self._recovery_cavagna), 0.0), 1.0)
-        return {
-            "reward_tracking": c.tracking_reward_weight
-            * math.exp(-((tracking_rms / c.tracking_scale_rad) ** 2)),
-            "reward_speed": c.speed_reward_weight / (1.0 + error * error),
-            "reward_cost_of_transport": c.cost_of_transport_reward_weight
-            * self._gate
-            * math.exp(-cost / c.cost_of_transport_scale),
-            "reward_recovery": c.recovery_reward_weight * self._recovery_gate * recovery,
-            "reward_alive": c.healthy_reward,
-        }
 
     def _observation_gather(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """For the compiled controller: observation = state[index] / divisor + offset.
@@ -765,16 +683,16 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         )
         return {
             **terms,
-            "recovery_ratio": self._recovery,
-            "recovery_ratio_cavagna": self._recovery_cavagna,
+            "recovery_ratio": self._reward.recovery_ratio,
+            "recovery_ratio_cavagna": self._reward.recovery_ratio_cavagna,
             "cost_of_transport": cot,
             "tracking_rms": tracking_rms,
             "x_position": x_position_m,
             "x_velocity": x_velocity_mps,
             "target_velocity": self.target_speed_mps(),
             "target_accel": float(ctrl.target_accel_mps2) / self.config.nominal_speed_factor,
-            "speed_error_windowed": self._speed_error_mps,
-            "efficiency_gate": self._gate,
+            "speed_error_windowed": self._reward.speed_error_mps,
+            "efficiency_gate": self._reward.gate,
             "tendon_elastic_energy": string_energy_j,
             "actuator_positive_work": self._positive_work_j,
             "actuator_absolute_work": self._absolute_work_j,
@@ -824,13 +742,3 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-REWARD_TERMS = (
-    "reward_tracking",
-    "reward_speed",
-    "reward_cost_of_transport",
-    "reward_recovery",
-    "reward_alive",
-)
-"""Names of the reward terms in ``info``; the reward is exactly their sum."""

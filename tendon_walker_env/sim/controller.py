@@ -84,12 +84,12 @@ import math
 import mujoco
 import numpy as np
 
-from tendon_walker_env import gait as nominal_gait
-from tendon_walker_env import model as walker_model
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.gait import NominalGait, SpeedProfile
-from tendon_walker_env.model import LEG_JOINTS, SIDES, contiguous_index
-from tendon_walker_env.sensors import MeasurementSystem
+from tendon_walker_env.sim import gait as nominal_gait
+from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.sim.gait import NominalGait, SpeedProfile
+from tendon_walker_env.sim.model import LEG_JOINTS, SIDES, contiguous_index
+from tendon_walker_env.sim.sensors import MeasurementSystem
 
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 """Order of every per-joint array of the controller."""

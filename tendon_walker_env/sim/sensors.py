@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from tendon_walker_env.config import SensorConfig
-from tendon_walker_env.model import LEG_JOINTS, ROOT_JOINTS, SIDES, contiguous_index
+from tendon_walker_env.sim.model import LEG_JOINTS, ROOT_JOINTS, SIDES, contiguous_index
 
 POSITION_JOINTS = ROOT_JOINTS + tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 """Order of the measured coordinates: root x [m], z [m], pitch [rad], then leg joints [rad]."""

@@ -18,15 +18,14 @@ import gymnasium
 import numpy as np
 
 from tendon_walker_env.config import settings_differences
-from tendon_walker_env.training import run_dir as rd
-from tendon_walker_env.training.metrics import (
-    EPISODE_METRICS_KEY,
+from tendon_walker_env.config.train import (
     METRIC_GOALS,
     TASK_CRITERIA,
     TASK_RETURN,
     UNQUALIFIED_OFFSET,
-    EpisodeMetricsWrapper,
 )
+from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetricsWrapper
 
 Act = Callable[[np.ndarray], np.ndarray]
 """A controller for evaluation: a batch of raw observations ``(n, obs_dim)`` -> a batch of

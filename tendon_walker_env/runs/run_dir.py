@@ -47,7 +47,7 @@ from typing import Any
 
 import yaml
 
-from tendon_walker_env.training.config import TrainConfig
+from tendon_walker_env.config.train import TrainConfig
 
 FORMAT_VERSION = 1
 """Version of this layout, in ``metadata.json`` and every manifest."""
@@ -129,7 +129,8 @@ def remove_leftovers(run_dir: Path) -> None:
                     entry.unlink(missing_ok=True)
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of the file ``path``, hex (read in 1 MiB blocks)."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
@@ -342,7 +343,7 @@ def save_checkpoint(
         "written": _now(),
         "observation_shape": list(model.observation_space.shape),
         "action_shape": list(model.action_space.shape),
-        "sha256": {name: _sha256(temp / name) for name in (MODEL_FILE, STATISTICS_FILE)},
+        "sha256": {name: file_sha256(temp / name) for name in (MODEL_FILE, STATISTICS_FILE)},
         **(extra or {}),
     }
     (temp / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2) + "\n")
@@ -366,7 +367,7 @@ def read_manifest(checkpoint: Path) -> dict[str, Any]:
         file = checkpoint / name
         if not file.is_file():
             raise RunDirError(f"{file} is missing")
-        if _sha256(file) != hashes.get(name):
+        if file_sha256(file) != hashes.get(name):
             raise RunDirError(
                 f"{file} does not match {path} (SHA-256 differs): the file was changed or "
                 "belongs to another checkpoint"
@@ -428,7 +429,7 @@ def load_statistics(path: Path) -> Any:
     ``normalize_obs`` works without), as the suite's ``WalkerVecNormalize``."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from tendon_walker_env.training.vec_normalize import compiled
+    from tendon_walker_env.runs.vec_normalize import compiled
 
     try:
         with open(path, "rb") as handle:

@@ -50,13 +50,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tendon_walker_env import energetics, scaling
 from tendon_walker_env._validate import (
     check_int_range,
     check_non_negative,
     check_positive,
     check_range,
 )
+from tendon_walker_env.analysis import energetics, scaling
 
 DEFAULT_DIMENSIONLESS_STIFFNESS = 18.0
 """``k l0 / (m g)`` [-]; a human-like spring-mass walker uses about 18 (Geyer et al. 2006)."""
@@ -141,7 +141,7 @@ class WalkerParams:
         touchdown_angle_rad: float | None = None,
         gravity_mps2: float = scaling.STANDARD_GRAVITY_MPS2,
     ) -> WalkerParams:
-        """A walker of ``mass_kg`` by dynamic similarity (see :mod:`tendon_walker_env.scaling`).
+        """A walker of ``mass_kg`` by dynamic similarity (see :mod:`.scaling`).
 
         ``l0 ~ m^(1/3)``; ``k l0 / (m g)``, the damping ratio ``b / (2 sqrt(k m))`` and
         ``b_theta / (m sqrt(g l0^3))`` are held at the given dimensionless values.

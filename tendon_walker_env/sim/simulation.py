@@ -39,8 +39,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from tendon_walker_env import energetics
-from tendon_walker_env import model as walker_model
+from tendon_walker_env.analysis import energetics
 from tendon_walker_env.config import (
     HEALTHY_HEIGHT_FRACTION,
     HEALTHY_PITCH_RANGE_RAD,
@@ -49,16 +48,12 @@ from tendon_walker_env.config import (
     SensorConfig,
     WalkerConfig,
 )
-from tendon_walker_env.controller import LEG_JOINT_NAMES, NominalController
-from tendon_walker_env.gait import SWING_ANKLE_MAX_RAD
-from tendon_walker_env.native import NativeController, NativeUnavailableError, load_error
+from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.sim.controller import LEG_JOINT_NAMES, NominalController
+from tendon_walker_env.sim.gait import SWING_ANKLE_MAX_RAD
+from tendon_walker_env.sim.model import INSTABILITY_WARNINGS
+from tendon_walker_env.sim.native import NativeController, NativeUnavailableError, load_error
 
-INSTABILITY_WARNINGS = (
-    int(mujoco.mjtWarning.mjWARN_BADQPOS),
-    int(mujoco.mjtWarning.mjWARN_BADQVEL),
-    int(mujoco.mjtWarning.mjWARN_BADQACC),
-)
-"""MuJoCo warnings that mean the simulation diverged (MuJoCo resets the state on them)."""
 _INSTABILITY_WARNINGS = np.array(INSTABILITY_WARNINGS)
 
 GAIT_ACTION_NAMES = ("step_duration", "foot_placement", "trunk_lean")

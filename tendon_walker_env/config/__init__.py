@@ -1,0 +1,48 @@
+"""Frozen, typed configuration, the one source of every default: the walker and its
+controller (:mod:`.walk`), the env's keywords (:mod:`.env`), the settings a run records
+(:mod:`.settings`) and a training's (:mod:`.train`).  The names below are the public ones.
+"""
+
+from tendon_walker_env.config.env import RENDER_MODES, EnvConfig, env_arguments_table
+from tendon_walker_env.config.settings import (
+    IMPLEMENTATION_FIELDS,
+    SETTINGS_ADDED,
+    settings_differences,
+    settings_record,
+)
+from tendon_walker_env.config.walk import (
+    ACCEL_RANGE_MPS2,
+    ACTUATIONS,
+    CONTROLLER_BACKENDS,
+    HEALTHY_HEIGHT_FRACTION,
+    HEALTHY_PITCH_RANGE_RAD,
+    MASS_RANGE_KG,
+    REFERENCE_TIMESTEP_S,
+    SPEED_PROFILES,
+    ControllerConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+)
+
+__all__ = [
+    "ACCEL_RANGE_MPS2",
+    "ACTUATIONS",
+    "CONTROLLER_BACKENDS",
+    "HEALTHY_HEIGHT_FRACTION",
+    "HEALTHY_PITCH_RANGE_RAD",
+    "IMPLEMENTATION_FIELDS",
+    "MASS_RANGE_KG",
+    "REFERENCE_TIMESTEP_S",
+    "RENDER_MODES",
+    "SETTINGS_ADDED",
+    "SPEED_PROFILES",
+    "ControllerConfig",
+    "EnvConfig",
+    "GaitConfig",
+    "SensorConfig",
+    "WalkerConfig",
+    "env_arguments_table",
+    "settings_differences",
+    "settings_record",
+]

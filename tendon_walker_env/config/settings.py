@@ -1,0 +1,66 @@
+"""The settings a run directory and an export record (:func:`settings_record`), and how a
+recorded set compares with this version's (:func:`settings_differences`): a checkpoint's
+residual is only meaningful on top of the nominal controller these settings build.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from tendon_walker_env.config.walk import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+
+IMPLEMENTATION_FIELDS = {"controller": ("backend",)}
+"""Settings that choose how, not what, is computed (the compiled and the Python controller
+walk bit for bit alike): left out of :func:`settings_record`."""
+
+
+def settings_record(
+    walker: WalkerConfig, gait: GaitConfig, sensors: SensorConfig, controller: ControllerConfig
+) -> dict[str, dict[str, Any]]:
+    """The resolved walker, gait, sensor and controller settings, JSON-ready (tuples as
+    lists), as a run directory and an export record them: a checkpoint's residual is only
+    meaningful on top of the nominal controller these settings build."""
+    record = {}
+    for name, cfg in (
+        ("walker", walker),
+        ("gait", gait),
+        ("sensors", sensors),
+        ("controller", controller),
+    ):
+        values = dataclasses.asdict(cfg)
+        for key in IMPLEMENTATION_FIELDS.get(name, ()):
+            values.pop(key)
+        record[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+    return record
+
+
+SETTINGS_ADDED = {("gait", "swing_foot_pitch_rad"): -0.1, ("gait", "speed_levels"): 4}
+"""(group, field) -> the value the walk had before the field was a setting: a record made
+before then, which lacks the field, agrees with a current value equal to this one."""
+
+
+def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> list[str]:
+    """``"group.field: recorded R, this version C"`` for every setting of ``current``
+    (:func:`settings_record`) that ``recorded`` lacks or holds with another value; empty
+    when they agree.  A field ``recorded`` lacks that :data:`SETTINGS_ADDED` lists agrees
+    when its current value is the one listed there."""
+    differences = []
+    recorded = recorded if isinstance(recorded, dict) else {}
+    for group, values in current.items():
+        stored = recorded.get(group)
+        stored = stored if isinstance(stored, dict) else {}
+        for key, value in values.items():
+            if key not in stored:
+                if (group, key) in SETTINGS_ADDED and SETTINGS_ADDED[group, key] == value:
+                    continue  # recorded before the field existed, and the same walk
+                differences.append(f"{group}.{key}: not recorded, this version {value!r}")
+            elif stored[key] != value:
+                differences.append(
+                    f"{group}.{key}: recorded {stored[key]!r}, this version {value!r}"
+                )
+        differences.extend(
+            f"{group}.{key}: recorded {stored[key]!r}, unknown to this version"
+            for key in sorted(set(stored) - set(values))
+        )
+    return differences
