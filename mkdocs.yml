@@ -29,7 +29,6 @@ theme:
 exclude_docs: |
   runs/
   hooks/
-  api/
 
 hooks:
   - docs/hooks/env_page.py
@@ -83,4 +82,16 @@ nav:
   - Performance: performance.md
   - Tests: testing.md
   - Results: results.md
+  - API reference:
+      - tendon_walker_env: api/package.md
+      - analysis: api/analysis.md
+      - config: api/config.md
+      - sim: api/sim.md
+      - tasks: api/tasks.md
+      - envs: api/envs.md
+      - runs: api/runs.md
+      - evaluation: api/evaluation.md
+      - training: api/training.md
+      - export: api/export.md
+      - cli: api/cli.md
   - Changelog: changelog.md
