@@ -47,6 +47,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -259,7 +260,7 @@ class _Batch:
     dt: np.ndarray
 
     @classmethod
-    def of(cls, params: Sequence[WalkerParams], speeds_mps: Sequence[float]) -> _Batch:
+    def of(cls, params: Sequence[WalkerParams], speeds_mps: Sequence[float] | np.ndarray) -> _Batch:
         def column(name: str) -> np.ndarray:
             return np.array([getattr(p, name) for p in params], dtype=float)
 
@@ -337,6 +338,12 @@ class _StanceOutcome:
     samples: list[np.ndarray] | None
     sample_times: list[np.ndarray] | None
 
+    def recorded(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """(samples, sample_times) of a stance integrated with ``record``."""
+        if self.samples is None or self.sample_times is None:
+            raise ValueError("this stance was integrated without record=True")
+        return self.samples, self.sample_times
+
 
 def _integrate_stance(
     start: np.ndarray, tau_nm: np.ndarray, p: _Batch, record: bool
@@ -367,7 +374,7 @@ def _integrate_stance(
         state[:, moving] = new[:, moving]
         time[moving] += step[moving]
         active &= ~crossed & ~failed
-        if record:
+        if samples is not None and sample_times is not None:  # record
             samples.append(state.copy())
             sample_times.append(time.copy())
         if not active.any():
@@ -403,7 +410,7 @@ def _failure(state: np.ndarray, p: _Batch) -> np.ndarray:
     return (r < _MIN_LEG_FRACTION * p.l0) | (thd <= 0.0) | (leg_force < 0.0) | ~np.isfinite(r)
 
 
-def _failure_reason(state: np.ndarray, p: _Batch, i: int) -> str:
+def _failure_reason(state: np.ndarray, p: _Batch, i: int | np.integer[Any]) -> str:
     r, _, _, thd = state[:4]
     if not np.isfinite(r) or r < _MIN_LEG_FRACTION * p.l0[i]:
         return STATUS_FELL
@@ -519,7 +526,7 @@ def simulate_walks(
         state[:, live], accels[live], tau[live], p.take(live), record=True
     )
     status[live] = _merge_status(status[live], outcome.status, converged)
-    column = {walk: j for j, walk in enumerate(live)}
+    column = {int(walk): j for j, walk in enumerate(live)}
     return [
         _result(
             params[i],
@@ -536,10 +543,21 @@ def simulate_walks(
 
 
 def simulate_walk(
-    params: WalkerParams, speed_mps: float, accel_mps2: float, **kwargs: object
+    params: WalkerParams,
+    speed_mps: float,
+    accel_mps2: float,
+    *,
+    warmup_cycles: int = _WARMUP_CYCLES,
+    keep_trajectory: bool = False,
 ) -> WalkResult:
     """One walk; see :func:`simulate_walks` for the arguments."""
-    return simulate_walks([params], [speed_mps], [accel_mps2], **kwargs)[0]
+    return simulate_walks(
+        [params],
+        [speed_mps],
+        [accel_mps2],
+        warmup_cycles=warmup_cycles,
+        keep_trajectory=keep_trajectory,
+    )[0]
 
 
 def _merge_status(status: np.ndarray, stance: np.ndarray, converged: np.ndarray) -> np.ndarray:
@@ -599,8 +617,9 @@ def _resample(i: int, params: WalkerParams, outcome: _StanceOutcome) -> CycleTra
 
     The RK4 samples (50 per pendulum time unit ``sqrt(l0 / g)``) are interpolated linearly.
     """
-    times = np.array([t[i] for t in outcome.sample_times])
-    states = np.array([s[:, i] for s in outcome.samples])
+    samples, sample_times = outcome.recorded()
+    times = np.array([t[i] for t in sample_times])
+    states = np.array([s[:, i] for s in samples])
     keep = np.concatenate([[True], np.diff(times) > 0.0])
     times, states = times[keep], states[keep]
     t = np.linspace(0.0, times[-1], _SAMPLES_PER_CYCLE)
@@ -647,7 +666,8 @@ def integrate_stance(
     begin = np.zeros((6, 1))
     begin[:4, 0] = np.asarray(start, dtype=float)
     outcome = _integrate_stance(begin, np.array([float(torque_nm)]), p, True)
-    times = np.array([t[0] for t in outcome.sample_times])
-    states = np.array([s[:, 0] for s in outcome.samples]).T
+    samples, sample_times = outcome.recorded()
+    times = np.array([t[0] for t in sample_times])
+    states = np.array([s[:, 0] for s in samples]).T
     keep = np.concatenate([[True], np.diff(times) > 0.0])
     return times[keep], states[:, keep], str(outcome.status[0])

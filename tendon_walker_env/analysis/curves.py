@@ -16,11 +16,15 @@ import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tendon_walker_env._validate import check_choice, check_int_range, check_positive, check_range
 from tendon_walker_env.analysis import analytic, scaling
+
+if TYPE_CHECKING:
+    from matplotlib.artist import Artist
 
 FIG5_MASSES_KG = (0.5, 30.0)
 """The paper's 'small' and 'larger' walkers of Fig. 5 [kg]."""
@@ -731,11 +735,11 @@ def plot_combined(
                 ax.set_ylabel("RR generalised" if column == "recovery_ratio" else "RR Cavagna")
             if i == len(masses) - 1:
                 ax.set_xlabel("a_aver [m/s²]")
-    handles = {}
+    handles: dict[str, Artist] = {}
     for ax in axes.flat:
         for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, h)
-    fig.legend(handles.values(), handles.keys(), loc="upper center", ncol=4, fontsize=8)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="upper center", ncol=4, fontsize=8)
     fig.text(
         0.01,
         0.003,
@@ -810,7 +814,7 @@ def comparison_markdown(comparisons) -> str:
 def bin_differences(binned, source: str, reference: str, column: str) -> np.ndarray:
     """``source``'s minus ``reference``'s ``column`` over the bins (mass, speed, acceleration)
     both drew."""
-    drawn = {}
+    drawn: dict[tuple[float, float, float], dict[str, Any]] = {}
     for r in binned:
         if r["valid"] and r["source"] in (source, reference):
             drawn.setdefault((r["mass_kg"], r["speed_mps"], r["accel_mps2"]), {})[r["source"]] = r

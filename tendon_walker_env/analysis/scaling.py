@@ -96,9 +96,10 @@ def default_speeds_mps(
     under ``gravity_mps2`` [m/s^2].  0.8, 0.5 and 1.0 m/s exactly at 30 kg; 0.40, 0.25,
     0.51 m/s at 0.5 kg; 0.94, 0.59, 1.18 m/s at 80 kg."""
     reference_leg_m = leg_length_m(SPEED_REFERENCE_MASS_KG)
-    return tuple(
+    speed, low, high = (
         speed_at_same_froude_mps(
-            speed, reference_leg_m, leg_length, STANDARD_GRAVITY_MPS2, gravity_mps2
+            reference, reference_leg_m, leg_length, STANDARD_GRAVITY_MPS2, gravity_mps2
         )
-        for speed in (SPEED_REFERENCE_MPS, SPEED_MIN_REFERENCE_MPS, SPEED_MAX_REFERENCE_MPS)
+        for reference in (SPEED_REFERENCE_MPS, SPEED_MIN_REFERENCE_MPS, SPEED_MAX_REFERENCE_MPS)
     )
+    return speed, low, high

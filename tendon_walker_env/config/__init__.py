@@ -21,6 +21,7 @@ from tendon_walker_env.config.walk import (
     SPEED_PROFILES,
     ControllerConfig,
     GaitConfig,
+    ResolvedGait,
     SensorConfig,
     WalkerConfig,
 )
@@ -40,6 +41,7 @@ __all__ = [
     "ControllerConfig",
     "EnvConfig",
     "GaitConfig",
+    "ResolvedGait",
     "SensorConfig",
     "WalkerConfig",
     "env_arguments_table",

@@ -29,6 +29,7 @@ from tendon_walker_env.config.walk import (
     MASS_RANGE_KG,
     ControllerConfig,
     GaitConfig,
+    ResolvedGait,
     SensorConfig,
     WalkerConfig,
 )
@@ -296,7 +297,7 @@ class EnvConfig:
                 f"unknown keyword(s) {', '.join(unknown)} for TendonWalker-v0; "
                 f"allowed: {', '.join(sorted(known))}"
             )
-        values = {}
+        values: dict[str, Any] = {}  # each parsed by its field's type
         for key, text in pairs.items():
             parse, expected = _STRING_PARSERS[hints[key]]
             try:
@@ -327,7 +328,7 @@ class EnvConfig:
             hold_cycles=self.hold_cycles,
         )
 
-    def commanded_gait(self, leg_length_m: float, gravity_mps2: float) -> GaitConfig:
+    def commanded_gait(self, leg_length_m: float, gravity_mps2: float) -> ResolvedGait:
         """The profile the nominal controller is commanded: :meth:`gait` resolved for a leg
         of ``leg_length_m`` [m] under ``gravity_mps2`` [m/s^2], its speeds and acceleration
         times ``nominal_speed_factor`` (the same profile at 1).  ``ValueError`` names the
@@ -336,8 +337,6 @@ class EnvConfig:
         factor = self.nominal_speed_factor
         if factor == 1.0:
             return task
-        assert task.speed_mps is not None and task.speed_min_mps is not None
-        assert task.speed_max_mps is not None
         try:
             commanded = dataclasses.replace(
                 task,

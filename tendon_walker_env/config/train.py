@@ -539,7 +539,7 @@ def _check_type(where: str, value: Any, kind: Any) -> Any:
         if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
             raise wrong("a mapping with string keys")
         return dict(value)
-    if dataclasses.is_dataclass(kind):
+    if isinstance(kind, type) and dataclasses.is_dataclass(kind):  # a dataclass, not one's instance
         return _from_mapping(kind, value, where)
     raise TypeError(f"{where}: unsupported field type {kind}")  # a bug in this module
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from tendon_walker_env._validate import (
     check_choice,
@@ -157,8 +158,10 @@ class GaitConfig:
     (``scaling.default_speeds_mps``; exactly those at 30 kg, 0.40, 0.25 and 0.51 m/s at
     0.5 kg).  A derived bound widens to include a given speed (``speed_min_mps =
     min(derived, speed_mps)``, ``speed_max_mps = max(derived, speed_mps)``), and a derived
-    speed is moved into given bounds.  :meth:`resolved` fills them in for a leg length; the
+    speed is moved into given bounds.  :meth:`resolved` fills them in for a leg length and
+    returns a :class:`ResolvedGait` (the same fields, its speeds typed ``float``); the
     controller resolves its config, so ``NominalController.gait_cfg`` is always numeric.
+    A ``GaitConfig`` and a ``ResolvedGait`` with the same field values are equal.
 
     Attributes:
         speed_mps: Initial target speed [m/s], > 0, in [speed_min_mps, speed_max_mps];
@@ -238,7 +241,15 @@ class GaitConfig:
         check_range("trunk_lean_rad", self.trunk_lean_rad, -0.3, 0.3)
         check_range("swing_foot_pitch_rad", self.swing_foot_pitch_rad, -0.3, 0.1)
 
-    def resolved(self, leg_length_m: float, gravity_mps2: float) -> GaitConfig:
+    def __eq__(self, other: object) -> bool:
+        # Field by field, as the generated __eq__ compares two GaitConfigs; a ResolvedGait
+        # is the same gait as the GaitConfig with the same values.  (Defining __eq__ keeps
+        # the generated __hash__ of the fields: frozen, eq.)
+        if not isinstance(other, GaitConfig):
+            return NotImplemented
+        return _gait_values(self) == _gait_values(other)
+
+    def resolved(self, leg_length_m: float, gravity_mps2: float) -> ResolvedGait:
         """A copy with every ``None`` speed derived for a leg of ``leg_length_m`` [m] under
         ``gravity_mps2`` [m/s^2] (see the class docstring), checked: ``speed_min_mps <=
         speed_mps <= speed_max_mps`` and all a walk.  ``ValueError`` names the field."""
@@ -252,7 +263,9 @@ class GaitConfig:
                 speed = min(speed, float(self.speed_max_mps))
         low = min(low, speed) if self.speed_min_mps is None else float(self.speed_min_mps)
         high = max(high, speed) if self.speed_max_mps is None else float(self.speed_max_mps)
-        gait = dataclasses.replace(self, speed_mps=speed, speed_min_mps=low, speed_max_mps=high)
+        values: dict[str, Any] = {f.name: getattr(self, f.name) for f in _GAIT_FIELDS}
+        values.update(speed_mps=speed, speed_min_mps=low, speed_max_mps=high)
+        gait = ResolvedGait(**values)
         gait.check_walkable(leg_length_m, gravity_mps2)
         if gait.speed_profile == "levels" and not high > low:
             raise ValueError(
@@ -276,6 +289,33 @@ class GaitConfig:
                     f"{error}: the walk-run transition sqrt({scaling.WALK_FROUDE_MAX:g} g L) "
                     f"of this walker's {leg_length_m:.3g} m leg is {top:.4g} m/s"
                 ) from None
+
+
+_GAIT_FIELDS = dataclasses.fields(GaitConfig)
+
+
+def _gait_values(gait: GaitConfig) -> tuple[object, ...]:
+    return tuple(getattr(gait, f.name) for f in _GAIT_FIELDS)
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ResolvedGait(GaitConfig):
+    """A :class:`GaitConfig` whose speeds are resolved (what :meth:`GaitConfig.resolved`
+    returns): ``speed_mps``, ``speed_min_mps`` and ``speed_max_mps`` are numbers [m/s],
+    never ``None``.  The same fields in the same order (``dataclasses.asdict`` gives the
+    same dict as of a ``GaitConfig`` with these values, and the two compare equal); made by
+    ``resolved``, which also checks that the speeds are a walk for the leg.
+    """
+
+    speed_mps: float
+    speed_min_mps: float
+    speed_max_mps: float
+
+    def __post_init__(self) -> None:
+        for name in ("speed_mps", "speed_min_mps", "speed_max_mps"):
+            if getattr(self, name) is None:
+                raise ValueError(f"a ResolvedGait needs {name}; resolve a GaitConfig instead")
+        super().__post_init__()
 
 
 @dataclass(frozen=True, kw_only=True)

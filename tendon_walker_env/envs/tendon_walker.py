@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium
 import mujoco
@@ -21,6 +21,7 @@ from tendon_walker_env.config import (
     settings_record,
 )
 from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.sim.protocols import Controller
 from tendon_walker_env.sim.sensors import CONTACT_SWITCHES
 from tendon_walker_env.sim.simulation import (
     GAIT_ACTION_NAMES,
@@ -28,6 +29,9 @@ from tendon_walker_env.sim.simulation import (
     StepResult,
 )
 from tendon_walker_env.tasks.reward import REWARD_TERMS, WalkReward
+
+if TYPE_CHECKING:
+    from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
 _NEEDS_RESET = (
     "TendonWalker-v0: call reset() before step(): the env is new, was copied or unpickled "
@@ -256,7 +260,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 50}
+    # Not a ClassVar: gymnasium.Env declares metadata an instance variable, and __init__ sets
+    # each env's own (its render_fps); this is the default it starts from.
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012
 
     def __init__(
         self,
@@ -330,7 +336,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             gait_actions=self.config.gait_actions,
         )
         sim = self._simulation
-        self.model, self.data, self.controller = sim.model, sim.data, sim.controller
+        self.model, self.data = sim.model, sim.data
+        self.controller: Controller = sim.controller
         self.gait_config = sim.gait_cfg  # every speed resolved
         """The profile the nominal controller is commanded, every speed resolved."""
         self.ticks_per_step, self.physics_substeps = sim.ticks_per_step, sim.physics_substeps
@@ -356,7 +363,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._gather = self._observation_gather()
         self._phase_sin = self.observation_structure["phase_sin_cos"].start
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
-        self._renderer = None
+        self._renderer: MujocoRenderer | None = None
         self._episode_reset()
         self._needs_reset = True
 
@@ -426,7 +433,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def _observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Physical bounds of every observation block (the observation is clipped to them)."""
         leg, unit = self.leg_length_m, self._speed_unit_mps
-        bounds = {
+        bounds: dict[str, float | tuple[float, float]] = {
             "joint_angles": math.pi,
             "joint_velocities": MAX_RATE_RADPS,
             "trunk_pitch": math.pi,
@@ -476,7 +483,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._absolute_work_j = 0.0
         self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
         self._reward.reset(self._simulation.root_x_m(), self._simulation.com_sample())
-        self._last_obs = np.zeros(self.observation_space.shape)
+        self._last_obs = np.zeros(self._obs_low.shape)  # the observation space's shape
 
     def _randomize_model(self) -> None:
         friction, stiffness, mass = self._nominal_model_values
@@ -583,17 +590,21 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         ``nominal_speed_factor`` (the command itself at the default factor of 1)."""
         return float(self.controller.target_speed_mps) / self.config.nominal_speed_factor
 
-    def _observation_gather(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """For the compiled controller: observation = state[index] / divisor + offset.
+    def _observation_gather(
+        self,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """For the compiled controller: observation = state[index] / divisor + offset, as
+        (state, index, divisor, offset), ``state`` the controller's ``state_buffer``.
 
         Every observation element but the phase's sine and cosine is an affine function of
         one entry of the controller's state buffer; gathering them in one call gives the
         same observation as ``_observation_python``, bit for bit (a test checks), at a third
         of the cost.  ``None`` for the Python controller.
         """
-        if not self._native:
+        native = self._simulation.native_controller
+        if native is None:
             return None
-        fields = self.controller.state_fields
+        fields = native.state_fields
         size = self._obs_low.shape[0]
         index, divisor, offset = np.zeros(size, dtype=np.intp), np.ones(size), np.zeros(size)
         sources = {
@@ -621,13 +632,13 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         block = self.observation_structure["stance_side"]
         divisor[block], offset[block] = 0.5, -1.0  # side 0 (left) -> -1, 1 (right) -> +1
         divisor[self.observation_structure["nominal_command"]] = self._actuator_limit
-        return index, divisor, offset
+        return native.state_buffer, index, divisor, offset
 
     def _observation(self) -> np.ndarray:
         if self._gather is None:
             return self._observation_python()
-        index, divisor, offset = self._gather
-        obs = self.controller.state_buffer.take(index)
+        state, index, divisor, offset = self._gather
+        obs = state.take(index)
         np.divide(obs, divisor, out=obs)
         np.add(obs, offset, out=obs)
         phase = 2.0 * math.pi * obs[self._phase_sin]  # the gather put the phase in both

@@ -29,11 +29,15 @@ from __future__ import annotations
 
 import importlib
 import pickle
+from types import ModuleType
+from typing import cast
 
 import numpy as np
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
+_compiled: ModuleType | None
 try:
     _compiled = importlib.import_module("tendon_walker_env.runs._vec_normalize")
 except ImportError:  # built without a C compiler: VecNormalize's own step
@@ -55,15 +59,19 @@ class WalkerVecNormalize(VecNormalize):
             and self.norm_obs
             and self.norm_reward
             and space.dtype == np.float64
+            and space.shape is not None
             and len(space.shape) == 1
         )
 
     def step_wait(self) -> VecEnvStepReturn:
-        if not self.uses_compiled_step():
+        if _compiled is None or not self.uses_compiled_step():
             return super().step_wait()
-        obs, rewards, dones, infos = self.venv.step_wait()
+        # uses_compiled_step: a 1-D float64 Box space, so one array and one RunningMeanStd
+        # (VecNormalize types them for dict spaces too).
+        venv_obs, rewards, dones, infos = self.venv.step_wait()
+        obs = cast(np.ndarray, venv_obs)
         self.old_obs, self.old_reward = obs, rewards
-        obs_rms, ret_rms = self.obs_rms, self.ret_rms
+        obs_rms, ret_rms = cast(RunningMeanStd, self.obs_rms), self.ret_rms
         normalized = np.empty(obs.shape, np.float32)
         scaled = np.empty(rewards.shape, np.float32)
         returns = np.empty(self.returns.shape)
@@ -90,7 +98,9 @@ class WalkerVecNormalize(VecNormalize):
             self.clip_reward,
         )
         obs_rms.mean, obs_rms.var = mean, var
-        ret_rms.mean, ret_rms.var = np.float64(ret_mean), np.float64(ret_var)
+        # SB3 types RunningMeanStd.mean / var as arrays, but its own update leaves NumPy
+        # scalars in the return statistics (shape ()); so does this step.
+        ret_rms.mean, ret_rms.var = np.float64(ret_mean), np.float64(ret_var)  # type: ignore[assignment]
         self.returns = returns
         for index in np.flatnonzero(dones):
             info = infos[index]

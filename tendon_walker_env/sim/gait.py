@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tendon_walker_env.config import GaitConfig
+from tendon_walker_env.config import GaitConfig, ResolvedGait
 
 SWING_KNEE_PEAK_TAU = 0.3
 """Normalised swing time of peak knee flexion [-]."""
@@ -124,9 +124,11 @@ class SpeedProfile:
     last ramp's start speed, the speed it ends at and its signed acceleration),
     ``hold_speed_mps`` (the target while no ramp runs), ``segment`` (ramps started),
     ``hold_cycles_done``, ``accel_draws`` and ``level_draws``.
+
+    ``gait`` is resolved (``GaitConfig.resolved``): the profile reads its speeds.
     """
 
-    gait: GaitConfig
+    gait: ResolvedGait
     ramp_start_s: float | None = None
 
     def reset(self, rng: np.random.Generator | None = None) -> None:

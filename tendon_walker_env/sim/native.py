@@ -37,14 +37,21 @@ import glob
 import importlib.util
 import math
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import (
+    ControllerConfig,
+    GaitConfig,
+    ResolvedGait,
+    SensorConfig,
+    WalkerConfig,
+)
 from tendon_walker_env.sim import controller as reference
 from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.sim.gait import NominalGait
 
 _SETUP_ATTRIBUTES = (
     "model",
@@ -108,7 +115,7 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
     lib.tw_sizes(sizes)
     params, _ = _parse_fields(sections["params"])
     state, kinds = _parse_fields(sections["state"])
-    layout = {
+    layout: dict[str, Any] = {
         "params": params,
         "state": state,
         "state_kinds": kinds,
@@ -147,10 +154,12 @@ def _mujoco_functions() -> dict[str, int]:
     if not candidates:
         raise NativeUnavailableError(f"no MuJoCo shared library found in {folder}")
     lib = ctypes.CDLL(candidates[0])
-    addresses = {
-        name: ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
-        for name in ("mj_step", "mj_inverse", "mj_jac", "mj_subtreeVel")
-    }
+    addresses = {}
+    for name in ("mj_step", "mj_inverse", "mj_jac", "mj_subtreeVel"):
+        address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+        if address is None:  # a null void pointer reads as None
+            raise NativeUnavailableError(f"{name} has no address in {candidates[0]}")
+        addresses[name] = address
     addresses["mjcb_time"] = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mjcb_time"))
     return addresses
 
@@ -214,6 +223,139 @@ class NativeController:
             reference (naming the fields).
         ValueError: ``update`` / ``step_env`` on an ``MjData`` of another model.
     """
+
+    if TYPE_CHECKING:
+        # Declarations for the type checker only; nothing here exists at run time.  The
+        # set-up attributes are copied from the reference controller (_SETUP_ATTRIBUTES,
+        # by setattr in __init__), the state properties installed on the class when the
+        # core loads (_install_properties, one per exposed field of the layout:
+        # controller.STATE_OUTPUTS), read-only views of the compiled core's state.
+        model: mujoco.MjModel
+        walker_cfg: WalkerConfig
+        gait_cfg: ResolvedGait
+        sensor_cfg: SensorConfig
+        cfg: ControllerConfig
+        gravity_mps2: float
+        mass_kg: float
+        leg_length_m: float
+        time_scale_s: float
+        control_period_s: float
+        swing_time_s: float
+        gait: NominalGait
+        torque_limit_nm: np.ndarray
+        ctrl_low: np.ndarray
+        ctrl_high: np.ndarray
+
+        @property
+        def time_s(self) -> float: ...
+
+        @property
+        def step_time_s(self) -> float: ...
+
+        @property
+        def step_duration_s(self) -> float: ...
+
+        @property
+        def swing_clock_s(self) -> float: ...
+
+        @property
+        def stance_side(self) -> int: ...
+
+        @property
+        def step_count(self) -> int: ...
+
+        @property
+        def cycle_count(self) -> int: ...
+
+        @property
+        def step_completed(self) -> bool: ...
+
+        @property
+        def cycle_completed(self) -> bool: ...
+
+        @property
+        def swing_restarts(self) -> int: ...
+
+        @property
+        def phase(self) -> float: ...
+
+        @property
+        def target_speed_mps(self) -> float: ...
+
+        @property
+        def target_accel_mps2(self) -> float: ...
+
+        @property
+        def accel_demand_mps2(self) -> float: ...
+
+        @property
+        def speed_integral_mps2(self) -> float: ...
+
+        @property
+        def step_speed_offset_mps(self) -> float: ...
+
+        @property
+        def step_speed_mps(self) -> float: ...
+
+        @property
+        def cop_offset_m(self) -> float: ...
+
+        @property
+        def trunk_pitch_rad(self) -> float: ...
+
+        @property
+        def trunk_pitch_rate_radps(self) -> float: ...
+
+        @property
+        def forward_speed_mps(self) -> float: ...
+
+        @property
+        def mean_speed_mps(self) -> float: ...
+
+        @property
+        def trunk_lean_ref_rad(self) -> float: ...
+
+        @property
+        def push_off_ref_rad(self) -> float: ...
+
+        @property
+        def gait_duration_fraction(self) -> float: ...
+
+        @property
+        def gait_placement_rad(self) -> float: ...
+
+        @property
+        def gait_lean_rad(self) -> float: ...
+
+        @property
+        def q_meas(self) -> np.ndarray: ...
+
+        @property
+        def qd_meas(self) -> np.ndarray: ...
+
+        @property
+        def q_ref(self) -> np.ndarray: ...
+
+        @property
+        def qd_ref(self) -> np.ndarray: ...
+
+        @property
+        def qdd_ref(self) -> np.ndarray: ...
+
+        @property
+        def tracking_error_rad(self) -> np.ndarray: ...
+
+        @property
+        def tau_feedback_nm(self) -> np.ndarray: ...
+
+        @property
+        def tau_feedforward_nm(self) -> np.ndarray: ...
+
+        @property
+        def tau_command_nm(self) -> np.ndarray: ...
+
+        @property
+        def command(self) -> np.ndarray: ...
 
     def __init__(
         self,

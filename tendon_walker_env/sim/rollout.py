@@ -17,7 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tendon_walker_env.analysis import energetics
-from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import (
+    ControllerConfig,
+    GaitConfig,
+    ResolvedGait,
+    SensorConfig,
+    WalkerConfig,
+)
 from tendon_walker_env.sim import sensors as sensors_module
 from tendon_walker_env.sim.controller import LEG_JOINT_NAMES
 from tendon_walker_env.sim.simulation import Simulation
@@ -43,7 +49,7 @@ class NominalWalk:
     """
 
     walker: WalkerConfig
-    gait: GaitConfig
+    gait: ResolvedGait
     seconds: float
     seed: int
     series: dict[str, np.ndarray]
@@ -331,12 +337,12 @@ def speed_tracking(result: NominalWalk, window_s: float = 10.0) -> SpeedTracking
     """Per-cycle speeds of ``result`` against its target profile, and ramp lag/acceleration."""
     s = result.series
     t, x, target = s["time_s"], s["com_x_m"], s["target_speed_mps"]
-    mids, speeds, targets = [], [], []
+    mid_list, speed_list, target_list = [], [], []
     for start, end in zip(result.cycle_ticks[:-1], result.cycle_ticks[1:], strict=True):
-        mids.append(0.5 * (t[start] + t[end]))
-        speeds.append((x[end] - x[start]) / (t[end] - t[start]))
-        targets.append(float(np.mean(target[start : end + 1])))
-    mids, speeds, targets = np.array(mids), np.array(speeds), np.array(targets)
+        mid_list.append(0.5 * (t[start] + t[end]))
+        speed_list.append((x[end] - x[start]) / (t[end] - t[start]))
+        target_list.append(float(np.mean(target[start : end + 1])))
+    mids, speeds, targets = np.array(mid_list), np.array(speed_list), np.array(target_list)
     k = int(np.searchsorted(t, t[-1] - window_s))
     k = min(k, t.size - 2)
     mean_last = float((x[-1] - x[k]) / (t[-1] - t[k]))

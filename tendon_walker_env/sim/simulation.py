@@ -53,6 +53,7 @@ from tendon_walker_env.sim.controller import LEG_JOINT_NAMES, NominalController
 from tendon_walker_env.sim.gait import SWING_ANKLE_MAX_RAD
 from tendon_walker_env.sim.model import INSTABILITY_WARNINGS
 from tendon_walker_env.sim.native import NativeController, NativeUnavailableError, load_error
+from tendon_walker_env.sim.protocols import Controller
 
 _INSTABILITY_WARNINGS = np.array(INSTABILITY_WARNINGS)
 
@@ -230,8 +231,11 @@ class Simulation:
         gait_actions: Whether an action carries the gait actions (``GAIT_ACTION_NAMES``)
             after the nu actuator residuals; default False.
 
-    Attributes after construction: ``model``, ``data``, ``controller``, ``gait_cfg`` (the
-    controller's, every speed resolved), ``native`` (whether the compiled core steps),
+    Attributes after construction: ``model``, ``data``, ``controller`` (a
+    ``protocols.Controller``), ``gait_cfg`` (the controller's, every speed resolved),
+    ``native`` (whether the compiled core steps), ``native_controller`` (the controller
+    if it is the compiled one, else None: what only it has, ``step_env`` and its state
+    buffer),
     ``dt_s`` (simulated time per step [s]), ``mass_kg``, ``gravity_mps2``,
     ``leg_length_m``, ``actuator_limit`` and ``residual_per_action`` [actuator units],
     ``gait_actions`` and ``action_size`` (nu, plus the gait actions with them).
@@ -255,9 +259,11 @@ class Simulation:
         self.walker_cfg = walker_cfg
         self.model = m = walker_model.build_model(walker_cfg)
         self.data = mujoco.MjData(m)
-        self.controller = make_controller(m, walker_cfg, gait_cfg, sensor_cfg, controller_cfg)
-        self.gait_cfg = self.controller.gait_cfg
-        self.native = isinstance(self.controller, NativeController)
+        controller = make_controller(m, walker_cfg, gait_cfg, sensor_cfg, controller_cfg)
+        self.controller: Controller = controller
+        self.gait_cfg = controller.gait_cfg
+        self.native_controller = controller if isinstance(controller, NativeController) else None
+        self.native = self.native_controller is not None
         self.ticks_per_step = ticks_per_step
         self.physics_substeps = self.controller.cfg.control_substeps
         self.timestep_s = float(m.opt.timestep)
@@ -278,11 +284,11 @@ class Simulation:
         self.gait_actions = bool(gait_actions)
         self.action_size = m.nu + (len(GAIT_ACTION_NAMES) if self.gait_actions else 0)
         self._gait_limits = np.array(GAIT_ACTION_LIMITS)
-        if self.native:
-            self.controller.set_residual_scale(self.residual_per_action)
-            if tuple(self.controller.result_fields) != StepResult._fields:
+        if self.native_controller is not None:
+            self.native_controller.set_residual_scale(self.residual_per_action)
+            if tuple(self.native_controller.result_fields) != StepResult._fields:
                 raise NativeUnavailableError(
-                    f"the compiled core's step results {self.controller.result_fields} are "
+                    f"the compiled core's step results {self.native_controller.result_fields} are "
                     f"not simulation.StepResult's {StepResult._fields}; rebuild the extension"
                 )
         # Python backend: buffers of the inner loop, so that a step allocates little.
@@ -350,8 +356,8 @@ class Simulation:
         """
         if self.gait_actions:
             action = self._apply_gait_actions(action)
-        if self.native:
-            ctrl = self.controller
+        ctrl = self.native_controller
+        if ctrl is not None:
             ctrl.action[:] = action
             return StepResult._make(
                 ctrl.step_env(self.data, self.ticks_per_step, self.physics_substeps)

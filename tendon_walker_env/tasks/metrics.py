@@ -19,11 +19,12 @@ that noisy), and independent of where the ramp falls in the walker's cycle.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol, SupportsFloat, cast
 
 import gymnasium
 import numpy as np
 
+from tendon_walker_env.config import EnvConfig
 from tendon_walker_env.sim.rollout import ramp_windows
 
 EPISODE_METRICS_KEY = "episode_metrics"
@@ -92,7 +93,7 @@ class EpisodeMetrics:
         self,
         action: np.ndarray,
         obs: np.ndarray,
-        reward: float,
+        reward: SupportsFloat,
         terminated: bool,
         info: dict[str, Any],
     ) -> None:
@@ -203,6 +204,15 @@ def _mean(values: np.ndarray) -> float:
     return float(np.mean(values)) if values.size else math.nan
 
 
+class _TendonWalkerLike(Protocol):
+    """What the wrapper reads of a TendonWalker env (``envs.TendonWalkerEnv``, a layer
+    above this one)."""
+
+    dt: float
+    observation_structure: dict[str, slice]
+    config: EnvConfig
+
+
 class EpisodeMetricsWrapper(gymnasium.Wrapper):
     """Adds ``info["episode_metrics"]`` (:meth:`EpisodeMetrics.summary`) on the last step of
     every episode of a TendonWalker env (wrap outside ``TimeLimit``, so truncation counts).
@@ -221,7 +231,7 @@ class EpisodeMetricsWrapper(gymnasium.Wrapper):
     def __init__(self, env: gymnasium.Env, *, pass_info: bool = True) -> None:
         super().__init__(env)
         self.pass_info = pass_info
-        inner = env.unwrapped
+        inner = cast(_TendonWalkerLike, env.unwrapped)
         self.metrics = EpisodeMetrics(
             dt_s=inner.dt,
             nominal_command=inner.observation_structure["nominal_command"],
@@ -233,7 +243,7 @@ class EpisodeMetricsWrapper(gymnasium.Wrapper):
         self.metrics.reset(obs, info)
         return obs, info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.metrics.step(action, obs, reward, terminated, info)
         out = info if self.pass_info else {}

@@ -116,9 +116,10 @@ class WalkReward:
         if not was_open or samples.shape[0] < energetics.MIN_SAMPLES:
             return
         times_s = self.dt_s * np.arange(samples.shape[0])  # one sample per env step
+        height_m, vx_mps, vz_mps = samples.T  # the (height, vx, vz) columns
         try:
             general, classic = energetics.recovery_from_com(
-                times_s, *samples.T, self.mass_kg, self.gravity_mps2
+                times_s, height_m, vx_mps, vz_mps, self.mass_kg, self.gravity_mps2
             )
         except ValueError:  # a cycle without energy increments (the walker stood still)
             return
