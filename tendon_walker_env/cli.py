@@ -26,12 +26,14 @@ import shutil
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from tendon_walker_env.analysis.scaling import STANDARD_GRAVITY_MPS2
 from tendon_walker_env.config import (
     ACCEL_RANGE_MPS2,
     MASS_RANGE_KG,
     GaitConfig,
+    ResolvedGait,
     WalkerConfig,
 )
 from tendon_walker_env.sim import native
@@ -299,8 +301,8 @@ def add_walk_flags(
 
 
 def walk_configs(
-    parser: argparse.ArgumentParser, args: argparse.Namespace, **walker: object
-) -> tuple[WalkerConfig, GaitConfig]:
+    parser: argparse.ArgumentParser, args: argparse.Namespace, **walker: Any
+) -> tuple[WalkerConfig, ResolvedGait]:
     """The ``WalkerConfig`` (``--mass`` and ``walker`` keywords) and the resolved
     ``GaitConfig`` of the walk flags; a value the configs refuse exits 2 naming its flag."""
     with flag_errors(parser, WALK_FLAGS):

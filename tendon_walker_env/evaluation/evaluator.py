@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, SupportsFloat, cast
 
 import gymnasium
 import numpy as np
@@ -27,6 +27,9 @@ from tendon_walker_env.config.train import (
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetricsWrapper
 
+if TYPE_CHECKING:
+    from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
+
 Act = Callable[[np.ndarray], np.ndarray]
 """A controller for evaluation: a batch of raw observations ``(n, obs_dim)`` -> a batch of
 actions ``(n, act_dim)``."""
@@ -39,11 +42,13 @@ def make_env(
     pass_info: bool = True,
     record_cycles: bool = False,
     max_episode_steps: int | None = None,
-) -> gymnasium.Env:
+) -> EpisodeMetricsWrapper:
     """``gymnasium.make(env_id, **env_kwargs)`` with :class:`EpisodeMetricsWrapper` outside
     (``pass_info``: see there), :class:`CycleRecorder` between them with ``record_cycles``,
     and ``max_episode_steps`` replacing the registered episode length when given."""
-    limit = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+    limit: dict[str, Any] = (
+        {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+    )
     env = gymnasium.make(env_id, **env_kwargs, **limit)
     if record_cycles:
         env = CycleRecorder(env)
@@ -97,7 +102,7 @@ class CycleRecorder(gymnasium.Wrapper):
 
     def __init__(self, env: gymnasium.Env) -> None:
         super().__init__(env)
-        inner = env.unwrapped
+        inner = cast("TendonWalkerEnv", env.unwrapped)
         self.dt_s = float(inner.dt)
         self.weight_n = float(inner.mass_kg * inner.gravity_mps2)
 
@@ -113,7 +118,7 @@ class CycleRecorder(gymnasium.Wrapper):
         self._target = [float(info["target_velocity"])]
         return obs, info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._step += 1
         self._open.append((float(info["target_velocity"]), float(info["tracking_rms"])))
@@ -138,12 +143,12 @@ class CycleRecorder(gymnasium.Wrapper):
     def cycles(self) -> list[dict[str, float]]:
         """The whole cycles of the episode so far, in order (:data:`CYCLE_METRICS`)."""
         rows = []
-        for k, steps in enumerate(self._whole):
+        for k, cycle_steps in enumerate(self._whole):
             (s0, x0, w0, rr0, rc0), (s1, x1, w1, rr1, rc1) = self._boundaries[k : k + 2]
             duration = (s1 - s0) * self.dt_s
             distance = x1 - x0
-            targets = np.array([t for t, _ in steps])
-            tracking = np.array([e for _, e in steps])
+            targets = np.array([t for t, _ in cycle_steps])
+            tracking = np.array([e for _, e in cycle_steps])
             new = rr1 is not None and (rr1, rc1) != (rr0, rc0)
             rows.append(
                 {
@@ -327,7 +332,7 @@ class Evaluator:
         (:meth:`nominal`'s only on the call that runs them: it caches its metrics, not these)."""
         if not self.record_cycles:
             raise ValueError("this Evaluator was made with record_cycles=False")
-        return tuple(env.env.cycles() for env in self.envs)
+        return tuple(cast(CycleRecorder, env.env).cycles() for env in self.envs)
 
     def run(self, act: Act) -> tuple[dict[str, float], ...]:
         """Every episode's metrics under ``act``, in seed order."""
@@ -352,7 +357,7 @@ class Evaluator:
     def nominal(self) -> tuple[dict[str, float], ...]:
         """The nominal controller's episodes (zero residual), computed once."""
         if self._nominal is None:
-            shape = self.envs[0].action_space.shape
+            shape = rd.space_shape(self.envs[0].action_space)
             self._nominal = self.run(lambda obs: np.zeros((obs.shape[0], *shape)))
         return self._nominal
 

@@ -27,7 +27,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -36,6 +36,9 @@ from tendon_walker_env._validate import check_int_range, check_positive, check_r
 from tendon_walker_env.analysis import analytic
 from tendon_walker_env.config import ACCEL_RANGE_MPS2
 from tendon_walker_env.evaluation import evaluator as evaluation
+
+if TYPE_CHECKING:
+    from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
 
 DEFAULT_WORKERS = 2
 """Processes for :func:`walk` (measured faster than one on this 2-core machine: see above)."""
@@ -231,7 +234,7 @@ def _speed(job: Job) -> float:
         return job.case.speed_mps
     env = evaluation.make_env(job.env_id, job.env_kwargs)
     try:
-        return float(env.unwrapped.gait_config.speed_mps)
+        return float(cast("TendonWalkerEnv", env.unwrapped).gait_config.speed_mps)
     finally:
         env.close()
 
@@ -324,7 +327,7 @@ def analytic_matches(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     :data:`SPEED_STEP_MPS` and :data:`ACCEL_STEP_MPS2` (each distinct bin simulated once,
     in one vectorised batch), and one episode row per (controller, case, seed)."""
     cycles = [r for r in rows if r["level"] == "cycle" and r["status"] == "ok"]
-    keys = {}
+    keys: dict[tuple[float, float, float], None] = {}
     for row in cycles:
         speed = _bin(row["start_speed_mps"], SPEED_STEP_MPS)
         accel = _bin(row["achieved_accel_mps2"], ACCEL_STEP_MPS2)
@@ -338,17 +341,17 @@ def analytic_matches(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     model = dict(zip(walks, results, strict=True))
     out = []
     for row in cycles:
-        key = (
+        bin_key = (
             row["mass_kg"],
             _bin(row["start_speed_mps"], SPEED_STEP_MPS),
             _bin(row["achieved_accel_mps2"], ACCEL_STEP_MPS2),
         )
-        result = model.get(key)
+        result = model.get(bin_key)
         out.append({**row, **_analytic_cycle(result), "matched_to": row["controller"]})
     episodes: dict[tuple, list[dict[str, Any]]] = {}
     for row in out:
-        group = (row["matched_to"], row["run"], row["mass_kg"], row["speed_mps"])
-        episodes.setdefault((*group, row["accel_mps2"], row["seed"]), []).append(row)
+        label = (row["matched_to"], row["run"], row["mass_kg"], row["speed_mps"])
+        episodes.setdefault((*label, row["accel_mps2"], row["seed"]), []).append(row)
     for group in episodes.values():
         valid = [r for r in group if r["status"] == "ok"]
         first = group[0]
@@ -737,10 +740,12 @@ def nominal_curve_jobs(
     jobs = []
     for mass in masses_kg:
         low, high = curve_speed_bounds(mass)
-        walks = [({"speed_mps": v, "accel_mps2": 0.0}, v, 0.0) for v in speeds_mps]
+        walks: list[tuple[dict[str, object], float, float]] = [
+            ({"speed_mps": v, "accel_mps2": 0.0}, v, 0.0) for v in speeds_mps
+        ]
         for accel in ramp_accels_mps2:
             start = low if accel > 0 else high
-            kwargs = {
+            kwargs: dict[str, object] = {
                 "speed_mps": start,
                 "accel_mps2": accel,
                 "speed_min_mps": low,

@@ -144,7 +144,7 @@ class ControllerRuntime:
         unknown = sorted(set(sensor_overrides) - set(SENSOR_OVERRIDES))
         if unknown:
             raise ExportError(f"cannot override {unknown}; allowed: {', '.join(SENSOR_OVERRIDES)}")
-        kwargs = {
+        kwargs: dict[str, Any] = {  # the env's keywords, as JSON read them (lists as tuples)
             key: tuple(value) if isinstance(value, list) else value
             for key, value in {**manifest["env_kwargs"], **sensor_overrides}.items()
         }

@@ -33,7 +33,7 @@ from tendon_walker_env.export.manifest import (
     layout_facts,
 )
 from tendon_walker_env.export.onnx_graph import onnx_model
-from tendon_walker_env.runs.run_dir import file_sha256
+from tendon_walker_env.runs.run_dir import file_sha256, space_shape
 
 
 def build_manifest(
@@ -136,9 +136,9 @@ def export_run(
     metadata = rd.load_metadata(run_dir)
     env = TendonWalkerEnv(**config.env_kwargs)
     try:
-        if tuple(env.observation_space.shape) != tuple(
-            loaded.model.observation_space.shape
-        ) or tuple(env.action_space.shape) != tuple(loaded.model.action_space.shape):
+        if space_shape(env.observation_space) != space_shape(
+            loaded.model.observation_space
+        ) or space_shape(env.action_space) != space_shape(loaded.model.action_space):
             raise ExportError(
                 f"{path} takes observations {loaded.model.observation_space.shape} and gives "
                 f"actions {loaded.model.action_space.shape}, but the run's env has "

@@ -43,11 +43,14 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from tendon_walker_env.config.train import TrainConfig
+
+if TYPE_CHECKING:
+    from gymnasium import spaces
 
 FORMAT_VERSION = 1
 """Version of this layout, in ``metadata.json`` and every manifest."""
@@ -84,6 +87,15 @@ _OLD_MARK = ".old-"
 class RunDirError(ValueError):
     """A run directory or checkpoint that is missing, incomplete, corrupt or mismatched; the
     message names the file."""
+
+
+def space_shape(space: spaces.Space[Any]) -> tuple[int, ...]:
+    """The shape of a gymnasium space (a policy's or an env's observation or action space);
+    ``TypeError`` for a space without one (gymnasium types ``Space.shape`` as optional)."""
+    shape = space.shape
+    if shape is None:
+        raise TypeError(f"{space!r} has no shape")
+    return tuple(shape)
 
 
 # --------------------------------------------------------------------------- atomic writes
@@ -465,14 +477,14 @@ def load_checkpoint(checkpoint: Path, *, env: Any = None, device: str = "cpu") -
         model = PPO.load(model_file, env=statistics if env is not None else None, device=device)
     except (ValueError, KeyError, OSError, RuntimeError) as err:
         raise RunDirError(f"{model_file} cannot be loaded: {err}") from None
-    shape = tuple(model.observation_space.shape)
+    shape = space_shape(model.observation_space)
     stats_shape = tuple(statistics.obs_rms.mean.shape) if statistics.norm_obs else shape
     if stats_shape != shape or list(shape) != manifest["observation_shape"]:
         raise RunDirError(
             f"{checkpoint / STATISTICS_FILE} normalises observations of shape {stats_shape} "
             f"but {model_file} takes {shape} (manifest: {manifest['observation_shape']})"
         )
-    if list(model.action_space.shape) != manifest["action_shape"]:
+    if list(space_shape(model.action_space)) != manifest["action_shape"]:
         raise RunDirError(f"{model_file} action shape differs from {checkpoint / MANIFEST_FILE}")
     if int(model.num_timesteps) != int(manifest["steps"]):
         raise RunDirError(

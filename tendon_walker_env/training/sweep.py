@@ -487,6 +487,8 @@ def run_sweep(
     )
     experiment = sweep_dir / TUNE_DIR
     metric, mode = f"policy_{spec.metric}", METRIC_GOALS[spec.metric]
+    if mode is None:  # SweepSpec allows only metrics with a goal
+        raise ValueError(f"metric {spec.metric!r} has no goal to optimise")
     try:
         restored = restore and tune.Tuner.can_restore(str(experiment))
         if restored:

@@ -82,7 +82,7 @@ def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
     if config.vec_env == "inline":
         venv = WalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
     else:
-        factories = [
+        factories: list[Callable[[], gymnasium.Env]] = [
             functools.partial(_monitored_env, config.env_id, dict(config.env_kwargs))
             for _ in range(config.n_envs)
         ]

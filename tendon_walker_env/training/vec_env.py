@@ -22,12 +22,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
+from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
+from tendon_walker_env.runs.run_dir import space_shape
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetrics
 
 TRUNCATED, TERMINAL_OBSERVATION, EPISODE = "TimeLimit.truncated", "terminal_observation", "episode"
@@ -59,11 +61,13 @@ class WalkerVecEnv(VecEnv):
         if n_envs < 1:
             raise ValueError(f"n_envs must be at least 1, got {n_envs}")
         made = [gymnasium.make(env_id, **env_kwargs) for _ in range(n_envs)]
-        limit = made[0].spec.max_episode_steps if max_episode_steps is None else max_episode_steps
+        spec = made[0].spec
+        registered = None if spec is None else spec.max_episode_steps
+        limit = registered if max_episode_steps is None else max_episode_steps
         if limit is None or limit < 1:
             raise ValueError(f"{env_id} needs an episode length >= 1: pass max_episode_steps")
         self._made = made
-        self.envs = [env.unwrapped for env in made]
+        self.envs = [cast(TendonWalkerEnv, env.unwrapped) for env in made]  # TendonWalker envs
         self.max_episode_steps = int(limit)
         super().__init__(n_envs, self.envs[0].observation_space, self.envs[0].action_space)
         inner = self.envs[0]
@@ -78,7 +82,9 @@ class WalkerVecEnv(VecEnv):
         self._returns = [0.0] * n_envs
         self._lengths = [0] * n_envs
         self._made_at_s = time.time()
-        self._obs = np.zeros((n_envs, *self.observation_space.shape), self.observation_space.dtype)
+        self._obs = np.zeros(
+            (n_envs, *space_shape(self.observation_space)), self.observation_space.dtype
+        )
         self.actions: np.ndarray | None = None
 
     def _begin_episode(self, index: int, obs: np.ndarray, info: dict[str, Any]) -> None:
@@ -105,11 +111,14 @@ class WalkerVecEnv(VecEnv):
         rewards = np.zeros(self.num_envs, np.float32)
         dones = np.zeros(self.num_envs, bool)
         infos: list[dict[str, Any]] = []
+        actions = self.actions
+        if actions is None:
+            raise RuntimeError("step_wait() before step_async()")
         for index, env in enumerate(self.envs):
-            action = self.actions[index]
+            action = actions[index]
             obs, reward, terminated, truncated, info = env.step(action)
             self.metrics[index].step(action, obs, reward, terminated, info)
-            self._returns[index] += reward
+            self._returns[index] += float(reward)
             self._lengths[index] += 1
             truncated = truncated or self._lengths[index] >= self.max_episode_steps
             rewards[index] = reward
