@@ -1,6 +1,6 @@
 """Benchmark: SB3 PPO training throughput on TendonWalker-v0 against Gymnasium's Walker2d-v5.
 
-    python bench/bench_train.py [--rounds 30] [--hyperparams FILE]
+    python bench/bench_train.py [--rounds 30] [--hyperparams NAME|FILE]
                                 [--vec-env inline|dummy|subproc] [--concurrent SWAPS]
                                 [--normalize compiled|stock] [--walker2d-normalize stock|compiled]
                                 [--breakdown]
@@ -50,7 +50,6 @@ import math
 import multiprocessing
 import os
 import time
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -213,7 +212,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=30,
         help=f"paired PPO iterations, {ROUNDS.allowed} (default %(default)s)",
     )
-    parser.add_argument("--hyperparams", type=Path, default=DEFAULT_HYPERPARAMETERS)
+    parser.add_argument(
+        "--hyperparams",
+        default=DEFAULT_HYPERPARAMETERS,
+        metavar="NAME|FILE",
+        help="a shipped hyperparameter file by name or a YAML path (default %(default)s)",
+    )
     parser.add_argument(
         "--vec-env", choices=VEC_ENVS, help="TendonWalker's VecEnv (default: the file's)"
     )

@@ -2,7 +2,7 @@
 that inflate one form of the recovery ratio, score below the nominal controller on it.
 
 Each walker is driven through the env itself on the benchmark task (``accel_mps2=0.7`` with
-the benchmark's env keywords of ``train/hyperparams/ppo.yml``), on the same seeds as the
+the benchmark's env keywords of the shipped hyperparameters ``ppo``), on the same seeds as the
 nominal controller commanded the task, and compared by the episode's return.
 """
 

@@ -22,6 +22,7 @@ from tendon_walker_env.config.train import (
     METRIC_GOALS,
     TrainConfig,
     env_kwargs_from_strings,
+    hyperparameter_file,
     resolve_train_config,
 )
 from tendon_walker_env.evaluation.evaluator import Evaluator
@@ -75,9 +76,11 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
     config = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={ACCEL: 0.7})
     assert config.env_kwargs[ACCEL] == 0.7
     assert config.n_envs == 2 and config.torch_threads == 1
-    entry = yaml.safe_load(DEFAULT_HYPERPARAMETERS.read_text())["TendonWalker-v0"]
-    assert config.policy_kwargs.log_std_init == entry["policy_kwargs"]["log_std_init"]
-    assert config.total_timesteps == entry["total_timesteps"]
+    entry = yaml.safe_load(hyperparameter_file(DEFAULT_HYPERPARAMETERS).read_text())
+    for key, value in entry["TendonWalker-v0"]["env_kwargs"].items():
+        assert config.env_kwargs[key] == value
+    assert config.policy_kwargs == TrainConfig().policy_kwargs  # the file repeats no default
+    assert config.total_timesteps == TrainConfig().total_timesteps
     assert config.normalize_observations and config.normalize_rewards
     small = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: 0.5})
     assert small.env_kwargs[MASS] == 0.5  # its speeds follow from the mass in the env
@@ -88,10 +91,9 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
 
 @pytest.mark.parametrize("mass", [0.5, 30.0, 80.0])
 def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
-    """``fig5.yml --mass M`` is the configuration docs/runs/fig5_<M>kg was trained with, and
-    differs from the benchmark's file only by the Fig. 5 task and the run's length."""
-    fig5 = DEFAULT_HYPERPARAMETERS.parent / "fig5.yml"
-    config = resolve_train_config(fig5, env_kwargs={MASS: mass}).to_dict()
+    """``--hyperparams fig5 --mass M`` is the configuration docs/runs/fig5_<M>kg was trained
+    with, and differs from the benchmark's file only by the Fig. 5 task and the run's length."""
+    config = resolve_train_config("fig5", env_kwargs={MASS: mass}).to_dict()
     shipped = yaml.safe_load((ROOT / "docs" / "runs" / f"fig5_{mass:g}kg" / "config.yaml").open())
     assert config == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
@@ -523,6 +525,8 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--mass", "0.5", "--speed", "1.0"], "outside"),
         (["--hyperparams", "{bad_key}"], "unknown key(s) 'n_env'"),
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
+        (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo)"),
+        (["--hyperparams", "{missing}"], "cannot be read"),
         (["--resume", "{not_a_run}"], "not a run directory"),
         (["--resume", "{not_a_run}", "--accel", "0.7"], "--accel cannot be given"),
         (["--resume", "{existing}", "--hyperparams", "{bad_key}"], "--hyperparams cannot be"),
@@ -541,6 +545,7 @@ def test_bad_flags_exit_2_with_a_clear_message_and_write_nothing(tmp_path, capsy
     names = {
         "bad_key": tmp_path / "bad_key.yml",
         "bad_type": tmp_path / "bad_type.yml",
+        "missing": tmp_path / "missing.yml",
         "not_a_run": not_a_run,
         "existing": existing,
     }

@@ -7,11 +7,12 @@
     tensorboard --logdir runs/small/tb                # watch it
     python train/plot.py runs/small                   # learning curves, policy vs nominal
 
-Hyperparameters come from --hyperparams (keyed by env id; the mass picks a variant), then
-these flags.  The run directory gets the resolved config, the command, the git commit,
-package versions, TensorBoard logs, checkpoints with their VecNormalize statistics, best/
-and final/ (layout: tendon_walker_env/runs/run_dir.py).  Ctrl-C saves a checkpoint and
-exits (status 130); a second Ctrl-C quits at once and the run stays loadable.  A bad flag
+Hyperparameters come from --hyperparams (a shipped file by name: ppo, the default, or fig5;
+or a YAML path; keyed by env id; the mass picks a variant), then these flags.  The run
+directory gets the resolved config, the command, the git commit, package versions,
+TensorBoard logs, checkpoints with their VecNormalize statistics, best/ and final/ (layout:
+tendon_walker_env/runs/run_dir.py).  Ctrl-C saves a checkpoint and exits (status 130); a
+second Ctrl-C quits at once and the run stays loadable.  A bad flag
 exits with status 2 before anything is written.
 """
 
@@ -33,6 +34,7 @@ from tendon_walker_env.config.train import (
     env_kwargs_from_strings,
     load_hyperparameters,
     resolve_train_config,
+    shipped_hyperparameters,
 )
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.training.trainer import train
@@ -95,7 +97,7 @@ def _file_defaults() -> dict:
 def build_parser() -> argparse.ArgumentParser:
     env = EnvConfig()
     file = _file_defaults()
-    source = f"from {DEFAULT_HYPERPARAMETERS.name}"
+    source = f"from {DEFAULT_HYPERPARAMETERS}"
     parser = argparse.ArgumentParser(
         prog="ppo.py",
         description=__doc__.split("\n\n")[0],
@@ -175,10 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--hyperparams",
-        type=Path,
         default=DEFAULT_HYPERPARAMETERS,
-        metavar="FILE",
-        help=f"hyperparameter YAML keyed by env id (default {DEFAULT_HYPERPARAMETERS})",
+        metavar="NAME|FILE",
+        help="hyperparameters keyed by env id: a shipped file by name "
+        f"({', '.join(shipped_hyperparameters())}) or a YAML path (default "
+        f"{DEFAULT_HYPERPARAMETERS})",
     )
 
     out = parser.add_argument_group("run directory")

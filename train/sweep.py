@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     run = parser.add_argument_group(
-        f"every trial's training (default: from {DEFAULT_HYPERPARAMETERS.name})"
+        f"every trial's training (default: from {DEFAULT_HYPERPARAMETERS})"
     )
     run.add_argument(
         "--total-timesteps", type=positive_int, metavar="N", help="env steps per trial [steps]"
@@ -92,10 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--hyperparams",
-        type=Path,
         default=DEFAULT_HYPERPARAMETERS,
-        metavar="FILE",
-        help=f"hyperparameter YAML, as train/ppo.py's (default {DEFAULT_HYPERPARAMETERS})",
+        metavar="NAME|FILE",
+        help="hyperparameters, as train/ppo.py's: a shipped file by name or a YAML path "
+        f"(default {DEFAULT_HYPERPARAMETERS})",
     )
 
     search = parser.add_argument_group("search mode (PPO hyperparameters, ASHA early stopping)")
@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
 
-    from tendon_walker_env.config.train import env_kwargs_from_strings
+    from tendon_walker_env.config.train import env_kwargs_from_strings, hyperparameter_file
     from tendon_walker_env.training import sweep
 
     try:
@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             accels_mps2=tuple(args.accel or ()),
             masses_kg=tuple(args.mass or ()),
             seeds=args.seeds,
-            hyperparams=str(args.hyperparams.resolve()),
+            hyperparams=str(hyperparameter_file(args.hyperparams).resolve()),
             env_kwargs=env_kwargs_from_strings(split_pairs(args.env_kwargs)),
             overrides=overrides,
             trials=args.trials if args.search else 1,

@@ -8,24 +8,30 @@ run's schedule (steps, checkpoints, evaluations).  It is written to the run dire
 Hyperparameter files are YAML mappings keyed by env id, as in rl-baselines3-zoo, but typed:
 values are plain YAML scalars, lists and mappings (never Python source to ``eval``), checked
 against the dataclasses below; an unknown key or a value of the wrong type raises
-``ValueError`` naming the key, the value and what is allowed.  One entry::
+``ValueError`` naming the key, the value and what is allowed.  The dataclasses hold every
+default; a file holds only the values that differ from them (tests/test_defaults.py fails
+for a shipped file that repeats a default).  One entry::
 
     TendonWalker-v0:
-      total_timesteps: 450000         # TrainConfig fields at the top level
-      n_envs: 2
+      base: ppo                       # optional; this entry over that file's (a shipped
+                                      # name, or a path relative to this file)
+      total_timesteps: 1000000        # TrainConfig fields at the top level
       ppo:                            # PPOConfig: arguments of stable_baselines3.PPO
-        learning_rate: 3.0e-4
-        n_steps: 1024
+        learning_rate: 1.0e-4
       policy_kwargs:                  # PolicyConfig: SB3's policy_kwargs, typed
-        log_std_init: -2.0
-        net_arch: {pi: [64, 64], vf: [64, 64]}
-      env_kwargs: {}                  # keywords of gymnasium.make(env_id, ...)
+        net_arch: {pi: [128, 128], vf: [128, 128]}
+      env_kwargs: {accel_mps2: 0.7}   # keywords of gymnasium.make(env_id, ...)
       mass_overrides:                 # optional; the first entry whose max_mass_kg >= the
         - max_mass_kg: 2.0            # run's mass is merged over the entry above
-          env_kwargs: {speed: 0.5}
+          env_kwargs: {speed_min_mps: 0.2, speed_max_mps: 0.9}
 
-Precedence, lowest first: the dataclass defaults, the file's entry, its mass override, the
-command line.  (PyYAML reads ``3e-4`` as a string; write ``3.0e-4``.  The error says so.)
+Precedence, lowest first: the dataclass defaults, the ``base`` file's entry (with its own
+mass override), the file's entry, its mass override, the command line.  (PyYAML reads
+``3e-4`` as a string; write ``3.0e-4``.  The error says so.)
+
+The files the package ships (package data, :data:`HYPERPARAMETERS_DIR`) are named by their
+stem: ``"ppo"`` (the benchmark, :data:`DEFAULT_HYPERPARAMETERS`) and ``"fig5"`` (the Fig. 5
+task); :func:`hyperparameter_file` turns a name or a path into the file.
 
 The env keywords are named in one place, :data:`ENV_FLAG_KEYWORDS`, and parsed from
 ``key=value`` strings in one function, :func:`env_kwargs_from_strings`.
@@ -152,8 +158,15 @@ per env."""
 ACTIVATIONS = ("tanh", "relu", "elu")
 """Allowed ``PolicyConfig.activation_fn`` values (names of ``torch.nn`` modules, lower case)."""
 
-DEFAULT_HYPERPARAMETERS = Path(__file__).resolve().parents[2] / "train" / "hyperparams" / "ppo.yml"
-"""The hyperparameter file ``train/ppo.py`` reads unless ``--hyperparams`` names another."""
+HYPERPARAMETERS_DIR = Path(__file__).resolve().parent / "hyperparams"
+"""The shipped hyperparameter files (package data): ``<name>.yml``, read by their name."""
+
+DEFAULT_HYPERPARAMETERS = "ppo"
+"""The shipped hyperparameter file ``train/ppo.py`` reads unless ``--hyperparams`` names
+another: the benchmark's."""
+
+HyperparameterSource = str | Path
+"""A shipped file's name (``"fig5"``) or a path to a YAML file (``"runs/best.yml"``)."""
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -258,10 +271,12 @@ class TrainConfig:
         env_kwargs: Every keyword of ``gymnasium.make(env_id, ...)``, defaults included
             (:func:`resolve_env_kwargs`); checked by the env's own config.
         total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
-            default 450,000.
-        n_envs: Envs stepped together, in [1, 64]; default 2.
-        vec_env: ``"inline"`` (default; all envs in this process, ``vec_env.WalkerVecEnv``),
-            ``"dummy"`` (the same through SB3's ``DummyVecEnv``) or ``"subproc"``.
+            default 450,000 (the benchmark meets its held-out targets by 250,000-300,000).
+        n_envs: Envs stepped together, in [1, 64]; default 2 (two envs in one process: the
+            fastest set-up on 2 cores).
+        vec_env: ``"inline"`` (default; all envs in this process, ``vec_env.WalkerVecEnv``:
+            ``"dummy"``'s results, faster), ``"dummy"`` (the same through SB3's
+            ``DummyVecEnv``) or ``"subproc"``.
         seed: Seed of the policy, of SB3 and of env ``i``'s first reset (``seed + i``).
         device: Torch device, ``"cpu"`` (default; an MLP policy is faster there), ``"cuda"``,
             ``"cuda:N"`` or ``"auto"``.
@@ -400,14 +415,44 @@ def env_kwargs_from_strings(pairs: Mapping[str, str]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- hyperparameter file
-def load_hyperparameters(path: Path, env_id: str, mass_kg: float) -> dict[str, Any]:
-    """The file's entry for ``env_id`` with its mass override for ``mass_kg`` merged in.
+def shipped_hyperparameters() -> dict[str, Path]:
+    """The shipped hyperparameter files by name (``{"fig5": .../fig5.yml, "ppo": ...}``)."""
+    return {path.stem: path for path in sorted(HYPERPARAMETERS_DIR.glob("*.yml"))}
+
+
+def hyperparameter_file(source: HyperparameterSource, relative_to: Path | None = None) -> Path:
+    """The file ``source`` names: a shipped file for a bare name (no directory, no ``.yml`` or
+    ``.yaml`` suffix: ``"fig5"``), else the path itself (relative to ``relative_to`` if given,
+    else to the working directory).  Raises ``ValueError`` for a name that is not shipped,
+    listing the shipped ones; a path is not checked here (reading it is)."""
+    text = str(source)
+    path = Path(text)
+    if isinstance(source, str) and path.name == text and path.suffix not in (".yml", ".yaml"):
+        shipped = shipped_hyperparameters()
+        if text not in shipped:
+            raise ValueError(
+                f"hyperparameters {text!r}: not a shipped file (shipped: "
+                f"{', '.join(shipped)}); give a path to a .yml or .yaml file for another"
+            )
+        return shipped[text]
+    return path if relative_to is None or path.is_absolute() else relative_to / path
+
+
+def load_hyperparameters(
+    source: HyperparameterSource, env_id: str, mass_kg: float
+) -> dict[str, Any]:
+    """The entry for ``env_id`` of the file ``source`` names (:func:`hyperparameter_file`),
+    over its ``base`` file's entry, with the mass overrides for ``mass_kg`` merged in.
 
     Returns partial :class:`TrainConfig` data (checked by :meth:`TrainConfig.from_dict`
     later, once the command line is merged in).  Raises ``ValueError`` naming the file for a
-    missing file, invalid YAML, a missing env id or a malformed ``mass_overrides``.
+    missing file, invalid YAML, a missing env id, a malformed ``mass_overrides`` or ``base``,
+    or a cycle of ``base`` files.
     """
-    path = Path(path)
+    return _load_entry(hyperparameter_file(source), env_id, mass_kg, ())
+
+
+def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...]) -> dict[str, Any]:
     try:
         data = yaml.safe_load(path.read_text())
     except OSError as err:
@@ -421,6 +466,24 @@ def load_hyperparameters(path: Path, env_id: str, mass_kg: float) -> dict[str, A
     if not isinstance(entry, dict):
         raise ValueError(f"hyperparameter file {path}: {env_id} must be a mapping")
     entry = dict(entry)
+    base = entry.pop("base", None)
+    entry = _mass_override(path, env_id, entry, mass_kg)
+    if base is None:
+        return entry
+    if not isinstance(base, str):
+        raise ValueError(f"{path}: {env_id}.base={base!r} must be a file name or a path")
+    base_path = hyperparameter_file(base, relative_to=path.parent)
+    chain = (*seen, path.resolve())
+    if base_path.resolve() in chain:
+        files = " -> ".join(str(p) for p in (*chain, base_path.resolve()))
+        raise ValueError(f"{path}: {env_id}.base makes a cycle ({files})")
+    return _merge(_load_entry(base_path, env_id, mass_kg, chain), entry)
+
+
+def _mass_override(
+    path: Path, env_id: str, entry: dict[str, Any], mass_kg: float
+) -> dict[str, Any]:
+    """``entry`` with its first mass override that covers ``mass_kg`` merged in."""
     overrides = entry.pop("mass_overrides", [])
     if not isinstance(overrides, list):
         raise ValueError(f"{path}: {env_id}.mass_overrides must be a list of mappings")
@@ -430,22 +493,25 @@ def load_hyperparameters(path: Path, env_id: str, mass_kg: float) -> dict[str, A
             raise ValueError(f"{where} must be a mapping with a max_mass_kg key")
         override = dict(override)
         limit = _check_type(f"{where}.max_mass_kg", override.pop("max_mass_kg"), float)
-        if "mass_overrides" in override:
-            raise ValueError(f"{where}: mass_overrides cannot nest")
+        for key in ("mass_overrides", "base"):
+            if key in override:
+                raise ValueError(f"{where}: {key} cannot be given in a mass override")
         if mass_kg <= limit:
             return _merge(entry, override)
     return entry
 
 
 def resolve_train_config(
-    hyperparameters: Path,
+    hyperparameters: HyperparameterSource = DEFAULT_HYPERPARAMETERS,
     *,
     env_id: str = ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     overrides: Mapping[str, Any] | None = None,
 ) -> TrainConfig:
-    """The run's config: the hyperparameter file's entry (for the run's mass), then
-    ``env_kwargs`` over its ``env_kwargs`` and ``overrides`` (TrainConfig fields) over the rest.
+    """The run's config: the entry of the hyperparameter file ``hyperparameters`` names (a
+    shipped name or a path, :func:`hyperparameter_file`; default the benchmark's) for the
+    run's mass, then ``env_kwargs`` over its ``env_kwargs`` and ``overrides`` (TrainConfig
+    fields) over the rest.
 
     The mass that selects the file's mass override is ``env_kwargs``'s, else the entry's, else
     the env's default.  Raises ``ValueError`` naming the file and key of any bad value.
@@ -461,8 +527,8 @@ def resolve_train_config(
     return TrainConfig.from_dict(data, where=f"{hyperparameters}: {env_id}")
 
 
-def _base_env_kwargs(path: Path, env_id: str) -> dict[str, Any]:
-    entry = load_hyperparameters(path, env_id, math.inf)  # no override below infinite mass
+def _base_env_kwargs(source: HyperparameterSource, env_id: str) -> dict[str, Any]:
+    entry = load_hyperparameters(source, env_id, math.inf)  # no override below infinite mass
     kwargs = entry.get("env_kwargs") or {}
     return kwargs if isinstance(kwargs, dict) else {}
 

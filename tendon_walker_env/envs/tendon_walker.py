@@ -71,8 +71,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ``"random"`` the same, each ramp's magnitude uniform in [0.25, 1] x
     ``abs(accel_mps2)``, drawn at reset from the episode's seed; with ``"levels"`` ramps at
     such magnitudes between speeds drawn among ``speed_levels`` levels evenly over the
-    bounds, ``hold_cycles`` cycles at each (the Fig. 5 task, ``train/hyperparams/fig5.yml``:
-    levels 0.1 m/s apart that include the panels' 0.6-0.9 m/s, so that holds start cycles
+    bounds, ``hold_cycles`` cycles at each (the Fig. 5 task, the shipped hyperparameter
+    file ``fig5``: levels 0.1 m/s apart that include the panels' 0.6-0.9 m/s, so that holds start cycles
     at a panel's speed); with ``"single"`` the first bound is held to the end.
     ``accel_mps2=0`` (the default) walks at ``speed_mps`` throughout.
     The reward trades tracking of the nominal gait and of the target speed against the cost

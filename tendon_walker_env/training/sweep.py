@@ -130,7 +130,8 @@ class SweepSpec:
         accels_mps2: Ramp accelerations [m/s^2] (search: exactly one).
         masses_kg: Walker masses [kg] (search: exactly one).
         seeds: Seeds per combination, the file's seed + 0 ... seeds - 1 (search: exactly 1).
-        hyperparams: The hyperparameter file (``train/hyperparams/ppo.yml`` format).
+        hyperparams: The hyperparameters: a shipped file's name (``"ppo"``) or a YAML path
+            (``config.train.hyperparameter_file``).
         env_kwargs: Other env keywords, typed, for every trial.
         overrides: TrainConfig fields over the file's for every trial (``total_timesteps``,
             ``eval_every_steps``, ...); ``checkpoint_every_steps`` is set to the evaluation
@@ -215,7 +216,7 @@ def trial_configs(spec: SweepSpec) -> dict[str, TrainConfig]:
     trials change its :data:`SEARCH_SPACE` entries).  Each is resolved and checked as
     ``train/ppo.py`` resolves its flags, so a bad value fails here, before Ray starts."""
     accel_key, mass_key = ENV_FLAG_KEYWORDS["accel"], ENV_FLAG_KEYWORDS["mass"]
-    hyperparams = Path(spec.hyperparams)
+    hyperparams = spec.hyperparams
 
     def resolve(accel: float | None, mass: float | None, seed_offset: int) -> TrainConfig:
         env_kwargs = dict(spec.env_kwargs)
@@ -690,7 +691,7 @@ def best_hyperparameters_entry(
     """The hyperparameter file entry for ``values`` (``section.key`` -> value): the file's
     entry at the task's mass, the searched values over it, and the task's env keywords.  The
     schedule (``total_timesteps``, ...) is the file's, not the sweep's budget."""
-    entry = load_hyperparameters(Path(spec.hyperparams), base.env_id, base.mass_kg)
+    entry = load_hyperparameters(spec.hyperparams, base.env_id, base.mass_kg)
     entry = json.loads(json.dumps(entry))
     for dotted, value in values.items():
         section, key = dotted.split(".")
@@ -718,7 +719,7 @@ def _write_best(
         f"# Best of a {spec.trials}-trial search (train/sweep.py --search) by the periodic\n"
         f"# evaluation's {spec.metric}: trial {best['trial']}, {best[f'best_{spec.metric}']:.4g} "
         f"after {best['steps']:,} steps.\n"
-        f"# Searched: {', '.join(SEARCH_SPACE)}; the rest is {Path(spec.hyperparams).name}'s.\n"
+        f"# Searched: {', '.join(SEARCH_SPACE)}; the rest is {Path(spec.hyperparams).stem}'s.\n"
         "# Train with it: python train/ppo.py --hyperparams THIS_FILE\n"
     )
     path = Path(path)
