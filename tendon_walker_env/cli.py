@@ -152,6 +152,9 @@ SEED = bounded_int(0, 2**32 - 1)
 """``--seed``: what ``numpy.random.default_rng`` takes."""
 STEADY_CYCLES = bounded_int(0, 1000)
 """``--steady-cycles``: ``GaitConfig.steady_cycles``."""
+WALK_SPEED_PROFILE = "single"
+"""The speed profile of the scripts' nominal walks (:func:`walk_configs`): one ramp at
+``--accel`` to the bound it points at, then that bound held to the end."""
 
 WALK_FLAGS = {
     "mass_kg": "--mass",
@@ -302,7 +305,8 @@ def walk_configs(
     parser: argparse.ArgumentParser, args: argparse.Namespace, **walker: object
 ) -> tuple[WalkerConfig, GaitConfig]:
     """The ``WalkerConfig`` (``--mass`` and ``walker`` keywords) and the resolved
-    ``GaitConfig`` of the walk flags; a value the configs refuse exits 2 naming its flag."""
+    ``GaitConfig`` of the walk flags, on the :data:`WALK_SPEED_PROFILE`; a value the configs
+    refuse exits 2 naming its flag."""
     with flag_errors(parser, WALK_FLAGS):
         walker_cfg = WalkerConfig(mass_kg=args.mass, **walker)
         gait = GaitConfig(
@@ -311,6 +315,7 @@ def walk_configs(
             speed_min_mps=args.speed_min,
             speed_max_mps=args.speed_max,
             steady_cycles=getattr(args, "steady_cycles", GaitConfig.steady_cycles),
+            speed_profile=WALK_SPEED_PROFILE,
         ).resolved(walker_cfg.leg_length_m, STANDARD_GRAVITY_MPS2)
     return walker_cfg, gait
 

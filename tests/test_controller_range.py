@@ -31,7 +31,7 @@ def _synthetic_walk(accel_mps2: float, ramp_s: tuple[float, float]) -> NominalWa
     }
     return NominalWalk(
         walker=WalkerConfig(),
-        gait=GaitConfig(accel_mps2=accel_mps2),
+        gait=GaitConfig(accel_mps2=accel_mps2, speed_profile="single"),
         seconds=10.0,
         seed=0,
         series=series,

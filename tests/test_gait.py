@@ -71,7 +71,13 @@ def test_faster_target_places_the_foot_further_ahead():
 @pytest.mark.parametrize(("accel", "start", "bound"), [(0.7, 0.5, 1.0), (-0.7, 1.0, 0.5)])
 def test_speed_profile_ramps_at_accel_until_the_bound(accel, start, bound):
     profile = SpeedProfile(
-        GaitConfig(speed_mps=start, accel_mps2=accel, speed_min_mps=0.5, speed_max_mps=1.0)
+        GaitConfig(
+            speed_mps=start,
+            accel_mps2=accel,
+            speed_min_mps=0.5,
+            speed_max_mps=1.0,
+            speed_profile="single",
+        )
     )
     profile.reset()
     assert profile.target(3.0) == (start, 0.0)  # steady cycles first

@@ -24,16 +24,21 @@ pytestmark = pytest.mark.skipif(
 )
 
 CASES = {
-    "30kg-steady": (WalkerConfig(mass_kg=30), GaitConfig(speed_mps=0.8), SensorConfig(), {}),
+    "30kg-steady": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.8, speed_profile="single"),
+        SensorConfig(),
+        {},
+    ),
     "30kg-ramp-up": (
         WalkerConfig(mass_kg=30),
-        GaitConfig(speed_mps=0.6, accel_mps2=0.7, steady_cycles=1),
+        GaitConfig(speed_mps=0.6, accel_mps2=0.7, steady_cycles=1, speed_profile="single"),
         SensorConfig(),
         {},
     ),
     "80kg-ramp-down": (
         WalkerConfig(mass_kg=80),
-        GaitConfig(speed_mps=1.0, accel_mps2=-0.7, steady_cycles=1),
+        GaitConfig(speed_mps=1.0, accel_mps2=-0.7, steady_cycles=1, speed_profile="single"),
         SensorConfig(),
         {},
     ),
@@ -82,7 +87,13 @@ CASES = {
     ),
     "80kg-cadence-braking": (
         WalkerConfig(mass_kg=80),
-        GaitConfig(speed_mps=1.4, accel_mps2=-1.2, speed_min_mps=0.6, speed_max_mps=1.4),
+        GaitConfig(
+            speed_mps=1.4,
+            accel_mps2=-1.2,
+            speed_min_mps=0.6,
+            speed_max_mps=1.4,
+            speed_profile="single",
+        ),
         SensorConfig(),
         {
             "cadence_exponent": 0.6,
@@ -93,31 +104,37 @@ CASES = {
     ),
     "30kg-flatter-swing-foot": (
         WalkerConfig(mass_kg=30),
-        GaitConfig(speed_mps=0.59, accel_mps2=0.7, steady_cycles=1, swing_foot_pitch_rad=-0.05),
+        GaitConfig(
+            speed_mps=0.59,
+            accel_mps2=0.7,
+            steady_cycles=1,
+            swing_foot_pitch_rad=-0.05,
+            speed_profile="single",
+        ),
         SensorConfig(),
         {},
     ),
     "0.5kg-ideal": (
         WalkerConfig(mass_kg=0.5),
-        GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6),
+        GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6, speed_profile="single"),
         SensorConfig(ideal=True),
         {},
     ),
     "30kg-direct": (
         WalkerConfig(mass_kg=30, actuation="direct"),
-        GaitConfig(speed_mps=0.8),
+        GaitConfig(speed_mps=0.8, speed_profile="single"),
         SensorConfig(),
         {},
     ),
     "30kg-latency-no-feedforward": (
         WalkerConfig(mass_kg=30),
-        GaitConfig(speed_mps=0.8),
+        GaitConfig(speed_mps=0.8, speed_profile="single"),
         SensorConfig(latency_s=0.006),
         {"inverse_dynamics": False},
     ),
     "30kg-slow-ticks": (
         WalkerConfig(mass_kg=30),
-        GaitConfig(speed_mps=0.8),
+        GaitConfig(speed_mps=0.8, speed_profile="single"),
         SensorConfig(),
         {"control_substeps": 2, "feedforward_substeps": 1},
     ),
@@ -175,7 +192,7 @@ def test_both_backends_agree_bit_for_bit_under_a_changing_gait_command():
         if reference.step_completed:
             durations.append(reference.step_duration_s)
 
-    gait = GaitConfig(speed_mps=0.7, accel_mps2=0.7, steady_cycles=1)
+    gait = GaitConfig(speed_mps=0.7, accel_mps2=0.7, steady_cycles=1, speed_profile="single")
     cfg = ControllerConfig()
     _walk_both(WalkerConfig(mass_kg=30), gait, SensorConfig(), cfg, set_command, record)
     # The command changed the plan: steps of several durations, some off the cadence law's.

@@ -89,7 +89,10 @@ def test_cli_rejects_a_speed_beyond_a_walk(tmp_path):
     ("mass", "gait"),
     [
         (30.0, GaitConfig(speed_mps=1.0)),
-        (80.0, GaitConfig(speed_mps=0.5, accel_mps2=0.7, speed_max_mps=1.0)),
+        (
+            80.0,
+            GaitConfig(speed_mps=0.5, accel_mps2=0.7, speed_max_mps=1.0, speed_profile="single"),
+        ),
         (0.5, GaitConfig(speed_mps=0.5, speed_min_mps=0.3, speed_max_mps=0.6)),
     ],
 )
@@ -125,7 +128,7 @@ def test_speed_tracking_reports_per_cycle_speeds_of_the_walk():
     ("speed_mps", "rel"),
     [
         (0.8, 0.05),
-        # The searched defaults (issue 9) walk 1.0 m/s targets at 0.90 m/s (seeds 0-3).
+        # The searched defaults walk 1.0 m/s targets at 0.90 m/s (seeds 0-3).
         (1.0, 0.12),
         # ... and 0.6 m/s (the searched defaults with the stiff swing ankle stalled here at
         # 0.49-0.51 m/s).

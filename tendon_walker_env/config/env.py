@@ -98,7 +98,7 @@ class EnvConfig:
         "walking cycles at speed_mps before the ramp, an integer in [0, 1000]",
     )
     speed_profile: str = _field(
-        "alternating",
+        GaitConfig.speed_profile,
         "'alternating' (ramps at +-abs(accel_mps2) between speed_min_mps and speed_max_mps, "
         "hold_cycles steady cycles between, the first in accel_mps2's direction), 'random' "
         "(the same, each ramp's magnitude uniform in [0.25, 1] x abs(accel_mps2), drawn from "
@@ -112,7 +112,7 @@ class EnvConfig:
         "the paper's Fig. 5 speeds)",
     )
     hold_cycles: int = _field(
-        1,
+        GaitConfig.hold_cycles,
         "walking cycles held at a bound (or level) between ramps ('alternating', 'random', "
         "'levels'), an integer in [1, 1000]",
     )

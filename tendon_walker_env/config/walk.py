@@ -143,14 +143,19 @@ class GaitConfig:
     Schedule of the target speed v*(t): ``steady_cycles`` walking cycles (two steps each)
     at ``speed_mps``, then a ramp at ``accel_mps2`` (the paper's a_aver, the average
     acceleration over each cycle) until ``speed_max_mps`` (accel > 0) or ``speed_min_mps``
-    (accel < 0) is reached, then, by ``speed_profile``: steady for ever (``"single"``), or
-    ``hold_cycles`` steady cycles and a ramp back to the other bound, for ever, at
-    ``|accel_mps2|`` (``"alternating"``) or at a magnitude drawn per ramp, uniform in
+    (accel < 0) is reached, then, by ``speed_profile``: ``hold_cycles`` steady cycles and a
+    ramp back to the other bound, for ever, at ``|accel_mps2|`` (``"alternating"``) or at a
+    magnitude drawn per ramp, uniform in
     [0.25, 1] x ``|accel_mps2|`` from the controller's reset rng (``"random"``); or, with
     ``"levels"``, ramps at such drawn magnitudes to speeds drawn among ``speed_levels``
     levels evenly over [``speed_min_mps``, ``speed_max_mps``], each level held for
-    ``hold_cycles`` cycles (see ``gait.SpeedProfile``).  A ramp is counted in time from the
-    touchdown that starts it.
+    ``hold_cycles`` cycles; or steady for ever (``"single"``; see ``gait.SpeedProfile``).  A
+    ramp is counted in time from the touchdown that starts it.
+
+    ``speed_profile`` and ``hold_cycles`` default to the env's task (``EnvConfig`` takes
+    its defaults from here): ``"alternating"``, holding each bound for 1 cycle completion.
+    A nominal walk that ramps once and holds passes ``speed_profile="single"``
+    (``cli.WALK_SPEED_PROFILE``).
 
     The three speeds default to ``None``: derived from the walker by dynamic similarity,
     the 30 kg walker's 0.8, 0.5 and 1.0 m/s at the same Froude number
@@ -171,15 +176,15 @@ class GaitConfig:
             the limit depends on the leg length).
         steady_cycles: Walking cycles at ``speed_mps`` before the ramp starts, in
             [0, 1000]; default 2.
-        speed_profile: ``"single"`` (default: one ramp, then hold), ``"alternating"`` or
-            ``"random"`` (ramps back and forth between the bounds), or ``"levels"`` (ramps
-            between drawn speed levels), see above.
+        speed_profile: ``"alternating"`` (default) or ``"random"`` (ramps back and forth
+            between the bounds), ``"levels"`` (ramps between drawn speed levels), or
+            ``"single"`` (one ramp, then hold), see above.
         speed_levels: Number of speed levels of the ``"levels"`` profile, in [2, 100];
             default 4 (with bounds 0.6 and 0.9 m/s: the paper's Fig. 5 speeds, 0.6, 0.7,
             0.8, 0.9).  The bounds must differ when the profile is ``"levels"``.
         hold_cycles: Cycle completions at a bound (or a level) before the next ramp of the
             ``"alternating"``, ``"random"`` and ``"levels"`` profiles, in [1, 1000]; default
-            2 (the next ramp starts at the ``hold_cycles``-th touchdown that completes a
+            1 (the next ramp starts at the ``hold_cycles``-th touchdown that completes a
             cycle after the bound was reached: a hold of between ``hold_cycles - 1`` and
             ``hold_cycles`` cycles).
         swing_knee_flexion_rad: Peak swing-knee flexion [rad]; default 0.9.
@@ -196,7 +201,6 @@ class GaitConfig:
             (searched, at the search box's edge: a nearly flat foot lands without the
             rebound that launched the flight phases; with the other searched defaults and
             this pitch at -0.1 mean steady flight at 30 kg is 4.7 % instead of 1.7 %).
-            Before the search it was -0.1, and -0.05 alone raised the falls.
     """
 
     speed_mps: float | None = None
@@ -204,9 +208,9 @@ class GaitConfig:
     speed_min_mps: float | None = None
     speed_max_mps: float | None = None
     steady_cycles: int = 2
-    speed_profile: str = "single"
+    speed_profile: str = "alternating"
     speed_levels: int = 4
-    hold_cycles: int = 2
+    hold_cycles: int = 1
     swing_knee_flexion_rad: float = 0.9
     stance_knee_flexion_rad: float = 0.107
     push_off_rad: float = 0.0
@@ -360,17 +364,15 @@ class ControllerConfig:
     stiffness ``kp`` in units of m g L per rad, a damping ``kd = kp * td * sqrt(L / g)``.
 
     The speed-loop, placement, stance and timing defaults (and ``GaitConfig``'s stance-knee
-    flexion, trunk lean and swing-foot pitch) come from issue 9's CMA-ES search over the
-    compiled controller, ``eval/tune_controller.py --objective ramps`` (the search mean,
-    rounded; provenance in ``eval/data/ramp_search_parameters.json``): on the held-out
-    acceptance table (``eval/speed_tracking.py``, seeds 0-4, 20 s) no walk of 205 falls
-    (7 did before), mean flight is 0.5-1.9 % steady and 1.7-3.4 % on ramps (3.4-5.4 and
-    8.4-13.6 % before), the +-0.7 m/s^2 ramps between wide bounds reach +0.50 / -0.61 at
-    30 kg (+0.29 / -0.40 before).  The swing ankle's stiffness, outside that search, was
-    then lowered from 1.5 to 0.5: through the sensing delay the stiffer light foot
-    chattered, and the positive work of the chatter was most of the walker's cost of
-    transport (1.06-1.09 at Froude 0.2 with 1.5; 0.44 with 0.5; 0.60 with 1.5 and no
-    latency), with no fall in the acceptance table either way.
+    flexion, trunk lean and swing-foot pitch) are the mean, rounded, of a CMA-ES search over
+    the compiled controller, ``eval/tune_controller.py --objective ramps`` (provenance in
+    ``eval/data/ramp_search_parameters.json``).  With them, on the held-out acceptance
+    table (``eval/speed_tracking.py``, seeds 0-4, 20 s), no walk of 205 falls, mean flight
+    is 0.5-1.9 % steady and 1.7-3.4 % on ramps, and the +-0.7 m/s^2 ramps between wide
+    bounds reach +0.50 / -0.61 m/s^2 at 30 kg.  The swing ankle's stiffness is not searched:
+    the stiffer light foot chatters through the sensing delay, and the positive work of the
+    chatter is most of the walker's cost of transport (see ``ankle_kp``;
+    ``eval/chatter_table.py``).
 
     Attributes:
         control_substeps: Physics steps per control tick (command held in between);
@@ -383,9 +385,9 @@ class ControllerConfig:
             slowly and ``mj_inverse`` is the controller's costliest call.
         hip_kp: Swing-hip stiffness [m g L / rad]; default 1.5.
         knee_kp: Swing-knee stiffness [m g L / rad]; default 1.5.
-        ankle_kp: Swing-ankle stiffness [m g L / rad]; default 0.5 (1.5 made the light foot
-            chatter through the sensing delay and more than doubled the cost of transport;
-            0.4 and 0.6 walk as 0.5 does).
+        ankle_kp: Swing-ankle stiffness [m g L / rad]; default 0.5 (at 1.5 the light foot
+            chatters through the sensing delay: a cost of transport of 1.06-1.09 at Froude
+            0.2 against 0.44, 0.60 with 1.5 and no latency; 0.4 and 0.6 walk as 0.5 does).
         joint_td: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
         trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default
             2.31.
@@ -430,10 +432,9 @@ class ControllerConfig:
             heel side of the foot can give).
         step_speed_ki: Once-per-step integral gain on the speed the step length is planned
             for [-]: at each touchdown it grows by ``step_speed_ki (v* - v_step)``; default
-            0 (off: the search drove it and its bounds to 0; it was 0.3 with an upper bound
-            of 0.15 v*).  At the gait's near-constant cadence the speed follows the step
-            length.  The integral stays in [-step_speed_min_fraction v*,
-            step_speed_max_fraction v*].
+            0 (off: the search drives it and its bounds to 0).  At the gait's near-constant
+            cadence the speed follows the step length.  The integral stays in
+            [-step_speed_min_fraction v*, step_speed_max_fraction v*].
         step_speed_max_fraction: Upper bound of that integral as a fraction of v* [-];
             default 0 (0.3 makes too long steps that fall when the target drops).
         step_speed_min_fraction: How far that integral may go below zero, as a fraction of

@@ -51,6 +51,7 @@ def setup(case: tuple, seed: int = SEED):
         speed_min_mps=low,
         speed_max_mps=high,
         steady_cycles=steady,
+        speed_profile="single",
     )
     model = build_model(walker)
     data = mujoco.MjData(model)
