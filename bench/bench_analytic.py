@@ -2,7 +2,7 @@
 
     python bench/bench_analytic.py [--repeats 5]
 
-The requirement (issue 2): the grid (2 masses x 4 speeds x 25 accelerations = 200 walks,
+The requirement: the grid (2 masses x 4 speeds x 25 accelerations = 200 walks,
 each 8 settling cycles and one measured cycle) in at most 2 s wall on one core.  The peer
 is the same code run walk by walk (batches of one), timed in the same process on a sample
 of walks and scaled to the grid, so the ratio says what the vectorised batch buys.

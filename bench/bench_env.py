@@ -21,7 +21,7 @@ count.  Reported:
   observation, reward, info, Gymnasium's wrappers);
 - the same env with the Python reference controller (``controller_backend="python"``).
 
-Targets (issue 8): real-time factor >= 1.8x Walker2d-v5's; Python overhead < 30 % of the
+Targets: real-time factor >= 1.8x Walker2d-v5's; Python overhead < 30 % of the
 env's own physics time.
 """
 

@@ -17,7 +17,7 @@ calls, since a call is shorter than the clock's resolution allows to time alone)
   nominal controller, plus every ``ticks_per_policy_step``-th tick the observation and the
   residual), medians of the ticks without and with the policy, for both backends.
 
-Goals (issue 11): onnxruntime <= 10 us, C <= 2 us, the tick well inside the controller
+Goals: onnxruntime <= 10 us, C <= 2 us, the tick well inside the controller
 period (2 ms at 30 kg).  Torch runs with one thread.
 """
 

@@ -40,7 +40,7 @@ mean (which cancels a difference between the two cores).  Needs two cores.
 SB3's own calls inside the same iterations (the envs' ``step_wait``, VecNormalize's share,
 the policy's forward pass, the rollout buffer, the rest of the rollout, the update).
 
-Target (issue 10): TendonWalker-v0 >= 0.95x Walker2d-v5 on plain SB3 (the defaults).
+Target: TendonWalker-v0 >= 0.95x Walker2d-v5 on plain SB3 (the defaults).
 """
 
 from __future__ import annotations

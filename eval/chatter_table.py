@@ -1,6 +1,6 @@
 """Cost of transport of one nominal walk under variants of the sensors and of the swing
-ankle's stiffness: how the stiff swing ankle's chatter through the sensing delay made most of
-the walker's cost of transport (issue 9).
+ankle's stiffness: how the stiff swing ankle's chatter through the sensing delay makes most
+of the walker's cost of transport.
 
     python eval/chatter_table.py [--mass 30] [--speed 0.8] [--seconds 10] [--seed 0] \\
         [--out DIR]
@@ -8,8 +8,8 @@ the walker's cost of transport (issue 9).
 Walks the nominal controller alone (compiled, zero residual, the ``"single"`` profile at
 ``--speed``) once per row: the sensors as configured by default, ideal, without latency,
 without noise, with 2^24-count encoders and with the velocity filter at 50 Hz, each with the
-swing ankle's committed stiffness (``ControllerConfig().ankle_kp``) and with the 1.5 m g L/rad
-it had before.  Prints a markdown table (cost of transport as positive actuator work over
+swing ankle's committed stiffness (``ControllerConfig().ankle_kp``) and with a stiff 1.5 m g L/rad
+(``STIFF_ANKLE_KP``).  Prints a markdown table (cost of transport as positive actuator work over
 m g d, falls, flight) and with ``--out`` writes ``DIR/chatter_table.md``.
 """
 
@@ -24,7 +24,7 @@ from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig,
 from tendon_walker_env.sim.rollout import run_nominal_walk
 
 STIFF_ANKLE_KP = 1.5
-"""The swing ankle's stiffness before issue 9's fix [m g L / rad]."""
+"""A swing ankle stiff enough to chatter through the sensing delay [m g L / rad]."""
 
 SENSOR_VARIANTS = (
     ("default sensors", {}),

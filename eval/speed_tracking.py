@@ -1,4 +1,4 @@
-"""Acceptance table of the nominal controller over the paper's range (issue 9), row by row.
+"""Acceptance table of the nominal controller over the paper's range, row by row.
 
 Walks the nominal controller alone (zero residual, default non-ideal sensors, initial-state
 noise scale 1, seeds 0..N-1) at 0.5, 30 and 80 kg and marks each requirement met or not:
@@ -53,7 +53,8 @@ STEADY_FROUDE = (0.05, 0.10, 0.20, 0.30)
 TOP_SPEED = {0.5: (0.9, 0.93), 30.0: (1.4, 1.5), 80.0: (1.6, 1.7)}
 """mass [kg] -> (required top steady speed, target set above it) [m/s]."""
 RAMP_BOUNDS = {0.5: (0.3, 0.8), 30.0: (0.5, 1.3), 80.0: (0.6, 1.5)}
-"""mass [kg] -> (speed_min, speed_max) of the ramp walks [m/s] (issue 9's bounds)."""
+"""mass [kg] -> (speed_min, speed_max) of the ramp walks [m/s]: wide enough to ramp
+for about a cycle, within the speeds each walker reaches."""
 RAMP_ACCELS = (0.3, -0.3, 0.7, -0.7, 1.0, -1.0, 1.2, -1.2)
 """Target accelerations of the ramp walks [m/s^2]."""
 TRACKED_TOLERANCE_MPS2 = 0.15

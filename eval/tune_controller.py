@@ -11,11 +11,11 @@ accelerations).  Needs the ``tune`` extra (``pip install -e ".[tune]"``)::
     python eval/tune_controller.py --generations 25 --popsize 10 --sigma 0.08 \
         --start runs/tune1.json --out runs/tune2.json
 
-``--objective ramps`` (issue 9's second search) starts from the committed defaults
-(``--start defaults``), adds the acceleration-placement gain and the swing-foot pitch to the
-searched box, walks ``RAMP_CASES`` at ``--seeds`` seeds each (100, 101, ...) and weighs a
-fall far above everything else, then ramp tracking (error over the 0.15 m/s^2 tolerance),
-flight, steady speed error and cost of transport::
+``--objective ramps`` (the search that gives the committed defaults) starts from the
+committed defaults (``--start defaults``), adds the acceleration-placement gain and the
+swing-foot pitch to the searched box, walks ``RAMP_CASES`` at ``--seeds`` seeds each (100,
+101, ...) and weighs a fall far above everything else, then ramp tracking (error over the
+0.15 m/s^2 tolerance), flight, steady speed error and cost of transport::
 
     python eval/tune_controller.py --objective ramps --start defaults --seeds 2 \
         --generations 24 --popsize 12 --sigma 0.12 --out runs/tune_ramps.json
@@ -78,8 +78,8 @@ SEARCHED_GAINS = {
     "ankle_kp": ("controller", 0.2, 1.5),
     "joint_td": ("controller", 0.06, 0.2),
 }
-"""``--objective gains``: the ramps box with the swing gains added, which the searches
-before left at their hand-set values (the swing ankle's 1.5 chattered: issue 9)."""
+"""``--objective gains``: the ramps box with the swing gains added, which the other
+objectives leave at their defaults (a swing ankle at 1.5 chatters: ``eval/chatter_table.py``)."""
 
 BOXES = {"speeds": SEARCHED, "ramps": SEARCHED_RAMPS, "gains": SEARCHED_GAINS}
 """Each objective's searched box."""

@@ -284,7 +284,7 @@ def test_episode_metrics_leave_out_a_ramp_that_runs_past_the_episode():
 
 def test_nominal_controller_metrics_on_the_real_env():
     # Seed 4: the nominal walk stalls (under 8 m in 20 s) on about 2 of 90 seeds, seed 3
-    # among them (the README, issue 9); this test is about the metrics, not that.
+    # among them (the README); this test is about the metrics, not that.
     evaluator = Evaluator("TendonWalker-v0", {ACCEL: 0.7}, [4])
     (episode,) = evaluator.nominal()
     evaluator.close()
@@ -595,9 +595,9 @@ def test_help_gives_every_flag_with_unit_and_default():
 
 
 def test_walking_beats_falling_in_the_training_configuration():
-    """Issue 10's reward defect 1, for the env the training file configures: every step the
-    nominal walker stays up earns more than the alive reward, so its return beats an
-    immediate fall's (a full-scale bang-bang residual falls in well under 300 steps)."""
+    """For the env the training file configures, every step the nominal walker stays up
+    earns more than the alive reward, so its return beats an immediate fall's (a full-scale
+    bang-bang residual falls in well under 300 steps)."""
     import gymnasium
 
     from tendon_walker_env import ENV_ID

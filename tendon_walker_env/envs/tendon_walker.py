@@ -45,7 +45,6 @@ def _rms(values: np.ndarray) -> float:
     return math.sqrt(float(np.dot(values, values)) / values.size)
 
 
-_DEFAULTS = EnvConfig  # its class attributes are the keywords' defaults, written once there
 _KEYWORDS = frozenset(f.name for f in dataclasses.fields(EnvConfig))
 
 
@@ -244,14 +243,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     ## Version History
 
-    - v0: first release.  Before it was first released (no results or checkpoints
-      existed), v0 changed: keywords renamed to carry units (``mass_kg``, ``speed_mps``,
-      ...), speeds derived from the mass, ``control_period_s`` rounded to whole ticks, every
-      reward term a reward in [0, weight] with the recovery ratio credited every step, and
-      the ``"alternating"`` speed profile as the default (the ramp-then-hold profile is
-      ``speed_profile="single"``).  Before release, too, the nominal controller's
-      foot-placement gain ``placement_cv`` went from 0.3 to 0.6: the default episode at
-      ``accel_mps2=0.7`` no longer falls under a zero action (0 of 20 seeds, against 4).
+    - v0: the first version: the keywords, spaces, reward and termination described above.
+      A change to any of them that changes what an episode computes gets a new version;
+      ``docs/changelog.md`` lists what each release changes.
     """
 
     __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))
@@ -261,43 +255,43 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def __init__(
         self,
         *,
-        mass_kg: float = _DEFAULTS.mass_kg,
-        speed_mps: float | None = _DEFAULTS.speed_mps,
-        accel_mps2: float = _DEFAULTS.accel_mps2,
-        speed_min_mps: float | None = _DEFAULTS.speed_min_mps,
-        speed_max_mps: float | None = _DEFAULTS.speed_max_mps,
-        steady_cycles: int = _DEFAULTS.steady_cycles,
-        speed_profile: str = _DEFAULTS.speed_profile,
-        speed_levels: int = _DEFAULTS.speed_levels,
-        hold_cycles: int = _DEFAULTS.hold_cycles,
-        tendons: bool = _DEFAULTS.tendons,
-        tendon_stiffness_scale: float = _DEFAULTS.tendon_stiffness_scale,
-        actuation: str = _DEFAULTS.actuation,
-        residual_scale: float = _DEFAULTS.residual_scale,
-        gait_actions: bool = _DEFAULTS.gait_actions,
-        tracking_reward_weight: float = _DEFAULTS.tracking_reward_weight,
-        speed_reward_weight: float = _DEFAULTS.speed_reward_weight,
-        cost_of_transport_reward_weight: float = _DEFAULTS.cost_of_transport_reward_weight,
-        recovery_reward_weight: float = _DEFAULTS.recovery_reward_weight,
-        healthy_reward: float = _DEFAULTS.healthy_reward,
-        tracking_scale_rad: float = _DEFAULTS.tracking_scale_rad,
-        speed_scale: float = _DEFAULTS.speed_scale,
-        cost_of_transport_scale: float = _DEFAULTS.cost_of_transport_scale,
-        speed_window_s: float | None = _DEFAULTS.speed_window_s,
-        cost_of_transport_window_s: float = _DEFAULTS.cost_of_transport_window_s,
-        nominal_speed_factor: float = _DEFAULTS.nominal_speed_factor,
-        control_period_s: float | None = _DEFAULTS.control_period_s,
-        ideal_sensors: bool = _DEFAULTS.ideal_sensors,
-        sensor_latency_s: float | None = _DEFAULTS.sensor_latency_s,
-        sensor_noise_scale: float = _DEFAULTS.sensor_noise_scale,
-        domain_randomization: float = _DEFAULTS.domain_randomization,
-        reset_noise_scale: float = _DEFAULTS.reset_noise_scale,
-        terminate_when_unhealthy: bool = _DEFAULTS.terminate_when_unhealthy,
-        healthy_height_fraction: float = _DEFAULTS.healthy_height_fraction,
-        healthy_pitch_range_rad: tuple[float, float] = _DEFAULTS.healthy_pitch_range_rad,
-        width: int = _DEFAULTS.width,
-        height: int = _DEFAULTS.height,
-        controller_backend: str = _DEFAULTS.controller_backend,
+        mass_kg: float = EnvConfig.mass_kg,
+        speed_mps: float | None = EnvConfig.speed_mps,
+        accel_mps2: float = EnvConfig.accel_mps2,
+        speed_min_mps: float | None = EnvConfig.speed_min_mps,
+        speed_max_mps: float | None = EnvConfig.speed_max_mps,
+        steady_cycles: int = EnvConfig.steady_cycles,
+        speed_profile: str = EnvConfig.speed_profile,
+        speed_levels: int = EnvConfig.speed_levels,
+        hold_cycles: int = EnvConfig.hold_cycles,
+        tendons: bool = EnvConfig.tendons,
+        tendon_stiffness_scale: float = EnvConfig.tendon_stiffness_scale,
+        actuation: str = EnvConfig.actuation,
+        residual_scale: float = EnvConfig.residual_scale,
+        gait_actions: bool = EnvConfig.gait_actions,
+        tracking_reward_weight: float = EnvConfig.tracking_reward_weight,
+        speed_reward_weight: float = EnvConfig.speed_reward_weight,
+        cost_of_transport_reward_weight: float = EnvConfig.cost_of_transport_reward_weight,
+        recovery_reward_weight: float = EnvConfig.recovery_reward_weight,
+        healthy_reward: float = EnvConfig.healthy_reward,
+        tracking_scale_rad: float = EnvConfig.tracking_scale_rad,
+        speed_scale: float = EnvConfig.speed_scale,
+        cost_of_transport_scale: float = EnvConfig.cost_of_transport_scale,
+        speed_window_s: float | None = EnvConfig.speed_window_s,
+        cost_of_transport_window_s: float = EnvConfig.cost_of_transport_window_s,
+        nominal_speed_factor: float = EnvConfig.nominal_speed_factor,
+        control_period_s: float | None = EnvConfig.control_period_s,
+        ideal_sensors: bool = EnvConfig.ideal_sensors,
+        sensor_latency_s: float | None = EnvConfig.sensor_latency_s,
+        sensor_noise_scale: float = EnvConfig.sensor_noise_scale,
+        domain_randomization: float = EnvConfig.domain_randomization,
+        reset_noise_scale: float = EnvConfig.reset_noise_scale,
+        terminate_when_unhealthy: bool = EnvConfig.terminate_when_unhealthy,
+        healthy_height_fraction: float = EnvConfig.healthy_height_fraction,
+        healthy_pitch_range_rad: tuple[float, float] = EnvConfig.healthy_pitch_range_rad,
+        width: int = EnvConfig.width,
+        height: int = EnvConfig.height,
+        controller_backend: str = EnvConfig.controller_backend,
         render_mode: str | None = None,
         **unknown: Any,
     ) -> None:
@@ -342,7 +336,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self.config.healthy_height_fraction,
             self.config.healthy_pitch_range_rad,
         )
-        self._lookup()
+        self._bind_simulation()
         self._nominal_model_values = (
             self.model.geom_friction.copy(),
             self.model.tendon_stiffness.copy(),
@@ -372,7 +366,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             period = self.config.control_period_s
         return max(1, round(period / tick_s))
 
-    def _lookup(self) -> None:
+    def _bind_simulation(self) -> None:
+        """The simulation's model handles, limits and walker constants as attributes of the
+        env (read every step), and the reward built for them."""
         sim = self._simulation
         self.actuator_names = walker_model.actuator_names(self.walker_config.actuation)
         self._actuator_limit = sim.actuator_limit

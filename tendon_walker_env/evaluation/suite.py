@@ -1,5 +1,5 @@
 """A checkpoint judged against its baselines: the policy, the nominal controller alone and the
-analytic walker of eqs. (6)-(7), on the same held-out seeds and cases (issue 11).
+analytic walker of eqs. (6)-(7), on the same held-out seeds and cases.
 
 A *case* is one (mass, initial speed, commanded acceleration) of the run's task; every other
 env keyword is the run's own (``config.yaml``).  For each case, one deterministic episode
@@ -705,8 +705,9 @@ def default_workers() -> int:
 CURVE_SPEED_BOUNDS_MPS = {0.5: (0.3, 0.8), 30.0: (0.3, 1.4), 80.0: (0.4, 1.6)}
 """mass [kg] -> (speed_min, speed_max) of the nominal controller's ramp walks [m/s]: wide
 enough that a ramp at 1.2 m/s^2 lasts about a cycle (a narrower band caps the per-cycle
-acceleration below the commanded one), within the speeds each walker reaches (issue 9's
-acceptance table); other masses scale 30 kg's by dynamic similarity."""
+acceleration below the commanded one), within the speeds each walker reaches (the
+acceptance table of ``eval/speed_tracking.py``); other masses scale 30 kg's by dynamic
+similarity."""
 CURVE_RAMP_ACCELS_MPS2 = (0.3, 0.6, 0.9, 1.2)
 """Ramp accelerations of the nominal controller's Fig. 5 walks [m/s^2] (``"alternating"``
 profile: both signs in every walk), beside one steady walk per speed."""

@@ -228,7 +228,7 @@ class NominalController:
         )
         self.profile = SpeedProfile(self.gait_cfg)
         self.sensors = MeasurementSystem(model, self.sensor_cfg, self.control_period_s)
-        self._lookup(model)
+        self._index_model(model)
         self._set_gains()
         # The controller's internal dynamics model: the same robot without constraints.
         # Contact forces are what the stance-foot wrench stands for; joint-limit forces
@@ -260,7 +260,8 @@ class NominalController:
         self._reset_state()
 
     # ----------------------------------------------------------------- construction
-    def _lookup(self, model: mujoco.MjModel) -> None:
+    def _index_model(self, model: mujoco.MjModel) -> None:
+        """The ids, addresses and limits of ``model`` that every tick reads."""
         self.root_dofs = np.array([model.joint(j).dofadr[0] for j in walker_model.ROOT_JOINTS])
         self.leg_dofs = np.array([model.joint(j).dofadr[0] for j in LEG_JOINT_NAMES])
         self.leg_qpos = np.array([model.joint(j).qposadr[0] for j in LEG_JOINT_NAMES])
