@@ -410,6 +410,62 @@ def test_init_keywords_are_envconfigs_fields_with_its_defaults():
         assert f"``{name}``" in env_module.TendonWalkerEnv.__doc__
 
 
+REWARD_WEIGHT_TERMS = {
+    "tracking_reward_weight": "reward_tracking",
+    "speed_reward_weight": "reward_speed",
+    "cost_of_transport_reward_weight": "reward_cost_of_transport",
+    "recovery_reward_weight": "reward_recovery",
+    "healthy_reward": "reward_alive",
+}
+"""Each reward weight keyword and the term of ``info`` it scales."""
+
+
+def _term_rollout(steps: int = 150, **kwargs) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Rewards and every term per step of one env over the same seeded random residuals."""
+    env = gymnasium.make(ENV_ID, accel_mps2=0.7, **kwargs)
+    rng = np.random.default_rng(3)
+    env.reset(seed=5)
+    rewards, terms = [], {name: [] for name in REWARD_WEIGHT_TERMS.values()}
+    for _ in range(steps):
+        _, reward, terminated, truncated, info = env.step(
+            rng.uniform(-0.3, 0.3, env.action_space.shape)
+        )
+        assert not (terminated or truncated)
+        rewards.append(reward)
+        for name in terms:
+            terms[name].append(info[name])
+    env.close()
+    return np.array(rewards), {name: np.array(values) for name, values in terms.items()}
+
+
+def test_each_reward_weight_scales_its_own_term_of_the_envs_return():
+    """Driven through the env on the same seeded steps: tripling a weight changes the return
+    by twice that term's sum and nothing else; zeroing it removes exactly that term from
+    ``info`` and from the reward (the walk itself does not depend on the weights)."""
+    import dataclasses
+
+    from tendon_walker_env.config import EnvConfig
+
+    assert set(REWARD_WEIGHT_TERMS.values()) == set(env_module.REWARD_TERMS)
+    rewards, terms = _term_rollout()
+    np.testing.assert_allclose(rewards, sum(terms.values()), rtol=0, atol=1e-12)
+    for weight, term in REWARD_WEIGHT_TERMS.items():
+        assert terms[term].sum() > 1.0, f"{term} never paid: the test would prove nothing"
+        default = {f.name: f.default for f in dataclasses.fields(EnvConfig)}[weight]
+        tripled_rewards, tripled = _term_rollout(**{weight: 3.0 * default})
+        np.testing.assert_allclose(tripled[term], 3.0 * terms[term], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            tripled_rewards.sum() - rewards.sum(), 2.0 * terms[term].sum(), rtol=1e-9
+        )
+        zero_rewards, zeroed = _term_rollout(**{weight: 0.0})
+        assert np.all(zeroed[term] == 0.0), term
+        for other in terms:
+            if other != term:
+                np.testing.assert_array_equal(zeroed[other], terms[other], err_msg=other)
+                np.testing.assert_array_equal(tripled[other], terms[other], err_msg=other)
+        np.testing.assert_allclose(zero_rewards, rewards - terms[term], rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("kwargs", [{}, {"accel_mps2": 0.7}, {"accel_mps2": 0.7, "mass_kg": 80.0}])
 def test_walking_beats_falling_at_every_step(kwargs):
     """Falling never pays: every healthy step earns more than 0, so the nominal walk's
