@@ -421,9 +421,10 @@ def shipped_hyperparameters() -> dict[str, Path]:
 
 
 def hyperparameter_file(source: HyperparameterSource, relative_to: Path | None = None) -> Path:
-    """The file ``source`` names: a shipped file for a bare name (no directory, no ``.yml`` or
-    ``.yaml`` suffix: ``"fig5"``), else the path itself (relative to ``relative_to`` if given,
-    else to the working directory).  Raises ``ValueError`` for a name that is not shipped,
+    """The file ``source`` names: a shipped file for a string that is a bare name (no
+    directory, no ``.yml`` or ``.yaml`` suffix: ``"fig5"``), else the path itself (a
+    ``Path`` always is one; relative to ``relative_to`` if given, else to the working
+    directory).  Raises ``ValueError`` for a name that is not shipped,
     listing the shipped ones; a path is not checked here (reading it is)."""
     text = str(source)
     path = Path(text)
