@@ -134,6 +134,23 @@ def test_a_wrong_key_or_type_in_the_file_is_an_error_naming_it(tmp_path, entry, 
     assert message in str(error.value)
 
 
+def test_a_file_is_written_over_its_base_and_a_cycle_of_bases_is_an_error(tmp_path):
+    (tmp_path / "over.yml").write_text(
+        "TendonWalker-v0:\n  base: ppo\n  n_envs: 4\n  env_kwargs: {hold_cycles: 3}\n"
+    )
+    config = resolve_train_config(tmp_path / "over.yml")
+    benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS)
+    assert config.n_envs == 4 and config.env_kwargs["hold_cycles"] == 3
+    assert config.env_kwargs["residual_scale"] == benchmark.env_kwargs["residual_scale"] == 0.4
+    (tmp_path / "b.yml").write_text("TendonWalker-v0:\n  base: c.yml\n")
+    (tmp_path / "c.yml").write_text("TendonWalker-v0:\n  base: b.yml\n")
+    with pytest.raises(ValueError, match=r"base makes a cycle"):
+        resolve_train_config(tmp_path / "b.yml")
+    (tmp_path / "d.yml").write_text("TendonWalker-v0:\n  base: nope\n")
+    with pytest.raises(ValueError, match=r"'nope': not a shipped file \(shipped: fig5, ppo\)"):
+        resolve_train_config(tmp_path / "d.yml")
+
+
 def test_env_kwargs_strings_are_typed_by_the_env_config():
     values = env_kwargs_from_strings(
         {
