@@ -544,6 +544,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
         (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo)"),
         (["--hyperparams", "{missing}"], "cannot be read"),
+        (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),
         (["--resume", "{not_a_run}"], "not a run directory"),
         (["--resume", "{not_a_run}", "--accel", "0.7"], "--accel cannot be given"),
         (["--resume", "{existing}", "--hyperparams", "{bad_key}"], "--hyperparams cannot be"),

@@ -457,7 +457,12 @@ def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...])
     try:
         data = yaml.safe_load(path.read_text())
     except OSError as err:
-        raise ValueError(f"hyperparameter file {path}: cannot be read ({err.strerror})") from None
+        hint = ""
+        if path.stem in shipped_hyperparameters() and not path.exists():
+            hint = f"; the shipped file of that name is read by its name, {path.stem!r}"
+        raise ValueError(
+            f"hyperparameter file {path}: cannot be read ({err.strerror}){hint}"
+        ) from None
     except yaml.YAMLError as err:
         raise ValueError(f"hyperparameter file {path}: invalid YAML ({err})") from None
     if not isinstance(data, dict) or env_id not in data:
