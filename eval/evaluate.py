@@ -25,7 +25,7 @@ from pathlib import Path
 
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import evaluator as evaluation
-from tendon_walker_env.evaluation import suite as suite
+from tendon_walker_env.evaluation import matching, report, suite
 from tendon_walker_env.runs import run_dir as rd
 
 SEEDS = cli.bounded_int(1, 100)
@@ -152,17 +152,17 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     rows = suite.walk(jobs, workers=args.workers, progress=not args.no_progress)
     walked = time.perf_counter() - start
-    rows += suite.analytic_matches(rows)
+    rows += matching.analytic_matches(rows)
     header = (
         f"Evaluation of `{args.run_dir}` ({args.checkpoint} checkpoint, {args.steps:,} steps) "
         f"on {args.seeds} held-out seeds ({evaluation.HELD_OUT_FIRST_SEED}...): mean ± SD "
         f"over seeds. Command: `python eval/evaluate.py {' '.join(sys.argv[1:])}`."
     )
-    text = suite.markdown(rows, header)
+    text = report.markdown(rows, header)
     with cli.output_directory(args.out) as out:
-        suite.write_csv(rows, out / f"{args.prefix}.csv")
+        report.write_csv(rows, out / f"{args.prefix}.csv")
         (out / f"{args.prefix}.md").write_text(text)
-        suite.plot(rows, out / f"{args.prefix}.png")
+        report.plot(rows, out / f"{args.prefix}.png")
     print(text, end="")
     print(
         f"[evaluate] {len(rows)} rows; walks {walked:.1f} s, total "

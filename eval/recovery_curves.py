@@ -22,7 +22,7 @@ import numpy as np
 from tendon_walker_env import cli
 from tendon_walker_env.analysis import curves
 from tendon_walker_env.evaluation import evaluator as evaluation
-from tendon_walker_env.evaluation import suite as suite
+from tendon_walker_env.evaluation import suite
 from tendon_walker_env.runs import run_dir as rd
 
 MAX_MASSES = 6

@@ -18,7 +18,7 @@ import pytest
 
 from tendon_walker_env.analysis import curves
 from tendon_walker_env.evaluation import evaluator as evaluation
-from tendon_walker_env.evaluation import suite as suite
+from tendon_walker_env.evaluation import suite
 from tendon_walker_env.runs import run_dir as rd
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tendon_walker_env.runs.run_dir import file_sha256
+from tendon_walker_env.runs.run_dir import CORE_PACKAGES, file_sha256
 
 SCHEMA = "tendon_walker_env.export"
 SCHEMA_VERSION = 1
@@ -32,16 +32,7 @@ ONNX_IR_VERSION = 8
 SENSOR_OVERRIDES = ("sensor_noise_scale", "sensor_latency_s")
 """Env keywords ``ControllerRuntime`` may change: on hardware the real encoders bring their
 own noise (``sensor_noise_scale=0``) and the real latency replaces the modelled one."""
-EXPORT_PACKAGES = (
-    "tendon_walker_env",
-    "stable-baselines3",
-    "torch",
-    "gymnasium",
-    "mujoco",
-    "numpy",
-    "onnx",
-    "onnxruntime",
-)
+EXPORT_PACKAGES = (*CORE_PACKAGES, "onnx", "onnxruntime")
 """Packages whose versions the manifest records."""
 
 EXPORT_FILES = (ONNX_FILE, C_HEADER_FILE, C_SOURCE_FILE)

@@ -68,16 +68,9 @@ MODEL_FILE = "model.zip"
 STATISTICS_FILE = "vecnormalize.pkl"
 MANIFEST_FILE = "checkpoint.json"
 
-PACKAGES = (
-    "tendon_walker_env",
-    "stable-baselines3",
-    "torch",
-    "gymnasium",
-    "mujoco",
-    "numpy",
-    "tensorboard",
-    "pyyaml",
-)
+CORE_PACKAGES = ("tendon_walker_env", "stable-baselines3", "torch", "gymnasium", "mujoco", "numpy")
+"""Packages a policy's numbers depend on: every record of versions starts with them."""
+PACKAGES = (*CORE_PACKAGES, "tensorboard", "pyyaml")
 """Packages whose versions ``metadata.json`` records."""
 
 _TEMP_MARK = ".tmp-"
