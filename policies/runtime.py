@@ -8,7 +8,9 @@ control tick, sensor readings (the MJCF sensors' ``sensordata``, order in the ma
 core) and the exported residual (onnxruntime, or the C code through ctypes).  It imports
 neither stable_baselines3 nor torch.  This script drives it closed loop against the MuJoCo
 robot (``run_closed_loop``), started as the env's ``reset(seed=N)``, and prints the walk and
-the time per control tick.  A missing or corrupt export exits 2 naming the file.
+the time per control tick.  A missing or corrupt export, or a manifest whose entries this
+package does not build (its ``env_kwargs``, layout or settings), exits 2 in one line naming
+the file and the entry, before the walk.
 """
 
 from __future__ import annotations
@@ -19,7 +21,13 @@ import time
 from pathlib import Path
 
 from tendon_walker_env import cli
-from tendon_walker_env.export import BACKENDS, ControllerRuntime, ExportError, run_closed_loop
+from tendon_walker_env.export import (
+    BACKENDS,
+    MANIFEST_FILE,
+    ControllerRuntime,
+    ExportError,
+    run_closed_loop,
+)
 
 DEFAULT_POLICY = Path(__file__).resolve().parent / "accel0.7_30kg"
 SECONDS = cli.FiniteFloat(0.1, 600.0)
@@ -59,7 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     tick_s = runtime.export.manifest["timing"]["tick_period_s"]
     ticks = max(1, round(args.seconds / tick_s))
     start = time.perf_counter()
-    walk = run_closed_loop(runtime, args.seed, ticks)
+    try:
+        walk = run_closed_loop(runtime, args.seed, ticks)
+    except ValueError as err:  # e.g. env_kwargs with domain_randomization: not the nominal robot
+        runtime.close()
+        parser.error(f"{args.policy / MANIFEST_FILE}: {err}")
     wall_s = time.perf_counter() - start
     runtime.close()
     outcome = "fell" if walk.fell else "no fall"

@@ -121,9 +121,13 @@ def test_the_normaliser_is_inside_the_graph(exported, checkpoint, observations):
     assert constants["obs_clip_high"] == statistics.clip_obs
     normalised = statistics.normalize_obs(observations)
     expected, _ = checkpoint.model.policy.predict(normalised, deterministic=True)
-    session = ex.OnnxResidual(exported)
-    assert np.abs(session.run(observations)[1] - expected).max() <= TOLERANCE
-    assert np.abs(session.run(normalised)[1] - expected).max() > 100 * TOLERANCE
+    assert np.abs(ex.OnnxResidual(exported).run(observations)[1] - expected).max() <= TOLERANCE
+    # The graph itself (the runtime's wrapper refuses normalised observations: out of bounds).
+    graph = onnxruntime.InferenceSession(
+        str(exported.path / ex.ONNX_FILE), providers=["CPUExecutionProvider"]
+    )
+    actions = graph.run([ex.ACTION_OUTPUT], {ex.OBSERVATION_INPUT: normalised})[0]
+    assert np.abs(actions - expected).max() > 100 * TOLERANCE
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler `cc` on PATH")
@@ -135,7 +139,7 @@ def test_the_c_code_compiled_here_matches_onnxruntime(exported, observations):
     assert (np.abs(residual - expected) <= TOLERANCE * rpa).all()
     bad = observations[0].copy()
     bad[5] = np.nan
-    with pytest.raises(ValueError, match="observation element 5 is nan"):
+    with pytest.raises(ex.ObservationError, match=r"observation element 5 \(joint_angles\[5\]"):
         c(bad)
 
 
@@ -307,7 +311,7 @@ def test_the_runtime_refuses_bad_input(exported):
     n = runtime.sensordata_size
     with pytest.raises(ValueError, match=f"sensordata must be {n} finite numbers.*shape \\(3,\\)"):
         runtime.tick(np.zeros(3))
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match=r"sensordata\[0\] \(root_x_pos.*\) is nan"):
         runtime.tick(np.full(n, np.nan))
     with pytest.raises(ValueError, match="launch_qvel must be 9 finite numbers"):
         runtime.reset(np.zeros(n), np.zeros(2), np.random.default_rng(0))

@@ -2,6 +2,23 @@
 :class:`CResidual`) and :class:`ControllerRuntime`, sensor readings in, actuator commands
 out, the nominal controller plus the exported residual.  Imports neither stable_baselines3
 nor torch; :func:`run_closed_loop` drives it against the simulated robot.
+
+The runtime is total: every input it accepts gives a finite command, every other input
+raises before any state changes.
+
+* Both backends refuse the same observations with the same error
+  (:class:`ObservationError`, from :class:`ObservationCheck`, before inference): an element
+  that is not finite, or outside the observation bounds the manifest records for its block
+  (the env's ``observation_space``; the env clips its observations to them).  The message
+  names the element (index, block, MJCF source) and what is allowed.  The C function's own
+  return codes (1 + i: not finite; -(1 + i): out of bounds) map to the same error.
+* ``ControllerRuntime`` refuses sensor readings outside physical bounds
+  (:func:`sensor_bounds`: angles within a turn, the boom's x within a day's walk at the
+  forward-speed bound, its z within the hip-height bounds, gyro rates within the
+  pitch-rate bound, touch forces finite and not negative), with a ``ValueError`` naming the
+  sensor.  A finite but absurd reading (a boom x of 1e200 m) used to reach the nominal
+  controller's inverse dynamics (``mj_inverse`` on the measured state) and make the
+  command NaN; within these bounds every command is finite.
 """
 
 from __future__ import annotations
@@ -32,17 +49,73 @@ from tendon_walker_env.export.manifest import (
 )
 
 
+# --------------------------------------------------------------------------- the observation check
+class ObservationError(ValueError):
+    """An observation a residual backend refuses: an element not finite or outside the
+    manifest's bounds; the message names the element and what is allowed."""
+
+
+class ObservationCheck:
+    """The one check both backends run before inference: every element finite and within the
+    bounds the manifest records for its block (``observation[*].low`` / ``high``)."""
+
+    def __init__(self, export: Export) -> None:
+        blocks = export.manifest["observation"]
+        self.low = np.concatenate([np.asarray(b["low"], dtype=np.float64) for b in blocks])
+        self.high = np.concatenate([np.asarray(b["high"], dtype=np.float64) for b in blocks])
+        self._names = [
+            (b["name"], i - b["start"], b["mjcf"][i - b["start"]], b["unit"])
+            for b in blocks
+            for i in range(b["start"], b["stop"])
+        ]
+
+    def error(self, observation: np.ndarray, index: int) -> ObservationError:
+        """The error naming element ``index`` of ``observation``."""
+        block, k, source, unit = self._names[index]
+        value = float(observation[index])
+        what = "not finite" if not np.isfinite(value) else "outside the bounds"
+        return ObservationError(
+            f"observation element {index} ({block}[{k}], {source}) is {value!r}, {what}; "
+            f"allowed: a finite number in [{float(self.low[index])!r}, "
+            f"{float(self.high[index])!r}] [{unit}] "
+            "(the manifest's bounds of the block)"
+        )
+
+    def __call__(self, observations: np.ndarray) -> None:
+        """Raise ``ObservationError`` for the first refused element of ``observations``
+        (one observation (n_obs,) or a batch (n, n_obs), row by row)."""
+        # NaN fails both comparisons, and the bounds are finite, so this refuses non-finite too.
+        ok = (observations >= self.low) & (observations <= self.high)
+        if ok.all():
+            return
+        rows = np.atleast_2d(observations)
+        row, index = np.argwhere(~np.atleast_2d(ok))[0]
+        raise self.error(rows[row], int(index))
+
+
+def _observation(export: Export, observations: Any, batch: bool) -> np.ndarray:
+    array = np.asarray(observations, dtype=np.float64)
+    size = export.observation_size
+    if array.shape[-1:] != (size,) or array.ndim != (2 if batch else 1):
+        expected = f"(n, {size})" if batch else f"({size},)"
+        raise ObservationError(f"the observation must have shape {expected}; got {array.shape}")
+    return array
+
+
 # --------------------------------------------------------------------------- residual backends
 class OnnxResidual:
     """The exported policy in onnxruntime (one thread, CPU).
 
     Calling it with one raw observation (n_obs,) returns the residual (nu,) [actuator units]
     (a reused buffer: copy to keep); ``run`` takes a batch and returns (residual, action).
+    Both raise ``ObservationError`` for an observation ``ObservationCheck`` refuses.
     """
 
     def __init__(self, export: Export) -> None:
         import onnxruntime
 
+        self._export = export
+        self.check = ObservationCheck(export)
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = 1  # one observation at a time: threads only cost
         options.inter_op_num_threads = 1
@@ -60,14 +133,17 @@ class OnnxResidual:
 
     def run(self, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and actions of a batch of raw observations (n, n_obs)."""
-        obs = np.ascontiguousarray(observations, dtype=np.float64)
+        obs = np.ascontiguousarray(_observation(self._export, observations, batch=True))
+        self.check(obs)
         residual, action = self._session.run(
             [RESIDUAL_OUTPUT, ACTION_OUTPUT], {OBSERVATION_INPUT: obs}
         )
         return residual, action
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
-        self._obs[0] = observation
+        obs = _observation(self._export, observation, batch=False)
+        self.check(obs)
+        self._obs[0] = obs
         self._session.run_with_iobinding(self._binding)
         return self._residual[0]
 
@@ -76,10 +152,14 @@ class CResidual:
     """The export's C function through ctypes, compiled with ``compiler`` on construction.
 
     Calling it with one raw observation returns the residual (a reused buffer: copy to keep);
-    a non-finite observation element raises ``ValueError`` naming it.
+    an observation ``ObservationCheck`` refuses raises ``ObservationError``, as
+    ``OnnxResidual`` does; so do the C function's own refusals (its return codes 1 + i and
+    -(1 + i), the same element).
     """
 
     def __init__(self, export: Export, compiler: str = "cc") -> None:
+        self._export = export
+        self.check = ObservationCheck(export)
         self._build = tempfile.TemporaryDirectory(prefix="tw_policy_")
         self._lib = ctypes.CDLL(str(compile_c(export, self._build.name, compiler)))
         self._infer = self._lib.tw_policy_infer
@@ -91,15 +171,125 @@ class CResidual:
         self._residual_address = self._residual.ctypes.data
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
-        self._obs[:] = observation
+        obs = _observation(self._export, observation, batch=False)
+        self.check(obs)
+        self._obs[:] = obs
         code = self._infer(self._obs_address, self._residual_address)
-        if code:
-            raise ValueError(f"observation element {code - 1} is {self._obs[code - 1]}, not finite")
+        if code:  # 1 + i not finite, -(1 + i) out of bounds: both the check's error
+            raise self.check.error(self._obs, abs(code) - 1)
         return self._residual
 
 
 BACKENDS = ("onnx", "c")
 """``ControllerRuntime`` backends for the residual: onnxruntime, or the C code via ctypes."""
+
+WALK_DURATION_S = 86_400.0
+"""The boom's x encoder counts the distance walked: bounded by a day's walk at the
+forward-speed bound (1,150 km for the 30 kg walker)."""
+
+
+_ANY = float(np.finfo(np.float64).max)  # "any finite number" as a bound
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Physical bounds of a vector of readings: per element low, high and what it is."""
+
+    low: np.ndarray
+    high: np.ndarray
+    names: tuple[str, ...]
+    """Per element: the sensor (or dof) and why its bounds are what they are."""
+
+    def first_refused(self, values: np.ndarray) -> int | None:
+        """The index of the first element not finite or outside [low, high], or None."""
+        # NaN fails both comparisons and the bounds are finite: this refuses non-finite too.
+        ok = (values >= self.low) & (values <= self.high)
+        return None if ok.all() else int(np.argmin(ok))
+
+    def describe(self, what: str, values: np.ndarray, index: int) -> str:
+        low, high = float(self.low[index]), float(self.high[index])
+        allowed = (
+            "a finite number"
+            if (low, high) == (-_ANY, _ANY)
+            else f"a finite number >= {low!r}"
+            if high == _ANY
+            else f"a finite number in [{low!r}, {high!r}]"
+        )
+        return (
+            f"{what}[{index}] ({self.names[index]}) is {float(values[index])!r}; allowed: {allowed}"
+        )
+
+
+def _block_bound(env: Any, block: str) -> tuple[float, float]:
+    index = env.observation_structure[block].start
+    return float(env.observation_space.low[index]), float(env.observation_space.high[index])
+
+
+def sensor_bounds(env: Any) -> Bounds:
+    """The physical bounds of every ``sensordata`` element of ``env``'s model, from its
+    observation bounds (the env clips its observations to them):
+
+    * hinge encoders (trunk pitch, leg joints): within a turn, the bounds of
+      ``joint_angles`` and ``trunk_pitch`` [rad];
+    * the boom's z encoder: the ``hip_height`` bounds less the trunk body's height [m];
+    * the boom's x encoder: a day's walk (``WALK_DURATION_S``) at the ``forward_speed``
+      bound either way [m];
+    * gyro axes: the ``trunk_pitch_rate`` bound [rad/s];
+    * touch sensors: a force, not negative [N];
+    * any other sensor: finite.
+    """
+    from tendon_walker_env.sim import model as walker_model
+
+    m = env.model
+    angle = _block_bound(env, "joint_angles")
+    rate = _block_bound(env, "trunk_pitch_rate")
+    speed = _block_bound(env, "forward_speed")
+    offset_m = float(m.body_pos[m.body("trunk").id, 2])
+    hip = _block_bound(env, "hip_height")
+    root_x, root_z = walker_model.ROOT_JOINTS[0], walker_model.ROOT_JOINTS[1]
+    low, high, names = [], [], []
+    for i in range(m.nsensor):
+        sensor = m.sensor(i)
+        kind = int(m.sensor_type[i])
+        if kind == int(mujoco.mjtSensor.mjSENS_JOINTPOS):
+            joint = m.joint(int(m.sensor_objid[i])).name
+            if joint == root_x:
+                bound = (speed[0] * WALK_DURATION_S, speed[1] * WALK_DURATION_S)
+                why = "m, a day's walk at the forward-speed bound"
+            elif joint == root_z:
+                bound = (hip[0] - offset_m, hip[1] - offset_m)
+                why = "m, the hip-height bounds less the trunk's body height"
+            else:
+                bound, why = angle, "rad, within a turn"
+        elif kind == int(mujoco.mjtSensor.mjSENS_GYRO):
+            bound, why = rate, "rad/s, the pitch-rate bound"
+        elif kind == int(mujoco.mjtSensor.mjSENS_TOUCH):
+            bound, why = (0.0, _ANY), "N, a force"
+        else:
+            bound, why = (-_ANY, _ANY), "finite"
+        dim = int(m.sensor_dim[i])
+        for k in range(dim):
+            low.append(bound[0])
+            high.append(bound[1])
+            names.append(f"{sensor.name}{f'[{k}]' if dim > 1 else ''}, {why}")
+    return Bounds(np.array(low), np.array(high), tuple(names))
+
+
+def launch_velocity_bounds(env: Any) -> Bounds:
+    """Bounds of the launch velocities (the model's dofs): the ``forward_speed`` bound for
+    the boom's slides [m/s], the ``joint_velocities`` bound for hinges [rad/s]."""
+    m = env.model
+    speed = _block_bound(env, "forward_speed")
+    rate = _block_bound(env, "joint_velocities")
+    low, high, names = [], [], []
+    for joint_id in m.dof_jntid:
+        joint = m.joint(int(joint_id))
+        slide = int(m.jnt_type[int(joint_id)]) == int(mujoco.mjtJoint.mjJNT_SLIDE)
+        bound = speed if slide else rate
+        low.append(bound[0])
+        high.append(bound[1])
+        names.append(f"{joint.name}, {'m/s' if slide else 'rad/s'}")
+    return Bounds(np.array(low), np.array(high), tuple(names))
 
 
 # --------------------------------------------------------------------------- the runtime
@@ -129,7 +319,13 @@ class ControllerRuntime:
         ExportError: for a bad export, a layout this package no longer builds, walker, gait,
             sensor or controller settings other than the manifest's (the residual would
             correct another nominal walk; the sensors are not compared when overridden),
-            ideal sensors (they read the true state), an unknown backend or override.
+            ideal sensors (they read the true state), an unknown backend or override,
+            ``env_kwargs`` the env refuses (naming the keyword).
+
+    ``tick`` and ``reset`` raise ``ValueError`` naming the sensor (or dof) for readings
+    outside :func:`sensor_bounds` (launch velocities outside
+    :func:`launch_velocity_bounds`), before any state changes: within them every command
+    is finite.
     """
 
     def __init__(
@@ -148,7 +344,14 @@ class ControllerRuntime:
             key: tuple(value) if isinstance(value, list) else value
             for key, value in {**manifest["env_kwargs"], **sensor_overrides}.items()
         }
-        self.env = TendonWalkerEnv(**kwargs)
+        try:
+            self.env = TendonWalkerEnv(**kwargs)
+        except (TypeError, ValueError) as err:  # the env names the keyword and what is allowed
+            reason = " ".join(str(err).split())  # one line
+            raise ExportError(
+                f"{self.export.path / MANIFEST_FILE}: its 'env_kwargs' do not build the env: "
+                f"{reason}"
+            ) from None
         if self.env.sensor_config.ideal:
             self.env.close()
             raise ExportError(
@@ -185,6 +388,9 @@ class ControllerRuntime:
         self.ctrl_low = np.array([a["ctrl_low"] for a in manifest["actions"]])
         self.ctrl_high = np.array([a["ctrl_high"] for a in manifest["actions"]])
         self.sensordata_size = int(self.env.model.nsensordata)
+        self.sensor_bounds = sensor_bounds(self.env)
+        """The readings ``tick`` and ``reset`` accept (``sensor_bounds``)."""
+        self.launch_velocity_bounds = launch_velocity_bounds(self.env)
         self.command = np.zeros(self.export.action_size)
         """The last command [actuator units] (reused by every tick)."""
         self.residual = np.zeros(self.export.action_size)
@@ -195,11 +401,16 @@ class ControllerRuntime:
 
     def _readings(self, sensordata: np.ndarray) -> None:
         readings = np.asarray(sensordata, dtype=np.float64)
-        if readings.shape != (self.sensordata_size,) or not np.isfinite(readings).all():
+        if readings.shape != (self.sensordata_size,):
             raise ValueError(
                 f"sensordata must be {self.sensordata_size} finite numbers in the manifest's "
                 f"'sensors' order; got shape {readings.shape}"
-                + ("" if readings.shape != (self.sensordata_size,) else " with non-finite values")
+            )
+        refused = self.sensor_bounds.first_refused(readings)
+        if refused is not None:
+            raise ValueError(
+                self.sensor_bounds.describe("sensordata", readings, refused)
+                + " (the sensor's physical bounds); the reading was not used"
             )
         self._frame.sensordata[:] = readings
 
@@ -214,10 +425,16 @@ class ControllerRuntime:
         dofs, the manifest's ``dofs`` order; the velocity estimator starts from them, as on
         the boom) and the generator of the modelled sensor noise and the speed profile's
         draws (the env draws both from its ``np_random``)."""
-        self._readings(sensordata)
         qvel = np.asarray(launch_qvel, dtype=np.float64)
-        if qvel.shape != self._frame.qvel.shape or not np.isfinite(qvel).all():
-            raise ValueError(f"launch_qvel must be {self._frame.qvel.shape[0]} finite numbers")
+        if qvel.shape != self._frame.qvel.shape:
+            raise ValueError(
+                f"launch_qvel must be {self._frame.qvel.shape[0]} finite numbers; "
+                f"got shape {qvel.shape}"
+            )
+        refused = self.launch_velocity_bounds.first_refused(qvel)
+        if refused is not None:
+            raise ValueError(self.launch_velocity_bounds.describe("launch_qvel", qvel, refused))
+        self._readings(sensordata)
         self._frame.qvel[:] = qvel
         self.controller.reset(self._frame, rng)
         self.tick_count = 0
