@@ -126,7 +126,8 @@ def test_the_normaliser_is_inside_the_graph(exported, checkpoint, observations):
     graph = onnxruntime.InferenceSession(
         str(exported.path / ex.ONNX_FILE), providers=["CPUExecutionProvider"]
     )
-    actions = graph.run([ex.ACTION_OUTPUT], {ex.OBSERVATION_INPUT: normalised})[0]
+    feed = {ex.OBSERVATION_INPUT: np.asarray(normalised, dtype=np.float64)}
+    actions = graph.run([ex.ACTION_OUTPUT], feed)[0]
     assert np.abs(actions - expected).max() > 100 * TOLERANCE
 
 

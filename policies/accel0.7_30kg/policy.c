@@ -3,6 +3,8 @@
  * Do not edit: export again (python policies/export.py --run-dir ... --out ...).
  */
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #include "policy.h"
 
@@ -2049,6 +2051,15 @@ static void dense(const float *weight, const float *bias, int n_in, int n_out,
     }
 }
 
+/* 1 if x is finite: its IEEE-754 exponent bits are not all ones (0x7FF marks the
+ * infinities and NaNs).  A bit test on a copy, which no compiler flag removes;
+ * isfinite() may be assumed true under -ffast-math. */
+static int finite_bits(double x) {
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof bits);
+    return ((bits >> 52) & 0x7FFu) != 0x7FFu;
+}
+
 /* tanh(x) = sign(x) (1 - e^(-2|x|)) / (1 + e^(-2|x|)), within 1e-7 of tanh (9e-8 measured
  * over [-5, 5]); about twice as fast as glibc's tanhf, which took two thirds of the
  * inference time.  e^(-2|x|) only underflows (to 0, giving +-1), never overflows. */
@@ -2059,8 +2070,9 @@ static float tanh_exp(float x) {
 
 int tw_policy_infer(const double *obs, double *residual) {
     float a[WIDTH_MAX], b[WIDTH_MAX];
-    for (int i = 0; i < TW_POLICY_OBS_SIZE; i++)
-        if (!isfinite(obs[i])) return 1 + i;
+    for (int i = 0; i < TW_POLICY_OBS_SIZE; i++) {
+        if (!finite_bits(obs[i])) return 1 + i;
+    }
     for (int i = 0; i < TW_POLICY_OBS_SIZE; i++) {
         double z = (obs[i] - OBS_MEAN[i]) / OBS_STD[i];
         z = z < -OBS_CLIP ? -OBS_CLIP : (z > OBS_CLIP ? OBS_CLIP : z);

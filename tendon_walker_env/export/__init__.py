@@ -15,14 +15,17 @@ directory holding what the robot's controller needs and nothing it would have to
     actuator's limit).  Built from the weights with ``onnx.helper`` (MatMul, Add, Tanh or
     Relu), so no exporter and no torch are involved.
 ``policy.h`` / ``policy.c``
-    The same function in C99 with no dependency beyond ``<math.h>``: ``int
+    The same function in C99 with no dependency beyond ``<math.h>``, ``<stdint.h>`` and
+    ``<string.h>``: ``int
     tw_policy_infer(const double *obs, double *residual)``, weights as static const arrays
     (exact hexadecimal literals), no allocation, no writable globals (reentrant).  The
     network runs in float, the precision it was trained and is run in by SB3, and the one a
     microcontroller FPU (Cortex-M4F, M7) executes in hardware; the normaliser and the
     scaling run in double, as VecNormalize and the env do, on 47 + 10 numbers.  Returns 0,
-    or 1 + the index of the first non-finite observation element (then ``residual`` is not
-    written).
+    or 1 + the index of the first non-finite observation element (a bit test on the
+    IEEE-754 representation, which ``-ffast-math`` does not remove), or, in sources
+    generated with the observation bounds, -(1 + the index) of the first element outside
+    them (then ``residual`` is not written; ``export.c_source`` documents the codes).
 ``manifest.json``
     Schema ``SCHEMA`` version ``SCHEMA_VERSION``: the observation layout (every block's
     slice, unit, bounds, what it is and the MJCF names it comes from), the action layout
@@ -42,7 +45,10 @@ directory holding what the robot's controller needs and nothing it would have to
 ``sensordata`` vector) in, actuator commands out, composed of the nominal controller (its
 compiled core when built, as in the env) and the exported residual (onnxruntime or the C
 code through ctypes).  It imports neither stable_baselines3 nor torch.  ``run_closed_loop``
-drives it against the simulated robot.
+drives it against the simulated robot.  The runtime is total (``export.runtime``): both
+backends refuse the same observations with one ``ObservationError``, and sensor readings
+outside physical bounds (``sensor_bounds``) are refused by name, never turned into a NaN
+command.
 """
 
 from tendon_walker_env.export.arrays import ACTIVATIONS, Layer, PolicyArrays, policy_arrays
