@@ -34,7 +34,7 @@ from tendon_walker_env.config.walk import (
     WalkerConfig,
 )
 
-RENDER_MODES = ("human", "rgb_array", "depth_array")
+RENDER_MODES = ("human", "rgb_array", "depth_array", "rgbd_tuple")
 """Allowed ``render_mode`` values of the env (a keyword beside ``EnvConfig``'s fields)."""
 
 _RENDER_MODE_DOC = (
@@ -206,8 +206,8 @@ class EnvConfig:
         HEALTHY_PITCH_RANGE_RAD,
         "fall thresholds (low, high) on the trunk pitch [rad], -pi/2 <= low < 0 < high <= pi/2",
     )
-    width: int = _field(480, "render width [px], an integer in [16, 4096]")
-    height: int = _field(480, "render height [px], an integer in [16, 4096]")
+    width: int = _field(480, "render width [px], an integer in [1, 4096]")
+    height: int = _field(480, "render height [px], an integer in [1, 4096]")
     controller_backend: str = _field(
         ControllerConfig.backend,
         "'native' (compiled), 'python' (the reference, same numbers, about 5x slower env) "
@@ -241,8 +241,8 @@ class EnvConfig:
         check_range("reset_noise_scale", self.reset_noise_scale, 0.0, 10.0)
         check_range("healthy_height_fraction", self.healthy_height_fraction, 0.0, 1.0)
         object.__setattr__(self, "healthy_pitch_range_rad", self._pitch_range())
-        check_int_range("width", self.width, 16, 4096)
-        check_int_range("height", self.height, 16, 4096)
+        check_int_range("width", self.width, 1, 4096)
+        check_int_range("height", self.height, 1, 4096)
         check_choice("controller_backend", self.controller_backend, CONTROLLER_BACKENDS)
         leg = scaling.leg_length_m(self.mass_kg)
         self.commanded_gait(leg, scaling.STANDARD_GRAVITY_MPS2)

@@ -89,7 +89,7 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
   the env's per-cycle generalised and Cavagna recovery ratios [-] (NaN without a cycle).
 - ``cost_of_transport``: the env's episode cost of transport at the end (positive work) [-].
 - ``tracking_rms_rad``: RMS over steps of the env's per-step ``tracking_rms`` [rad].
-- ``speed_error_rms_mps``: RMS over steps of ``x_velocity - target_velocity`` [m/s].
+- ``speed_error_rms_mps``: RMS over steps of ``root_x_velocity - target_velocity`` [m/s].
 - ``ramp_accel_mps2``: mean over the episode's complete ramps (runs of steps with
   ``target_accel != 0`` that end before the episode does, with a cycle-long window on both
   sides) of the acceleration achieved over each, signed so that the commanded direction is

@@ -200,8 +200,11 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     equal across identical runs): ``recovery_ratio`` and ``recovery_ratio_cavagna`` (last
     completed cycle, ``None`` before the first), ``cost_of_transport`` (episode so far,
     positive work, ``None`` until the walker has moved forward), ``tracking_rms`` [rad],
-    ``x_position`` [m], ``x_velocity`` [m/s], ``target_velocity`` [m/s], ``target_accel``
-    [m/s^2], ``tendon_elastic_energy`` [J], ``actuator_positive_work`` and
+    ``x_position`` [m] (the root joint's x), ``x_velocity`` [m/s] (as Gymnasium's MuJoCo v5
+    envs define it: the root's displacement over the step divided by ``dt``; at reset, the
+    root joint's velocity), ``root_x_velocity`` [m/s] (the root joint's velocity at the end
+    of the step, which the speed-error metric reads), ``target_velocity`` [m/s],
+    ``target_accel`` [m/s^2], ``tendon_elastic_energy`` [J], ``actuator_positive_work`` and
     ``actuator_absolute_work`` [J] (episode), ``cycle_count``, ``step_count`` (walking
     steps), ``speed_error_windowed`` [m/s] (e above), ``efficiency_gate`` [-] (g above),
     ``foot_contact`` (True when a heel or toe touch sensor of either foot reads a force
@@ -235,6 +238,25 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     that starts a fresh episode: it must be ``reset`` before ``step`` (``RuntimeError``
     otherwise, as for a new env); the episode state is not copied.  One env must not be
     stepped from two threads at once (MuJoCo crashes on a shared ``MjData``).
+
+    ## Differences from Gymnasium's MuJoCo envs
+
+    Gymnasium's own env tests (``tests/envs/test_envs.py``: API, passive checker,
+    determinism, pickling; ``tests/envs/test_action_dim_check.py``) pass pointed at this env;
+    ``info["x_position"]`` and ``info["x_velocity"]`` are the v5 envs' (the root's x and its
+    displacement over ``dt``) and every v5 render mode works at any positive size.  What
+    differs, and why:
+
+    - not a ``MujocoEnv`` subclass (no ``frame_skip`` keyword, no ``set_state``): the step
+      runs the nominal controller at every controller tick and the policy every
+      ``control_period_s``, which replaces ``frame_skip`` and scales with the walker's mass;
+      ``env.unwrapped.model`` and ``data`` are the MuJoCo model and data as in ``MujocoEnv``;
+    - the observation is what the robot's sensors and controller know (encoders with noise
+      and latency, no true state), so there is no
+      ``exclude_current_positions_from_observation``; ``observation_structure`` maps each
+      block to its slice of the observation (the v5 envs' maps names to sizes);
+    - the reset info carries every key of the step info (the v5 envs' carries a few), so
+      infos of a whole episode have one set of keys.
 
     ## Arguments
 
@@ -513,6 +535,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             tracking_rms=_rms(self.controller.tracking_error_rad),
             x_position_m=sim.root_x_m(),
             x_velocity_mps=sim.root_x_velocity_mps(),
+            root_x_velocity_mps=sim.root_x_velocity_mps(),
             com_x_m=sim.com_x_m(),
             string_energy_j=sim.string_energy_j(),
         )
@@ -573,7 +596,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             diverged,
             tracking_rms=tracking_rms,
             x_position_m=result.x_after_m,
-            x_velocity_mps=None if diverged else result.x_velocity_mps,
+            x_velocity_mps=None if diverged else (result.x_after_m - result.x_before_m) / self.dt,
+            root_x_velocity_mps=None if diverged else result.x_velocity_mps,
             com_x_m=result.com_x_m,
             string_energy_j=None if diverged else result.string_energy_j,
         )
@@ -675,6 +699,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         tracking_rms: float,
         x_position_m: float,
         x_velocity_mps: float | None,
+        root_x_velocity_mps: float | None,
         com_x_m: float,
         string_energy_j: float | None,
     ) -> dict[str, Any]:
@@ -696,6 +721,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "tracking_rms": tracking_rms,
             "x_position": x_position_m,
             "x_velocity": x_velocity_mps,
+            "root_x_velocity": root_x_velocity_mps,
             "target_velocity": self.target_speed_mps(),
             "target_accel": float(ctrl.target_accel_mps2) / self.config.nominal_speed_factor,
             "speed_error_windowed": self._reward.speed_error_mps,

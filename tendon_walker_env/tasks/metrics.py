@@ -37,7 +37,7 @@ REWARD_PREFIX = "reward_"
 _CYCLE, _X, _V, _V_TARGET, _A_TARGET = (
     "cycle_count",
     "x_position",
-    "x_velocity",
+    "root_x_velocity",
     "target_velocity",
     "target_accel",
 )
