@@ -198,14 +198,14 @@ def _missing_model(run: Path) -> str:
 def _other_statistics(run: Path) -> str:
     # Another run's statistics, of the same shape (the benchmark run's best checkpoint may
     # be its final one, whose statistics are then the same file).
-    other = ROOT / "docs" / "runs" / "mass80_accel0.7_seed0" / "best" / "vecnormalize.pkl"
-    shutil.copy(other, run / "best" / "vecnormalize.pkl")
-    return "best/vecnormalize.pkl does not match"
+    other = ROOT / "docs" / "runs" / "mass80_accel0.7_seed0" / "best" / "statistics.npz"
+    shutil.copy(other, run / "best" / "statistics.npz")
+    return "best/statistics.npz does not match"
 
 
 def _missing_statistics(run: Path) -> str:
-    (run / "best" / "vecnormalize.pkl").unlink()
-    return "best/vecnormalize.pkl is missing"
+    (run / "best" / "statistics.npz").unlink()
+    return "best/statistics.npz is missing"
 
 
 def _corrupt_manifest(run: Path) -> str:

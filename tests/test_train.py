@@ -387,7 +387,7 @@ def test_a_checkpoint_with_statistics_of_another_is_refused(smoke_run, tmp_path)
     mixed = tmp_path / "mixed"
     shutil.copytree(run / rd.FINAL_DIR, mixed)
     shutil.copy(run / rd.CHECKPOINTS_DIR / "step_000000256" / rd.STATISTICS_FILE, mixed)
-    with pytest.raises(rd.RunDirError, match=r"vecnormalize\.pkl does not match"):
+    with pytest.raises(rd.RunDirError, match=r"statistics\.npz does not match"):
         rd.load_checkpoint(mixed)
     (mixed / rd.MANIFEST_FILE).unlink()
     with pytest.raises(rd.RunDirError, match="not a complete checkpoint"):

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import copy
+import hashlib
 import pickle
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -17,6 +19,8 @@ from tendon_walker_env.runs.vec_normalize import (
     COMPILED_STEP_AVAILABLE,
     WalkerVecNormalize,
     compiled,
+    save_statistics,
+    unpickle_statistics,
 )
 from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
 
@@ -190,10 +194,8 @@ def test_saved_statistics_are_a_vecnormalize_file_and_load_back_compiled(tmp_pat
     saved = (tmp_path / "ours.pkl").read_bytes()
     assert b"WalkerVecNormalize" not in saved
     assert type(pickle.loads(saved)) is VecNormalize
-    loaded = rd.load_statistics(tmp_path / "ours.pkl")
+    loaded = compiled(unpickle_statistics(tmp_path / "ours.pkl"))
     assert type(loaded) is WalkerVecNormalize
-    reference = rd.load_statistics(tmp_path / "theirs.pkl")
-    assert type(reference) is WalkerVecNormalize
     # The statistics go on as they were (returns restart at 0 in both, as set_venv does).
     stock = VecNormalize.load(str(tmp_path / "theirs.pkl"), _noise_venv(2, 4))
     loaded.set_venv(_noise_venv(2, 4))
@@ -203,6 +205,88 @@ def test_saved_statistics_are_a_vecnormalize_file_and_load_back_compiled(tmp_pat
     assert compiled(loaded) is loaded
     with pytest.raises(ValueError, match="without a venv"):
         compiled(stock)
+
+
+def test_statistics_as_data_load_back_bit_for_bit_and_go_on_as_before(tmp_path):
+    ours = WalkerVecNormalize(_noise_venv(2, 4))
+    theirs = VecNormalize(_noise_venv(2, 4))
+    _step_side_by_side(ours, theirs, steps=20)
+    save_statistics(ours, tmp_path / "ours.npz")
+    with np.load(tmp_path / "ours.npz", allow_pickle=False) as data:
+        assert all(data[name].dtype != object for name in data.files)
+    loaded = rd.load_statistics(tmp_path / "ours.npz")
+    assert type(loaded) is WalkerVecNormalize
+    theirs.save(str(tmp_path / "theirs.pkl"))
+    stock = VecNormalize.load(str(tmp_path / "theirs.pkl"), _noise_venv(2, 4))
+    loaded.set_venv(_noise_venv(2, 4))
+    _assert_same_state(loaded, stock)
+    assert type(loaded.ret_rms.mean) is type(stock.ret_rms.mean)
+    assert type(loaded.obs_rms.count) is type(stock.obs_rms.count)
+    assert loaded.observation_space == stock.observation_space
+    assert loaded.action_space == stock.action_space
+    _step_side_by_side(loaded, stock, steps=20, seed=1)
+
+
+def test_the_shipped_statistics_equal_the_pickles_they_were_converted_from():
+    """The conversion kept the numbers: the shipped statistics.npz equal, bit for bit, the
+    vecnormalize.pkl of the commit before the conversion (read back from git)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    checkpoint = root / "docs" / "runs" / "bench_accel0.7_seed0" / "best"
+    manifest = rd.read_manifest(checkpoint)
+    assert manifest["converted"]["from"] == rd.LEGACY_STATISTICS_FILE
+    loaded = rd.load_statistics(checkpoint / rd.STATISTICS_FILE)
+    blob = subprocess.run(
+        [
+            "git",
+            "-C",
+            str(root),
+            "log",
+            "--all",
+            "--format=%H",
+            "-1",
+            "--",
+            "docs/runs/bench_accel0.7_seed0/best/vecnormalize.pkl",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    ).stdout.strip()
+    if not blob:
+        pytest.skip("no git history of the old statistics here")
+    old = subprocess.run(
+        [
+            "git",
+            "-C",
+            str(root),
+            "show",
+            f"{blob}:docs/runs/bench_accel0.7_seed0/best/vecnormalize.pkl",
+        ],
+        capture_output=True,
+        check=False,
+    )
+    if old.returncode != 0:  # the commit that deleted it: take its parent's
+        old = subprocess.run(
+            [
+                "git",
+                "-C",
+                str(root),
+                "show",
+                f"{blob}^:docs/runs/bench_accel0.7_seed0/best/vecnormalize.pkl",
+            ],
+            capture_output=True,
+            check=True,
+        )
+    assert hashlib.sha256(old.stdout).hexdigest() == manifest["converted"]["from_sha256"]
+    stock = pickle.loads(old.stdout)  # our own shipped file, from our own history
+    for a, b in ((loaded.obs_rms, stock.obs_rms), (loaded.ret_rms, stock.ret_rms)):
+        assert np.asarray(a.mean).tobytes() == np.asarray(b.mean).tobytes()
+        assert np.asarray(a.var).tobytes() == np.asarray(b.var).tobytes()
+        assert a.count == b.count
+    for name in ("clip_obs", "clip_reward", "gamma", "epsilon", "norm_obs", "norm_reward"):
+        assert getattr(loaded, name) == getattr(stock, name)
+    assert loaded.observation_space == stock.observation_space
 
 
 def test_the_compiled_step_rejects_what_it_cannot_take_and_writes_nothing():

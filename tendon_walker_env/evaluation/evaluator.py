@@ -408,18 +408,40 @@ LAYOUT_KEYS = ("observation_shape", "action_shape", "observation_structure", "ac
 def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
     """Raise ``run_dir.RunDirError`` naming the file unless the env that ``config`` builds
     has the observation and action layout and the nominal controller's settings recorded in
-    the run's ``metadata.json`` and the shapes ``checkpoint``'s model takes and returns: a
-    checkpoint of another env version (a block moved, an actuator added, a controller gain
-    changed) would otherwise run on the wrong inputs, or correct another walk, silently."""
+    the run's ``metadata.json`` (:func:`check_recorded_layout`) and the shapes
+    ``checkpoint``'s model takes and returns: a checkpoint of another env version (a block
+    moved, an actuator added, a controller gain changed) would otherwise run on the wrong
+    inputs, or correct another walk, silently."""
+    layout = check_recorded_layout(run_dir, config)
+    model_file = Path(checkpoint.path) / rd.MODEL_FILE
+    for name, space in (("observation", "observation_space"), ("action", "action_space")):
+        shape = list(getattr(checkpoint.model, space).shape)
+        if shape != layout[f"{name}_shape"]:
+            raise rd.RunDirError(
+                f"{model_file} takes {name}s of shape {shape} but {config.env_id} has "
+                f"{layout[f'{name}_shape']}"
+            )
+
+
+def check_recorded_layout(
+    run_dir: Any, config: Any, layout: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The env layout (``run_dir.env_layout``) that ``config`` builds in this version (or
+    ``layout``, one already built), after checking that it has the observation and action
+    layout and the nominal controller's settings recorded in the run's ``metadata.json``;
+    ``run_dir.RunDirError`` naming the file and what differs otherwise.  Evaluation, export
+    and ``--resume`` refuse the same runs."""
     metadata_path = Path(run_dir) / rd.METADATA_FILE
     recorded = rd.load_metadata(run_dir).get("env")
     if not isinstance(recorded, Mapping):
         raise rd.RunDirError(f"{metadata_path} has no env layout (key 'env')")
-    env = gymnasium.make(config.env_id, **config.env_kwargs)
-    try:
-        layout = rd.env_layout(env)
-    finally:
-        env.close()
+    if layout is None:
+        env = gymnasium.make(config.env_id, **config.env_kwargs)
+        try:
+            layout = rd.env_layout(env)
+        finally:
+            env.close()
+    layout = dict(layout)
     for key in LAYOUT_KEYS:
         if recorded.get(key) != layout[key]:
             raise rd.RunDirError(
@@ -438,14 +460,7 @@ def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
                 f"{shown}); evaluate it with the version it was trained with (its git commit is "
                 "in the same file), or train again"
             )
-    model_file = Path(checkpoint.path) / rd.MODEL_FILE
-    for name, space in (("observation", "observation_space"), ("action", "action_space")):
-        shape = list(getattr(checkpoint.model, space).shape)
-        if shape != layout[f"{name}_shape"]:
-            raise rd.RunDirError(
-                f"{model_file} takes {name}s of shape {shape} but {config.env_id} has "
-                f"{layout[f'{name}_shape']}"
-            )
+    return layout
 
 
 def load_run(run_dir: Any, which: str | int = "best") -> tuple[Any, Any]:
@@ -453,7 +468,8 @@ def load_run(run_dir: Any, which: str | int = "best") -> tuple[Any, Any]:
     count) of ``run_dir``: files present, hashes matching their manifest, layout matching
     the env (:func:`check_layout`).  Raises ``run_dir.RunDirError`` naming the file."""
     config = rd.load_config(run_dir)
-    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which))
+    rd.load_metadata(run_dir)  # a damaged metadata.json is named before the checkpoint loads
+    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which), config=config)
     check_layout(run_dir, config, checkpoint)
     return config, checkpoint
 

@@ -131,7 +131,7 @@ def export_run(
             "carry actuator residuals only (train without gait actions to export)"
         )
     path = rd.checkpoint_path(run_dir, checkpoint)
-    loaded = rd.load_checkpoint(path)
+    loaded = rd.load_checkpoint(path, config=config)
     check_layout(run_dir, config, loaded)
     metadata = rd.load_metadata(run_dir)
     env = TendonWalkerEnv(**config.env_kwargs)

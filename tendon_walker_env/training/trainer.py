@@ -15,7 +15,7 @@ checkpoint.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
+import errno
 import functools
 import math
 import signal
@@ -29,7 +29,6 @@ from typing import Any
 
 import gymnasium
 import torch
-from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList, ProgressBarCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
@@ -37,11 +36,16 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from tendon_walker_env.config.train import (
     ENV_FLAG_KEYWORDS,
-    PolicyConfig,
     TrainConfig,
 )
-from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, make_env
+from tendon_walker_env.evaluation.evaluator import (
+    Evaluation,
+    Evaluator,
+    check_recorded_layout,
+    make_env,
+)
 from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs.model import make_ppo, policy_kwargs  # noqa: F401 - re-exported
 from tendon_walker_env.runs.vec_normalize import WalkerVecNormalize
 from tendon_walker_env.training.callbacks import (
     EpisodeMetricsCallback,
@@ -49,8 +53,6 @@ from tendon_walker_env.training.callbacks import (
     StopRequest,
 )
 from tendon_walker_env.training.vec_env import WalkerVecEnv
-
-_ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
 
 SUMMARY_METRICS = ("return", "fell", "cost_of_transport", "recovery_ratio", "tracking_rms_rad")
 """Metrics of the best evaluation in the final summary line."""
@@ -108,29 +110,6 @@ def normalize(venv: VecEnv, config: TrainConfig, *, compiled: bool = True) -> Ve
         clip_obs=config.clip_observations,
         clip_reward=config.clip_rewards,
         gamma=config.ppo.gamma,
-    )
-
-
-def policy_kwargs(policy: PolicyConfig) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` of ``policy``."""
-    return {
-        "log_std_init": policy.log_std_init,
-        "net_arch": {"pi": list(policy.net_arch.pi), "vf": list(policy.net_arch.vf)},
-        "activation_fn": _ACTIVATIONS[policy.activation_fn],
-        "ortho_init": policy.ortho_init,
-    }
-
-
-def make_ppo(config: TrainConfig, env: VecEnv) -> PPO:
-    """A new PPO on ``env`` with ``config``'s hyperparameters, seed and device."""
-    return PPO(
-        "MlpPolicy",
-        env,
-        **dataclasses.asdict(config.ppo),
-        policy_kwargs=policy_kwargs(config.policy_kwargs),
-        seed=config.seed,
-        device=config.device,
-        verbose=0,
     )
 
 
@@ -221,14 +200,56 @@ def train(
     The first SIGINT or SIGTERM (in the main thread) stops training at the next env step and
     writes a checkpoint with its statistics; a second one raises ``KeyboardInterrupt`` at
     once, leaving the run as its last complete checkpoint.  Raises ``ValueError`` (or
-    ``run_dir.RunDirError``) before writing anything for a bad config or run directory.
+    ``run_dir.RunDirError``) before writing anything for a bad config or run directory, for
+    a run whose recorded env layout or nominal settings differ from this version's, and for a
+    run another training holds (its ``.lock``, held for the whole call).  A write that fails
+    (``OSError``, e.g. a full disk) raises ``run_dir.RunDirWriteError``, one line naming the
+    file; the run keeps its last complete checkpoint.
     """
     run_dir = Path(run_dir)
     _check_device(config.device)
     torch.set_num_threads(config.torch_threads)
     if resume and (done := _completed(config, run_dir)) is not None:
         return done
-    config, start = _prepare(config, run_dir, resume=resume, overwrite=overwrite)
+    config, start, held = _prepare(config, run_dir, resume=resume, overwrite=overwrite)
+    try:
+        return _train_locked(config, run_dir, start, command, progress_bar, verbose, on_evaluation)
+    except OSError as err:
+        if isinstance(err, rd.RunDirWriteError):
+            raise
+        raise rd.RunDirWriteError(_write_error_line(run_dir, err)) from None
+    finally:
+        held.release()
+
+
+def _write_error_line(run_dir: Path, err: OSError) -> str:
+    """One line for a failed write: the file, the reason, what the run keeps."""
+    where = f"{err.filename}: " if err.filename else ""
+    reason = err.strerror or str(err)
+    if err.errno == errno.ENOSPC:
+        reason = "no space left on device"
+    try:
+        entries = rd.list_checkpoints(run_dir)
+    except OSError:
+        entries = []
+    keeps = (
+        f"the run keeps its last complete checkpoint {entries[-1].path} "
+        f"({entries[-1].steps:,} steps); free space and resume with --resume {run_dir}"
+        if entries
+        else f"the run {run_dir} has no complete checkpoint yet"
+    )
+    return f"writing the run failed: {where}{reason}; {keeps}"
+
+
+def _train_locked(
+    config: TrainConfig,
+    run_dir: Path,
+    start: Path | None,
+    command: Sequence[str] | None,
+    progress_bar: bool,
+    verbose: int,
+    on_evaluation: Callable[[Evaluation, Path | None], None] | None,
+) -> TrainSummary:
     start_steps = 0 if start is None else rd.read_manifest(start)["steps"]
     rd.record_session(run_dir, command, start_steps)
     venv = make_training_env(config, seed=config.seed + start_steps)
@@ -236,7 +257,7 @@ def train(
         statistics = normalize(venv, config)
         model = make_ppo(config, statistics)
     else:
-        loaded = rd.load_checkpoint(start, env=venv, device=config.device)
+        loaded = rd.load_checkpoint(start, env=venv, device=config.device, config=config)
         model, statistics = loaded.model, loaded.statistics
         statistics.training = True
         model.set_random_seed(config.seed + start_steps)
@@ -307,9 +328,10 @@ def train(
 
 def _prepare(
     config: TrainConfig, run_dir: Path, *, resume: bool, overwrite: bool
-) -> tuple[TrainConfig, Path | None]:
+) -> tuple[TrainConfig, Path | None, rd.RunLock]:
     """Check everything, then create or reopen ``run_dir``: (the config, the checkpoint to
-    start from or None).  Nothing is written before every check has passed."""
+    start from or None, the run's lock, held).  Nothing is written before every check has
+    passed (and the lock is taken)."""
     layout = _probe_env(config)
     if resume and rd.is_run_dir(run_dir):
         stored = rd.load_config(run_dir)
@@ -321,28 +343,31 @@ def _prepare(
                 f"the config to resume differs from {run_dir / rd.CONFIG_FILE} in: "
                 f"{', '.join(differ)} (only total_timesteps may change on resume)"
             )
-        stored_env = rd.load_metadata(run_dir).get("env", {})
-        for key in ("observation_shape", "action_shape"):
-            if stored_env.get(key) != layout[key]:
-                raise rd.RunDirError(
-                    f"{run_dir / rd.METADATA_FILE}: the run was trained with {key} "
-                    f"{stored_env.get(key)}, the env now has {layout[key]}"
-                )
-        rd.remove_leftovers(run_dir)
-        entries = rd.list_checkpoints(run_dir)
-        start = entries[-1].path if entries else None
-        if start is not None:
-            rd.load_checkpoint(start)  # a corrupt checkpoint is an error before any write
-        if config.total_timesteps != stored.total_timesteps:
-            rd.atomic_write_text(run_dir / rd.CONFIG_FILE, rd.dump_config(config))
-        return config, start
-    if resume and run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
-        raise rd.RunDirError(
-            f"--resume {run_dir}: not a run directory (it lacks {rd.CONFIG_FILE} or "
-            f"{rd.METADATA_FILE})"
-        )
-    rd.create(run_dir, config, layout, overwrite=overwrite or resume)
-    return config, None
+        check_recorded_layout(run_dir, stored, layout)
+        held = rd.lock(run_dir)
+        try:
+            rd.remove_leftovers(run_dir)
+            entries = rd.list_checkpoints(run_dir)
+            start = entries[-1].path if entries else None
+            if start is not None:
+                # a corrupt checkpoint is an error before any write
+                rd.load_checkpoint(start, config=stored)
+            if config.total_timesteps != stored.total_timesteps:
+                rd.atomic_write_text(run_dir / rd.CONFIG_FILE, rd.dump_config(config))
+        except BaseException:
+            held.release()
+            raise
+        return config, start, held
+    incomplete = rd.is_incomplete_run_dir(run_dir)
+    if (
+        resume
+        and not incomplete
+        and run_dir.exists()
+        and (not run_dir.is_dir() or any(run_dir.iterdir()))
+    ):
+        rd.check_run_dir(run_dir)  # names what is missing
+    held = rd.create(run_dir, config, layout, overwrite=overwrite or resume)
+    return config, None, held
 
 
 def _completed(config: TrainConfig, run_dir: Path) -> TrainSummary | None:
