@@ -162,8 +162,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     for run_dir in args.run_dirs:
-        if not rd.is_run_dir(run_dir):
-            parser.error(f"{run_dir} is not a run directory of train/ppo.py (no config.yaml)")
+        try:
+            rd.check_run_dir(run_dir)  # names what is missing (config.yaml, metadata.json)
+        except rd.RunDirError as error:
+            parser.error(str(error))
     seeds = held_out_seeds(args.seeds)
     evaluations = []
     try:

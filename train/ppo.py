@@ -293,6 +293,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ppo.py: interrupted; {run_dir} keeps its last complete checkpoint", file=sys.stderr)
         return 130
+    except OSError as err:  # e.g. a full disk: rd.RunDirWriteError, one line
+        line = str(err).splitlines()[0] if str(err) else repr(err)
+        print(f"ppo.py: error: {line}", file=sys.stderr)
+        return 1
 
     if summary.session_steps == 0 and summary.status == "finished":
         print(

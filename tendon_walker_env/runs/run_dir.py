@@ -139,13 +139,13 @@ def read_json_object(path: Path, what: str = "") -> dict[str, Any]:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise RunDirError(f"{path} is not UTF-8 text (byte {err.start})") from None
+        raise RunDirError(f"{path} is corrupt: not UTF-8 text (byte {err.start})") from None
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as err:
-        raise RunDirError(f"{path} is not valid JSON: {str(err)[:200]}") from None
+        raise RunDirError(f"{path} is corrupt (not valid JSON: {str(err)[:200]})") from None
     if not isinstance(data, dict):
-        raise RunDirError(f"{path} holds a JSON {type(data).__name__}, not an object")
+        raise RunDirError(f"{path} is corrupt: a JSON {type(data).__name__}, not an object")
     return data
 
 

@@ -22,11 +22,25 @@ The sweep directory::
              runs/<trial>/   one run directory per trial (grid: accel<a>_mass<m>kg_seed<s>;
                              search: search_<Tune trial id>)
              tune/           Tune's experiment: its state, each trial's results, checkpoints
+             tune_state.json the SHA-256 of every file of tune/ when this code last stopped
+                             the sweep (a restore is refused unless they match)
              sweep.csv       one row per trial: configuration, final and best evaluation,
                              wall time, sessions, status, error (:data:`CSV_METRICS`)
              sweep.md        the same as a table, and the best trial
              best_hyperparams.yml   (search) the best trial's hyperparameters, a file
                              ``train/ppo.py --hyperparams`` reads
+
+Tune's restore (``Tuner.restore``) unpickles ``tune/tuner.pkl`` (the Tuner, its trainable
+and search space), the trials and search algorithm of ``tune/experiment_state-*.json`` and
+``tune/basic-variant-state-*.json`` (cloudpickled entries), any ``searcher-state-*.pkl``,
+and each trial's ``params.pkl``: files that can run code.  So when ``fit`` returns (or is
+interrupted), :func:`record_tune_state` writes ``tune_state.json`` beside ``tune/`` with the
+SHA-256 of every file in it, and before Ray touches the experiment, :func:`check_tune_state`
+refuses a restore whose files differ from that record (changed, added or removed) or that
+has no record (a sweep killed hard).  This ties Ray's files to the last run of this code on
+them; it does not make a sweep directory from someone else trustworthy (its author can write
+the record too): to rerun one, move its ``tune/`` away, and the trials continue from their
+run directories, which load without unpickling.
 
 Importing this module sets :data:`TELEMETRY_ENV` in ``os.environ``: ``ray start`` and
 ``ray.init`` send a usage report to an outside server otherwise.  Ray itself is imported only
@@ -76,6 +90,8 @@ MODES = ("grid", "search")
 SWEEP_FILE, CSV_FILE, MD_FILE = "sweep.json", "sweep.csv", "sweep.md"
 BEST_HYPERPARAMS_FILE = "best_hyperparams.yml"
 RUNS_DIR, TUNE_DIR = "runs", "tune"
+TUNE_STATE_FILE = "tune_state.json"
+"""Beside ``tune/``: the SHA-256 of each of its files when this code last stopped the sweep."""
 
 CSV_METRICS = (
     "return",
@@ -393,6 +409,51 @@ class SweepOutcome:
         return [row for row in self.rows if row["status"] != "finished" and row["error"]]
 
 
+def _tune_hashes(experiment: Path) -> dict[str, str]:
+    return {
+        path.relative_to(experiment).as_posix(): rd.file_sha256(path)
+        for path in sorted(experiment.rglob("*"))
+        if path.is_file() and not path.is_symlink()
+    }
+
+
+def record_tune_state(sweep_dir: Path) -> None:
+    """Write ``tune_state.json``: the SHA-256 of every file of ``sweep_dir/tune``."""
+    experiment = Path(sweep_dir) / TUNE_DIR
+    if not experiment.is_dir():
+        return
+    record = {"format_version": 1, "sha256": _tune_hashes(experiment)}
+    rd.atomic_write_text(Path(sweep_dir) / TUNE_STATE_FILE, json.dumps(record, indent=2) + "\n")
+
+
+def check_tune_state(sweep_dir: Path) -> None:
+    """``ValueError`` unless every file of ``sweep_dir/tune`` is the one
+    :func:`record_tune_state` recorded (Ray unpickles them on restore)."""
+    sweep_dir = Path(sweep_dir)
+    experiment, path = sweep_dir / TUNE_DIR, sweep_dir / TUNE_STATE_FILE
+    advice = (
+        f"Ray would unpickle it, so it is not restored; move {experiment} away to rerun the "
+        "sweep's unfinished trials from their run directories"
+    )
+    if any(p.is_symlink() for p in [experiment, *experiment.rglob("*")]):
+        raise ValueError(f"{experiment} holds symbolic links; {advice}")
+    try:
+        record = rd.read_json_object(path, "the record of Tune's state")
+    except rd.RunDirError as err:
+        raise ValueError(f"{err}; {advice}") from None
+    recorded = record.get("sha256")
+    if not isinstance(recorded, dict):
+        raise ValueError(f"{path}: 'sha256' is missing or not an object; {advice}")
+    found = _tune_hashes(experiment)
+    if found != recorded:
+        changed = sorted(k for k in set(found) | set(recorded) if found.get(k) != recorded.get(k))
+        shown = ", ".join(changed[:3]) + (", ..." if len(changed) > 3 else "")
+        raise ValueError(
+            f"{experiment} differs from {path} ({len(changed)} files: {shown}): Tune's state "
+            f"was changed after this code last stopped the sweep; {advice}"
+        )
+
+
 def prepare_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> bool:
     """Create ``sweep_dir`` for ``spec`` or check that it holds the same sweep; return whether
     it already did (resume).  ``ValueError`` for another sweep or a directory that is not a
@@ -478,6 +539,8 @@ def run_sweep(
     import_ray()
     configs = trial_configs(spec)
     restore = prepare_sweep_dir(sweep_dir, spec)
+    if restore and (sweep_dir / TUNE_DIR).exists():
+        check_tune_state(sweep_dir)  # before Ray reads (and unpickles) any of it
     ray = connect(address, node_ip_address=node_ip_address)
     _, tune = import_ray()
     sample = next(iter(configs.values()))
@@ -509,6 +572,7 @@ def run_sweep(
         grid = tuner.fit()
     finally:
         ray.shutdown()
+        record_tune_state(sweep_dir)
     rows = sweep_rows(spec, grid, configs, sweep_dir)
     write_tables(sweep_dir, spec, rows)
     best = None

@@ -349,6 +349,11 @@ def _prepare(
             rd.remove_leftovers(run_dir)
             entries = rd.list_checkpoints(run_dir)
             start = entries[-1].path if entries else None
+            if start is None:  # a damaged manifest is an error, not a fresh start
+                steps = sorted((run_dir / rd.CHECKPOINTS_DIR).glob("step_*"))
+                for path in [*steps, run_dir / rd.FINAL_DIR]:
+                    if (path / rd.MANIFEST_FILE).exists():
+                        rd.read_manifest(path)
             if start is not None:
                 # a corrupt checkpoint is an error before any write
                 rd.load_checkpoint(start, config=stored)
