@@ -22,7 +22,7 @@ The sweep directory::
              runs/<trial>/   one run directory per trial (grid: accel<a>_mass<m>kg_seed<s>;
                              search: search_<Tune trial id>)
              tune/           Tune's experiment: its state, each trial's results, checkpoints
-             tune_state.json the SHA-256 of every file of tune/ when this code last stopped
+             tune_state.json the SHA-256 of every file of tune/ when this code ended
                              the sweep (a restore is refused unless they match)
              sweep.csv       one row per trial: configuration, final and best evaluation,
                              wall time, sessions, status, error (:data:`CSV_METRICS`)
@@ -91,7 +91,7 @@ SWEEP_FILE, CSV_FILE, MD_FILE = "sweep.json", "sweep.csv", "sweep.md"
 BEST_HYPERPARAMS_FILE = "best_hyperparams.yml"
 RUNS_DIR, TUNE_DIR = "runs", "tune"
 TUNE_STATE_FILE = "tune_state.json"
-"""Beside ``tune/``: the SHA-256 of each of its files when this code last stopped the sweep."""
+"""Beside ``tune/``: the SHA-256 of each of its files when this code ended the sweep."""
 
 CSV_METRICS = (
     "return",
@@ -450,7 +450,7 @@ def check_tune_state(sweep_dir: Path) -> None:
         shown = ", ".join(changed[:3]) + (", ..." if len(changed) > 3 else "")
         raise ValueError(
             f"{experiment} differs from {path} ({len(changed)} files: {shown}): Tune's state "
-            f"was changed after this code last stopped the sweep; {advice}"
+            f"was changed after this code's last run of the sweep ended; {advice}"
         )
 
 
