@@ -104,9 +104,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     args = parser.parse_args(argv)
     if not args.prefix or "/" in args.prefix:
         parser.error(f"argument --prefix: {args.prefix!r} must be a non-empty file name stem")
-    if not rd.is_run_dir(args.run_dir):
-        parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
     try:
+        rd.check_run_dir(args.run_dir)  # names what is missing (config.yaml, metadata.json)
         config, checkpoint = evaluation.load_run(args.run_dir, args.checkpoint)
     except (rd.RunDirError, ValueError) as error:
         parser.error(str(error))

@@ -697,7 +697,7 @@ def read_manifest(checkpoint: Path) -> dict[str, Any]:
     checkpoint = Path(checkpoint)
     path = checkpoint / MANIFEST_FILE
     if not checkpoint.is_dir():
-        raise RunDirError(f"{checkpoint} is not a checkpoint: no such directory")
+        raise RunDirError(f"{checkpoint} is not a complete checkpoint: no such directory")
     if not path.is_file():
         if (checkpoint / LEGACY_STATISTICS_FILE).exists():
             raise RunDirError(legacy_checkpoint_message(checkpoint))
