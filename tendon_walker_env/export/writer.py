@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import gymnasium
+
 from tendon_walker_env.export.arrays import PolicyArrays, policy_arrays
 from tendon_walker_env.export.c_source import c_sources
 from tendon_walker_env.export.manifest import (
@@ -161,7 +163,10 @@ def export_run(
                 onnx_model(arrays, doc=f"TendonWalker residual policy: {label}"),
                 staging / ONNX_FILE,
             )
-            header, body = c_sources(arrays, label)
+            space = env.observation_space
+            assert isinstance(space, gymnasium.spaces.Box)  # the env's is a Box
+            bounds = (space.low, space.high)
+            header, body = c_sources(arrays, label, bounds=bounds)
             (staging / C_HEADER_FILE).write_text(header)
             (staging / C_SOURCE_FILE).write_text(body)
             names = list(EXPORT_FILES)
