@@ -29,7 +29,7 @@ SAMPLE = cli.bounded_int(1, len(curves.Grid().walks()))
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench_analytic.py", description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(prog="bench_analytic.py", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--repeats",
         type=REPEATS,

@@ -74,9 +74,7 @@ def bench(mass_kg: float, seconds: float, ideal: bool, backend: str) -> dict[str
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="bench_controller.py", description=__doc__.splitlines()[0]
-    )
+    parser = cli.ArgumentParser(prog="bench_controller.py", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--mass",
         type=cli.MASS_KG,

@@ -103,7 +103,7 @@ def time_mj_step(env, steps: int) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench_env.py", description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(prog="bench_env.py", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--steps",
         type=STEPS,

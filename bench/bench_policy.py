@@ -164,11 +164,13 @@ def time_ticks(export, backend: str, ticks: int) -> tuple[np.ndarray, np.ndarray
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench_policy.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--policy", type=Path, default=DEFAULT_POLICY, help="an export directory")
+    parser = cli.ArgumentParser(prog="bench_policy.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--policy", type=cli.export_dir_in, default=DEFAULT_POLICY, help="an export directory"
+    )
     parser.add_argument(
         "--run-dir",
-        type=Path,
+        type=cli.run_dir_in,
         default=None,
         help="the source run, for the SB3 and torch rows (default: the manifest's)",
     )

@@ -30,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from tendon_walker_env import cli
 from tendon_walker_env.training.sweep import TELEMETRY_ENV
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,12 +51,27 @@ def train_seconds(run: Path) -> float:
     return float(json.loads((run / "summary.json").read_text())["wall_time_s"])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=20480, help="env steps per run")
-    parser.add_argument("--trials", type=int, default=2, help="trials per sweep")
-    parser.add_argument("--out", type=Path, help="where the runs go (default a temp dir)")
-    args = parser.parse_args()
+STEPS = cli.bounded_int(64, 10_000_000)
+TRIALS = cli.bounded_int(1, 64)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = cli.ArgumentParser(prog="bench_sweep.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--steps", type=STEPS, default=20480, help=f"env steps per run, {STEPS.allowed}"
+    )
+    parser.add_argument(
+        "--trials", type=TRIALS, default=2, help=f"trials per sweep, {TRIALS.allowed}"
+    )
+    parser.add_argument("--out", type=cli.output_dir, help="where the runs go (default a temp dir)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.out is not None and args.out.is_dir() and any(args.out.iterdir()):
+        parser.error(f"argument --out: {args.out} is not empty; expected a new or empty directory")
     out = args.out or Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     common = ["--total-timesteps", str(args.steps), "--eval-every-steps", str(args.steps)]
     common += ["--eval-episodes", "1"]
@@ -105,7 +121,8 @@ def main() -> None:
         f"{args.trials} trials at once: {walls[1] / walls[args.trials]:.2f}x the sequential "
         f"sweep's throughput, {rows[2][2] / rows[0][2]:.2f}x one train/ppo.py run's"
     )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

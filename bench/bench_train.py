@@ -205,7 +205,7 @@ def breakdown(trainers: dict[str, Trainer], rounds: int) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench_train.py", description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(prog="bench_train.py", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--rounds",
         type=ROUNDS,

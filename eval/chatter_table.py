@@ -15,7 +15,6 @@ m g d, falls, flight) and with ``--out`` writes ``DIR/chatter_table.md``.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
@@ -92,7 +91,7 @@ def _fmt(value: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="chatter_table.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="chatter_table.py", description=__doc__.splitlines()[0])
     cli.add_walk_flags(parser, accel=False)
     parser.add_argument(
         "--seconds",

@@ -44,7 +44,7 @@ def fig4_speed_mps(mass_kg: float) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="energy_cycle.py", description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(prog="energy_cycle.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     parser.add_argument(
         "--mass",

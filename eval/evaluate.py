@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import evaluator as evaluation
@@ -32,14 +31,17 @@ SEEDS = cli.bounded_int(1, 100)
 WORKERS = cli.bounded_int(1, 8)
 STEPS = cli.bounded_int(10, 100_000)
 MAX_VALUES = 8
+PREFIX = cli.file_stem(".csv", ".md", ".png")
 OTHER_ACCELS_MPS2 = (0.0, 0.3, 1.2)
 """Commanded accelerations evaluated beside the run's own by default [m/s^2]: steady
 walking, a gentle ramp and the paper's hardest."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="evaluate.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--run-dir", type=Path, required=True, help="a run directory of ppo.py")
+    parser = cli.ArgumentParser(prog="evaluate.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--run-dir", type=cli.run_dir_in, required=True, help="a run directory of ppo.py"
+    )
     parser.add_argument(
         "--checkpoint",
         type=cli.checkpoint_choice(),
@@ -48,7 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     parser.add_argument(
-        "--prefix", default="evaluation", help="file name stem of the outputs (default %(default)s)"
+        "--prefix",
+        type=PREFIX,
+        default="evaluation",
+        help="file name stem of the outputs (default %(default)s)",
     )
     parser.add_argument(
         "--seeds",
@@ -102,10 +107,6 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     """The flags and the jobs; a bad flag or run directory exits 2 naming it."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not args.prefix or "/" in args.prefix:
-        parser.error(f"argument --prefix: {args.prefix!r} must be a non-empty file name stem")
-    if not rd.is_run_dir(args.run_dir):
-        parser.error(f"{args.run_dir} is not a run directory of train/ppo.py (no config.yaml)")
     try:
         config, checkpoint = evaluation.load_run(args.run_dir, args.checkpoint)
     except (rd.RunDirError, ValueError) as error:

@@ -43,7 +43,7 @@ def env_keywords(walker: WalkerConfig, gait: GaitConfig) -> dict[str, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="filmstrip.py", description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(prog="filmstrip.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     cli.add_walk_flags(parser)
     parser.add_argument(

@@ -28,7 +28,7 @@ NOISE_SCALE = cli.finite_float(0.0, 10.0)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nominal_walk.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="nominal_walk.py", description=__doc__.splitlines()[0])
     cli.add_walk_flags(parser, steady_cycles=True)
     parser.add_argument(
         "--seconds",

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -39,13 +38,11 @@ SOURCE_CHOICES = (*sorted(curves.SOURCES), *curves.MUJOCO_SOURCES, "combined")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="recovery_curves.py", description=__doc__.split("\n\n")[0]
-    )
+    parser = cli.ArgumentParser(prog="recovery_curves.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--source", default="analytic", choices=SOURCE_CHOICES, help="walker model")
     parser.add_argument(
         "--run-dir",
-        type=Path,
+        type=cli.run_dir_in,
         action="append",
         default=[],
         help=f"a run directory of train/ppo.py (--source policy; repeat, at most {MAX_RUNS})",

@@ -35,7 +35,7 @@ WORKERS = cli.bounded_int(1, os.cpu_count() or 1, "cores")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="speed_tracking.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="speed_tracking.py", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--seeds",
         type=SEEDS,
@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--params",
-        type=Path,
+        type=cli.input_file,
         default=None,
         help="JSON of controller/gait keywords replacing the defaults (eval/tune_controller.py "
         "--out); the env row is then left out; files get the suffix _params",

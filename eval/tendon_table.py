@@ -108,7 +108,7 @@ def markdown(rows: list[dict], mass_kg: float, speed_mps: float, seconds: float)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tendon_table.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="tendon_table.py", description=__doc__.splitlines()[0])
     cli.add_walk_flags(parser, accel=False)
     parser.add_argument(
         "--seconds",

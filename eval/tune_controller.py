@@ -38,6 +38,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from tendon_walker_env import cli
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.sim import rollout
 
@@ -273,16 +274,58 @@ def start_point(values: dict[str, float] | None = None, box: dict = SEARCHED) ->
     return np.clip(np.array(out), 0.0, 1.0)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--generations", type=int, default=30, help="CMA-ES generations")
-    parser.add_argument("--popsize", type=int, default=12, help="candidates per generation")
-    parser.add_argument("--sigma", type=float, default=0.15, help="initial step (unit box)")
-    parser.add_argument("--workers", type=int, default=2, help="processes")
-    parser.add_argument("--seed", type=int, default=1, help="CMA-ES seed")
-    parser.add_argument("--out", default=None, help="write the best parameters (JSON) here")
+GENERATIONS = cli.bounded_int(1, 10_000)
+POPSIZE = cli.bounded_int(4, 1000)
+SIGMA = cli.finite_float(0.0, 1.0, low_inclusive=False)
+WORKERS = cli.bounded_int(1, 64)
+SEEDS = cli.bounded_int(1, 100)
+CASES = cli.bounded_int(1, 1000)
+
+
+def start_source(text: str) -> str | dict:
+    """argparse type of ``--start``: ``defaults``, or a JSON file of an earlier ``--out``
+    (its ``controller`` and ``gait`` mappings, merged)."""
+    if text == "defaults":
+        return text
+    path = cli.input_file(text)
+    try:
+        earlier = json.loads(path.read_text())
+        start = {**earlier["controller"], **earlier["gait"]}
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise argparse.ArgumentTypeError(
+            f"{path}: not an --out of this script (a JSON object with controller and gait "
+            f"mappings): {cli.bounded_text(repr(error))}"
+        ) from None
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in start.values()):
+        raise argparse.ArgumentTypeError(f"{path}: every parameter must be a finite number")
+    return start
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = cli.ArgumentParser(prog="tune_controller.py", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--generations",
+        type=GENERATIONS,
+        default=30,
+        help=f"CMA-ES generations, {GENERATIONS.allowed}",
+    )
+    parser.add_argument(
+        "--popsize", type=POPSIZE, default=12, help=f"candidates per generation, {POPSIZE.allowed}"
+    )
+    parser.add_argument(
+        "--sigma", type=SIGMA, default=0.15, help=f"initial step (unit box), {SIGMA.allowed}"
+    )
+    parser.add_argument("--workers", type=WORKERS, default=2, help=f"processes, {WORKERS.allowed}")
+    parser.add_argument("--seed", type=cli.SEED, default=1, help=f"CMA-ES seed, {cli.SEED.allowed}")
+    parser.add_argument(
+        "--out",
+        type=cli.output_file(".json"),
+        default=None,
+        help="write the best parameters (JSON) here",
+    )
     parser.add_argument(
         "--start",
+        type=start_source,
         default=None,
         help="start from this JSON (an --out of an earlier stage) or 'defaults' (this "
         "version's config defaults); default: PREVIOUS_DEFAULTS",
@@ -296,11 +339,22 @@ def main(argv: list[str] | None = None) -> int:
         "(the swing gains too); default speeds",
     )
     parser.add_argument(
-        "--seeds", type=int, default=1, help="seeds per training case (100, 101, ...)"
+        "--seeds",
+        type=SEEDS,
+        default=1,
+        help=f"seeds per training case (100, 101, ...), {SEEDS.allowed}",
     )
     parser.add_argument(
-        "--cases", type=int, default=len(TRAINING_CASES), help="use the first N training cases"
+        "--cases",
+        type=CASES,
+        default=len(TRAINING_CASES),
+        help=f"use the first N training cases, {CASES.allowed}",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
@@ -312,15 +366,22 @@ def main(argv: list[str] | None = None) -> int:
         args.cases = min(args.cases, len(all_cases))
     if not 1 <= args.cases <= len(all_cases) or args.seeds < 1:
         parser.error(f"--cases must be in [1, {len(all_cases)}] and --seeds >= 1")
-    import cma  # the optional [tune] extra
+    try:
+        import cma  # the optional [tune] extra
+    except ImportError:
+        parser.error('CMA-ES (cma) is not installed; install it with pip install -e ".[tune]"')
 
     start = None
     if args.start == "defaults":
         start = committed_defaults(box)
     elif args.start:
-        with open(args.start) as f:
-            earlier = json.load(f)
-        start = {**earlier["controller"], **earlier["gait"]}
+        start = args.start
+        missing = [name for name in box if name not in start]
+        if missing:
+            parser.error(
+                f"argument --start: the file has no {cli.bounded_text(', '.join(missing))} "
+                f"(needed by --objective {args.objective})"
+            )
     x0 = start_point(start, box)
     cases = all_cases[: args.cases]
     es = cma.CMAEvolutionStrategy(

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import torch
 
@@ -26,9 +25,9 @@ from tendon_walker_env.runs.run_dir import RunDirError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="export.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="export.py", description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--run-dir", type=Path, required=True, help="a run directory of train/ppo.py"
+        "--run-dir", type=cli.run_dir_in, required=True, help="a run directory of train/ppo.py"
     )
     parser.add_argument(
         "--checkpoint",
@@ -36,7 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="best",
         help="best, final or a step count of checkpoints/ (default %(default)s)",
     )
-    parser.add_argument("--out", type=Path, required=True, help="the export directory to write")
+    parser.add_argument(
+        "--out", type=cli.output_dir, required=True, help="the export directory to write"
+    )
     parser.add_argument(
         "--overwrite", action="store_true", help="replace an export in --out (other files stay)"
     )

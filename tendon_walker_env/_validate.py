@@ -12,6 +12,19 @@ from collections.abc import Iterable
 
 import numpy as np
 
+
+def short_repr(value: object, limit: int = 200) -> str:
+    """``repr(value)`` of at most about ``limit`` characters, on one line, built without the
+    whole repr of a huge or deeply nested value (so an error message stays small)."""
+    import reprlib
+
+    short = reprlib.Repr()
+    short.maxlevel, short.maxstring, short.maxother, short.maxlong = 3, limit, limit, 40
+    short.maxlist = short.maxtuple = short.maxdict = short.maxset = 8
+    text = " ".join(short.repr(value).splitlines())
+    return text if len(text) <= limit else f"{text[:limit]}..."
+
+
 REAL_TYPES = (int, float, np.integer, np.floating)
 """What a real-valued field accepts; ``bool`` (an ``int`` subclass) is refused separately."""
 

@@ -1,7 +1,15 @@
-"""Argument types and checks shared by the command-line scripts in ``eval/`` and ``bench/``.
+"""The parser, argument types and checks shared by every command-line script (``train/``,
+``eval/``, ``policies/``, ``bench/``).
 
 A bad flag ends a script with exit status 2 and one line naming the flag and what is
 allowed, before any simulation runs and before anything is written:
+
+- ``ArgumentParser``: the parser of every script; refuses a flag given twice (one line
+  naming it) and keeps every error message to one line of at most ``MAX_MESSAGE_CHARS``;
+- ``output_dir`` / ``output_file`` / ``run_dir_in`` / ``export_dir_in``: path types of a
+  directory or file to write and of a run directory or export to read; every one refuses
+  an empty path, a path in ``/proc``, ``/sys`` or ``/dev``, a name over ``NAME_MAX`` bytes
+  and a file given as a directory (or the reverse);
 
 - ``finite_float`` / ``bounded_int``: argparse types that refuse non-finite numbers and
   values outside a stated range (the range is part of each flag's ``--help``);
@@ -37,6 +45,81 @@ from tendon_walker_env.config import (
     WalkerConfig,
 )
 from tendon_walker_env.sim import native
+
+MAX_MESSAGE_CHARS = 1000
+"""The longest error message a script prints (longer ones are cut, saying so)."""
+NAME_MAX = 255
+"""The longest file name [bytes] (Linux, every common file system)."""
+SYSTEM_DIRS = (Path("/proc"), Path("/sys"), Path("/dev"))
+"""Pseudo file systems no script reads a run from or writes to."""
+REPEATABLE_ACTIONS = (argparse._AppendAction, argparse._CountAction, argparse._HelpAction)
+"""Actions whose flag may be given more than once (``action="append"``, ``"count"``)."""
+
+
+def bounded_text(text: object, limit: int = 200) -> str:
+    """``str(text)`` on one line, cut to ``limit`` characters (saying how many were left)."""
+    line = " ".join(str(text).split("\n"))
+    line = line.replace("\r", " ")
+    if len(line) <= limit:
+        return line
+    return f"{line[:limit]}... ({len(line) - limit} more characters)"
+
+
+def bounded_repr(value: object, limit: int = 200) -> str:
+    """``repr(value)`` cut to ``limit`` characters; never builds the repr of a huge value."""
+    if isinstance(value, list | tuple | dict | set) and len(value) > 50:
+        kind = type(value).__name__
+        return f"<{kind} of {len(value)} items>"
+    return bounded_text(reprlib_repr(value), limit)
+
+
+def reprlib_repr(value: object) -> str:
+    import reprlib
+
+    short = reprlib.Repr()
+    short.maxlevel, short.maxstring, short.maxother = 3, 160, 160
+    short.maxlist = short.maxtuple = short.maxdict = short.maxset = 8
+    return short.repr(value)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` for every script: a flag given twice is refused (exit 2,
+    one line naming it; ``action="append"`` and ``"count"`` flags excepted), and every error
+    is one line of at most :data:`MAX_MESSAGE_CHARS` characters after the usage line."""
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        import sys
+
+        argv = list(sys.argv[1:] if args is None else args)
+        self._refuse_repeats(argv)
+        return super().parse_known_args(argv, namespace)
+
+    def _refuse_repeats(self, argv: Sequence[str]) -> None:
+        seen: dict[argparse.Action, str] = {}
+        for token in argv:
+            if token == "--":
+                break
+            if not isinstance(token, str) or not token.startswith(tuple(self.prefix_chars)):
+                continue
+            parsed = self._parse_optional(token)
+            options = parsed if isinstance(parsed, list) else [parsed]
+            for option in options:
+                if not option or option[0] is None:
+                    continue
+                action = option[0]
+                if isinstance(action, REPEATABLE_ACTIONS):
+                    continue
+                flag = "/".join(action.option_strings)
+                if action in seen:
+                    self.error(
+                        f"argument {flag}: given more than once ({seen[action]} and "
+                        f"{bounded_text(token, 60)}); give each flag once (a flag that takes "
+                        "several values takes them all after one flag)"
+                    )
+                seen[action] = bounded_text(token, 60)
+
+    def error(self, message: str):  # type: ignore[override]
+        super().error(bounded_text(message, MAX_MESSAGE_CHARS))
 
 
 def _number(value: float) -> str:
@@ -169,42 +252,203 @@ WALK_FLAGS = {
 """Config field -> the flag that sets it, for error messages."""
 
 
+def _shown(path: Path | str) -> str:
+    return bounded_text(repr(str(path)), 300)
+
+
+def path_problem(path: Path) -> str | None:
+    """Why ``path`` names nothing a script may use, whatever it is for, or None: empty, a
+    pseudo file system (``/proc``, ``/sys``, ``/dev``), a name over :data:`NAME_MAX` bytes."""
+    text = str(path)
+    if not text.strip() or text == "-":
+        return f"{text!r} is not a path; expected a file system path"
+    if "\0" in text:
+        return f"{_shown(text)} contains a NUL character"
+    try:
+        absolute = Path(os.path.abspath(path))
+        resolved = absolute.resolve()
+    except (OSError, RuntimeError, ValueError) as error:
+        return f"{_shown(path)} cannot be resolved ({error})"
+    for system in SYSTEM_DIRS:
+        if system in (absolute, *absolute.parents) or system in (resolved, *resolved.parents):
+            return f"{_shown(path)} is in {system}; expected a path on a normal file system"
+    for part in absolute.parts:
+        size = len(os.fsencode(part))
+        if size > NAME_MAX:
+            return f"{_shown(path)} has a name of {size} bytes; at most {NAME_MAX} bytes per name"
+    return None
+
+
+def _created_problem(path: Path) -> str | None:
+    """Why a path to be created is refused beyond :func:`path_problem`: control characters."""
+    problem = path_problem(path)
+    if problem is None and any(ord(c) < 32 or ord(c) == 127 for c in str(path)):
+        problem = f"{_shown(path)} contains a control character (a newline?); expected a plain name"
+    return problem
+
+
 def output_dir_problem(path: Path) -> str | None:
     """Why ``path`` cannot be (made into) a directory to write to, or None if it can.
 
     Probes writability by creating and removing a temporary entry, so a read-only file
     system or a permission is found even where ``os.access`` would say yes (as root).
     """
+    problem = _created_problem(path)
+    if problem is not None:
+        return problem
     if path.is_symlink() and not path.exists():
-        return f"'{path}' is a broken symbolic link; expected a directory"
+        return f"{_shown(path)} is a broken symbolic link; expected a directory"
     if path.exists():
         if not path.is_dir():
-            return f"'{path}' is an existing file; expected a directory (existing or new)"
+            return f"{_shown(path)} is an existing file; expected a directory (existing or new)"
         try:
             with tempfile.TemporaryFile(dir=path):
                 pass
         except OSError as error:
-            return f"'{path}' is not writable ({error.strerror})"
+            return f"{_shown(path)} is not writable ({error.strerror})"
         return None
     ancestor = next(p for p in path.absolute().parents if p.exists() or p == p.parent)
     if not ancestor.is_dir():
-        return f"'{path}' is under '{ancestor}', which is a file; expected a directory"
+        return f"{_shown(path)} is under '{ancestor}', which is a file; expected a directory"
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".tendon-walker-probe-", dir=ancestor))
     except OSError as error:
         return (
-            f"cannot create '{path}': no directory can be made in '{ancestor}' ({error.strerror})"
+            f"cannot create {_shown(path)}: no directory can be made in '{ancestor}' "
+            f"({error.strerror})"
         )
     return None
 
 
 def output_dir(text: str) -> Path:
-    """argparse type of ``--out``: a directory that exists and is writable, or can be made."""
+    """argparse type of ``--out`` (and of a run directory to create): a directory that
+    exists and is writable, or can be made; not in ``/proc``, ``/sys`` or ``/dev``."""
     path = Path(text)
     problem = output_dir_problem(path)
     if problem is not None:
         raise argparse.ArgumentTypeError(problem)
     return path
+
+
+def output_file_problem(path: Path, suffixes: tuple[str, ...] = ()) -> str | None:
+    """Why ``path`` cannot be a file to write (its directory made if missing), or None."""
+    problem = _created_problem(path)
+    if problem is not None:
+        return problem
+    if suffixes and path.suffix.lower() not in suffixes:
+        return f"{_shown(path)} does not end in {' or '.join(suffixes)}"
+    if path.is_dir():
+        return f"{_shown(path)} is a directory; expected a file name"
+    if path.exists() and not path.is_file():
+        return f"{_shown(path)} exists and is not a regular file"
+    parent = path.parent
+    problem = output_dir_problem(parent)
+    if problem is not None:
+        return f"its directory: {problem}"
+    if path.exists() and not os.access(path, os.W_OK):
+        return f"{_shown(path)} is not writable"
+    return None
+
+
+def output_file(*suffixes: str):
+    """argparse type of a file to write (``--out FILE.png``): its directory exists and is
+    writable or can be made, it is not a directory, and it ends in one of ``suffixes``."""
+
+    def parse(text: str) -> Path:
+        path = Path(text)
+        problem = output_file_problem(path, tuple(suffixes))
+        if problem is not None:
+            raise argparse.ArgumentTypeError(problem)
+        return path
+
+    parse.__name__ = "output file"
+    return parse
+
+
+def input_file(text: str) -> Path:
+    """argparse type of a file to read: an existing regular file."""
+    path = Path(text)
+    problem = path_problem(path)
+    if problem is None:
+        if not path.exists():
+            problem = f"{_shown(path)} does not exist"
+        elif not path.is_file():
+            problem = f"{_shown(path)} is not a regular file"
+        elif not os.access(path, os.R_OK):
+            problem = f"{_shown(path)} cannot be read (permission)"
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return path
+
+
+def _existing_dir_problem(path: Path, what: str, marker: str) -> str | None:
+    problem = path_problem(path)
+    if problem is not None:
+        return problem
+    if not path.exists():
+        return f"{_shown(path)} does not exist; expected {what}"
+    if not path.is_dir():
+        return f"{_shown(path)} is a file; expected {what} (a directory)"
+    if not (path / marker).is_file():
+        return f"{_shown(path)} is not {what} (it has no {marker})"
+    return None
+
+
+RUN_DIR_MARKER = "config.yaml"
+"""The file every run directory of ``train/ppo.py`` has (``runs.run_dir.CONFIG_FILE``)."""
+EXPORT_MARKER = "manifest.json"
+"""The file every export directory has (``export.manifest``)."""
+
+
+def run_dir_in(text: str) -> Path:
+    """argparse type of a run directory to read (``--run-dir RUN``): an existing directory
+    with a ``config.yaml`` (what is in it is checked by its loader)."""
+    path = Path(text)
+    problem = _existing_dir_problem(path, "a run directory of train/ppo.py", RUN_DIR_MARKER)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return path
+
+
+def export_dir_in(text: str) -> Path:
+    """argparse type of an export directory to read (``--policy DIR``): an existing
+    directory with a ``manifest.json``."""
+    path = Path(text)
+    problem = _existing_dir_problem(path, "an export directory", EXPORT_MARKER)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return path
+
+
+def file_stem(*suffixes: str):
+    """argparse type of a file name stem (``--prefix``): a plain name, no ``/``, not ``.``
+    or ``..``, no control character, and short enough that ``stem + suffix`` fits in
+    :data:`NAME_MAX` bytes for each of ``suffixes``."""
+    longest = max((len(os.fsencode(s)) for s in suffixes), default=0)
+
+    def parse(text: str) -> str:
+        allowed = f"a file name stem of 1 to {NAME_MAX - longest} bytes without '/'"
+        if not text or text in (".", "..") or "/" in text or "\0" in text:
+            raise argparse.ArgumentTypeError(f"{_shown(text)} is not allowed; expected {allowed}")
+        if any(ord(c) < 32 or ord(c) == 127 for c in text):
+            raise argparse.ArgumentTypeError(
+                f"{_shown(text)} contains a control character; expected {allowed}"
+            )
+        try:
+            size = len(os.fsencode(text))
+        except UnicodeError:
+            raise argparse.ArgumentTypeError(
+                f"{_shown(text)} cannot be a file name here; expected {allowed}"
+            ) from None
+        if size + longest > NAME_MAX:
+            raise argparse.ArgumentTypeError(
+                f"{size} bytes is too long; expected {allowed} (the outputs add "
+                f"{', '.join(suffixes)})"
+            )
+        return text
+
+    parse.__name__ = "file name stem"
+    return parse
 
 
 @contextlib.contextmanager

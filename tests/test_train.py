@@ -546,7 +546,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--hyperparams", "{missing}"], "cannot be read"),
         (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),
         (["--resume", "{not_a_run}"], "not a run directory"),
-        (["--resume", "{not_a_run}", "--accel", "0.7"], "--accel cannot be given"),
+        (["--resume", "{existing}", "--accel", "0.7"], "--accel cannot be given"),
         (["--resume", "{existing}", "--hyperparams", "{bad_key}"], "--hyperparams cannot be"),
         (["--run-dir", "{existing}"], "exists"),
         (["--run-dir", "{not_a_run}", "--overwrite"], "refuses to replace"),

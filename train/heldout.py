@@ -62,9 +62,13 @@ ROWS = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="heldout.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="heldout.py", description=__doc__.splitlines()[0])
     parser.add_argument(
-        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run directories of train/ppo.py"
+        "run_dirs",
+        type=cli.run_dir_in,
+        nargs="+",
+        metavar="RUN_DIR",
+        help="run directories of train/ppo.py",
     )
     parser.add_argument(
         "--checkpoint",

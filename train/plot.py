@@ -18,6 +18,7 @@ from pathlib import Path
 
 from tensorboard.backend.event_processing import event_accumulator
 
+from tendon_walker_env import cli
 from tendon_walker_env.config.train import TrainConfig
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.training.callbacks import EPISODE, EVAL_NOMINAL, EVAL_POLICY
@@ -118,11 +119,13 @@ def plot(
     plt.close(figure)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("run_dir", type=Path, help="a run directory of train/ppo.py")
+def build_parser() -> argparse.ArgumentParser:
+    parser = cli.ArgumentParser(prog="plot.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dir", type=cli.run_dir_in, help="a run directory of train/ppo.py")
     parser.add_argument(
-        "--out", type=Path, help="PNG to write (default RUN_DIR/learning_curves.png)"
+        "--out",
+        type=cli.output_file(".png"),
+        help="PNG to write (default RUN_DIR/learning_curves.png)",
     )
     parser.add_argument(
         "--metrics",
@@ -135,22 +138,36 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="also draw the mean of the training episodes (stochastic policy, other scale)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if not rd.is_run_dir(args.run_dir):
-        parser.error(f"{args.run_dir} is not a run directory (no {rd.CONFIG_FILE})")
-    scalars = read_scalars(args.run_dir / rd.TB_DIR)
+    try:
+        config = rd.load_config(args.run_dir)
+    except (rd.RunDirError, ValueError, OSError) as error:
+        parser.error(str(error))
+    out = args.out or args.run_dir / "learning_curves.png"
+    problem = cli.output_file_problem(out, (".png",))
+    if problem is not None:
+        parser.error(f"{'argument --out: ' if args.out else ''}{problem}")
+    if not (args.run_dir / rd.TB_DIR).is_dir():
+        parser.error(f"{args.run_dir / rd.TB_DIR} does not exist: the run has no evaluation yet")
+    try:
+        scalars = read_scalars(args.run_dir / rd.TB_DIR)
+    except Exception as error:  # TensorBoard's reader on damaged event files
+        parser.error(f"{args.run_dir / rd.TB_DIR}: the event files cannot be read ({error})")
     known = sorted({tag.split("/", 1)[1] for tag in scalars if tag.startswith(EVAL_POLICY + "/")})
     if not known:
         parser.error(f"{args.run_dir / rd.TB_DIR} has no evaluation yet")
     unknown = [m for m in args.metrics if m not in known]
     if unknown:
         parser.error(f"--metrics {' '.join(unknown)}: not in the run; known: {', '.join(known)}")
-    config = rd.load_config(args.run_dir)
     env = config.env_kwargs
     defaults = TrainConfig().env_kwargs
     task = ", ".join(f"{k} {v}" for k, v in env.items() if v != defaults[k])
     title = f"{args.run_dir.name}: {config.env_id} ({task or 'default keywords'})"
-    out = args.out or args.run_dir / "learning_curves.png"
     plot(scalars, args.metrics, title, out, training_episodes=args.training_episodes)
     print(f"wrote {out}")
     return 0

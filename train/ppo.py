@@ -23,7 +23,7 @@ import datetime
 import sys
 from pathlib import Path
 
-from tendon_walker_env import ENV_ID
+from tendon_walker_env import ENV_ID, cli
 from tendon_walker_env.config.train import (
     DEFAULT_HYPERPARAMETERS,
     ENV_FLAG_KEYWORDS,
@@ -71,7 +71,9 @@ def _int_at_least(low: int):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+            raise argparse.ArgumentTypeError(
+                f"{cli.bounded_text(repr(text))} is not an integer"
+            ) from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{value} is not allowed; it must be at least {low}")
         return value
@@ -98,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     env = EnvConfig()
     file = _file_defaults()
     source = f"from {DEFAULT_HYPERPARAMETERS}"
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         prog="ppo.py",
         description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n\n", 1)[1],
@@ -187,12 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
     out = parser.add_argument_group("run directory")
     out.add_argument(
         "--run-dir",
-        type=Path,
+        type=cli.output_dir,
         help="where the run goes (default runs/ppo/<env>_<mass>kg_accel<a>_seed<s>_<time>)",
     )
     out.add_argument(
         "--resume",
-        type=Path,
+        type=cli.run_dir_in,
         metavar="RUN_DIR",
         help="continue this run with its own config (only --total-timesteps may be given)",
     )
@@ -212,9 +214,9 @@ def split_pairs(items: list[str]) -> dict[str, str]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise ValueError(f"--env-kwargs {item!r}: expected KEY=VALUE")
+            raise ValueError(f"--env-kwargs {cli.bounded_text(repr(item))}: expected KEY=VALUE")
         if key in pairs:
-            raise ValueError(f"--env-kwargs: {key!r} is given twice")
+            raise ValueError(f"--env-kwargs: {cli.bounded_text(repr(key))} is given twice")
         pairs[key] = value
     return pairs
 

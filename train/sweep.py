@@ -27,6 +27,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from tendon_walker_env import cli
 from tendon_walker_env.config.train import DEFAULT_HYPERPARAMETERS, METRIC_GOALS, EnvConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -38,7 +39,7 @@ SWEEP_TRAIN_FLAGS = ("total_timesteps", "n_envs", "eval_every_steps", "eval_epis
 
 def build_parser() -> argparse.ArgumentParser:
     env = EnvConfig()
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         prog="sweep.py",
         description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n\n", 1)[1],
@@ -135,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     search.add_argument(
         "--best-out",
-        type=Path,
+        type=cli.output_file(".yml", ".yaml"),
         metavar="FILE",
         help="where the best hyperparameters go (default SWEEP_DIR/best_hyperparams.yml)",
     )
@@ -143,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     where = parser.add_argument_group("where it runs")
     where.add_argument(
         "--out",
-        type=Path,
+        type=cli.output_dir,
         required=True,
         metavar="SWEEP_DIR",
         help="the sweep directory; an existing one of the same sweep is resumed",

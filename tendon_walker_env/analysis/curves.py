@@ -605,7 +605,8 @@ def plot_binned_curves(
     colours = plt.cm.viridis(np.linspace(0.05, 0.85, max(len(speeds), 1)))
     half = _half_width(binned)
     for ax, mass in zip(axes, masses, strict=True):
-        for k, (colour, speed) in enumerate(zip(colours, speeds, strict=True)):
+        for k, speed in enumerate(speeds):  # none when no cycle is complete (short episodes)
+            colour = colours[k]
             pts = _valid_bins(binned, mass, speed)
             if not pts:
                 continue

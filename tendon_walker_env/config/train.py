@@ -52,7 +52,7 @@ from typing import Any
 import yaml
 
 from tendon_walker_env import ENV_ID
-from tendon_walker_env._validate import check_choice, check_int_range, check_range
+from tendon_walker_env._validate import check_choice, check_int_range, check_range, short_repr
 from tendon_walker_env.config.env import EnvConfig
 
 METRIC_GOALS: dict[str, str | None] = {
@@ -386,12 +386,12 @@ def resolve_env_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     env's config rejects (its range checks).
     """
     if not isinstance(kwargs, Mapping):
-        raise ValueError(f"env_kwargs={kwargs!r} is not a mapping of keyword: value")
+        raise ValueError(f"env_kwargs={short_repr(kwargs)} is not a mapping of keyword: value")
     types_ = _env_field_types()
     unknown = sorted(set(kwargs) - set(types_))
     if unknown:
         raise ValueError(
-            f"env_kwargs: unknown keyword(s) {', '.join(map(repr, unknown))} for {ENV_ID}; "
+            f"env_kwargs: unknown keyword(s) {short_repr(unknown)[1:-1]} for {ENV_ID}; "
             f"allowed: {', '.join(types_)}"
         )
     checked = {
@@ -439,6 +439,51 @@ def hyperparameter_file(source: HyperparameterSource, relative_to: Path | None =
     return path if relative_to is None or path.is_absolute() else relative_to / path
 
 
+MAX_YAML_BYTES = 1_000_000
+"""The largest hyperparameter (or config) file read [bytes]; the shipped ones are < 5 kB."""
+
+
+class NoAliasLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses anchors (``&name``) and aliases (``*name``): a file
+    of a few hundred bytes of nested aliases expands to gigabytes (a "billion laughs")."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise yaml.composer.ComposerError(
+                None,
+                None,
+                "YAML anchors and aliases (&name, *name) are not allowed; write the values out",
+                event.start_mark,
+            )
+        return super().compose_node(parent, index)
+
+
+def load_yaml(path: Path, what: str = "hyperparameter file") -> Any:
+    """The data of the YAML file ``path``, read with :class:`NoAliasLoader` (plain data, no
+    anchors or aliases, no Python tags) and at most :data:`MAX_YAML_BYTES`; ``ValueError``
+    naming ``what`` and the file (one line, bounded) if it cannot be read or is not that."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_YAML_BYTES + 1)
+    except OSError as err:
+        raise ValueError(f"{what} {path}: cannot be read ({err.strerror})") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ValueError(f"{what} {path}: larger than {MAX_YAML_BYTES:,} bytes; not a {what}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{what} {path}: not UTF-8 text (byte {err.start})") from None
+    try:
+        return yaml.load(text, Loader=NoAliasLoader)
+    except yaml.YAMLError as err:
+        message = " ".join(str(err).split())
+        raise ValueError(f"{what} {path}: invalid YAML ({message[:300]})") from None
+    except RecursionError:
+        raise ValueError(f"{what} {path}: nested too deeply") from None
+
+
 def load_hyperparameters(
     source: HyperparameterSource, env_id: str, mass_kg: float
 ) -> dict[str, Any]:
@@ -454,19 +499,16 @@ def load_hyperparameters(
 
 
 def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...]) -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
+    if not path.exists():
         hint = ""
-        if path.stem in shipped_hyperparameters() and not path.exists():
+        if path.stem in shipped_hyperparameters():
             hint = f"; the shipped file of that name is read by its name, {path.stem!r}"
-        raise ValueError(
-            f"hyperparameter file {path}: cannot be read ({err.strerror}){hint}"
-        ) from None
-    except yaml.YAMLError as err:
-        raise ValueError(f"hyperparameter file {path}: invalid YAML ({err})") from None
+        raise ValueError(f"hyperparameter file {path}: cannot be read (no such file){hint}")
+    if not path.is_file():
+        raise ValueError(f"hyperparameter file {path}: not a regular file")
+    data = load_yaml(path)
     if not isinstance(data, dict) or env_id not in data:
-        known = ", ".join(map(str, data)) if isinstance(data, dict) else "none"
+        known = short_repr(list(data)) if isinstance(data, dict) else "none"
         raise ValueError(f"hyperparameter file {path}: no entry for {env_id!r} (entries: {known})")
     entry = data[env_id]
     if not isinstance(entry, dict):
@@ -477,7 +519,7 @@ def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...])
     if base is None:
         return entry
     if not isinstance(base, str):
-        raise ValueError(f"{path}: {env_id}.base={base!r} must be a file name or a path")
+        raise ValueError(f"{path}: {env_id}.base={short_repr(base)} must be a file name or a path")
     base_path = hyperparameter_file(base, relative_to=path.parent)
     chain = (*seen, path.resolve())
     if base_path.resolve() in chain:
@@ -570,7 +612,8 @@ def _check_type(where: str, value: Any, kind: Any) -> Any:
             hint = " (YAML reads an exponent without a decimal point, e.g. 3e-4, as a string: "
             hint += "write 3.0e-4)"
         return ValueError(
-            f"{where}={value!r} has type {type(value).__name__}; expected {expected}{hint}"
+            f"{where}={short_repr(value)} has type {type(value).__name__}; expected "
+            f"{expected}{hint}"
         )
 
     if kind is Any:
@@ -618,13 +661,15 @@ def _check_type(where: str, value: Any, kind: Any) -> Any:
 
 def _from_mapping(cls: type, data: Any, where: str) -> Any:
     if not isinstance(data, Mapping):
-        raise ValueError(f"{where}={data!r} has type {type(data).__name__}; expected a mapping")
+        raise ValueError(
+            f"{where}={short_repr(data)} has type {type(data).__name__}; expected a mapping"
+        )
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [key for key in data if key not in hints]
     if unknown:
         raise ValueError(
-            f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(names)}"
+            f"{where}: unknown key(s) {short_repr(unknown)[1:-1]}; allowed: {', '.join(names)}"
         )
     values = {key: _check_type(f"{where}.{key}", value, hints[key]) for key, value in data.items()}
     return cls(**values)

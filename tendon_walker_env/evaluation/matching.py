@@ -32,8 +32,12 @@ def analytic_matches(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
             keys[(row["mass_kg"], speed, accel)] = None
     walks = list(keys)
     params = {m: analytic.WalkerParams.for_mass(m) for m in {m for m, _, _ in walks}}
-    results = analytic.simulate_walks(
-        [params[m] for m, _, _ in walks], [v for _, v, _ in walks], [a for _, _, a in walks]
+    results = (
+        analytic.simulate_walks(
+            [params[m] for m, _, _ in walks], [v for _, v, _ in walks], [a for _, _, a in walks]
+        )
+        if walks  # an episode too short for a whole cycle has nothing to match
+        else []
     )
     model = dict(zip(walks, results, strict=True))
     out = []
