@@ -15,6 +15,7 @@ m g d, falls, flight) and with ``--out`` writes ``DIR/chatter_table.md``.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 
@@ -90,7 +91,7 @@ def _fmt(value: float) -> str:
     return f"{value:.2f}" if math.isfinite(value) else "n/a"
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = cli.ArgumentParser(prog="chatter_table.py", description=__doc__.splitlines()[0])
     cli.add_walk_flags(parser, accel=False)
     parser.add_argument(
@@ -103,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
         "--seed", type=cli.SEED, default=0, help=f"seed of all randomness, {cli.SEED.allowed}"
     )
     parser.add_argument("--out", type=cli.output_dir, default=None, help="write the table here")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     walker, gait = cli.walk_configs(parser, args)
     text = table(walker, gait, args.seconds, args.seed)

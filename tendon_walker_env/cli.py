@@ -256,6 +256,14 @@ def _shown(path: Path | str) -> str:
     return bounded_text(repr(str(path)), 300)
 
 
+def _text(text: str) -> Path:
+    """``Path(text)``, refusing what ``Path`` would quietly turn into ``.`` (the empty
+    string) or what names no file (``-``, blanks)."""
+    if not text.strip() or text == "-":
+        raise argparse.ArgumentTypeError(f"{text!r} is not a path; expected a file system path")
+    return Path(text)
+
+
 def path_problem(path: Path) -> str | None:
     """Why ``path`` names nothing a script may use, whatever it is for, or None: empty, a
     pseudo file system (``/proc``, ``/sys``, ``/dev``), a name over :data:`NAME_MAX` bytes."""
@@ -323,7 +331,7 @@ def output_dir_problem(path: Path) -> str | None:
 def output_dir(text: str) -> Path:
     """argparse type of ``--out`` (and of a run directory to create): a directory that
     exists and is writable, or can be made; not in ``/proc``, ``/sys`` or ``/dev``."""
-    path = Path(text)
+    path = _text(text)
     problem = output_dir_problem(path)
     if problem is not None:
         raise argparse.ArgumentTypeError(problem)
@@ -355,7 +363,7 @@ def output_file(*suffixes: str):
     writable or can be made, it is not a directory, and it ends in one of ``suffixes``."""
 
     def parse(text: str) -> Path:
-        path = Path(text)
+        path = _text(text)
         problem = output_file_problem(path, tuple(suffixes))
         if problem is not None:
             raise argparse.ArgumentTypeError(problem)
@@ -367,7 +375,7 @@ def output_file(*suffixes: str):
 
 def input_file(text: str) -> Path:
     """argparse type of a file to read: an existing regular file."""
-    path = Path(text)
+    path = _text(text)
     problem = path_problem(path)
     if problem is None:
         if not path.exists():
@@ -403,7 +411,7 @@ EXPORT_MARKER = "manifest.json"
 def run_dir_in(text: str) -> Path:
     """argparse type of a run directory to read (``--run-dir RUN``): an existing directory
     with a ``config.yaml`` (what is in it is checked by its loader)."""
-    path = Path(text)
+    path = _text(text)
     problem = _existing_dir_problem(path, "a run directory of train/ppo.py", RUN_DIR_MARKER)
     if problem is not None:
         raise argparse.ArgumentTypeError(problem)
@@ -413,7 +421,7 @@ def run_dir_in(text: str) -> Path:
 def export_dir_in(text: str) -> Path:
     """argparse type of an export directory to read (``--policy DIR``): an existing
     directory with a ``manifest.json``."""
-    path = Path(text)
+    path = _text(text)
     problem = _existing_dir_problem(path, "an export directory", EXPORT_MARKER)
     if problem is not None:
         raise argparse.ArgumentTypeError(problem)

@@ -38,9 +38,11 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import ipaddress
 import json
 import math
 import os
+import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -393,10 +395,9 @@ class SweepOutcome:
         return [row for row in self.rows if row["status"] != "finished" and row["error"]]
 
 
-def prepare_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> bool:
-    """Create ``sweep_dir`` for ``spec`` or check that it holds the same sweep; return whether
-    it already did (resume).  ``ValueError`` for another sweep or a directory that is not a
-    sweep's, before anything is written."""
+def check_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> bool:
+    """Whether ``sweep_dir`` holds ``spec`` already (resume) or can take it (False);
+    ``ValueError`` for another sweep or a directory that is not a sweep's.  Writes nothing."""
     path = sweep_dir / SWEEP_FILE
     if path.is_file():
         try:
@@ -414,9 +415,40 @@ def prepare_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> bool:
         return True
     if sweep_dir.exists() and (not sweep_dir.is_dir() or any(sweep_dir.iterdir())):
         raise ValueError(f"--out {sweep_dir} exists and is not a sweep directory (no {SWEEP_FILE})")
-    sweep_dir.mkdir(parents=True, exist_ok=True)
-    rd.atomic_write_text(path, json.dumps(spec.to_dict(), indent=2) + "\n")
     return False
+
+
+def prepare_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> bool:
+    """Create ``sweep_dir`` for ``spec`` or check that it holds the same sweep; return whether
+    it already did (resume).  ``ValueError`` for another sweep or a directory that is not a
+    sweep's, before anything is written."""
+    if check_sweep_dir(sweep_dir, spec):
+        return True
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    rd.atomic_write_text(sweep_dir / SWEEP_FILE, json.dumps(spec.to_dict(), indent=2) + "\n")
+    return False
+
+
+_ADDRESS = re.compile(r"(ray://)?[A-Za-z0-9._\-\[\]:]+:\d{1,5}")
+
+
+def check_address(address: str, node_ip_address: str | None = None) -> None:
+    """``ValueError`` unless ``address`` is ``"local"``, ``"auto"``, ``HOST:PORT`` or
+    ``ray://HOST:PORT``, and ``node_ip_address`` is given only with ``"local"``."""
+    if address not in ("local", "auto") and not _ADDRESS.fullmatch(address):
+        raise ValueError(
+            f"address {address[:100]!r} is not allowed; expected local, auto, HOST:PORT or "
+            "ray://HOST:PORT"
+        )
+    if node_ip_address is not None:
+        if address != "local":
+            raise ValueError("node_ip_address is for a local Ray; a cluster's nodes chose theirs")
+        try:
+            ipaddress.ip_address(node_ip_address)
+        except ValueError:
+            raise ValueError(
+                f"node_ip_address {node_ip_address[:100]!r} is not an IP address"
+            ) from None
 
 
 def connect(address: str, *, node_ip_address: str | None = None) -> Any:
@@ -425,6 +457,7 @@ def connect(address: str, *, node_ip_address: str | None = None) -> Any:
     ``ray`` module.  ``node_ip_address`` (local only) is the address Ray's processes talk on
     (default Ray's choice, the machine's network address; ``127.0.0.2`` keeps it on loopback,
     where ``127.0.0.1`` was replaced by the network address in Ray 2.60)."""
+    check_address(address, node_ip_address)
     ray, _ = import_ray()
     if address == "local":
         ray.init(
@@ -434,8 +467,6 @@ def connect(address: str, *, node_ip_address: str | None = None) -> Any:
             log_to_driver=False,
             _node_ip_address=node_ip_address,
         )
-    elif node_ip_address is not None:
-        raise ValueError("node_ip_address is for a local Ray; a cluster's nodes chose theirs")
     else:
         ray.init(address=address, log_to_driver=False)
     return ray
@@ -475,10 +506,18 @@ def run_sweep(
     sweep_dir = Path(sweep_dir).resolve()
     if max_concurrent is not None:
         check_int_range("max_concurrent", max_concurrent, 1, 100_000)
+    check_address(address, node_ip_address)
+    if best_out is not None and Path(best_out).is_dir():
+        raise ValueError(f"best_out {best_out} is a directory; expected a file name")
     import_ray()
     configs = trial_configs(spec)
-    restore = prepare_sweep_dir(sweep_dir, spec)
+    check_sweep_dir(sweep_dir, spec)  # everything is checked before anything is written
     ray = connect(address, node_ip_address=node_ip_address)
+    try:
+        restore = prepare_sweep_dir(sweep_dir, spec)
+    except BaseException:
+        ray.shutdown()
+        raise
     _, tune = import_ray()
     sample = next(iter(configs.values()))
     cpus = sample.n_envs if sample.vec_env == "subproc" else 1
