@@ -19,6 +19,8 @@ from tendon_walker_env.sim import native
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = {
+    "tune_controller": "eval/tune_controller.py",
+    "bench_sweep": "bench/bench_sweep.py",
     "nominal_walk": "eval/nominal_walk.py",
     "tendon_table": "eval/tendon_table.py",
     "filmstrip": "eval/filmstrip.py",
