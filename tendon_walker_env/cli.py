@@ -32,6 +32,7 @@ import os
 import re
 import shutil
 import tempfile
+import unicodedata
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -205,7 +206,7 @@ def checkpoint_choice(names: tuple[str, ...] = ("best", "final", "latest")):
     def parse(text: str) -> str | int:
         if text in names:
             return text
-        if text.isdigit():
+        if text.isascii() and text.isdigit() and len(text) <= 15:
             return int(text)
         raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected {allowed}")
 
@@ -290,8 +291,11 @@ def path_problem(path: Path) -> str | None:
 def _created_problem(path: Path) -> str | None:
     """Why a path to be created is refused beyond :func:`path_problem`: control characters."""
     problem = path_problem(path)
-    if problem is None and any(ord(c) < 32 or ord(c) == 127 for c in str(path)):
-        problem = f"{_shown(path)} contains a control character (a newline?); expected a plain name"
+    if problem is None and any(unicodedata.category(c) in ("Cc", "Cf") for c in str(path)):
+        problem = (
+            f"{_shown(path)} contains a control or format character (a newline, a direction "
+            "override?); expected a plain name"
+        )
     return problem
 
 

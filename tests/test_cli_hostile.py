@@ -430,3 +430,17 @@ def test_a_rejected_sweep_writes_nothing(tmp_path, capsys):
         line = _refused(lambda argv=argv: module.main([*argv, "--out", str(out)]), capsys)
         assert "error" in line
         assert not out.exists()
+
+
+def test_the_battery_cases_fixed(tmp_path, capsys):
+    ppo = _load("train/ppo.py")
+    run = str(tmp_path / "r")
+    line = _refused(lambda: ppo.main(["--total-timesteps", str(10**30), "--run-dir", run]), capsys)
+    assert "--total-timesteps" in line and "at most" in line
+    line = _refused(_parse("train/ppo.py", ["--run-dir", str(tmp_path / "a\u202eb")]), capsys)
+    assert "--run-dir" in line and "format character" in line
+    for step in ("\u0663", "9" * 40):
+        assert "--checkpoint" in _refused(
+            _parse("train/heldout.py", [str(RUN), "--checkpoint", step]), capsys
+        )
+    assert list(tmp_path.iterdir()) == []

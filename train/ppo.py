@@ -64,8 +64,8 @@ TRAIN_FLAGS = (
 ALLOWED_WITH_RESUME = ("total_timesteps",)
 
 
-def _int_at_least(low: int):
-    """An argparse type: an integer >= ``low`` (underscores allowed: 1_000_000)."""
+def _int_at_least(low: int, high: int = 10**12):
+    """An argparse type: an integer in [``low``, ``high``] (underscores allowed: 1_000_000)."""
 
     def parse(text: str) -> int:
         try:
@@ -76,6 +76,10 @@ def _int_at_least(low: int):
             ) from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{value} is not allowed; it must be at least {low}")
+        if value > high:
+            raise argparse.ArgumentTypeError(
+                f"{cli.bounded_text(text, 40)} is not allowed; it must be at most {high:,}"
+            )
         return value
 
     parse.__name__ = f"integer >= {low}"
