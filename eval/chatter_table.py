@@ -91,8 +91,8 @@ def _fmt(value: float) -> str:
     return f"{value:.2f}" if math.isfinite(value) else "n/a"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="chatter_table.py", description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    parser = cli.ArgumentParser(prog="chatter_table.py", description=__doc__.splitlines()[0])
     cli.add_walk_flags(parser, accel=False)
     parser.add_argument(
         "--seconds",
@@ -104,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
         "--seed", type=cli.SEED, default=0, help=f"seed of all randomness, {cli.SEED.allowed}"
     )
     parser.add_argument("--out", type=cli.output_dir, default=None, help="write the table here")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     walker, gait = cli.walk_configs(parser, args)
     text = table(walker, gait, args.seconds, args.seed)
