@@ -38,9 +38,11 @@ ACCEL = cli.finite_float(-1.2, 1.2)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="video.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="video.py", description=__doc__.splitlines()[0])
     which = parser.add_mutually_exclusive_group(required=True)
-    which.add_argument("--run-dir", help="a run directory of train/ppo.py (policy vs nominal)")
+    which.add_argument(
+        "--run-dir", type=cli.run_dir_in, help="a run directory of train/ppo.py (policy vs nominal)"
+    )
     which.add_argument("--nominal", action="store_true", help="the nominal controller alone")
     parser.add_argument(
         "--checkpoint",

@@ -35,10 +35,10 @@ SEED = cli.bounded_int(0, 2**32 - 1)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="runtime.py", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="runtime.py", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--policy",
-        type=Path,
+        type=cli.export_dir_in,
         default=DEFAULT_POLICY,
         help="an export directory (default: the shipped one)",
     )

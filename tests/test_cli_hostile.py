@@ -25,7 +25,7 @@ SCRIPTS = sorted(
     for folder in ("train", "eval", "policies", "bench")
     for path in (ROOT / folder).glob("*.py")
 )
-NOT_YET = {"policies/runtime.py": "its parser is the runtime engineer's file (policies/runtime.py)"}
+NOT_YET: dict[str, str] = {}
 """Scripts whose parser is not (yet) the shared one, with why."""
 MAX_MESSAGE_BYTES = 2000
 

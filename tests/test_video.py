@@ -72,8 +72,8 @@ def test_bad_arguments_are_refused():
     ("argv", "message"),
     [
         (["--nominal", "--seconds", "inf"], "--seconds"),
-        (["--run-dir", "no/such/run"], "no/such/run"),
-        (["--nominal", "--run-dir", "x"], "not allowed with"),
+        (["--run-dir", "no/such/run"], "does not exist"),
+        (["--nominal", "--run-dir", str(ROOT / "docs/runs/bench_accel0.7_seed0")], "not allowed"),
     ],
 )
 def test_the_command_line_refuses_bad_flags_before_writing(tmp_path, argv, message):

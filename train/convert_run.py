@@ -16,19 +16,19 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
+from tendon_walker_env import cli
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.runs.convert import convert_run, legacy_checkpoints
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         prog="convert_run.py",
         description=__doc__.split("\n\n")[0] if __doc__ else None,
         epilog="The conversion unpickles the run's vecnormalize.pkl files: trust the run first.",
     )
-    parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the run directory")
+    parser.add_argument("run_dir", type=cli.run_dir_in, metavar="RUN_DIR", help="the run directory")
     parser.add_argument(
         "--trust-pickles",
         action="store_true",

@@ -65,7 +65,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from tendon_walker_env.config.train import TrainConfig
+from tendon_walker_env.config.train import NoAliasLoader, TrainConfig
 
 if TYPE_CHECKING:
     from gymnasium import spaces
@@ -469,7 +469,7 @@ def load_config(run_dir: Path) -> TrainConfig:
         raw = path.read_bytes()
         if len(raw) > MAX_JSON_BYTES:
             raise RunDirError(f"{path} is larger than {MAX_JSON_BYTES} bytes")
-        data = yaml.safe_load(raw.decode("utf-8"))
+        data = yaml.load(raw.decode("utf-8"), Loader=NoAliasLoader)  # plain data, no aliases
         if not isinstance(data, dict):
             raise RunDirError(
                 f"{path} is not a valid training configuration: it holds a "
