@@ -336,7 +336,7 @@ def test_the_export_command_writes_refuses_and_overwrites(source_run, tmp_path, 
     for argv, message in (
         (
             ["--run-dir", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")],
-            "is not a run directory",
+            "does not exist; expected a run directory",
         ),
         (
             ["--run-dir", str(source_run), "--checkpoint", "worst", "--out", str(tmp_path / "x")],

@@ -28,6 +28,8 @@ extern "C" {
  * and clip the sum to the actuators' ctrlrange.  Returns
  *    0          residual written;
  *    1 + i      obs[i] is not finite (an infinity or a NaN, by the bit test above);
+ *    -(1 + i)   obs[i] is finite but outside [OBS_LOW[i], OBS_HIGH[i]] (policy.c),
+ *               the observation bounds of manifest.json;
  * for the first element refused, in order (then residual is not written). */
 int tw_policy_infer(const double *obs, double *residual);
 
