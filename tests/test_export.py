@@ -346,7 +346,7 @@ def test_the_export_command_writes_refuses_and_overwrites(source_run, tmp_path, 
             ["--run-dir", str(source_run), "--checkpoint", "7", "--out", str(tmp_path / "x")],
             "step_000000007",
         ),
-        (["--run-dir", str(source_run), "--out", str(out / "README.md")], "is a file"),
+        (["--run-dir", str(source_run), "--out", str(out / "README.md")], "is an existing file"),
         (["--run-dir", str(source_run), "--out", str(source_run)], "is not an export directory"),
     ):
         with pytest.raises(SystemExit) as exit_info:
