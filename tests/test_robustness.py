@@ -1,0 +1,257 @@
+"""Robustness curves: each perturbation changes the plant as specified (and not the
+controller's model) and changes the walk, pushes deliver the requested impulse, the
+survived-magnitude rule, and a tiny run of the command line writing its table and figure."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import gymnasium
+import mujoco
+import numpy as np
+import pytest
+
+from tendon_walker_env import ENV_ID
+from tendon_walker_env.evaluation import robustness as rb
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
+KWARGS = {"accel_mps2": 0.7}
+SEED = 2_000_000
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "eval" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+robustness_cli = _script("robustness")
+
+
+def _model_snapshot(model: mujoco.MjModel) -> dict[str, np.ndarray]:
+    fields = ("body_mass", "body_inertia", "tendon_stiffness", "actuator_gear", "dof_damping")
+    snapshot = {f: getattr(model, f).copy() for f in fields}
+    snapshot["geom_friction"] = model.geom_friction.copy()
+    snapshot["gravity"] = model.opt.gravity.copy()
+    return snapshot
+
+
+MODEL_CASES = {
+    "payload": 1.6,
+    "string_stiffness": 0.5,
+    "motor_strength": 0.6,
+    "joint_damping": 0.05,
+    "floor_friction": 0.3,
+    "slope": 4.0,
+}
+
+
+@pytest.mark.parametrize("family", list(MODEL_CASES))
+def test_model_perturbation_changes_the_plant_as_specified_not_the_controller(family):
+    magnitude = MODEL_CASES[family]
+    env = gymnasium.make(ENV_ID, **KWARGS)
+    inner = env.unwrapped
+    before = _model_snapshot(inner.model)
+    settings = inner.nominal_settings()
+    wrapped = rb.ModelPerturbation(env, family, magnitude)
+    for _ in range(2):  # a second reset does not compound the change
+        wrapped.reset(seed=SEED)
+        after = _model_snapshot(inner.model)
+        expected = {k: v.copy() for k, v in before.items()}
+        trunk = inner.model.body("trunk").id
+        strings = rb.walker_model.string_ids(inner.model)
+        legs = [int(inner.model.joint(n).dofadr[0]) for n in rb.LEG_JOINT_NAMES]
+        if family == "payload":
+            expected["body_mass"][trunk] *= magnitude
+            expected["body_inertia"][trunk] *= magnitude
+        elif family == "string_stiffness":
+            expected["tendon_stiffness"][strings] *= magnitude
+        elif family == "motor_strength":
+            expected["actuator_gear"] *= magnitude
+        elif family == "joint_damping":
+            unit = inner.mass_kg * inner.gravity_mps2 * inner.leg_length_m
+            unit *= math.sqrt(inner.leg_length_m / inner.gravity_mps2)
+            expected["dof_damping"][legs] += magnitude * unit
+        elif family == "floor_friction":
+            expected["geom_friction"][:, 0] *= magnitude
+        elif family == "slope":
+            g = np.linalg.norm(before["gravity"])
+            angle = math.radians(magnitude)
+            expected["gravity"] = np.array([-g * math.sin(angle), 0.0, -g * math.cos(angle)])
+        for field, values in expected.items():
+            np.testing.assert_allclose(after[field], values, err_msg=field)
+        changed = [f for f in expected if not np.array_equal(after[f], before[f])]
+        assert len(changed) == (2 if family == "payload" else 1)
+        # The controller's internal model (walker, gait, sensors, gains) is the nominal one.
+        assert inner.nominal_settings() == settings
+        assert inner.mass_kg == pytest.approx(30.0)
+    env.close()
+
+
+def test_unperturbed_magnitudes_change_nothing():
+    env = gymnasium.make(ENV_ID, **KWARGS)
+    before = _model_snapshot(env.unwrapped.model)
+    for name, family in rb.FAMILIES.items():
+        if family.kind == "model":
+            rb.ModelPerturbation(env, name, family.unperturbed).reset(seed=SEED)
+            after = _model_snapshot(env.unwrapped.model)
+            for field in before:
+                np.testing.assert_array_equal(after[field], before[field], err_msg=name)
+    env.close()
+
+
+class _ForceProbe(gymnasium.Wrapper):
+    """Records the trunk's applied horizontal force during every step."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.trunk = env.unwrapped.model.body("trunk").id
+        self.forces: list[float] = []
+
+    def step(self, action):
+        self.forces.append(float(self.env.unwrapped.data.xfrc_applied[self.trunk, 0]))
+        return self.env.step(action)
+
+
+def test_pushes_deliver_the_requested_impulse_at_seeded_times():
+    env = gymnasium.make(ENV_ID, **KWARGS)
+    probe = _ForceProbe(env)
+    pushes = rb.Pushes(probe, 0.3, horizon_steps=400)
+    pushes.reset(seed=SEED)
+    schedule = list(pushes.schedule)
+    unit = rb.push_unit_ns(env)
+    assert unit == pytest.approx(30.0 * math.sqrt(9.80665 * env.unwrapped.leg_length_m), rel=1e-3)
+    assert pushes.force_n * pushes.duration_s == pytest.approx(0.3 * unit)
+    assert pushes.duration_s == pytest.approx(rb.PUSH_DURATION_S)
+    zero = np.zeros(env.action_space.shape)
+    for _ in range(400):
+        *_, terminated, truncated, _ = pushes.step(zero)
+        assert env.unwrapped.data.xfrc_applied[probe.trunk, 0] == 0.0  # cleared after a step
+        if terminated or truncated:
+            break
+    forces = np.array(probe.forces)
+    dt = env.unwrapped.dt
+    pushed = np.flatnonzero(forces)
+    reached = [start for start, _ in schedule if start < len(forces)]
+    assert sorted(pushed.tolist()) == sorted(reached)
+    for start, sign in schedule:
+        if start < len(forces):
+            assert forces[start] * dt == pytest.approx(sign * 0.3 * unit)
+    assert len(schedule) == rb.PUSHES_PER_EPISODE
+    assert all(50 <= s < 350 for s, _ in schedule)
+    # The same seed draws the same pushes; another seed others.
+    pushes.reset(seed=SEED)
+    assert pushes.schedule == schedule
+    pushes.reset(seed=SEED + 1)
+    assert pushes.schedule != schedule
+    env.close()
+
+
+PERTURBED = {
+    "payload": 1.6,
+    "string_stiffness": 0.5,
+    "motor_strength": 0.8,
+    "joint_damping": 0.02,
+    "floor_friction": 0.3,
+    "latency": 0.004,
+    "sensor_noise": 3.0,
+    "pushes": 0.1,
+    "slope": 2.0,
+}
+
+
+def _nominal_episode(family, magnitude, steps):
+    rb._ACT.clear()  # no policy in this process: the nominal controller only
+    kwargs = rb.env_kwargs_for(family, magnitude, KWARGS)
+    job = rb.Job(family, magnitude, kwargs, (SEED,), ENV_ID, steps)
+    (row,) = rb.run_job(job)
+    assert row["controller"] == "nominal"
+    return row
+
+
+def test_every_perturbation_changes_the_walk_and_the_extremes_hurt():
+    steps = 250
+    base = _nominal_episode(None, math.nan, steps)
+    assert base["fell"] == 0.0
+    for family, magnitude in PERTURBED.items():
+        row = _nominal_episode(family, magnitude, steps)
+        assert (row["distance_m"], row["return"]) != (base["distance_m"], base["return"]), family
+    # Ten ms of sensing latency makes the nominal walk fall; a light trunk costs more.
+    assert _nominal_episode("latency", 0.010, steps)["fell"] == 1.0
+    light = _nominal_episode("payload", 0.5, steps)
+    assert light["fell"] == 1.0 or light["cost_of_transport"] > 1.2 * base["cost_of_transport"]
+
+
+def _rows(family, survival_by_magnitude, controller="policy"):
+    return [
+        {"family": family, "magnitude": m, "controller": controller, "survival": s}
+        for m, s in survival_by_magnitude.items()
+    ]
+
+
+def test_survived_range_walks_outward_from_the_unperturbed_value():
+    rows = _rows("payload", {0.5: 0.5, 0.7: 1.0, 1.0: 1.0, 1.3: 1.0, 1.6: 0.8, 2.0: 1.0})
+    assert rb.survived_range(rows, "payload", "policy") == (0.7, 1.3)  # 2.0 after a fall
+    assert rb.range_text("payload", (0.7, 1.3), [0.5, 0.7, 1.0, 1.3, 1.6, 2.0]) == "0.7 to 1.3"
+    # One-sided sweeps give one number; "+" marks the sweep's end.
+    rows = _rows("motor_strength", {0.4: 0.0, 0.6: 1.0, 0.8: 1.0, 1.0: 1.0})
+    interval = rb.survived_range(rows, "motor_strength", "policy")
+    assert interval == (0.6, 1.0)
+    assert rb.range_text("motor_strength", interval, [0.4, 0.6, 0.8, 1.0]) == "0.6"
+    rows = _rows("latency", {0.0: 1.0, 0.002: 1.0, 0.004: 1.0})
+    interval = rb.survived_range(rows, "latency", "policy")
+    assert rb.range_text("latency", interval, [0.0, 0.002, 0.004]) == "0+ to 0.004+"
+    # Falling unperturbed survives nothing; the other controller's rows do not count.
+    rows = _rows("pushes", {0.0: 0.5, 0.1: 1.0}) + _rows("pushes", {0.0: 1.0}, "nominal")
+    assert rb.survived_range(rows, "pushes", "policy") is None
+    assert rb.survived_range(rows, "pushes", "nominal") == (0.0, 0.0)
+    assert rb.range_text("pushes", None, [0.0, 0.1]) == "none"
+
+
+def test_a_tiny_run_writes_the_table_csv_and_figure(tmp_path):
+    out = tmp_path / "robust"
+    argv = [
+        "--run-dir", str(RUN), "--out", str(out), "--families", "payload",
+        "--magnitudes", "1.6", "--seeds", "1", "--max-episode-steps", "100",
+        "--workers", "1", "--no-progress",
+    ]  # fmt: skip
+    assert robustness_cli.main(argv) == 0
+    with (out / "robustness.csv").open(newline="") as handle:
+        summary = list(csv.DictReader(handle))
+    assert [(r["magnitude"], r["controller"]) for r in summary] == [
+        ("1.0", "policy"),
+        ("1.0", "nominal"),
+        ("1.6", "policy"),
+        ("1.6", "nominal"),
+    ]
+    assert all(r["family"] == "payload" and r["episodes"] == "1" for r in summary)
+    with (out / "robustness_episodes.csv").open(newline="") as handle:
+        assert len(list(csv.DictReader(handle))) == 4
+    text = (out / "robustness.md").read_text()
+    assert "| trunk payload | x trunk mass |" in text and "1 (unperturbed)" in text
+    assert (out / "robustness.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--families", "payload", "latency", "--magnitudes", "1.2"], "exactly one family"),
+        (["--families", "latency", "--magnitudes", "0.2"], "outside"),
+        (["--families", "wind"], "invalid choice"),
+        (["--seeds", "0"], "--seeds"),
+    ],
+)
+def test_bad_flags_exit_2_before_anything_runs(tmp_path, capsys, extra, message):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exit_info:
+        robustness_cli.parse_args(["--run-dir", str(RUN), "--out", str(out), *extra])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
