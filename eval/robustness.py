@@ -27,6 +27,8 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium
+
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import robustness
@@ -120,6 +122,8 @@ def parse_args(argv: list[str] | None = None):
             finally:
                 env.close()
     args.steps = int(checkpoint.manifest["steps"])
+    registered = gymnasium.spec(config.env_id).max_episode_steps
+    args.episode_steps = args.max_episode_steps or registered
     return args, jobs
 
 
@@ -141,9 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     header = (
         f"Robustness of `{args.run_dir}` ({args.checkpoint} checkpoint, {args.steps:,} steps) "
         f"against the nominal controller, one perturbation at a time, on {args.seeds} held-out "
-        f"seeds ({evaluation.HELD_OUT_FIRST_SEED}...), "
-        f"{args.max_episode_steps or 'the env'}{'' if args.max_episode_steps else chr(39) + 's'} "
-        f"episode steps; walks {walked:.0f} s on {args.workers} worker(s). Command: "
+        f"seeds ({evaluation.HELD_OUT_FIRST_SEED}...), episodes of {args.episode_steps} env "
+        f"steps; walks {walked:.0f} s on {args.workers} worker(s). Command: "
         f"`python eval/robustness.py {' '.join(sys.argv[1:] if argv is None else argv)}`."
     )
     text = robustness.markdown(summary, args.families, header)

@@ -705,9 +705,10 @@ def plot(
         if cot:
             right.set_yscale("log")
             right.set_ylim(min(cot) / 1.3, max(cot) * 1.3)
+            right.yaxis.set_major_locator(ticker.LogLocator(base=10, subs=(1.0, 2.0, 3.0, 5.0)))
             right.yaxis.set_major_formatter(ticker.FormatStrFormatter("%.3g"))
-            right.yaxis.set_minor_formatter(ticker.FormatStrFormatter("%.2g"))
-            right.tick_params(axis="y", which="both", labelsize=7)
+            right.yaxis.set_minor_formatter(ticker.NullFormatter())
+            right.tick_params(axis="y", labelsize=8)
         ax.set_title(family.label, fontsize=11)
         ax.set_xlabel(family.unit, fontsize=9)
         ax.set_ylabel("survival [% of seeds]", fontsize=9)
