@@ -255,3 +255,39 @@ def test_bad_flags_exit_2_before_anything_runs(tmp_path, capsys, extra, message)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_every_job_walks_the_runs_task_on_the_nominal_plant():
+    base = {
+        "accel_mps2": 0.7,
+        "mass_kg": 30.0,
+        "domain_randomization": 0.2,
+        "sensor_latency_s": 0.006,
+        "sensor_noise_scale": 3.0,
+    }
+    jobs = rb.make_jobs(["latency", "sensor_noise", "payload"], base, (SEED,), ENV_ID)
+    assert jobs[0].family is None
+    for job in jobs:
+        assert job.env_kwargs["accel_mps2"] == 0.7 and job.env_kwargs["mass_kg"] == 30.0
+        assert job.env_kwargs["domain_randomization"] == 0.0
+        latency = job.magnitude if job.family == "latency" else None
+        noise = job.magnitude if job.family == "sensor_noise" else 1.0
+        assert job.env_kwargs["sensor_latency_s"] == latency
+        assert job.env_kwargs["sensor_noise_scale"] == noise
+    swept = {(j.family, j.magnitude) for j in jobs[1:]}
+    assert ("latency", 0.002) not in swept and ("payload", 1.0) not in swept  # shared
+    assert ("latency", 0.010) in swept and ("payload", 2.5) in swept
+
+
+def test_a_model_perturbation_scales_the_envs_own_randomisation():
+    plain = gymnasium.make(ENV_ID, **KWARGS, domain_randomization=0.2)
+    plain.reset(seed=SEED)
+    trunk = plain.unwrapped.model.body("trunk").id
+    randomised = float(plain.unwrapped.model.body_mass[trunk])
+    env = gymnasium.make(ENV_ID, **KWARGS, domain_randomization=0.2)
+    wrapped = rb.ModelPerturbation(env, "payload", 1.3)
+    for _ in range(2):
+        wrapped.reset(seed=SEED)
+        assert env.unwrapped.model.body_mass[trunk] == pytest.approx(1.3 * randomised)
+    plain.close()
+    env.close()

@@ -17,13 +17,16 @@ was tuned on, swept over magnitudes that include the unperturbed value:
   about the lateral axis [deg]; positive is uphill);
 - env-keyword families pass the env's own keywords: ``latency`` (``sensor_latency_s`` [s];
   the sensors round it to whole 2 ms ticks at 30 kg, so the sweep uses multiples of 2 ms;
-  the default is one tick) and ``sensor_noise`` (``sensor_noise_scale`` x the run's);
+  the unperturbed value is the default, one tick: 2 ms at 30 kg) and ``sensor_noise``
+  (``sensor_noise_scale``, the multiplier on every sensor noise);
 - ``pushes`` (:class:`Pushes`): three horizontal impulses on the trunk per episode, of the
   magnitude in units of m sqrt(g L) and a sign, at times drawn from the reset seed, each
   as a constant force through ``data.xfrc_applied`` over :data:`PUSH_DURATION_S`.
 
-Each (family, magnitude) is one job (:func:`run_job`): one deterministic episode per seed
-for the policy and for the nominal controller (zero residual) in lockstep
+Every job walks the run's task (its env keywords) on the unperturbed robot
+(:data:`NOMINAL_PLANT`: no domain randomisation, the default latency and noise) with one
+perturbation.  Each (family, magnitude) is one job (:func:`run_job`): one deterministic
+episode per seed for the policy and for the nominal controller (zero residual) in lockstep
 (``evaluator.Evaluator``), the same perturbation for both.  The unperturbed walk is one job
 shared by every family.  :func:`summarise` turns the episodes into one row per family,
 magnitude and controller (survival rate; cost of transport and speed error RMS over the
@@ -136,7 +139,7 @@ FAMILIES: dict[str, Family] = {
         Family(
             "sensor_noise",
             "sensor noise",
-            "x sensor_noise_scale",
+            "sensor_noise_scale",
             (1.0, 2.0, 3.0, 5.0, 8.0, 10.0),
             1.0,
             "env",
@@ -208,9 +211,11 @@ def check_magnitude(family: str | None, magnitude: float) -> None:
 
 class ModelPerturbation(gymnasium.Wrapper):
     """Changes the unwrapped env's MuJoCo model after every reset: ``family`` (a model
-    family of :data:`FAMILIES`) at ``magnitude``.  The fields it changes are restored to the
-    values they had when it was made before each reset, so the env builds its initial state
-    on the nominal model; the controller's configs are never touched."""
+    family of :data:`FAMILIES`) at ``magnitude``.  Before each reset the fields it changes
+    are restored to the values they had when it was made, so the env builds its initial
+    state on the nominal model (and randomises it, with ``domain_randomization``); after
+    the reset they are scaled (or added to) once.  The controller's configs are never
+    touched."""
 
     def __init__(self, env: gymnasium.Env, family: str, magnitude: float) -> None:
         super().__init__(env)
@@ -247,21 +252,21 @@ class ModelPerturbation(gymnasium.Wrapper):
             getattr(m, field)[:] = values
         m.opt.gravity[:] = self._gravity
 
-    def apply(self) -> None:
-        """Set the perturbed fields (from the nominal values: idempotent)."""
-        m, x, nominal = self._model, self.magnitude, self._nominal
+    def _apply(self) -> None:
+        """Change the fields as the reset left them (after the env's own randomisation,
+        with ``domain_randomization``), once per reset."""
+        m, x = self._model, self.magnitude
         if self.family == "payload":
-            m.body_mass[self._trunk] = nominal["body_mass"][self._trunk] * x
-            m.body_inertia[self._trunk] = nominal["body_inertia"][self._trunk] * x
+            m.body_mass[self._trunk] *= x
+            m.body_inertia[self._trunk] *= x
         elif self.family == "string_stiffness":
-            m.tendon_stiffness[self._strings] = nominal["tendon_stiffness"][self._strings] * x
+            m.tendon_stiffness[self._strings] *= x
         elif self.family == "motor_strength":
-            m.actuator_gear[:] = nominal["actuator_gear"] * x
+            m.actuator_gear[:] *= x
         elif self.family == "joint_damping":
-            base = nominal["dof_damping"][self._leg_dofs]
-            m.dof_damping[self._leg_dofs] = base + x * self.damping_unit
+            m.dof_damping[self._leg_dofs] += x * self.damping_unit
         elif self.family == "floor_friction":
-            m.geom_friction[:, 0] = nominal["geom_friction"][:, 0] * x
+            m.geom_friction[:, 0] *= x
         elif self.family == "slope":
             g = float(np.linalg.norm(self._gravity))
             angle = math.radians(x)
@@ -270,7 +275,7 @@ class ModelPerturbation(gymnasium.Wrapper):
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         self._restore()
         result = self.env.reset(**kwargs)
-        self.apply()
+        self._apply()
         return result
 
 
@@ -350,13 +355,20 @@ class Job:
     max_episode_steps: int | None = None
 
 
+NOMINAL_PLANT = {"domain_randomization": 0.0, "sensor_latency_s": None, "sensor_noise_scale": 1.0}
+"""The env keywords of the unperturbed robot, over the run's: no randomisation, the default
+latency (one control tick) and sensor noise, so that each job perturbs one thing (a run
+trained with latency, noise or randomisation is judged on the same plant as any other)."""
+
+
 def env_kwargs_for(family: str | None, magnitude: float, base: Mapping[str, Any]) -> dict:
-    """The env keywords of a job: the run's, with an env family's keyword set."""
-    kwargs = dict(base)
+    """The env keywords of a job: the run's task on the :data:`NOMINAL_PLANT`, with an env
+    family's keyword set."""
+    kwargs = {**base, **NOMINAL_PLANT}
     if family == "latency":
         kwargs["sensor_latency_s"] = float(magnitude)
     elif family == "sensor_noise":
-        kwargs["sensor_noise_scale"] = float(base.get("sensor_noise_scale", 1.0)) * magnitude
+        kwargs["sensor_noise_scale"] = float(magnitude)
     return kwargs
 
 
@@ -371,7 +383,8 @@ def make_jobs(
     """The unperturbed job, then every perturbed (family, magnitude) of ``families``
     (``magnitudes``: a family's sweep replacing :data:`FAMILIES`' own)."""
     seeds = tuple(int(s) for s in seeds)
-    jobs = [Job(None, math.nan, dict(base_kwargs), seeds, env_id, max_episode_steps)]
+    unperturbed = env_kwargs_for(None, math.nan, base_kwargs)
+    jobs = [Job(None, math.nan, unperturbed, seeds, env_id, max_episode_steps)]
     for name in families:
         family = check_family(name, 0.0)
         for magnitude in (magnitudes or {}).get(name, family.magnitudes):
