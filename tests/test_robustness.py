@@ -212,15 +212,17 @@ def test_survived_range_walks_outward_from_the_unperturbed_value():
     rows = _rows("pushes", {0.0: 0.5, 0.1: 1.0}) + _rows("pushes", {0.0: 1.0}, "nominal")
     assert rb.survived_range(rows, "pushes", "policy") is None
     assert rb.survived_range(rows, "pushes", "nominal") == (0.0, 0.0)
+    assert rb.range_text("pushes", (0.0, 0.0), [0.0, 0.1]) == "0 only"
     assert rb.range_text("pushes", None, [0.0, 0.1]) == "none"
 
 
 def test_a_tiny_run_writes_the_table_csv_and_figure(tmp_path):
+    # Two workers, each loading the checkpoint once; one family at two magnitudes.
     out = tmp_path / "robust"
     argv = [
         "--run-dir", str(RUN), "--out", str(out), "--families", "payload",
         "--magnitudes", "1.6", "--seeds", "1", "--max-episode-steps", "100",
-        "--workers", "1", "--no-progress",
+        "--workers", "2", "--no-progress",
     ]  # fmt: skip
     assert robustness_cli.main(argv) == 0
     with (out / "robustness.csv").open(newline="") as handle:

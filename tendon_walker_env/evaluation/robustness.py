@@ -592,9 +592,12 @@ def survived_range(
 
 def range_text(family: str, interval: tuple[float, float] | None, swept: Sequence[float]) -> str:
     """The survived interval as the table says it: the extreme on the harmful side(s),
-    ``+`` where it is the sweep's end (so more may be survived), ``none`` for None."""
+    ``+`` where it is the sweep's end (so more may be survived), ``none`` for None and
+    ``X only`` where only the unperturbed value X is survived."""
     if interval is None:
         return "none"
+    if interval[0] == interval[1]:
+        return f"{interval[0]:g} only"  # survived unperturbed, at no other magnitude
     unperturbed = FAMILIES[family].unperturbed
     parts = []
     for value, end in ((interval[0], min(swept)), (interval[1], max(swept))):
