@@ -25,6 +25,8 @@ SCRIPTS = {
     "tendon_table": "eval/tendon_table.py",
     "filmstrip": "eval/filmstrip.py",
     "speed_tracking": "eval/speed_tracking.py",
+    "video": "eval/video.py",
+    "robustness": "eval/robustness.py",
     "energy_cycle": "eval/energy_cycle.py",
     "recovery_curves": "eval/recovery_curves.py",
     "bench_analytic": "bench/bench_analytic.py",
