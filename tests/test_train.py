@@ -55,9 +55,9 @@ def tiny(**changes) -> TrainConfig:
     return config.replace(**changes)
 
 
-def scalars(run: Path) -> dict[str, list[tuple[int, float]]]:
+def scalars(run: Path, tb_run: str = "") -> dict[str, list[tuple[int, float]]]:
     accumulator = event_accumulator.EventAccumulator(
-        str(run / rd.TB_DIR), size_guidance={event_accumulator.SCALARS: 0}
+        str(run / rd.TB_DIR / tb_run), size_guidance={event_accumulator.SCALARS: 0}
     )
     accumulator.Reload()
     return {
@@ -370,14 +370,16 @@ def test_smoke_run_leaves_every_file_of_the_run_directory(smoke_run):
     assert written["steps"] == 512 and written["status"] == "finished"
     tags = scalars(run)
     for tag in (
-        "eval_policy/return",
-        "eval_nominal/cost_of_transport",
-        "eval_gain/recovery_ratio",
+        "eval/return",
+        "eval_policy_minus_nominal/recovery_ratio",
         "time/fps",
         "train/std",
     ):
         assert tag in tags, tag
-    assert [s for s, _ in tags["eval_policy/return"]] == [0, 256, 512]
+    assert [s for s, _ in tags["eval/return"]] == [0, 256, 512]
+    nominal = scalars(run, "nominal")  # the nominal controller's TensorBoard run, same tags
+    assert [s for s, _ in nominal["eval/return"]] == [0, 256, 512]
+    assert "eval/cost_of_transport" in nominal and "eval_policy/return" not in tags
     assert not any(p.name.startswith(".") for p in run.rglob("*"))  # no temporary leftovers
     assert "falls" in summary.line() and "steps/s" in summary.line()
 
@@ -409,7 +411,7 @@ def test_resume_continues_the_step_counter_and_the_tensorboard_step(tmp_path):
     assert rd.load_config(run).total_timesteps == 512
     assert len(rd.load_metadata(run)["sessions"]) == 2
     after = scalars(run)
-    for tag in ("time/fps", "eval_policy/return", "episode/fell"):
+    for tag in ("time/fps", "eval/return", "episode/fell"):
         steps = [s for s, _ in after[tag]]
         assert steps == sorted(steps) and len(set(steps)) == len(steps), tag
         assert steps[-1] > 256 and steps[: len(before[tag])] == [s for s, _ in before[tag]]

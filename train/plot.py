@@ -3,8 +3,12 @@ controller, per metric, from the run's TensorBoard event files.
 
     python train/plot.py RUN_DIR [--out FILE.png] [--metrics return cost_of_transport ...]
 
-Reads ``RUN_DIR/tb`` with TensorBoard's own event reader (``event_accumulator``), so it
-sees exactly what TensorBoard shows (all sessions of a resumed run on one step axis).
+Reads ``RUN_DIR/tb`` (the policy's ``eval/<metric>``) and ``RUN_DIR/tb/nominal`` (the
+nominal controller's) with TensorBoard's own event reader (``event_accumulator``), so it
+sees exactly what TensorBoard shows (all sessions of a resumed run on one step axis); a run
+whose event files hold both controllers' evaluations in one TensorBoard run, as
+``eval_policy/`` and ``eval_nominal/`` (the shipped runs under ``docs/runs``), reads the
+same.
 Writes ``RUN_DIR/learning_curves.png`` unless ``--out`` says otherwise: one panel per
 metric, the policy's curve and the nominal controller's on the same evaluation seeds (and, with
 ``--training-episodes``, the training episodes' mean ``episode/<metric>`` in grey).
@@ -21,7 +25,10 @@ from tensorboard.backend.event_processing import event_accumulator
 from tendon_walker_env import cli
 from tendon_walker_env.config.train import TrainConfig
 from tendon_walker_env.runs import run_dir as rd
-from tendon_walker_env.training.callbacks import EPISODE, EVAL_NOMINAL, EVAL_POLICY
+from tendon_walker_env.training.callbacks import EPISODE, EVAL, NOMINAL_RUN
+
+POLICY, NOMINAL = "policy", "nominal"
+"""Prefixes of :func:`evaluation_series`'s keys."""
 
 DEFAULT_METRICS = (
     "return",
@@ -61,6 +68,27 @@ def read_scalars(tb_dir: Path) -> dict[str, list[tuple[int, float]]]:
     }
 
 
+def evaluation_series(
+    scalars: dict[str, list[tuple[int, float]]], nominal: dict[str, list[tuple[int, float]]]
+) -> dict[str, list[tuple[int, float]]]:
+    """``policy/<metric>``, ``nominal/<metric>`` and ``episode/<metric>`` series from the
+    run's event files (``scalars``) and the nominal run's (``nominal``)."""
+    out = {}
+    for tag, series in scalars.items():
+        prefix, _, metric = tag.partition("/")
+        if prefix in (EVAL, "eval_policy"):
+            out[f"{POLICY}/{metric}"] = series
+        elif prefix == "eval_nominal":
+            out[f"{NOMINAL}/{metric}"] = series
+        elif prefix == EPISODE:
+            out[tag] = series
+    for tag, series in nominal.items():
+        prefix, _, metric = tag.partition("/")
+        if prefix == EVAL:
+            out[f"{NOMINAL}/{metric}"] = series
+    return out
+
+
 REFERENCES = {"ramp_accel_mps2": ("ramp_target_accel_mps2", "target speed's (same estimator)")}
 """Metric -> (metric drawn beside it as a reference, label)."""
 
@@ -84,8 +112,8 @@ def plot(
     thousands = FuncFormatter(lambda x, _: f"{x / 1e3:g}k" if x else "0")
 
     curves = [
-        (EVAL_NOMINAL, "nominal controller", {"color": "tab:orange", "ls": "--", "lw": 1.5}),
-        (EVAL_POLICY, "policy (deterministic)", {"color": "tab:blue", "marker": "o", "ms": 3}),
+        (NOMINAL, "nominal controller", {"color": "tab:orange", "ls": "--", "lw": 1.5}),
+        (POLICY, "policy (deterministic)", {"color": "tab:blue", "marker": "o", "ms": 3}),
     ]
     if training_episodes:
         curves.insert(0, (EPISODE, "training episodes", {"color": "0.7", "lw": 1.0}))
@@ -100,7 +128,7 @@ def plot(
                 axis.plot(steps, values, label=label, **style)
         if metric in REFERENCES:
             reference, label = REFERENCES[metric]
-            series = scalars.get(f"{EVAL_NOMINAL}/{reference}", [])
+            series = scalars.get(f"{NOMINAL}/{reference}", [])
             if series:
                 steps, values = zip(*series, strict=True)
                 axis.plot(steps, values, color="k", ls=":", lw=1.0, label=label)
@@ -155,10 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.run_dir / rd.TB_DIR).is_dir():
         parser.error(f"{args.run_dir / rd.TB_DIR} does not exist: the run has no evaluation yet")
     try:
-        scalars = read_scalars(args.run_dir / rd.TB_DIR)
+        nominal_dir = args.run_dir / rd.TB_DIR / NOMINAL_RUN
+        scalars = evaluation_series(
+            read_scalars(args.run_dir / rd.TB_DIR),
+            read_scalars(nominal_dir) if nominal_dir.is_dir() else {},
+        )
     except Exception as error:  # TensorBoard's reader on damaged event files
         parser.error(f"{args.run_dir / rd.TB_DIR}: the event files cannot be read ({error})")
-    known = sorted({tag.split("/", 1)[1] for tag in scalars if tag.startswith(EVAL_POLICY + "/")})
+    known = sorted({tag.split("/", 1)[1] for tag in scalars if tag.startswith(POLICY + "/")})
     if not known:
         parser.error(f"{args.run_dir / rd.TB_DIR} has no evaluation yet")
     unknown = [m for m in args.metrics if m not in known]

@@ -5,10 +5,21 @@ TensorBoard tags, beside SB3's own (``rollout/``, ``train/``, ``time/``):
 
 - ``episode/<metric>``: mean over the training episodes that ended in the rollout of each
   :data:`metrics.METRIC_GOALS` metric and each ``reward_*`` term's episode sum;
-- ``eval_policy/<metric>`` and ``eval_nominal/<metric>``: the periodic deterministic
-  evaluation's means, and ``eval_gain/<metric>`` = policy - nominal; the custom-scalars
-  layout (TensorBoard's "Custom Scalars" tab) draws policy and nominal of each metric in one
-  chart.
+- ``eval/<metric>``: the periodic deterministic evaluation's means, the policy's in the
+  run's own event files (``RUN_DIR/tb``) and the nominal controller's, on the same seeds,
+  under the same tag in a second TensorBoard run, ``RUN_DIR/tb/nominal``: TensorBoard
+  colours by run, so every chart ``eval/<metric>`` shows the policy and the nominal in two
+  colours (run ``.`` and run ``nominal`` with ``--logdir RUN_DIR/tb``);
+- ``eval_policy_minus_nominal/<metric>``: the policy's mean minus the nominal's; the
+  custom-scalars layout (the "Custom Scalars" tab) titles each metric's chart with which
+  sign is better, one chart per metric (anchored tag patterns, so ``recovery_ratio`` does
+  not also match ``recovery_ratio_cavagna``).
+
+``episode/return`` is the mean return of the training episodes that ended in the last
+rollout (stochastic actions, the episodes of this rollout only); SB3's
+``rollout/ep_rew_mean`` is the mean over its window of the last 100 training episodes, so
+the two differ while the return changes (by up to a thousand early in a run); ``eval/return``
+is the deterministic policy's.
 
 Periodic work happens at the start of a rollout, when the policy has been updated on every
 step counted so far, so a checkpoint's step count is exactly what it was trained on.
@@ -17,6 +28,7 @@ step counted so far, so a checkpoint's step count is exactly what it was trained
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -31,13 +43,12 @@ from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, policy
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY
 
-EVAL_POLICY, EVAL_NOMINAL, EVAL_GAIN, EPISODE = (
-    "eval_policy",
-    "eval_nominal",
-    "eval_gain",
-    "episode",
-)
+EVAL, EVAL_GAIN, EPISODE = ("eval", "eval_policy_minus_nominal", "episode")
 """TensorBoard tag prefixes."""
+NOMINAL_RUN = "nominal"
+"""The TensorBoard run (a directory under the run's event files) of the nominal controller's
+evaluations."""
+GOAL_TEXT = {"max": "higher is better", "min": "lower is better", None: "reported"}
 
 
 class EpisodeMetricsCallback(BaseCallback):
@@ -113,6 +124,7 @@ class PeriodicTasks(BaseCallback):
         self.on_evaluation = on_evaluation
         self.rollout_start_steps = 0
         self._started = time.monotonic()
+        self._nominal_writer: Any = None
 
     def _on_training_start(self) -> None:
         steps = self.model.num_timesteps
@@ -152,9 +164,14 @@ class PeriodicTasks(BaseCallback):
         self.last = result
         for key in result.policy:
             policy_value, nominal_value = result.policy[key], result.nominal.get(key, math.nan)
-            self.logger.record(f"{EVAL_POLICY}/{key}", policy_value)
-            self.logger.record(f"{EVAL_NOMINAL}/{key}", nominal_value)
+            self.logger.record(f"{EVAL}/{key}", policy_value)
             self.logger.record(f"{EVAL_GAIN}/{key}", policy_value - nominal_value)
+            if self._nominal_writer is not None:
+                self._nominal_writer.add_scalar(
+                    f"{EVAL}/{key}", nominal_value, self.model.num_timesteps
+                )
+        if self._nominal_writer is not None:
+            self._nominal_writer.flush()
         self.logger.dump(self.model.num_timesteps)
         score = result.score(self.best_metric)
         if math.isfinite(score) and score > self.best_score:
@@ -176,14 +193,33 @@ class PeriodicTasks(BaseCallback):
         return result
 
     def _write_layout(self) -> None:
-        """TensorBoard's custom-scalars layout: policy and nominal of each metric in one chart."""
-        charts = {
-            metric: ["Multiline", [f"{EVAL_POLICY}/{metric}", f"{EVAL_NOMINAL}/{metric}"]]
-            for metric in METRIC_GOALS
-        }
+        """Open the nominal controller's TensorBoard run beside the policy's and write the
+        custom-scalars layout: one chart per metric, policy and nominal in it, titled with
+        which way is better, and one chart per metric of the difference."""
+        from torch.utils.tensorboard import SummaryWriter
+
+        both, gains = {}, {}
+        for metric, goal in METRIC_GOALS.items():
+            title = f"{metric} ({GOAL_TEXT[goal]})"
+            both[title] = ["Multiline", [f"^{EVAL}/{re.escape(metric)}$"]]
+            gains[f"{metric}: policy - nominal ({GOAL_TEXT[goal]})"] = [
+                "Multiline",
+                [f"^{EVAL_GAIN}/{re.escape(metric)}$"],
+            ]
         for output in self.logger.output_formats:
             if isinstance(output, TensorBoardOutputFormat):
-                output.writer.add_custom_scalars({"policy vs nominal": charts})
+                output.writer.add_custom_scalars(
+                    {"policy vs nominal": both, "policy minus nominal": gains}
+                )
+                if self._nominal_writer is None:
+                    log_dir = Path(output.writer.log_dir) / NOMINAL_RUN
+                    self._nominal_writer = SummaryWriter(log_dir=str(log_dir))
+
+    def close(self) -> None:
+        """Close the nominal controller's TensorBoard run (after the last evaluation)."""
+        if self._nominal_writer is not None:
+            self._nominal_writer.close()
+            self._nominal_writer = None
 
 
 def _next_multiple(steps: int, period: int) -> int:

@@ -309,6 +309,7 @@ def _train_locked(
     finally:
         venv.close()
         evaluator.close()
+        tasks.close()
         logger.close()
     wall = time.monotonic() - started
     session_steps = model.num_timesteps - start_steps
