@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import gymnasium
 
@@ -42,8 +41,10 @@ MAX_MAGNITUDES = 12
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="robustness.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--run-dir", type=Path, required=True, help="a run directory of ppo.py")
+    parser = cli.ArgumentParser(prog="robustness.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--run-dir", type=cli.run_dir_in, required=True, help="a run directory of train/ppo.py"
+    )
     parser.add_argument(
         "--checkpoint",
         type=cli.checkpoint_choice(),
