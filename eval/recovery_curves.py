@@ -47,12 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         help=f"a run directory of train/ppo.py (--source policy; repeat, at most {MAX_RUNS})",
     )
-    parser.add_argument(
-        "--checkpoint",
-        type=cli.checkpoint_choice(),
-        default="best",
-        help="checkpoint of every run: best, final, latest or a step count (default %(default)s)",
-    )
+    cli.add_checkpoint_flag(parser, "of every run")
     parser.add_argument(
         "--policy-tasks",
         choices=suite.POLICY_TASKS,

@@ -45,12 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--run-dir", type=cli.run_dir_in, required=True, help="a run directory of train/ppo.py"
     )
-    parser.add_argument(
-        "--checkpoint",
-        type=cli.checkpoint_choice(),
-        default="best",
-        help="best, final, latest or a step count (default best)",
-    )
+    cli.add_checkpoint_flag(parser)
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     parser.add_argument(
         "--seeds",

@@ -44,12 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--run-dir", type=cli.run_dir_in, help="a run directory of train/ppo.py (policy vs nominal)"
     )
     which.add_argument("--nominal", action="store_true", help="the nominal controller alone")
-    parser.add_argument(
-        "--checkpoint",
-        type=cli.checkpoint_choice(),
-        default="best",
-        help="best, final, latest or a step count (default best)",
-    )
+    cli.add_checkpoint_flag(parser)
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     parser.add_argument(
         "--seed",

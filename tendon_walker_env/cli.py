@@ -214,6 +214,18 @@ def checkpoint_choice(names: tuple[str, ...] = ("best", "final", "latest")):
     return parse
 
 
+def add_checkpoint_flag(parser: argparse.ArgumentParser, what: str = "") -> None:
+    """``--checkpoint``: best (the default), final, latest or a step count; ``what`` says
+    whose (e.g. "of every run")."""
+    whose = f" {what}" if what else ""
+    parser.add_argument(
+        "--checkpoint",
+        type=checkpoint_choice(),
+        default="best",
+        help=f"checkpoint{whose}: best, final, latest or a step count (default %(default)s)",
+    )
+
+
 def finite_float(
     low: float, high: float, *, low_inclusive: bool = True, high_inclusive: bool = True
 ) -> FiniteFloat:

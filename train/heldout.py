@@ -70,12 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RUN_DIR",
         help="run directories of train/ppo.py",
     )
-    parser.add_argument(
-        "--checkpoint",
-        type=cli.checkpoint_choice(),
-        default="best",
-        help="best, final, latest or a step count (default %(default)s)",
-    )
+    cli.add_checkpoint_flag(parser)
     parser.add_argument(
         "--seeds",
         type=SEEDS,
