@@ -292,13 +292,24 @@ NON_DEFAULT_ENV = EnvConfig(
     height=32,
     controller_backend="python",
 )
+DELAY_COMPENSATED_ENV = dataclasses.replace(
+    NON_DEFAULT_ENV, ideal_sensors=False, delay_compensation=True
+)
+"""The field NON_DEFAULT_ENV cannot set: delay compensation needs non-ideal sensors."""
 
 
-@pytest.mark.parametrize("cfg", [EnvConfig(), NON_DEFAULT_ENV], ids=["defaults", "non-defaults"])
+@pytest.mark.parametrize(
+    "cfg",
+    [EnvConfig(), NON_DEFAULT_ENV, DELAY_COMPENSATED_ENV],
+    ids=["defaults", "non-defaults", "delay-compensated"],
+)
 def test_from_strings_round_trips_every_field(cfg):
     fields = dataclasses.fields(EnvConfig)
-    if cfg is NON_DEFAULT_ENV:  # the test covers every field with a value of its own
-        assert all(getattr(cfg, f.name) != f.default for f in fields)
+    if cfg is NON_DEFAULT_ENV:  # the two cover every field with a value of its own
+        assert [f.name for f in fields if getattr(cfg, f.name) == f.default] == [
+            "delay_compensation"
+        ]
+        assert DELAY_COMPENSATED_ENV.delay_compensation
     pairs = {f.name: _text(getattr(cfg, f.name)) for f in fields}
     assert EnvConfig.from_strings(pairs) == cfg
     assert EnvConfig.from_strings({}) == EnvConfig()

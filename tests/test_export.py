@@ -372,6 +372,35 @@ def test_the_runtime_reproduces_the_env_driven_by_the_export_bit_for_bit(source_
     assert np.abs(walk.residuals[:-1] / rpa - actions).max() <= 1e-6
 
 
+def test_the_runtime_reproduces_a_delay_compensated_env_bit_for_bit(tmp_path):
+    """With delay compensation the controller steps its model with the command last sent:
+    the runtime's (its frame's ``ctrl``) must be the env's, tick for tick."""
+    directory = tmp_path / "compensated"
+    shutil.copytree(SHIPPED, directory)
+    path = directory / ex.MANIFEST_FILE
+    manifest = json.loads(path.read_text())
+    manifest["env_kwargs"].update(sensor_latency_s=0.01, delay_compensation=True)
+    manifest["settings"]["sensors"]["latency_s"] = 0.01
+    manifest["settings"]["controller"]["delay_compensation"] = True
+    path.write_text(json.dumps(manifest))
+    export = ex.load_export(directory)
+    kwargs = {
+        key: tuple(value) if isinstance(value, list) else value
+        for key, value in manifest["env_kwargs"].items()
+    }
+    config = type("Config", (), {"env_id": "TendonWalker-v0", "env_kwargs": kwargs})
+    session = ex.OnnxResidual(export)
+    observations, actions = _rollout(config, lambda obs: session.run(obs)[1], SEEDS[1], 300)
+    runtime = ex.ControllerRuntime(export, backend="onnx")
+    assert runtime.controller.cfg.delay_compensation
+    walk = ex.run_closed_loop(runtime, SEEDS[1], 10 * len(actions))
+    runtime.close()
+    assert walk.observations.shape == observations.shape and not walk.fell
+    assert np.abs(walk.observations - observations).max() <= 1e-6
+    rpa = export.residual_per_action
+    assert np.abs(walk.residuals[:-1] / rpa - actions).max() <= 1e-6
+
+
 def test_the_runtime_follows_the_sb3_evaluation_rollout(exported, recorded):
     """Against the env's evaluation rollout under SB3: the same observations and actions to
     1e-6 over the first 4 policy steps (0.08 s; on the shipped run's three held-out seeds

@@ -138,6 +138,18 @@ CASES = {
         SensorConfig(),
         {"control_substeps": 2, "feedforward_substeps": 1},
     ),
+    "30kg-delay-compensated-10ms": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.7, accel_mps2=0.7, steady_cycles=1, speed_profile="single"),
+        SensorConfig(latency_s=0.01),
+        {"delay_compensation": True},
+    ),
+    "80kg-delay-compensated-slow-ticks": (
+        WalkerConfig(mass_kg=80),
+        GaitConfig(speed_mps=0.9, speed_profile="single"),
+        SensorConfig(latency_s=0.012),
+        {"delay_compensation": True, "control_substeps": 2},
+    ),
 }
 
 

@@ -94,7 +94,10 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     """``--hyperparams fig5 --mass M`` is the configuration docs/runs/fig5_<M>kg was trained
     with, and differs from the benchmark's file only by the Fig. 5 task and the run's length."""
     config = resolve_train_config("fig5", env_kwargs={MASS: mass}).to_dict()
-    shipped = yaml.safe_load((ROOT / "docs" / "runs" / f"fig5_{mass:g}kg" / "config.yaml").open())
+    recorded = yaml.safe_load((ROOT / "docs" / "runs" / f"fig5_{mass:g}kg" / "config.yaml").open())
+    # As this version reads the record: env keywords added since take their defaults.
+    shipped = TrainConfig.from_dict(recorded).to_dict()
+    assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {"delay_compensation"}
     assert config == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
     differs = {k for k in config if config[k] != benchmark[k]}

@@ -41,7 +41,13 @@ _RENDER_MODE_DOC = (
     f"{', '.join(repr(m) for m in RENDER_MODES)} or None; 'rgb_array' renders headless with "
     "MUJOCO_GL=egl"
 )
-_BOOL_FIELDS = ("tendons", "gait_actions", "ideal_sensors", "terminate_when_unhealthy")
+_BOOL_FIELDS = (
+    "tendons",
+    "gait_actions",
+    "ideal_sensors",
+    "delay_compensation",
+    "terminate_when_unhealthy",
+)
 _REWARD_WEIGHTS = (
     "tracking_reward_weight",
     "speed_reward_weight",
@@ -191,6 +197,12 @@ class EnvConfig:
         SensorConfig.latency_s,
         "sensor latency [s], in [0, 0.05]; None: one controller tick (2 ms at 30 kg)",
     )
+    delay_compensation: bool = _field(
+        ControllerConfig.delay_compensation,
+        "the controller predicts the present state from its delayed readings through its own "
+        "model of the robot and the commands it sent (True) or acts on the delayed readings; "
+        "needs ideal_sensors=False",
+    )
     sensor_noise_scale: float = _field(1.0, "multiplier on every sensor noise [-], in [0, 10]")
     domain_randomization: float = _field(
         0.0,
@@ -236,6 +248,11 @@ class EnvConfig:
             check_range("control_period_s", self.control_period_s, 0.0, 0.2, low_inclusive=False)
         if self.sensor_latency_s is not None:
             check_range("sensor_latency_s", self.sensor_latency_s, 0.0, 0.05)
+        if self.delay_compensation and self.ideal_sensors:
+            raise ValueError(
+                "delay_compensation=True is not allowed with ideal_sensors=True: ideal sensors "
+                "have no latency to compensate"
+            )
         check_range("sensor_noise_scale", self.sensor_noise_scale, 0.0, 10.0)
         check_range("domain_randomization", self.domain_randomization, 0.0, 0.5)
         check_range("reset_noise_scale", self.reset_noise_scale, 0.0, 10.0)
@@ -361,8 +378,11 @@ class EnvConfig:
         )
 
     def controller(self) -> ControllerConfig:
-        """The nominal controller: default gains, ``controller_backend``."""
-        return ControllerConfig(backend=self.controller_backend)
+        """The nominal controller: default gains, ``delay_compensation``,
+        ``controller_backend``."""
+        return ControllerConfig(
+            delay_compensation=self.delay_compensation, backend=self.controller_backend
+        )
 
 
 def _parse_float(text: str) -> float:

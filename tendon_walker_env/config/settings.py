@@ -35,7 +35,11 @@ def settings_record(
     return record
 
 
-SETTINGS_ADDED = {("gait", "swing_foot_pitch_rad"): -0.1, ("gait", "speed_levels"): 4}
+SETTINGS_ADDED = {
+    ("gait", "swing_foot_pitch_rad"): -0.1,
+    ("gait", "speed_levels"): 4,
+    ("controller", "delay_compensation"): False,
+}
 """(group, field) -> the value the walk had before the field was a setting: a record made
 before then, which lacks the field, agrees with a current value equal to this one."""
 

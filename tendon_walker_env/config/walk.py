@@ -485,6 +485,17 @@ class ControllerConfig:
             speed the step is planned for, v_ref the speed at Froude 0.2
             (``gait.NominalGait.step_duration_s``), set at each touchdown; in [0, 2];
             default 0 (a fixed cadence).
+        delay_compensation: Whether the measurement system carries its delayed estimate
+            forward to the present (``predictor.DelayPredictor``, a Smith predictor): from
+            the delayed reading it steps the controller's own model of the robot, with
+            contacts, through the commands it sent since, ``latency_s`` plus one physics
+            step; default False (the controller acts on the delayed estimate).  The
+            controller's model is the nominal robot (a payload or softer strings make the
+            prediction wrong), and the latency it predicts over is the configured one.
+            Without it the walk falls from 6 ms of latency at 30 kg; with it the nominal
+            walk at 10 ms is the walk at 2 ms (``tests/test_predictor.py``).  Costs
+            ``latency_s / timestep + 1`` extra physics steps per tick.  Needs non-ideal
+            sensors.
         backend: Implementation of the per-tick code: ``"native"`` (compiled, see
             ``native.py``), ``"python"`` (the reference in ``controller.py``; the same walk,
             the env about 5x slower) or ``"auto"`` (default: native when it is built, else
@@ -516,6 +527,7 @@ class ControllerConfig:
     step_speed_max_fraction: float = 0.0
     step_speed_min_fraction: float = 0.09
     cadence_exponent: float = 0.0
+    delay_compensation: bool = False
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -547,4 +559,9 @@ class ControllerConfig:
         check_range("step_speed_max_fraction", self.step_speed_max_fraction, 0.0, 1.0)
         check_range("step_speed_min_fraction", self.step_speed_min_fraction, 0.0, 0.9)
         check_range("cadence_exponent", self.cadence_exponent, 0.0, 2.0)
+        if not isinstance(self.delay_compensation, bool):
+            raise ValueError(
+                f"delay_compensation={self.delay_compensation!r} is not allowed; expected True "
+                "or False"
+            )
         check_choice("backend", self.backend, CONTROLLER_BACKENDS)

@@ -311,6 +311,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         control_period_s: float | None = EnvConfig.control_period_s,
         ideal_sensors: bool = EnvConfig.ideal_sensors,
         sensor_latency_s: float | None = EnvConfig.sensor_latency_s,
+        delay_compensation: bool = EnvConfig.delay_compensation,
         sensor_noise_scale: float = EnvConfig.sensor_noise_scale,
         domain_randomization: float = EnvConfig.domain_randomization,
         reset_noise_scale: float = EnvConfig.reset_noise_scale,

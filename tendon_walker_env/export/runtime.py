@@ -304,8 +304,10 @@ class ControllerRuntime:
     does with the policy's action, so in simulation it reproduces the env's rollout.
 
     The controller side is the env of the manifest's keywords (``env_kwargs``), built but
-    never stepped: its MuJoCo model serves the controller's inverse dynamics and its
-    ``sensordata`` the readings, its ``observation()`` the observation.  The rebuilt layout
+    never stepped: its MuJoCo model serves the controller's inverse dynamics, its
+    ``sensordata`` the readings, its ``ctrl`` the command last sent (which the controller's
+    delay compensation, ``delay_compensation=True``, steps its model with), its
+    ``observation()`` the observation.  The rebuilt layout
     (observation blocks and bounds, actuators, sensors, timing) must equal the manifest's.
 
     Args:
@@ -436,6 +438,7 @@ class ControllerRuntime:
             raise ValueError(self.launch_velocity_bounds.describe("launch_qvel", qvel, refused))
         self._readings(sensordata)
         self._frame.qvel[:] = qvel
+        self._frame.ctrl[:] = 0.0  # the robot at rest, as the env's reset leaves it
         self.controller.reset(self._frame, rng)
         self.tick_count = 0
         self._policy_step()
@@ -448,6 +451,8 @@ class ControllerRuntime:
         np.add(nominal, self.residual, out=self.command)
         np.maximum(self.command, self.ctrl_low, out=self.command)
         np.minimum(self.command, self.ctrl_high, out=self.command)
+        # The command sent, where the controller's delay compensation reads the last one.
+        self._frame.ctrl[:] = self.command
         self.tick_count += 1
         if self.tick_count % self.ticks_per_policy_step == 0:
             self._policy_step()

@@ -58,6 +58,9 @@
     X(noise_std, TW_MEAS)                                                                  \
     X(gyro_noise_std_radps, 1)                                                             \
     X(filter_alpha, 1)                                                                     \
+    X(qpos_adr, TW_MEAS)                                                                   \
+    X(predict, 1)                                                                          \
+    X(predict_substeps, 1)                                                                 \
     X(control_period_s, 1)                                                                 \
     X(swing_time_s, 1)                                                                     \
     X(leg_length_m, 1)                                                                     \
@@ -143,6 +146,8 @@
 #define TW_STATE(X)                                                                        \
     X(sensor_q, TW_MEAS, P)                                                                \
     X(sensor_qd, TW_MEAS, P)                                                               \
+    X(sensor_q_estimate, TW_MEAS, P)                                                       \
+    X(sensor_qd_estimate, TW_MEAS, P)                                                      \
     X(sensor_contact, TW_SWITCH, P)                                                        \
     X(sensor_head, 1, P)                                                                   \
     X(time_s, 1, F)                                                                        \
@@ -209,6 +214,7 @@
     X(pos_history)     /* depth x TW_MEAS */                                               \
     X(gyro_history)    /* depth */                                                         \
     X(contact_history) /* depth x TW_SWITCH */                                             \
+    X(command_history) /* depth x nu: the predictor's applied commands */                  \
     X(noise)           /* ticks x TW_NOISE standard normal draws */                        \
     X(model)                                                                               \
     X(data)                                                                                \
@@ -234,6 +240,13 @@
     X(id_xpos)                                                                             \
     X(id_xmat)                                                                             \
     X(id_subtree_com)                                                                      \
+    X(pr_model) /* the predictor's model and data (null without delay compensation) */     \
+    X(pr_data)                                                                             \
+    X(pr_qpos)                                                                             \
+    X(pr_qvel)                                                                             \
+    X(pr_ctrl)                                                                             \
+    X(pr_qacc_warmstart)                                                                   \
+    X(pr_warning_number) /* &pr_data.warning[0].number */                                  \
     X(mj_step)                                                                             \
     X(mj_inverse)                                                                          \
     X(mj_jac)                                                                              \
@@ -350,6 +363,57 @@ static void blend(double start, double end, double tau, double duration_s, doubl
     out[2] = delta * dds / libm_pow(duration_s, 2.0);
 }
 
+/* Sum of the instability warnings' counters of the MjData whose warning[0].number is at
+ * `number` (simulation.INSTABILITY_WARNINGS). */
+static double warning_count(const tw_context *c, const int *number) {
+    const double *p = c->params;
+    double count = 0.0;
+    for (int i = 0; i < TW_WARNINGS; i++)
+        count += number[(int)p[P_instability_warnings + i] * (int)p[P_warning_stride]];
+    return count;
+}
+
+/* predictor.DelayPredictor.predict: record the applied command in row `head`, then carry
+ * the delayed estimate (sensor_q / sensor_qd) forward to the present on the predictor's
+ * model; a prediction that diverged is not used. */
+static void predict(const tw_context *c, int head) {
+    const double *p = c->params;
+    double *s = c->state;
+    int nu = (int)p[P_nu], nq = (int)p[P_nq], nv = (int)p[P_nv], depth = (int)p[P_depth];
+    double *commands = c->command_history;
+    const double *ctrl = c->ctrl;
+    for (int a = 0; a < nu; a++) commands[head * nu + a] = ctrl[a];
+    double *qpos = c->pr_qpos, *qvel = c->pr_qvel, *pr_ctrl = c->pr_ctrl;
+    double *q = s + S_sensor_q, *qd = s + S_sensor_qd;
+    for (int i = 0; i < TW_MEAS; i++) {
+        qpos[(int)p[P_qpos_adr + i]] = q[i];
+        qvel[(int)p[P_dof_adr + i]] = qd[i];
+    }
+    double *warmstart = c->pr_qacc_warmstart;
+    for (int i = 0; i < nv; i++) warmstart[i] = 0.0;
+    double before = warning_count(c, c->pr_warning_number);
+    int row = head + 1;
+    if (row == depth) row = 0;
+    int steps = 1, substeps = (int)p[P_predict_substeps]; /* first: the reading's own tick */
+    mj_step_fn step = (mj_step_fn)c->mj_step;
+    for (int k = 0; k < depth; k++) {
+        for (int a = 0; a < nu; a++) pr_ctrl[a] = commands[row * nu + a];
+        for (int j = 0; j < steps; j++) step(c->pr_model, c->pr_data);
+        steps = substeps;
+        row += 1;
+        if (row == depth) row = 0;
+    }
+    if (warning_count(c, c->pr_warning_number) != before) return;
+    for (int i = 0; i < nq; i++)
+        if (!isfinite(qpos[i])) return;
+    for (int i = 0; i < nv; i++)
+        if (!isfinite(qvel[i])) return;
+    for (int i = 0; i < TW_MEAS; i++) {
+        q[i] = qpos[(int)p[P_qpos_adr + i]];
+        qd[i] = qvel[(int)p[P_dof_adr + i]];
+    }
+}
+
 /* sensors.MeasurementSystem.measure */
 static void measure(const tw_context *c, const double *noise) {
     const double *p = c->params;
@@ -390,17 +454,20 @@ static void measure(const tw_context *c, const double *noise) {
     if (oldest == depth) oldest = 0;
     const double *delayed = (const double *)c->pos_history + oldest * TW_MEAS;
     double period = p[P_control_period_s], alpha = p[P_filter_alpha];
+    double *q_est = s + S_sensor_q_estimate, *qd_est = s + S_sensor_qd_estimate;
     for (int i = 0; i < TW_MEAS; i++) {
-        double rate = delayed[i] - q[i];
+        double rate = delayed[i] - q_est[i];
         rate = rate / period;
-        rate = rate - qd[i];
+        rate = rate - qd_est[i];
         rate = rate * alpha;
-        qd[i] = qd[i] + rate;
-        q[i] = delayed[i];
+        qd_est[i] = qd_est[i] + rate;
+        q_est[i] = delayed[i];
     }
-    qd[2] = gyro[oldest];
+    qd_est[2] = gyro[oldest];
+    for (int i = 0; i < TW_MEAS; i++) q[i] = q_est[i], qd[i] = qd_est[i];
     const double *delayed_switches = (const double *)c->contact_history + oldest * TW_SWITCH;
     for (int i = 0; i < TW_SWITCH; i++) contact[i] = delayed_switches[i];
+    if (p[P_predict] != 0.0) predict(c, head);
 }
 
 /* NominalController._read_measurement */
@@ -793,12 +860,7 @@ void tw_tick(const tw_context *c) {
 }
 
 static double instability_count(const tw_context *c) {
-    const double *p = c->params;
-    const int *number = c->warning_number;
-    double count = 0.0;
-    for (int i = 0; i < TW_WARNINGS; i++)
-        count += number[(int)p[P_instability_warnings + i] * (int)p[P_warning_stride]];
-    return count;
+    return warning_count(c, c->warning_number);
 }
 
 /* The residual of an action: residual = clip(action, -1, 1) * residual_per_action.

@@ -227,7 +227,12 @@ class NominalController:
             self.gravity_mps2,
         )
         self.profile = SpeedProfile(self.gait_cfg)
-        self.sensors = MeasurementSystem(model, self.sensor_cfg, self.control_period_s)
+        self.sensors = MeasurementSystem(
+            model,
+            self.sensor_cfg,
+            self.control_period_s,
+            self.cfg.control_substeps if self.cfg.delay_compensation else None,
+        )
         self._index_model(model)
         self._set_gains()
         # The controller's internal dynamics model: the same robot without constraints.
@@ -469,7 +474,12 @@ class NominalController:
         for name in PROFILE_STATE:
             state[name] = getattr(profile, name)
         sensors = self.sensors.export_state()
-        state.update({f"sensor_{name}": sensors[name] for name in ("q", "qd", "contact", "head")})
+        state.update(
+            {
+                f"sensor_{name}": sensors[name]
+                for name in ("q", "qd", "q_estimate", "qd_estimate", "contact", "head")
+            }
+        )
         return {name: np.array(value, dtype=float).ravel() for name, value in state.items()}
 
     # ----------------------------------------------------------------- episode state

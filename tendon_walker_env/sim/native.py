@@ -72,8 +72,9 @@ _SETUP_ATTRIBUTES = (
 )
 """What the reference controller computes at construction and the compiled one shares."""
 
-_SENSOR_HISTORIES = ("pos_history", "gyro_history", "contact_history")
-"""The measurement system's ring buffers: context buffers of the compiled core."""
+_SENSOR_HISTORIES = ("pos_history", "gyro_history", "contact_history", "command_history")
+"""The measurement system's ring buffers (the last, its delay predictor's): context buffers
+of the compiled core."""
 
 
 class NativeUnavailableError(RuntimeError):
@@ -412,6 +413,14 @@ class NativeController:
         c.id_qfrc_inverse = ref.id_data.qfrc_inverse.ctypes.data
         c.id_xpos, c.id_xmat = ref.id_data.xpos.ctypes.data, ref.id_data.xmat.ctypes.data
         c.id_subtree_com = ref.id_data.subtree_com.ctypes.data
+        predictor = ref.sensors.predictor
+        if predictor is not None:  # the reference's predictor model and data, stepped here
+            pr_data = predictor.data
+            c.pr_model, c.pr_data = predictor.model._address, pr_data._address
+            c.pr_qpos, c.pr_qvel = pr_data.qpos.ctypes.data, pr_data.qvel.ctypes.data
+            c.pr_ctrl = pr_data.ctrl.ctypes.data
+            c.pr_qacc_warmstart = pr_data.qacc_warmstart.ctypes.data
+            c.pr_warning_number = pr_data.warning.number.ctypes.data
         for name, address in functions.items():
             setattr(c, name, address)
         c.residual = self.residual.ctypes.data

@@ -12,7 +12,10 @@ control tick.  Non-ideal pipeline (``SensorConfig.ideal = False``), per tick:
 3. velocities: backward difference of successive delayed encoder readings, through a
    first-order low-pass filter with cut-off ``velocity_filter_hz`` (default 0.2 x the
    control rate); the trunk pitch rate
-   is the gyro's.
+   is the gyro's;
+4. with a ``predictor.DelayPredictor`` (``ControllerConfig.delay_compensation``): the
+   controller sees that delayed estimate carried forward to the present through its own
+   model and the commands sent since; the estimator itself (2-3) runs on unchanged.
 
 Ideal (``ideal = True``): true positions and velocities, no added delay.
 
@@ -37,6 +40,7 @@ import numpy as np
 
 from tendon_walker_env.config import SensorConfig
 from tendon_walker_env.sim.model import LEG_JOINTS, ROOT_JOINTS, SIDES, contiguous_index
+from tendon_walker_env.sim.predictor import DelayPredictor
 
 POSITION_JOINTS = ROOT_JOINTS + tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 """Order of the measured coordinates: root x [m], z [m], pitch [rad], then leg joints [rad]."""
@@ -69,6 +73,19 @@ class MeasurementSystem:
     * ``qd`` (9,): estimated velocities in the same order [m/s or rad/s]; entry 2 (pitch
       rate) is the gyro's.
     * ``contact`` (4,) bool: foot switches in ``CONTACT_SWITCHES`` order.
+
+    Without a predictor ``q`` / ``qd`` are the delayed estimate; with one (``predict_substeps``
+    given), its prediction of the present from that estimate.
+
+    Args:
+        model: The robot the sensors are on.
+        cfg: The sensors.
+        control_period_s: The control tick [s].
+        predict_substeps: Physics steps per control tick, to compensate the latency with a
+            ``predictor.DelayPredictor`` on ``model``; None (default): no compensation.
+
+    Raises:
+        ValueError: for a predictor with ideal sensors (there is no latency).
     """
 
     def __init__(
@@ -76,12 +93,14 @@ class MeasurementSystem:
         model: mujoco.MjModel,
         cfg: SensorConfig,
         control_period_s: float,
+        predict_substeps: int | None = None,
     ) -> None:
         self.cfg = cfg
         self.control_period_s = float(control_period_s)
         latency_s = cfg.resolved_latency_s(self.control_period_s)
         self.latency_ticks = 0 if cfg.ideal else round(latency_s / self.control_period_s)
         self.dof_adr = contiguous_index([model.joint(j).dofadr[0] for j in POSITION_JOINTS])
+        self._qpos_adr = np.array([model.joint(j).qposadr[0] for j in POSITION_JOINTS])
         self.pos_adr = contiguous_index([_sensor_adr(model, f"{j}_pos") for j in POSITION_JOINTS])
         self.gyro_pitch_adr = _sensor_adr(model, "trunk_gyro") + 1  # site y axis = pitch axis
         self.touch_adr = contiguous_index(
@@ -110,7 +129,19 @@ class MeasurementSystem:
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
         self.contact = np.zeros(len(CONTACT_SWITCHES), dtype=bool)
+        self._q_estimate = np.zeros(n)  # the estimator's state: the delayed estimate
+        self._qd_estimate = np.zeros(n)
         self._rng = np.random.default_rng(0)
+        self.predictor: DelayPredictor | None = None
+        if predict_substeps is not None:
+            if cfg.ideal:
+                raise ValueError(
+                    "delay compensation is not allowed with ideal sensors: they have no latency "
+                    "to compensate"
+                )
+            self.predictor = DelayPredictor(
+                model, self.latency_ticks, predict_substeps, self._qpos_adr, _indices(self.dof_adr)
+            )
 
     @property
     def rng(self) -> np.random.Generator:
@@ -124,6 +155,7 @@ class MeasurementSystem:
             "depth": len(self._gyro_history),
             "pos_adr": _indices(self.pos_adr),
             "dof_adr": _indices(self.dof_adr),
+            "qpos_adr": self._qpos_adr,
             "touch_adr": _indices(self.touch_adr),
             "gyro_pitch_adr": self.gyro_pitch_adr,
             "contact_threshold_n": self.contact_threshold_n,
@@ -131,20 +163,31 @@ class MeasurementSystem:
             "noise_std": self.noise_std,
             "gyro_noise_std_radps": self.cfg.gyro_noise_std_radps,
             "filter_alpha": self.filter_alpha,
+            "predict": self.predictor is not None,
+            "predict_substeps": 0 if self.predictor is None else self.predictor.substeps,
         }
 
     def export_state(self) -> dict[str, np.ndarray]:
-        """The outputs (``q``, ``qd``, ``contact``), the ring buffers' head and the histories
-        (``pos_history``, ``gyro_history``, ``contact_history``, one row per latency tick),
-        as float arrays (copies)."""
+        """The outputs (``q``, ``qd``, ``contact``), the estimator's delayed estimate
+        (``q_estimate``, ``qd_estimate``), the ring buffers' head and the histories
+        (``pos_history``, ``gyro_history``, ``contact_history``, and the predictor's
+        ``command_history``, zeros without one; one row per latency tick), as float arrays
+        (copies)."""
         return {
             "q": self.q.astype(float),
             "qd": self.qd.copy(),
+            "q_estimate": self._q_estimate.copy(),
+            "qd_estimate": self._qd_estimate.copy(),
             "contact": self.contact.astype(float),
             "head": np.array([float(self._head)]),
             "pos_history": self._pos_history.copy(),
             "gyro_history": np.array(self._gyro_history, dtype=float),
             "contact_history": self._contact_history.astype(float),
+            "command_history": (
+                np.zeros((len(self._gyro_history), 0))
+                if self.predictor is None
+                else self.predictor.commands.copy()
+            ),
         }
 
     def reset(self, data: mujoco.MjData, rng: np.random.Generator) -> None:
@@ -162,6 +205,10 @@ class MeasurementSystem:
             self.q[:] = self._pos_rows[0]
             self.contact[:] = self._contact_rows[0]
         self.qd[:] = data.qvel[self.dof_adr]
+        self._q_estimate[:] = self.q
+        self._qd_estimate[:] = self.qd
+        if self.predictor is not None:
+            self.predictor.reset(data)
 
     def _sample(self, data: mujoco.MjData, row: int) -> float:
         """Non-ideal readings of ``data`` into history row ``row``; returns the gyro's.
@@ -201,7 +248,8 @@ class MeasurementSystem:
         oldest = head + 1  # the reading taken latency_ticks ticks ago
         if oldest == depth:
             oldest = 0
-        delayed, q, qd, rate = self._pos_rows[oldest], self.q, self.qd, self._rate
+        delayed, rate = self._pos_rows[oldest], self._rate
+        q, qd = self._q_estimate, self._qd_estimate
         # Backward difference of the delayed readings (q still holds the previous one),
         # low-passed: qd += alpha (rate - qd).
         np.subtract(delayed, q, out=rate)
@@ -211,4 +259,8 @@ class MeasurementSystem:
         np.add(qd, rate, out=qd)
         q[:] = delayed
         qd[2] = self._gyro_history[oldest]
+        self.q[:] = q
+        self.qd[:] = qd
         self.contact[:] = self._contact_rows[oldest]
+        if self.predictor is not None:
+            self.predictor.predict(data, head, self.q, self.qd)
