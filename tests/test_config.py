@@ -285,6 +285,7 @@ NON_DEFAULT_ENV = EnvConfig(
     sensor_noise_scale=0.5,
     domain_randomization=0.1,
     reset_noise_scale=0.5,
+    push_impulse=0.3,
     terminate_when_unhealthy=False,
     healthy_height_fraction=0.5,
     healthy_pitch_range_rad=(-0.7, 0.9),

@@ -89,6 +89,17 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
     assert set(config.env_kwargs) >= set(ENV_FLAG_KEYWORDS.values()) | {"residual_scale"}
 
 
+def test_robust_file_resolves_to_the_shipped_robust_run():
+    """``--hyperparams robust --accel 0.7`` is docs/runs/robust_accel0.7_seed0's configuration:
+    the benchmark's with latency, delay compensation and randomisation."""
+    config = resolve_train_config("robust", env_kwargs={"accel_mps2": 0.7}).to_dict()
+    path = ROOT / "docs" / "runs" / "robust_accel0.7_seed0" / "config.yaml"
+    assert config == yaml.safe_load(path.open())
+    benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7})
+    changed = {k for k, v in config["env_kwargs"].items() if benchmark.env_kwargs[k] != v}
+    assert changed == {"sensor_latency_s", "delay_compensation", "domain_randomization"}
+
+
 @pytest.mark.parametrize("mass", [0.5, 30.0, 80.0])
 def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     """``--hyperparams fig5 --mass M`` is the configuration docs/runs/fig5_<M>kg was trained
@@ -150,7 +161,9 @@ def test_a_file_is_written_over_its_base_and_a_cycle_of_bases_is_an_error(tmp_pa
     with pytest.raises(ValueError, match=r"base makes a cycle"):
         resolve_train_config(tmp_path / "b.yml")
     (tmp_path / "d.yml").write_text("TendonWalker-v0:\n  base: nope\n")
-    with pytest.raises(ValueError, match=r"'nope': not a shipped file \(shipped: fig5, ppo\)"):
+    with pytest.raises(
+        ValueError, match=r"'nope': not a shipped file \(shipped: fig5, ppo, robust\)"
+    ):
         resolve_train_config(tmp_path / "d.yml")
 
 
@@ -547,7 +560,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--mass", "0.5", "--speed", "1.0"], "outside"),
         (["--hyperparams", "{bad_key}"], "unknown key(s) 'n_env'"),
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
-        (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo)"),
+        (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo, robust)"),
         (["--hyperparams", "{missing}"], "cannot be read"),
         (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),
         (["--resume", "{not_a_run}"], "not a run directory"),

@@ -210,6 +210,12 @@ class EnvConfig:
         "and trunk mass by factors uniform in [1-f, 1+f]",
     )
     reset_noise_scale: float = _field(1.0, "multiplier on the initial-state noise [-], in [0, 10]")
+    push_impulse: float = _field(
+        0.0,
+        "largest impulse of the random horizontal pushes on the trunk [m sqrt(g L)], in [0, 1]: "
+        "about one every 4 s, 20 ms long, forward or backward, impulse uniform in [0, "
+        "push_impulse] (envs/pushes.py); 0: no pushes",
+    )
     terminate_when_unhealthy: bool = _field(True, "end the episode at a fall")
     healthy_height_fraction: float = _field(
         HEALTHY_HEIGHT_FRACTION, "fall threshold on the hip height [leg lengths], in [0, 1]"
@@ -255,6 +261,7 @@ class EnvConfig:
             )
         check_range("sensor_noise_scale", self.sensor_noise_scale, 0.0, 10.0)
         check_range("domain_randomization", self.domain_randomization, 0.0, 0.5)
+        check_range("push_impulse", self.push_impulse, 0.0, 1.0)
         check_range("reset_noise_scale", self.reset_noise_scale, 0.0, 10.0)
         check_range("healthy_height_fraction", self.healthy_height_fraction, 0.0, 1.0)
         object.__setattr__(self, "healthy_pitch_range_rad", self._pitch_range())

@@ -30,8 +30,10 @@ mass override), the file's entry, its mass override, the command line.  (PyYAML 
 ``3e-4`` as a string; write ``3.0e-4``.  The error says so.)
 
 The files the package ships (package data, :data:`HYPERPARAMETERS_DIR`) are named by their
-stem: ``"ppo"`` (the benchmark, :data:`DEFAULT_HYPERPARAMETERS`) and ``"fig5"`` (the Fig. 5
-task); :func:`hyperparameter_file` turns a name or a path into the file.
+stem: ``"ppo"`` (the benchmark, :data:`DEFAULT_HYPERPARAMETERS`), ``"fig5"`` (the Fig. 5
+task) and ``"robust"`` (the benchmark with sensing latency, delay compensation and domain
+randomisation: the policy for a robot); :func:`hyperparameter_file` turns a name or a path
+into the file.
 
 The env keywords are named in one place, :data:`ENV_FLAG_KEYWORDS`, and parsed from
 ``key=value`` strings in one function, :func:`env_kwargs_from_strings`.

@@ -20,6 +20,7 @@ from tendon_walker_env.config import (
     env_arguments_table,
     settings_record,
 )
+from tendon_walker_env.envs.pushes import RandomPushes
 from tendon_walker_env.sim import model as walker_model
 from tendon_walker_env.sim.protocols import Controller
 from tendon_walker_env.sim.sensors import CONTACT_SWITCHES
@@ -221,7 +222,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     with uniform noise of ``reset_noise_scale`` x (0.02 rad on angles, 0.05 sqrt(g L) on
     velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
     friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
-    (the controller's internal model keeps the nominal values, as on hardware).
+    (the controller's internal model keeps the nominal values, as on hardware).  With
+    ``push_impulse = p > 0`` the trunk is pushed during the episode, about every 4 s, forward
+    or backward for 20 ms with an impulse uniform in [0, p] m sqrt(g L) (``envs/pushes.py``).
 
     ## Episode End
 
@@ -315,6 +318,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         sensor_noise_scale: float = EnvConfig.sensor_noise_scale,
         domain_randomization: float = EnvConfig.domain_randomization,
         reset_noise_scale: float = EnvConfig.reset_noise_scale,
+        push_impulse: float = EnvConfig.push_impulse,
         terminate_when_unhealthy: bool = EnvConfig.terminate_when_unhealthy,
         healthy_height_fraction: float = EnvConfig.healthy_height_fraction,
         healthy_pitch_range_rad: tuple[float, float] = EnvConfig.healthy_pitch_range_rad,
@@ -367,6 +371,17 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             self.config.healthy_pitch_range_rad,
         )
         self._bind_simulation()
+        self._pushes = (
+            RandomPushes(
+                self.data,
+                sim.trunk_body,
+                self.config.push_impulse,
+                self.mass_kg * math.sqrt(self.gravity_mps2 * self.leg_length_m),
+                self.dt,
+            )
+            if self.config.push_impulse > 0.0
+            else None
+        )
         self._nominal_model_values = (
             self.model.geom_friction.copy(),
             self.model.tendon_stiffness.copy(),
@@ -524,6 +539,8 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._randomize_model()
         sim = self._simulation
         sim.reset(self.np_random, self.config.reset_noise_scale)
+        if self._pushes is not None:
+            self._pushes.reset(self.np_random)
         self._episode_reset()
         self._needs_reset = False
         obs = self._observation()
@@ -561,7 +578,16 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError(_NEEDS_RESET)
-        result: StepResult = self._simulation.step(self._check_action(action))
+        pushes = self._pushes
+        if pushes is None:
+            result: StepResult = self._simulation.step(self._check_action(action))
+        else:
+            pushes.apply()
+            try:
+                result = self._simulation.step(self._check_action(action))
+            finally:
+                pushes.clear()
+            pushes.advance()
         diverged = bool(result.diverged)
         cycle_done = bool(result.cycle_completed)
         self._positive_work_j += result.positive_work_j

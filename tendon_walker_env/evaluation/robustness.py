@@ -51,6 +51,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
+from tendon_walker_env.envs.pushes import PUSH_DURATION_S
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.sim import model as walker_model
 
@@ -132,7 +133,7 @@ FAMILIES: dict[str, Family] = {
             "latency",
             "sensing latency",
             "sensor_latency_s [s]",
-            (0.0, 0.002, 0.004, 0.006, 0.008, 0.010),
+            (0.0, 0.002, 0.004, 0.006, 0.008, 0.010, 0.015, 0.02),
             0.002,
             "env",
         ),
@@ -165,8 +166,6 @@ FAMILIES: dict[str, Family] = {
 """Every family, in the order of the table and the figure."""
 
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in walker_model.SIDES for j in walker_model.LEG_JOINTS)
-PUSH_DURATION_S = 0.02
-"""Duration of one push [s] (rounded to whole env steps, at least one)."""
 PUSHES_PER_EPISODE = 3
 PUSH_MARGIN_S = 1.0
 """No push in the first or last second of an episode."""
