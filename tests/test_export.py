@@ -482,3 +482,32 @@ def test_a_run_with_gait_actions_is_refused_by_name(source_run, tmp_path):
     with pytest.raises(ex.ExportError, match=r"gait_actions=True; the export .* residuals only"):
         ex.export_run(run, tmp_path / "out", "best")
     assert not (tmp_path / "out").exists()
+
+
+def test_training_perturbations_stay_out_of_the_controller_side(source_run, tmp_path):
+    """A run trained on a randomised, pushed robot exports a controller for the nominal one:
+    the manifest's env_kwargs hold no randomisation and no pushes, its source the run's."""
+    run = tmp_path / "perturbed_run"
+    shutil.copytree(source_run, run)
+    config = (run / rd.CONFIG_FILE).read_text()
+    config = config.replace("  domain_randomization: 0.0\n", "  domain_randomization: 0.3\n")
+    (run / rd.CONFIG_FILE).write_text(config + "")
+    assert "domain_randomization: 0.3" in (run / rd.CONFIG_FILE).read_text()
+    text = (run / rd.CONFIG_FILE).read_text()
+    (run / rd.CONFIG_FILE).write_text(
+        text.replace(
+            "  reset_noise_scale: 1.0\n", "  reset_noise_scale: 1.0\n  push_impulse: 0.5\n"
+        )
+    )
+    export = ex.load_export(ex.export_run(run, tmp_path / "out", "best"))
+    manifest = export.manifest
+    assert manifest["env_kwargs"]["domain_randomization"] == 0.0
+    assert manifest["env_kwargs"]["push_impulse"] == 0.0
+    assert manifest["source"]["training_perturbations"] == {
+        "domain_randomization": 0.3,
+        "push_impulse": 0.5,
+    }
+    runtime = ex.ControllerRuntime(export, backend="onnx")
+    walk = ex.run_closed_loop(runtime, SEEDS[0], 500)  # the nominal robot: allowed
+    runtime.close()
+    assert not walk.fell

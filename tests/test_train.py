@@ -97,7 +97,12 @@ def test_robust_file_resolves_to_the_shipped_robust_run():
     assert config == yaml.safe_load(path.open())
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7})
     changed = {k for k, v in config["env_kwargs"].items() if benchmark.env_kwargs[k] != v}
-    assert changed == {"sensor_latency_s", "delay_compensation", "domain_randomization"}
+    assert changed == {
+        "sensor_latency_s",
+        "delay_compensation",
+        "domain_randomization",
+        "push_impulse",
+    }
 
 
 @pytest.mark.parametrize("mass", [0.5, 30.0, 80.0])

@@ -32,6 +32,10 @@ ONNX_IR_VERSION = 8
 SENSOR_OVERRIDES = ("sensor_noise_scale", "sensor_latency_s")
 """Env keywords ``ControllerRuntime`` may change: on hardware the real encoders bring their
 own noise (``sensor_noise_scale=0``) and the real latency replaces the modelled one."""
+TRAINING_PERTURBATIONS = ("domain_randomization", "push_impulse")
+"""Env keywords that perturb the simulated robot during training, not the controller: the
+manifest's ``env_kwargs`` hold them at the env's defaults (the controller side is built for
+the nominal robot) and ``source["training_perturbations"]`` the run's values."""
 EXPORT_PACKAGES = (*CORE_PACKAGES, "onnx", "onnxruntime")
 """Packages whose versions the manifest records."""
 

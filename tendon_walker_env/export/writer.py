@@ -31,6 +31,7 @@ from tendon_walker_env.export.manifest import (
     RESIDUAL_OUTPUT,
     SCHEMA,
     SCHEMA_VERSION,
+    TRAINING_PERTURBATIONS,
     ExportError,
     layout_facts,
 )
@@ -48,15 +49,26 @@ def build_manifest(
     source: Mapping[str, Any],
     files: Mapping[str, str],
 ) -> dict[str, Any]:
-    """The manifest of an export (see the module docstring)."""
+    """The manifest of an export (see the module docstring).  Its ``env_kwargs`` are the
+    run's with the :data:`TRAINING_PERTURBATIONS` at their defaults (the robot the controller
+    side is built for is the nominal one); ``source["training_perturbations"]`` records the
+    run's values."""
     from tendon_walker_env.config import EnvConfig
     from tendon_walker_env.runs.run_dir import git_state, package_versions
 
+    trained = EnvConfig(**env_kwargs)
+    controller_side = dataclasses.replace(
+        trained, **{name: getattr(EnvConfig, name) for name in TRAINING_PERTURBATIONS}
+    )
+    source = {
+        **source,
+        "training_perturbations": {name: getattr(trained, name) for name in TRAINING_PERTURBATIONS},
+    }
     return {
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "env_id": env_id,
-        "env_kwargs": dataclasses.asdict(EnvConfig(**env_kwargs)),
+        "env_kwargs": dataclasses.asdict(controller_side),
         **layout_facts(env),
         "command": "clip(nominal_command + residual, ctrl_low, ctrl_high) every tick; the "
         "residual is recomputed from the observation every ticks_per_policy_step ticks",
