@@ -13,7 +13,13 @@ import numpy as np
 import pytest
 
 import tendon_walker_env  # noqa: F401
-from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import (
+    PRE_PUSH_OFF_GAINS,
+    ControllerConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+)
 from tendon_walker_env.sim import native, simulation
 from tendon_walker_env.sim.controller import NominalController
 from tendon_walker_env.sim.model import build_model
@@ -150,6 +156,36 @@ CASES = {
         SensorConfig(latency_s=0.012),
         {"delay_compensation": True, "control_substeps": 2},
     ),
+    "30kg-pre-push-off-steady": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=1.2, speed_max_mps=1.2, speed_profile="single"),
+        SensorConfig(),
+        PRE_PUSH_OFF_GAINS,
+    ),
+    "80kg-pre-push-off-ramp-delay-compensated": (
+        WalkerConfig(mass_kg=80),
+        GaitConfig(
+            speed_mps=1.0,
+            accel_mps2=0.7,
+            speed_max_mps=1.6,
+            steady_cycles=1,
+            speed_profile="single",
+        ),
+        SensorConfig(),
+        {**PRE_PUSH_OFF_GAINS, "delay_compensation": True},
+    ),
+    "30kg-pre-push-off-slow-ticks": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=1.0, accel_mps2=0.7, speed_max_mps=1.4, speed_profile="single"),
+        SensorConfig(),
+        {**PRE_PUSH_OFF_GAINS, "control_substeps": 2, "feedforward_substeps": 1},
+    ),
+    "30kg-pre-push-off-delay-compensated-10ms": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=1.0, accel_mps2=0.7, speed_max_mps=1.4, speed_profile="single"),
+        SensorConfig(latency_s=0.01),
+        {**PRE_PUSH_OFF_GAINS, "delay_compensation": True},
+    ),
 }
 
 
@@ -183,8 +219,16 @@ def _walk_both(walker, gait, sensors, cfg, before_tick=None, after_tick=None):
 @pytest.mark.parametrize("case", CASES)
 def test_native_controller_matches_the_reference_bit_for_bit(case):
     walker, gait, sensors, gains = CASES[case]
-    reference = _walk_both(walker, gait, sensors, ControllerConfig(**gains))
+    cfg = ControllerConfig(**gains)
+    pushes = []
+    reference = _walk_both(
+        walker, gait, sensors, cfg, after_tick=lambda r: pushes.append(r.pre_push)
+    )
     assert reference.step_count >= 4  # it walked: touchdowns, swings and cycles ran
+    if cfg.pre_push_accel_g > 0.0:  # the pre-emptive push-off's code ran
+        assert sum(pushes) > 0
+    else:
+        assert not any(pushes)
     if gait.speed_profile != "single":  # ramps ended at a bound and the next ones began
         assert reference.profile.segment >= 3
 

@@ -97,7 +97,10 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     recorded = yaml.safe_load((ROOT / "docs" / "runs" / f"fig5_{mass:g}kg" / "config.yaml").open())
     # As this version reads the record: env keywords added since take their defaults.
     shipped = TrainConfig.from_dict(recorded).to_dict()
-    assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {"delay_compensation"}
+    assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
+        "delay_compensation",
+        "pre_push_off",
+    }
     assert config == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
     differs = {k for k in config if config[k] != benchmark[k]}

@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +27,7 @@ from tendon_walker_env.config.walk import (
     HEALTHY_HEIGHT_FRACTION,
     HEALTHY_PITCH_RANGE_RAD,
     MASS_RANGE_KG,
+    PRE_PUSH_OFF_GAINS,
     ControllerConfig,
     GaitConfig,
     ResolvedGait,
@@ -46,6 +47,7 @@ _BOOL_FIELDS = (
     "gait_actions",
     "ideal_sensors",
     "delay_compensation",
+    "pre_push_off",
     "terminate_when_unhealthy",
 )
 _REWARD_WEIGHTS = (
@@ -202,6 +204,13 @@ class EnvConfig:
         "the controller predicts the present state from its delayed readings through its own "
         "model of the robot and the commands it sent (True) or acts on the delayed readings; "
         "needs ideal_sensors=False",
+    )
+    pre_push_off: bool = _field(
+        False,
+        "the nominal controller pushes the body up and forward with the stance leg just "
+        "before the swing heel strikes, with a wider trunk lean (True: "
+        "config.PRE_PUSH_OFF_GAINS; a faster top speed: 1.21 against 0.99 m/s at 30 kg) or "
+        "not",
     )
     sensor_noise_scale: float = _field(1.0, "multiplier on every sensor noise [-], in [0, 10]")
     domain_randomization: float = _field(
@@ -378,10 +387,11 @@ class EnvConfig:
         )
 
     def controller(self) -> ControllerConfig:
-        """The nominal controller: default gains, ``delay_compensation``,
-        ``controller_backend``."""
+        """The nominal controller: default gains (with ``PRE_PUSH_OFF_GAINS`` when
+        ``pre_push_off``), ``delay_compensation``, ``controller_backend``."""
+        gains: Mapping[str, Any] = PRE_PUSH_OFF_GAINS if self.pre_push_off else {}
         return ControllerConfig(
-            delay_compensation=self.delay_compensation, backend=self.controller_backend
+            **gains, delay_compensation=self.delay_compensation, backend=self.controller_backend
         )
 
 

@@ -39,6 +39,10 @@ SETTINGS_ADDED = {
     ("gait", "swing_foot_pitch_rad"): -0.1,
     ("gait", "speed_levels"): 4,
     ("controller", "delay_compensation"): False,
+    ("controller", "max_lean_rad"): 0.25,
+    ("controller", "pre_push_accel_g"): 0.0,
+    ("controller", "pre_push_lead_ts"): 0.07,
+    ("controller", "pre_push_cop"): 1.0,
 }
 """(group, field) -> the value the walk had before the field was a setting: a record made
 before then, which lacks the field, agrees with a current value equal to this one."""

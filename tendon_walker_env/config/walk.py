@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 from tendon_walker_env._validate import (
@@ -457,6 +459,8 @@ class ControllerConfig:
             seconds) [-]; default 1.69 (0.46 s at 30 kg, 0.23 s at 0.5 kg).
         speed_lean_gain: Extra trunk lean per unit of speed error, (v* - v_mean) / sqrt(g L)
             [rad]; default 1.0 (v_mean: the measured speed averaged over about a swing).
+        max_lean_rad: Largest trunk lean the speed regulator may ask for [rad], in [0, 1];
+            default 0.25.
         speed_push_gain: Extra stance-ankle push-off per unit of the same speed error [rad];
             default 0 (larger values made the 1 m/s walks fall).
         cop_speed_gain: Horizontal acceleration asked of the stance foot's centre of
@@ -485,6 +489,27 @@ class ControllerConfig:
             speed the step is planned for, v_ref the speed at Froude 0.2
             (``gait.NominalGait.step_duration_s``), set at each touchdown; in [0, 2];
             default 0 (a fixed cadence).
+        pre_push_accel_g: Upward trunk acceleration the feedforward demands during a
+            pre-emptive push-off [g], in [0, 2]; default 0 (off).  The push-off is on while
+            the swing foot is lifted, its swing clock is past
+            ``controller.PRE_PUSH_MIN_TAU`` of the step's duration and its heel point (on
+            the controller's internal model at the measured state) is predicted to touch
+            the floor within ``pre_push_lead_ts sqrt(L/g)`` (its height / its downward speed); then
+            ``mj_inverse`` is asked for ``qacc[root z] = pre_push_accel_g g`` and the
+            stance centre of pressure sits at ``pre_push_cop`` of the heel-toe support
+            instead of the acceleration-shifted point.  The stance leg pushes the body up
+            and forward just before the heel strikes.  With ``PRE_PUSH_OFF_GAINS``
+            (``tests/test_pre_push.py``; seeds 0-1, 12 s) the nominal walk's top steady
+            speed rises at 30 kg from 0.99 to 1.20-1.21 m/s, at 80 kg from 1.17 to 1.43 m/s
+            and at 0.5 kg from 0.49 to 0.62 m/s, with no falls and 3.8-4.7 % flight (0.5 %
+            at 0.5 kg); on the acceptance table (``eval/speed_tracking.py``, 2 seeds x
+            12 s) 8 of 82 walks fall with it (at 0.5 kg and on 80 kg ramps), none without.
+        pre_push_lead_ts: How long before the predicted heel strike the push-off starts, in
+            units of the pendulum time sqrt(L/g) [-], in [0, 1]; default 0.07 (19 ms at
+            30 kg).
+        pre_push_cop: Where along the stance foot's heel-toe support (``cop_range_m``)
+            the centre of pressure sits during the push-off [-], in [0, 1]: 0 the heel
+            bound, 1 the toe bound; default 1.0.
         delay_compensation: Whether the measurement system carries its delayed estimate
             forward to the present (``predictor.DelayPredictor``, a Smith predictor): from
             the delayed reading it steps the controller's own model of the robot, with
@@ -518,6 +543,7 @@ class ControllerConfig:
     placement_ca: float = 0.0
     swing_time_ts: float = 1.69
     speed_lean_gain: float = 1.0
+    max_lean_rad: float = 0.25
     speed_push_gain: float = 0.0
     cop_speed_gain: float = 2.66
     cop_margin_per_l: float = 0.01
@@ -527,6 +553,9 @@ class ControllerConfig:
     step_speed_max_fraction: float = 0.0
     step_speed_min_fraction: float = 0.09
     cadence_exponent: float = 0.0
+    pre_push_accel_g: float = 0.0
+    pre_push_lead_ts: float = 0.07
+    pre_push_cop: float = 1.0
     delay_compensation: bool = False
     backend: str = "auto"
 
@@ -549,6 +578,7 @@ class ControllerConfig:
         check_range("placement_cv", self.placement_cv, -5.0, 5.0)
         check_range("placement_ca", self.placement_ca, -5.0, 5.0)
         check_range("speed_lean_gain", self.speed_lean_gain, -5.0, 5.0)
+        check_range("max_lean_rad", self.max_lean_rad, 0.0, 1.0)
         check_range("speed_push_gain", self.speed_push_gain, -5.0, 5.0)
         check_range("swing_time_ts", self.swing_time_ts, 0.2, 5.0)
         check_range("cop_speed_gain", self.cop_speed_gain, 0.0, 20.0)
@@ -559,9 +589,28 @@ class ControllerConfig:
         check_range("step_speed_max_fraction", self.step_speed_max_fraction, 0.0, 1.0)
         check_range("step_speed_min_fraction", self.step_speed_min_fraction, 0.0, 0.9)
         check_range("cadence_exponent", self.cadence_exponent, 0.0, 2.0)
+        check_range("pre_push_accel_g", self.pre_push_accel_g, 0.0, 2.0)
+        check_range("pre_push_lead_ts", self.pre_push_lead_ts, 0.0, 1.0)
+        check_range("pre_push_cop", self.pre_push_cop, 0.0, 1.0)
         if not isinstance(self.delay_compensation, bool):
             raise ValueError(
                 f"delay_compensation={self.delay_compensation!r} is not allowed; expected True "
                 "or False"
             )
         check_choice("backend", self.backend, CONTROLLER_BACKENDS)
+
+
+PRE_PUSH_OFF_GAINS: Mapping[str, Any] = MappingProxyType(
+    {
+        "pre_push_accel_g": 1.0,
+        "pre_push_lead_ts": 0.07,
+        "pre_push_cop": 1.0,
+        "max_lean_rad": 0.5,
+        "speed_lean_gain": 3.0,
+    }
+)
+"""The pre-emptive push-off's ``ControllerConfig`` settings, read-only
+(``ControllerConfig(**PRE_PUSH_OFF_GAINS)``; the env keyword ``pre_push_off=True``): a push
+of 1 g from 0.07 sqrt(L/g) before the predicted heel strike with the centre of pressure at
+the toe bound, and the trunk allowed to lean twice as far (0.5 rad) with three times the
+lean per unit of speed error, which the faster walk needs."""

@@ -312,6 +312,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         ideal_sensors: bool = EnvConfig.ideal_sensors,
         sensor_latency_s: float | None = EnvConfig.sensor_latency_s,
         delay_compensation: bool = EnvConfig.delay_compensation,
+        pre_push_off: bool = EnvConfig.pre_push_off,
         sensor_noise_scale: float = EnvConfig.sensor_noise_scale,
         domain_randomization: float = EnvConfig.domain_randomization,
         reset_noise_scale: float = EnvConfig.reset_noise_scale,

@@ -11,10 +11,11 @@
  * coefficients and divide-by-zero guards.
  *
  * No MuJoCo header is included: the caller passes opaque mjModel / mjData pointers, the
- * addresses of the MjData arrays read or written here, and the addresses of the four
- * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel) and of its
- * global timer callback mjcb_time, from the libmujoco the Python bindings loaded.  So this
- * file does not depend on the layout of MuJoCo's structs and builds without MuJoCo.
+ * addresses of the MjData arrays read or written here, and the addresses of the six
+ * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel, mj_kinematics,
+ * mj_comPos) and of its global timer callback mjcb_time, from the libmujoco the Python
+ * bindings loaded.  So this file does not depend on the layout of MuJoCo's structs and
+ * builds without MuJoCo.
  *
  * Memory layout: the caller owns every buffer.  Parameters (set once) and state (set at
  * reset, advanced here) are flat double arrays whose fields are listed by the X-macros
@@ -107,6 +108,11 @@
     X(push_per_mps, 1)                                                                     \
     X(max_push_off_rad, 1)                                                                 \
     X(cop_gain_per_s, 1)                                                                   \
+    X(pre_push_accel_mps2, 1)                                                              \
+    X(pre_push_lead_s, 1)                                                                  \
+    X(pre_push_cop, 1)                                                                     \
+    X(pre_push_min_tau, 1)                                                                 \
+    X(heel_x_m, 1)                                                                         \
     X(inverse_dynamics, 1)                                                                 \
     X(feedforward_substeps, 1)                                                             \
     X(nv, 1)                                                                               \
@@ -180,6 +186,7 @@
     X(step_speed_mps, 1, F)                                                                \
     X(step_start_x_m, 1, P)                                                                \
     X(cop_offset_m, 1, F)                                                                  \
+    X(pre_push, 1, B)                                                                      \
     X(trunk_pitch_rad, 1, F)                                                               \
     X(trunk_pitch_rate_radps, 1, F)                                                        \
     X(forward_speed_mps, 1, F)                                                             \
@@ -251,6 +258,8 @@
     X(mj_inverse)                                                                          \
     X(mj_jac)                                                                              \
     X(mj_subtreeVel)                                                                       \
+    X(mj_kinematics)                                                                       \
+    X(mj_comPos)                                                                           \
     X(mjcb_time) /* &mjcb_time, MuJoCo's global timer callback (see timers_off) */
 
 /* Result of tw_env_step: X(name), one double each, in this order (simulation.StepResult
@@ -720,6 +729,35 @@ static void references(const tw_context *c) {
     qdd_ref[st + ANKLE] = -out[2];
 }
 
+/* NominalController._pre_push_active: on the internal model, whose qpos and qvel are the
+ * measured state. */
+static int pre_push_active(const tw_context *c) {
+    const double *p = c->params;
+    const double *s = c->state;
+    if (s[S_swing_lifted] == 0.0 ||
+        s[S_swing_clock_s] < p[P_pre_push_min_tau] * s[S_step_duration_s])
+        return 0;
+    ((mj_step_fn)c->mj_kinematics)(c->id_model, c->id_data);
+    ((mj_step_fn)c->mj_comPos)(c->id_model, c->id_data);
+    int body = (int)p[P_foot_body + 1 - (int)s[S_stance_side]];
+    const double *pos = (const double *)c->id_xpos + 3 * body;
+    const double *rot = (const double *)c->id_xmat + 9 * body;
+    double heel = p[P_heel_x_m], sole = p[P_sole_depth_m];
+    double point[3] = {
+        pos[0] + sole * rot[2] + heel * rot[0],
+        pos[1] + sole * rot[5] + heel * rot[3],
+        pos[2] + sole * rot[8] + heel * rot[6],
+    };
+    int nv = (int)p[P_nv];
+    double jacp[3 * TW_MAX_NV];
+    ((mj_jac_fn)c->mj_jac)(c->id_model, c->id_data, jacp, NULL, point, body);
+    const double *jac_z = jacp + 2 * nv, *qvel = c->id_qvel;
+    double vertical_mps = 0.0;
+    for (int i = 0; i < nv; i++) vertical_mps += jac_z[i] * qvel[i];
+    if (vertical_mps >= -1e-6) return 0;
+    return point[2] / -vertical_mps < p[P_pre_push_lead_s];
+}
+
 /* NominalController._feedforward */
 static void feedforward(const tw_context *c) {
     const double *p = c->params;
@@ -737,6 +775,9 @@ static void feedforward(const tw_context *c) {
     int nv = (int)p[P_nv];
     for (int i = 0; i < nv; i++) qacc[i] = 0.0;
     qacc[(int)p[P_root_x_dof]] = s[S_accel_demand_mps2];
+    int push = p[P_pre_push_accel_mps2] > 0.0 && pre_push_active(c);
+    s[S_pre_push] = push;
+    if (push) qacc[(int)p[P_root_z_dof]] = p[P_pre_push_accel_mps2];
     for (int i = 0; i < TW_LEG; i++) qacc[(int)p[P_leg_dofs + i]] = s[S_qdd_ref + i];
     ((mj_step_fn)c->mj_inverse)(c->id_model, c->id_data);
     const double *frc = c->id_qfrc_inverse;
@@ -746,8 +787,13 @@ static void feedforward(const tw_context *c) {
     const double *com = (const double *)c->id_subtree_com + 3 * (int)p[P_trunk_body];
     double sole = p[P_sole_depth_m];
     double height_m = py_max(com[2] - pos[2] - sole * rot[8], 1e-6);
-    double shift = -s[S_accel_demand_mps2] * height_m / p[P_gravity_mps2];
-    double cop = py_clamp(shift, p[P_cop_range_m], p[P_cop_range_m + 1]);
+    double low = p[P_cop_range_m], high = p[P_cop_range_m + 1], cop;
+    if (push) { /* the pre-emptive push-off: a fixed point of the support */
+        cop = low + p[P_pre_push_cop] * (high - low);
+    } else {
+        double shift = -s[S_accel_demand_mps2] * height_m / p[P_gravity_mps2];
+        cop = py_clamp(shift, low, high);
+    }
     s[S_cop_offset_m] = cop;
     double point[3] = {
         pos[0] + sole * rot[2] + cop * rot[0],

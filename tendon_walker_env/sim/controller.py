@@ -39,6 +39,12 @@ steps; the command is held in between) and returns the actuator command:
    along the sole by ``-a h / g`` (a: the demanded acceleration, h: COM height) within the
    heel-toe support, which is the walker's direct horizontal-force actuator (the paper's
    contact torque of eq. 7).  The base's pitch residual is left to the trunk regulator.
+   With the pre-emptive push-off on (``ControllerConfig.pre_push_accel_g`` > 0, off by
+   default), while the swing foot is lifted, past ``PRE_PUSH_MIN_TAU`` of the step, and its
+   heel is predicted to strike within ``pre_push_lead_ts sqrt(L/g)``, the trunk is asked
+   to accelerate upwards by ``pre_push_accel_g g`` and the centre of pressure sits at
+   ``pre_push_cop`` of the support (the toe bound at 1), so the stance leg pushes the body
+   up and forward into the next step.
 6. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
    m g L (so they scale with the walker).  The stance hip does not track a joint angle: it
    holds the trunk pitch, ``tau_stance_hip = tau_trunk - tau_swing_hip`` (SIMBICON).
@@ -67,7 +73,8 @@ limits), ``command_feedforward`` (property: the feedforward alone mapped to actu
 ``phase`` in [0, 1) of the cycle, ``step_duration_s`` (this step's planned duration [s]),
 ``stance_side``, ``target_speed_mps``,
 ``target_accel_mps2``, ``accel_demand_mps2`` (asked of the centre of pressure),
-``cop_offset_m`` (its shift ahead of the ankle along the sole), ``speed_integral_mps2``,
+``cop_offset_m`` (its shift ahead of the ankle along the sole), ``pre_push`` (whether the
+last feedforward update had the pre-emptive push-off on), ``speed_integral_mps2``,
 ``step_speed_mps`` (boom x travel / duration of the last step), ``step_speed_offset_mps``,
 ``swing_restarts``, ``step_count``, ``cycle_count``, ``step_completed`` and
 ``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle), and the
@@ -94,8 +101,6 @@ from tendon_walker_env.sim.sensors import MeasurementSystem
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in SIDES for j in LEG_JOINTS)
 """Order of every per-joint array of the controller."""
 HIP, KNEE, ANKLE = 0, 1, 2
-MAX_LEAN_RAD = 0.25
-"""Largest trunk lean the speed regulator may ask for [rad]."""
 MAX_PUSH_OFF_RAD = 0.5
 """Largest push-off the speed regulator may ask for [rad]."""
 TOUCHDOWN_MIN_TAU = 0.4
@@ -103,6 +108,9 @@ TOUCHDOWN_MIN_TAU = 0.4
 SWING_RESTART_TAU = 1.0
 """Fraction of the nominal swing time after which a swing that has not landed ahead of the
 stance foot starts again from the measured pose (lift, swing forward) [-]."""
+PRE_PUSH_MIN_TAU = 0.5
+"""Fraction of the step's duration the swing clock must pass before the pre-emptive
+push-off may start (``ControllerConfig.pre_push_accel_g``) [-]."""
 PHASE_FRACTION_MAX = 0.999
 """Largest fraction of a step the gait phase may show before the touchdown ends it [-]
 (a late step holds its phase just short of the next step's instead of overrunning it)."""
@@ -127,6 +135,7 @@ STATE_OUTPUTS = (
     "step_speed_offset_mps",
     "step_speed_mps",
     "cop_offset_m",
+    "pre_push",
     "trunk_pitch_rad",
     "trunk_pitch_rate_radps",
     "forward_speed_mps",
@@ -278,6 +287,7 @@ class NominalController:
         heel_m, toe_m = walker_model.foot_contact_offsets_m(self.walker_cfg)
         margin_m = self.cfg.cop_margin_per_l * self.leg_length_m
         self.cop_range_m = (heel_m + margin_m, toe_m - margin_m)
+        self.heel_x_m = heel_m  # the heel contact's offset from the ankle along the foot
         self.measured_qpos = contiguous_index(np.concatenate([self.root_qpos, self.leg_qpos]))
         self.measured_dofs = contiguous_index(np.concatenate([self.root_dofs, self.leg_dofs]))
         self.root_x_dof, self.root_z_dof = int(self.root_dofs[0]), int(self.root_dofs[1])
@@ -365,6 +375,8 @@ class NominalController:
         self.push_per_mps = c.speed_push_gain / speed_unit
         self._speed_alpha = self.control_period_s / (self.control_period_s + self.swing_time_s)
         self.cop_gain_per_s = c.cop_speed_gain / self.time_scale_s
+        self.pre_push_accel_mps2 = c.pre_push_accel_g * self.gravity_mps2
+        self.pre_push_lead_s = c.pre_push_lead_ts * self.time_scale_s
         self.speed_ki_per_s = c.speed_ki / self.time_scale_s
         self.speed_integral_max_mps2 = c.speed_integral_max_g * self.gravity_mps2
         self.placement_ca_per_mps2 = c.placement_ca / self.gravity_mps2
@@ -427,11 +439,16 @@ class NominalController:
             "push_off_start_tau": nominal_gait.PUSH_OFF_START_TAU,
             "trunk_lean_rad": gait_cfg.trunk_lean_rad,
             "lean_per_mps": self.lean_per_mps,
-            "max_lean_rad": MAX_LEAN_RAD,
+            "max_lean_rad": cfg.max_lean_rad,
             "push_off_rad": gait_cfg.push_off_rad,
             "push_per_mps": self.push_per_mps,
             "max_push_off_rad": MAX_PUSH_OFF_RAD,
             "cop_gain_per_s": self.cop_gain_per_s,
+            "pre_push_accel_mps2": self.pre_push_accel_mps2,
+            "pre_push_lead_s": self.pre_push_lead_s,
+            "pre_push_cop": cfg.pre_push_cop,
+            "pre_push_min_tau": PRE_PUSH_MIN_TAU,
+            "heel_x_m": self.heel_x_m,
             "inverse_dynamics": cfg.inverse_dynamics,
             "feedforward_substeps": cfg.feedforward_substeps,
             "nv": self.model.nv,
@@ -517,6 +534,7 @@ class NominalController:
         self.step_speed_mps = self.gait_cfg.speed_mps
         self._step_start_x_m = 0.0
         self.cop_offset_m = 0.0
+        self.pre_push = False
         self.trunk_pitch_rad = 0.0
         self.trunk_pitch_rate_radps = 0.0
         self.forward_speed_mps = 0.0
@@ -702,7 +720,8 @@ class NominalController:
         # Stance hip: the angle that would put the trunk at its target pitch.
         speed_error = self.target_speed_mps - self.mean_speed_mps
         lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error + self.gait_lean_rad
-        lean = self.trunk_lean_ref_rad = min(max(lean, -MAX_LEAN_RAD), MAX_LEAN_RAD)
+        bound = self.cfg.max_lean_rad
+        lean = self.trunk_lean_ref_rad = min(max(lean, -bound), bound)
         self.accel_demand_mps2 = (
             self.target_accel_mps2 + self.cop_gain_per_s * speed_error + self.speed_integral_mps2
         )
@@ -733,6 +752,9 @@ class NominalController:
         d.qvel[self.measured_dofs] = s.qd
         qacc = self._qacc_zero.copy()  # a list: the root at rest but for the demanded x
         qacc[self.root_x_dof] = self.accel_demand_mps2
+        push = self.pre_push = self.pre_push_accel_mps2 > 0.0 and self._pre_push_active()
+        if push:  # the stance leg pushes the body up just before the heel strikes
+            qacc[self.root_z_dof] = self.pre_push_accel_mps2
         for dof, acc in zip(self._leg_dof_list, self.qdd_ref.tolist(), strict=True):
             qacc[dof] = acc
         d.qacc[:] = qacc
@@ -749,8 +771,13 @@ class NominalController:
         com = d.subtree_com[self.trunk_body].tolist()
         sole = self.sole_depth_m
         height_m = max(com[2] - pos[2] - sole * rot[8], 1e-6)
-        shift = -self.accel_demand_mps2 * height_m / self.gravity_mps2
-        cop = self.cop_offset_m = min(max(shift, self.cop_range_m[0]), self.cop_range_m[1])
+        low, high = self.cop_range_m
+        if push:  # a fixed point of the support, towards the toe: the push's lever
+            cop = low + self.cfg.pre_push_cop * (high - low)
+        else:
+            shift = -self.accel_demand_mps2 * height_m / self.gravity_mps2
+            cop = min(max(shift, low), high)
+        self.cop_offset_m = cop
         point = [
             pos[0] + sole * rot[2] + cop * rot[0],
             pos[1] + sole * rot[5] + cop * rot[3],
@@ -769,6 +796,36 @@ class NominalController:
             tau = frc[dof] - jac_x[dof] * horizontal_n - jac_z[dof] * vertical_n
             torques.append(-limit if tau < -limit else limit if tau > limit else tau)
         ff[:] = torques
+
+    def _pre_push_active(self) -> bool:
+        """Whether the pre-emptive push-off is on: the swing foot lifted, its swing clock past
+        ``PRE_PUSH_MIN_TAU`` of the step and its heel point predicted to touch the floor
+        within ``pre_push_lead_s`` (height / downward speed; never while it is not coming
+        down).  The heel point and its velocity are the internal model's at the measured
+        state (its ``qpos`` and ``qvel`` already set), in scalar arithmetic in a fixed
+        order, as the compiled core computes them."""
+        if not self._swing_lifted or self.swing_clock_s < PRE_PUSH_MIN_TAU * self.step_duration_s:
+            return False
+        m, d = self.id_model, self.id_data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)  # the Jacobian's subtree centres of mass and motion axes
+        body = self.foot_body[1 - self.stance_side]
+        pos, rot = d.xpos[body].tolist(), d.xmat[body].tolist()
+        heel, sole = self.heel_x_m, self.sole_depth_m
+        point = [
+            pos[0] + sole * rot[2] + heel * rot[0],
+            pos[1] + sole * rot[5] + heel * rot[3],
+            pos[2] + sole * rot[8] + heel * rot[6],
+        ]
+        self._point[:] = point
+        jacp = self._jacp
+        mujoco.mj_jac(m, d, jacp, None, self._point, body)
+        vertical_mps = 0.0
+        for j, v in zip(jacp[2].tolist(), d.qvel.tolist(), strict=True):
+            vertical_mps += j * v
+        if vertical_mps >= -1e-6:
+            return False
+        return point[2] / -vertical_mps < self.pre_push_lead_s
 
     def actuator_command(self, tau: list[float]) -> list[float]:
         """Joint torques [N m] (``LEG_JOINT_NAMES`` order) mapped onto actuator commands,

@@ -15,8 +15,9 @@ match it is refused with an error naming the fields.
 ``step_env`` runs one step of ``simulation.Simulation`` (residual, control ticks, physics
 steps, actuator work, divergence check, COM velocity, string energy) in one call.
 
-The compiled core calls four MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac`` and
-``mj_subtreeVel``, of the libmujoco that the ``mujoco`` Python bindings loaded, through
+The compiled core calls six MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac``,
+``mj_subtreeVel``, and (for the pre-emptive push-off only) ``mj_kinematics`` and
+``mj_comPos``, of the libmujoco that the ``mujoco`` Python bindings loaded, through
 function pointers, and reads MjData arrays through their addresses; it includes no MuJoCo
 header, so it does not depend on the layout of MuJoCo's structs.  Its calls run with
 MuJoCo's profiling timers off (the global ``mjcb_time`` unset for their duration and put
@@ -142,10 +143,10 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
 
 @functools.cache
 def _mujoco_functions() -> dict[str, int]:
-    """Addresses of the four MuJoCo functions the compiled core calls, in the libmujoco the
-    bindings loaded: mj_step, mj_inverse, mj_jac, mj_subtreeVel; and of the global timer
-    callback ``mjcb_time``, which the core's calls run without (``_native.c``,
-    ``timers_off``)."""
+    """Addresses of the six MuJoCo functions the compiled core calls, in the libmujoco the
+    bindings loaded: mj_step, mj_inverse, mj_jac, mj_subtreeVel, mj_kinematics, mj_comPos;
+    and of the global timer callback ``mjcb_time``, which the core's calls run without
+    (``_native.c``, ``timers_off``)."""
     folder = os.path.dirname(mujoco.__file__)
     candidates = sorted(
         glob.glob(os.path.join(folder, "libmujoco*.so*"))
@@ -156,7 +157,7 @@ def _mujoco_functions() -> dict[str, int]:
         raise NativeUnavailableError(f"no MuJoCo shared library found in {folder}")
     lib = ctypes.CDLL(candidates[0])
     addresses = {}
-    for name in ("mj_step", "mj_inverse", "mj_jac", "mj_subtreeVel"):
+    for name in ("mj_step", "mj_inverse", "mj_jac", "mj_subtreeVel", "mj_kinematics", "mj_comPos"):
         address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
         if address is None:  # a null void pointer reads as None
             raise NativeUnavailableError(f"{name} has no address in {candidates[0]}")
@@ -300,6 +301,9 @@ class NativeController:
 
         @property
         def cop_offset_m(self) -> float: ...
+
+        @property
+        def pre_push(self) -> bool: ...
 
         @property
         def trunk_pitch_rad(self) -> float: ...

@@ -1,0 +1,168 @@
+"""The pre-emptive push-off (``ControllerConfig.pre_push_accel_g``, the preset
+``PRE_PUSH_OFF_GAINS``, the env keyword ``pre_push_off``).
+
+With the preset the nominal walk's top steady speed is higher and the walk stays a walk;
+without it (the default) the push-off never runs.  The compiled controller's push-off is
+held to the reference's bit for bit in ``tests/test_native.py``.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+
+import gymnasium
+import mujoco
+import numpy as np
+import pytest
+
+import tendon_walker_env  # noqa: F401
+from tendon_walker_env.config import (
+    PRE_PUSH_OFF_GAINS,
+    ControllerConfig,
+    EnvConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+    settings_differences,
+    settings_record,
+)
+from tendon_walker_env.sim import rollout
+from tendon_walker_env.sim.controller import NominalController
+from tendon_walker_env.sim.model import build_model
+from tendon_walker_env.sim.simulation import initial_state
+
+SEEDS = (0, 1)
+SECONDS = 12.0
+STEADY_S = 6.0
+"""The steady speed is the mean COM speed over the walk's last STEADY_S seconds."""
+NEW_SETTINGS = ("max_lean_rad", "pre_push_accel_g", "pre_push_lead_ts", "pre_push_cop")
+
+
+@functools.cache
+def _walk(pre_push_off: bool, seed: int) -> rollout.NominalWalk:
+    """The 30 kg walker told to walk at 1.5 m/s, beyond its nominal top speed."""
+    gains = PRE_PUSH_OFF_GAINS if pre_push_off else {}
+    return rollout.run_nominal_walk(
+        walker=WalkerConfig(mass_kg=30),
+        gait=GaitConfig(speed_mps=1.5, speed_profile="single"),
+        controller=ControllerConfig(**gains),
+        seconds=SECONDS,
+        seed=seed,
+    )
+
+
+def _steady_speed_mps(walk: rollout.NominalWalk) -> float:
+    time_s = walk.series["time_s"]
+    return float(np.mean(walk.series["forward_speed_mps"][time_s >= SECONDS - STEADY_S]))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_push_off_raises_the_top_speed_and_the_walk_stays_a_walk(seed):
+    nominal, pushed = _walk(False, seed), _walk(True, seed)
+    assert not nominal.fell and not pushed.fell
+    # Measured: 0.99 -> 1.20-1.21 m/s, flight 3.8-4.5 % (0.1-0.3 % without).
+    assert _steady_speed_mps(pushed) >= _steady_speed_mps(nominal) + 0.15
+    assert pushed.flight_fraction() < 0.05
+
+
+def _pushes(cfg: ControllerConfig, seconds: float = 3.0) -> tuple[list[np.ndarray], int]:
+    """The commands of a 30 kg walk at 1.2 m/s under ``cfg`` (Python reference) and the
+    number of ticks with the push-off on."""
+    walker, gait = WalkerConfig(mass_kg=30), GaitConfig(speed_mps=1.2, speed_profile="single")
+    model = build_model(walker)
+    data = mujoco.MjData(model)
+    controller = NominalController(model, walker, gait, SensorConfig(), cfg)
+    initial_state(model, data, walker, gait, np.random.default_rng(1), noise_scale=1.0)
+    controller.reset(data, np.random.default_rng(2))
+    commands, on = [], 0
+    for _ in range(round(seconds / controller.control_period_s)):
+        commands.append(controller.update(data).copy())
+        on += controller.pre_push
+        data.ctrl[:] = commands[-1]
+        mujoco.mj_step(model, data)
+    return commands, on
+
+
+def test_the_push_off_is_off_by_default_and_off_means_the_default_walk():
+    default = ControllerConfig()
+    assert default.pre_push_accel_g == 0.0 and default.max_lean_rad == 0.25
+    commands, on = _pushes(default)
+    assert on == 0
+    # Its other settings do nothing while the push is off: the same walk bit for bit.
+    idle = ControllerConfig(pre_push_lead_ts=0.5, pre_push_cop=0.0)
+    idle_commands, idle_on = _pushes(idle)
+    assert idle_on == 0
+    np.testing.assert_array_equal(np.array(idle_commands), np.array(commands))
+    _, preset_on = _pushes(ControllerConfig(**PRE_PUSH_OFF_GAINS))
+    assert preset_on > 0
+
+
+def test_the_env_keyword_applies_the_preset_and_round_trips():
+    assert EnvConfig().controller() == ControllerConfig()
+    cfg = EnvConfig.from_strings({"pre_push_off": "true"})
+    assert cfg.pre_push_off is True
+    assert EnvConfig.from_strings({"pre_push_off": "0"}) == EnvConfig()
+    assert cfg.controller() == ControllerConfig(**PRE_PUSH_OFF_GAINS)
+    both = EnvConfig(pre_push_off=True, delay_compensation=True, controller_backend="python")
+    assert both.controller() == ControllerConfig(
+        **PRE_PUSH_OFF_GAINS, delay_compensation=True, backend="python"
+    )
+    env = gymnasium.make("TendonWalker-v0", pre_push_off=True).unwrapped
+    assert env.controller_config == ControllerConfig(**PRE_PUSH_OFF_GAINS)
+    assert env.controller.pre_push is False  # a state output of either backend
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (
+            lambda: EnvConfig(pre_push_off=1),
+            "pre_push_off=1 is not allowed; expected True or False",
+        ),
+        (
+            lambda: EnvConfig.from_strings({"pre_push_off": "maybe"}),
+            "pre_push_off='maybe' is not allowed; expected a bool",
+        ),
+        (
+            lambda: gymnasium.make("TendonWalker-v0", pre_push_off="yes"),
+            "pre_push_off='yes' is not allowed",
+        ),
+        (
+            lambda: ControllerConfig(pre_push_accel_g=-0.5),
+            "pre_push_accel_g=-0.5 is outside the allowed range [0.0, 2.0]",
+        ),
+        (
+            lambda: ControllerConfig(pre_push_lead_ts=1.5),
+            "pre_push_lead_ts=1.5 is outside the allowed range [0.0, 1.0]",
+        ),
+        (
+            lambda: ControllerConfig(pre_push_cop=1.1),
+            "pre_push_cop=1.1 is outside the allowed range [0.0, 1.0]",
+        ),
+        (lambda: ControllerConfig(pre_push_cop="1"), "pre_push_cop='1' is not a real number"),
+        (
+            lambda: ControllerConfig(max_lean_rad=-0.1),
+            "max_lean_rad=-0.1 is outside the allowed range [0.0, 1.0]",
+        ),
+    ],
+)
+def test_bad_values_are_refused_by_name(make, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        make()
+
+
+def test_a_record_from_before_the_settings_agrees_with_the_default_walk_only():
+    walker, gait, sensors = WalkerConfig(), GaitConfig(), SensorConfig()
+    old = settings_record(walker, gait, sensors, ControllerConfig())
+    for name in NEW_SETTINGS:
+        del old["controller"][name]  # as a run recorded before the settings existed
+    current = settings_record(walker, gait, sensors, ControllerConfig())
+    assert settings_differences(old, current) == []
+    preset = settings_record(walker, gait, sensors, ControllerConfig(**PRE_PUSH_OFF_GAINS))
+    # The preset's lead and centre of pressure are the defaults: only the rest differs.
+    assert sorted(settings_differences(old, preset)) == [
+        "controller.max_lean_rad: not recorded, this version 0.5",
+        "controller.pre_push_accel_g: not recorded, this version 1.0",
+        "controller.speed_lean_gain: recorded 1.0, this version 3.0",
+    ]
