@@ -7,8 +7,8 @@
     tensorboard --logdir runs/small/tb                # watch it
     python train/plot.py runs/small                   # learning curves, policy vs nominal
 
-Hyperparameters come from --hyperparams (a shipped file by name: ppo, the default, or fig5;
-or a YAML path; keyed by env id; the mass picks a variant), then these flags.  The run
+Hyperparameters come from --hyperparams (a shipped file by name: ppo, the default, fig5 or
+robust; or a YAML path; keyed by env id; the mass picks a variant), then these flags.  The run
 directory gets the resolved config, the command, the git commit, package versions,
 TensorBoard logs, checkpoints with their VecNormalize statistics, best/ and final/ (layout:
 tendon_walker_env/runs/run_dir.py).  Ctrl-C saves a checkpoint and exits (status 130); a
