@@ -1,6 +1,7 @@
 """The controller-side loop of an exported policy, run against the simulated robot.
 
     python policies/runtime.py [--policy DIR] [--backend onnx|c] [--seconds S] [--seed N]
+                               [--reading-delay-s D]
 
 ``tendon_walker_env.export.ControllerRuntime`` is the loop a hardware controller runs: every
 control tick, sensor readings (the MJCF sensors' ``sensordata``, order in the manifest's
@@ -8,7 +9,10 @@ control tick, sensor readings (the MJCF sensors' ``sensordata``, order in the ma
 core) and the exported residual (onnxruntime, or the C code through ctypes).  It imports
 neither stable_baselines3 nor torch.  This script drives it closed loop against the MuJoCo
 robot (``run_closed_loop``), started as the env's ``reset(seed=N)``, and prints the walk and
-the time per control tick.  A missing or corrupt export, or a manifest whose entries this
+the time per control tick.  With ``--reading-delay-s D`` the robot's readings reach the
+runtime D late, as on hardware: the runtime then models no latency of its own
+(``sensor_latency_s=0``) and a delay-compensated export predicts over D
+(``compensated_latency_s``).  A missing or corrupt export, or a manifest whose entries this
 package does not build (its ``env_kwargs``, layout or settings), exits 2 in one line naming
 the file and the entry, before the walk.
 """
@@ -32,6 +36,7 @@ from tendon_walker_env.export import (
 DEFAULT_POLICY = Path(__file__).resolve().parent / "accel0.7_30kg"
 SECONDS = cli.FiniteFloat(0.1, 600.0)
 SEED = cli.bounded_int(0, 2**32 - 1)
+DELAY = cli.FiniteFloat(0.0, 0.05)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,21 +59,32 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--seed", type=SEED, default=0, help=f"reset seed, {SEED.allowed} (default 0)"
     )
+    parser.add_argument(
+        "--reading-delay-s",
+        type=DELAY,
+        default=None,
+        help=f"the robot's readings arrive this late [s], {DELAY.allowed}, rounded to ticks "
+        "(default: none; the runtime models the manifest's latency)",
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    overrides = {}
+    if args.reading_delay_s is not None:
+        overrides = {"sensor_latency_s": 0.0, "compensated_latency_s": args.reading_delay_s}
     try:
-        runtime = ControllerRuntime(args.policy, backend=args.backend)
+        runtime = ControllerRuntime(args.policy, backend=args.backend, **overrides)
     except ExportError as err:
         parser.error(str(err))
     tick_s = runtime.export.manifest["timing"]["tick_period_s"]
     ticks = max(1, round(args.seconds / tick_s))
+    delay_ticks = round((args.reading_delay_s or 0.0) / tick_s)
     start = time.perf_counter()
     try:
-        walk = run_closed_loop(runtime, args.seed, ticks)
+        walk = run_closed_loop(runtime, args.seed, ticks, reading_delay_ticks=delay_ticks)
     except ValueError as err:  # e.g. env_kwargs with domain_randomization: not the nominal robot
         runtime.close()
         parser.error(f"{args.policy / MANIFEST_FILE}: {err}")

@@ -511,3 +511,31 @@ def test_training_perturbations_stay_out_of_the_controller_side(source_run, tmp_
     walk = ex.run_closed_loop(runtime, SEEDS[0], 500)  # the nominal robot: allowed
     runtime.close()
     assert not walk.fell
+
+
+ROBUST = ROOT / "policies" / "robust_accel0.7_30kg"
+
+
+def test_the_robust_policy_walks_on_readings_that_arrive_late():
+    """As on hardware: the robot's readings reach the runtime 10 ms late, the runtime models
+    no latency and the delay-compensated controller predicts over 10 ms.  The benchmark
+    policy's controller has no compensation and falls."""
+    robust = ex.ControllerRuntime(
+        ROBUST, backend="onnx", sensor_latency_s=0.0, compensated_latency_s=0.01
+    )
+    assert robust.controller.cfg.delay_compensation
+    walk = ex.run_closed_loop(robust, SEEDS[0], 5000, reading_delay_ticks=5)
+    robust.close()
+    assert not walk.fell and walk.distance_m > 5.0
+    bench = ex.ControllerRuntime(SHIPPED, backend="onnx", sensor_latency_s=0.0)
+    walk = ex.run_closed_loop(bench, SEEDS[0], 5000, reading_delay_ticks=5)
+    bench.close()
+    assert walk.fell
+
+
+@pytest.mark.parametrize("delay", [-1, 1.5, True])
+def test_a_bad_reading_delay_is_refused(exported, delay):
+    runtime = ex.ControllerRuntime(exported, backend="onnx")
+    with pytest.raises(ValueError, match="reading_delay_ticks"):
+        ex.run_closed_loop(runtime, SEEDS[0], 10, reading_delay_ticks=delay)
+    runtime.close()

@@ -81,6 +81,26 @@ def test_compensation_makes_the_walk_independent_of_the_latency():
             assert walk.rms_tracking_error_rad() <= reference.rms_tracking_error_rad()
 
 
+def test_the_compensated_latency_must_be_the_latency():
+    # The predictor steps over compensated_latency_s; by default the modelled latency.
+    seed = 1
+    default = _walk(0.01, True, seed)
+    explicit = run_nominal_walk(
+        sensors=SensorConfig(latency_s=0.01, compensated_latency_s=0.01),
+        controller=ControllerConfig(delay_compensation=True),
+        seconds=10.0,
+        seed=seed,
+    )
+    np.testing.assert_array_equal(explicit.series["x_m"], default.series["x_m"])
+    short = run_nominal_walk(
+        sensors=SensorConfig(latency_s=0.01, compensated_latency_s=0.0),
+        controller=ControllerConfig(delay_compensation=True),
+        seconds=10.0,
+        seed=seed,
+    )
+    assert short.fell  # one physics step of prediction does not cover 10 ms
+
+
 def test_without_compensation_the_controller_sees_the_delayed_estimate():
     model = build_model(WalkerConfig())
     sensors = MeasurementSystem(model, SensorConfig(latency_s=0.01), 0.002)
@@ -118,7 +138,7 @@ def test_a_diverging_prediction_is_not_used():
     predictor.reset(data)
     q = np.array(data.qpos[sensors.export_parameters()["qpos_adr"]])
     qd = np.full(model.nv, 1e200)  # the solver cannot step this
-    predictor.predict(data, 0, q_before := q.copy(), qd_before := qd.copy())
+    predictor.predict(data, q_before := q.copy(), qd_before := qd.copy())
     np.testing.assert_array_equal(q_before, q)
     np.testing.assert_array_equal(qd_before, qd)
 

@@ -264,14 +264,18 @@ def test_every_job_walks_the_runs_task_on_the_nominal_plant():
         "accel_mps2": 0.7,
         "mass_kg": 30.0,
         "domain_randomization": 0.2,
+        "push_impulse": 0.5,
         "sensor_latency_s": 0.006,
         "sensor_noise_scale": 3.0,
+        "delay_compensation": True,
     }
     jobs = rb.make_jobs(["latency", "sensor_noise", "payload"], base, (SEED,), ENV_ID)
     assert jobs[0].family is None
     for job in jobs:
         assert job.env_kwargs["accel_mps2"] == 0.7 and job.env_kwargs["mass_kg"] == 30.0
         assert job.env_kwargs["domain_randomization"] == 0.0
+        assert job.env_kwargs["push_impulse"] == 0.0
+        assert job.env_kwargs["delay_compensation"]  # the controller's setting: the run's
         latency = job.magnitude if job.family == "latency" else None
         noise = job.magnitude if job.family == "sensor_noise" else 1.0
         assert job.env_kwargs["sensor_latency_s"] == latency

@@ -94,14 +94,19 @@ def test_robust_file_resolves_to_the_shipped_robust_run():
     the benchmark's with latency, delay compensation and randomisation."""
     config = resolve_train_config("robust", env_kwargs={"accel_mps2": 0.7}).to_dict()
     path = ROOT / "docs" / "runs" / "robust_accel0.7_seed0" / "config.yaml"
-    assert config == yaml.safe_load(path.open())
+    recorded = yaml.safe_load(path.open())
+    shipped = TrainConfig.from_dict(recorded).to_dict()  # later keywords take their defaults
+    assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
+        "pre_push_off",
+        "push_impulse",
+    }
+    assert config == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7})
     changed = {k for k, v in config["env_kwargs"].items() if benchmark.env_kwargs[k] != v}
     assert changed == {
         "sensor_latency_s",
         "delay_compensation",
         "domain_randomization",
-        "push_impulse",
     }
 
 

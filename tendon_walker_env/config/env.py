@@ -212,6 +212,12 @@ class EnvConfig:
         "config.PRE_PUSH_OFF_GAINS; a faster top speed: 1.21 against 0.99 m/s at 30 kg) or "
         "not",
     )
+    compensated_latency_s: float | None = _field(
+        SensorConfig.compensated_latency_s,
+        "the latency delay_compensation predicts over [s], in [0, 0.05]; None: "
+        "sensor_latency_s. On hardware (readings late already): sensor_latency_s=0 and the "
+        "robot's measured latency here",
+    )
     sensor_noise_scale: float = _field(1.0, "multiplier on every sensor noise [-], in [0, 10]")
     domain_randomization: float = _field(
         0.0,
@@ -263,6 +269,8 @@ class EnvConfig:
             check_range("control_period_s", self.control_period_s, 0.0, 0.2, low_inclusive=False)
         if self.sensor_latency_s is not None:
             check_range("sensor_latency_s", self.sensor_latency_s, 0.0, 0.05)
+        if self.compensated_latency_s is not None:
+            check_range("compensated_latency_s", self.compensated_latency_s, 0.0, 0.05)
         if self.delay_compensation and self.ideal_sensors:
             raise ValueError(
                 "delay_compensation=True is not allowed with ideal_sensors=True: ideal sensors "
@@ -388,6 +396,7 @@ class EnvConfig:
         return SensorConfig(
             ideal=self.ideal_sensors,
             latency_s=self.sensor_latency_s,
+            compensated_latency_s=self.compensated_latency_s,
             angle_noise_std_rad=base.angle_noise_std_rad * self.sensor_noise_scale,
             position_noise_std_m=base.position_noise_std_m * self.sensor_noise_scale,
             gyro_noise_std_radps=base.gyro_noise_std_radps * self.sensor_noise_scale,

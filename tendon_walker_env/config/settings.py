@@ -39,6 +39,7 @@ SETTINGS_ADDED = {
     ("gait", "swing_foot_pitch_rad"): -0.1,
     ("gait", "speed_levels"): 4,
     ("controller", "delay_compensation"): False,
+    ("sensors", "compensated_latency_s"): None,
     ("controller", "max_lean_rad"): 0.25,
     ("controller", "pre_push_accel_g"): 0.0,
     ("controller", "pre_push_lead_ts"): 0.07,

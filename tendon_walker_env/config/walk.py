@@ -347,6 +347,11 @@ class SensorConfig:
         latency_s: Sensor-to-controller delay [s], in [0, 0.05]; ``None`` (default) gives
             one control period (one bus cycle): 2 ms at 30 kg, 1 ms at 0.5 kg.  A small
             walker's faster dynamics need proportionally faster electronics.
+        compensated_latency_s: The latency the controller's delay compensation predicts over
+            [s], in [0, 0.05] (``ControllerConfig.delay_compensation``; rounded to whole
+            control periods); ``None`` (default): ``latency_s``, the modelled one.  On
+            hardware the readings arrive late already: model no latency (``latency_s=0``)
+            and give the robot's measured latency here.
         velocity_filter_hz: Cut-off of the velocity estimators' low-pass filter [Hz];
             ``None`` (default) gives 0.2 x the control rate (100 Hz at 30 kg).
         contact_threshold_n_per_kg: Force per kg of walker that closes a foot switch
@@ -360,6 +365,7 @@ class SensorConfig:
     position_noise_std_m: float = 2e-5
     gyro_noise_std_radps: float = 0.01
     latency_s: float | None = None
+    compensated_latency_s: float | None = None
     velocity_filter_hz: float | None = None
     contact_threshold_n_per_kg: float = 0.5
 
@@ -373,6 +379,8 @@ class SensorConfig:
         check_range("gyro_noise_std_radps", self.gyro_noise_std_radps, 0.0, 1.0)
         if self.latency_s is not None:
             check_range("latency_s", self.latency_s, 0.0, 0.05)
+        if self.compensated_latency_s is not None:
+            check_range("compensated_latency_s", self.compensated_latency_s, 0.0, 0.05)
         if self.velocity_filter_hz is not None:
             check_range("velocity_filter_hz", self.velocity_filter_hz, 1.0, 5000.0)
         check_non_negative("contact_threshold_n_per_kg", self.contact_threshold_n_per_kg)
@@ -380,6 +388,12 @@ class SensorConfig:
     def resolved_latency_s(self, control_period_s: float) -> float:
         """Latency [s], default resolved to one control period of ``control_period_s`` [s]."""
         return control_period_s if self.latency_s is None else float(self.latency_s)
+
+    def resolved_compensated_latency_s(self, control_period_s: float) -> float:
+        """Latency the delay compensation predicts over [s], default the modelled one."""
+        if self.compensated_latency_s is None:
+            return self.resolved_latency_s(control_period_s)
+        return float(self.compensated_latency_s)
 
     def resolved_velocity_filter_hz(self, control_period_s: float) -> float:
         """Velocity-filter cut-off [Hz], default resolved to 0.2 x the control rate."""

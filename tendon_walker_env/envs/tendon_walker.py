@@ -315,6 +315,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         ideal_sensors: bool = EnvConfig.ideal_sensors,
         sensor_latency_s: float | None = EnvConfig.sensor_latency_s,
         delay_compensation: bool = EnvConfig.delay_compensation,
+        compensated_latency_s: float | None = EnvConfig.compensated_latency_s,
         pre_push_off: bool = EnvConfig.pre_push_off,
         sensor_noise_scale: float = EnvConfig.sensor_noise_scale,
         domain_randomization: float = EnvConfig.domain_randomization,

@@ -24,7 +24,8 @@ was tuned on, swept over magnitudes that include the unperturbed value:
   as a constant force through ``data.xfrc_applied`` over :data:`PUSH_DURATION_S`.
 
 Every job walks the run's task (its env keywords) on the unperturbed robot
-(:data:`NOMINAL_PLANT`: no domain randomisation, the default latency and noise) with one
+(:data:`NOMINAL_PLANT`: no domain randomisation or random pushes, the default latency and
+noise) with one
 perturbation.  Each (family, magnitude) is one job (:func:`run_job`): one deterministic
 episode per seed for the policy and for the nominal controller (zero residual) in lockstep
 (``evaluator.Evaluator``), the same perturbation for both.  The unperturbed walk is one job
@@ -354,10 +355,17 @@ class Job:
     max_episode_steps: int | None = None
 
 
-NOMINAL_PLANT = {"domain_randomization": 0.0, "sensor_latency_s": None, "sensor_noise_scale": 1.0}
-"""The env keywords of the unperturbed robot, over the run's: no randomisation, the default
-latency (one control tick) and sensor noise, so that each job perturbs one thing (a run
-trained with latency, noise or randomisation is judged on the same plant as any other)."""
+NOMINAL_PLANT = {
+    "domain_randomization": 0.0,
+    "push_impulse": 0.0,
+    "sensor_latency_s": None,
+    "sensor_noise_scale": 1.0,
+}
+"""The env keywords of the unperturbed robot, over the run's: no randomisation, no random
+pushes, the default latency (one control tick) and sensor noise, so that each job perturbs
+one thing (a run trained with latency, noise, randomisation or pushes is judged on the same
+plant as any other; the controller's settings, delay compensation among them, stay the
+run's)."""
 
 
 def env_kwargs_for(family: str | None, magnitude: float, base: Mapping[str, Any]) -> dict:

@@ -29,9 +29,11 @@ ACTION_OUTPUT = "action"
 ONNX_OPSET = 17
 ONNX_IR_VERSION = 8
 """IR version of the ONNX file: the lowest that carries opset 17, so older runtimes load it."""
-SENSOR_OVERRIDES = ("sensor_noise_scale", "sensor_latency_s")
+SENSOR_OVERRIDES = ("sensor_noise_scale", "sensor_latency_s", "compensated_latency_s")
 """Env keywords ``ControllerRuntime`` may change: on hardware the real encoders bring their
-own noise (``sensor_noise_scale=0``) and the real latency replaces the modelled one."""
+own noise (``sensor_noise_scale=0``), the real latency replaces the modelled one
+(``sensor_latency_s=0``: the readings are late already) and a delay-compensated controller
+predicts over the robot's measured latency (``compensated_latency_s``)."""
 TRAINING_PERTURBATIONS = ("domain_randomization", "push_impulse")
 """Env keywords that perturb the simulated robot during training, not the controller: the
 manifest's ``env_kwargs`` hold them at the env's defaults (the controller side is built for

@@ -23,6 +23,7 @@ raises before any state changes.
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import json
 import tempfile
@@ -476,7 +477,9 @@ class ClosedLoop:
     """Root x travelled [m]."""
 
 
-def run_closed_loop(runtime: ControllerRuntime, seed: int, ticks: int) -> ClosedLoop:
+def run_closed_loop(
+    runtime: ControllerRuntime, seed: int, ticks: int, reading_delay_ticks: int = 0
+) -> ClosedLoop:
     """``runtime`` driving the simulated robot for ``ticks`` control ticks or until it falls.
 
     The robot is a MuJoCo model of the manifest's walker, started as the env's
@@ -484,8 +487,11 @@ def run_closed_loop(runtime: ControllerRuntime, seed: int, ticks: int) -> Closed
     drawn from the generator gymnasium makes of ``seed``, which then feeds the runtime's
     sensor noise), stepped ``physics_steps_per_tick`` times per tick with the runtime's
     command.  A fall is the env's rule (hip height and trunk pitch), checked after every
-    policy step.  Raises ``ValueError`` with ``domain_randomization`` (the robot here is
-    the nominal one).
+    policy step.  With ``reading_delay_ticks = n > 0`` the robot's readings reach the
+    runtime ``n`` ticks late, as a real sensing delay would (until ``n`` ticks have passed,
+    the reading at the start); build the runtime with ``sensor_latency_s=0`` then, and for a
+    delay-compensated export ``compensated_latency_s`` = ``n`` ticks.  Raises ``ValueError``
+    with ``domain_randomization`` (the robot here is the nominal one) or a negative delay.
     """
     from tendon_walker_env.sim import model as walker_model
     from tendon_walker_env.sim.simulation import initial_state
@@ -496,6 +502,10 @@ def run_closed_loop(runtime: ControllerRuntime, seed: int, ticks: int) -> Closed
         raise ValueError(
             "run_closed_loop simulates the nominal robot; domain_randomization must be 0"
         )
+    if isinstance(reading_delay_ticks, bool) or not isinstance(reading_delay_ticks, int):
+        raise ValueError(f"reading_delay_ticks={reading_delay_ticks!r} is not an integer")
+    if reading_delay_ticks < 0:
+        raise ValueError(f"reading_delay_ticks={reading_delay_ticks} must be >= 0")
     model = walker_model.build_model(env.walker_config)
     data = mujoco.MjData(model)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))  # gymnasium's
@@ -506,10 +516,14 @@ def run_closed_loop(runtime: ControllerRuntime, seed: int, ticks: int) -> Closed
     pitch_low, pitch_high = config.healthy_pitch_range_rad
     x_start = float(data.qpos[root["root_x"]])
     runtime.reset(data.sensordata, data.qvel, rng)
+    readings = collections.deque(
+        [data.sensordata.copy()] * (reading_delay_ticks + 1), maxlen=reading_delay_ticks + 1
+    )
     observations, residuals = [runtime.observation], [runtime.residual]
     substeps, fell, done = env.physics_substeps, False, 0
     while done < ticks and not fell:
-        data.ctrl[:] = runtime.tick(data.sensordata)
+        readings.append(data.sensordata.copy())
+        data.ctrl[:] = runtime.tick(readings[0])
         for _ in range(substeps):
             mujoco.mj_step(model, data)
         done += 1

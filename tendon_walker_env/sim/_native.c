@@ -62,6 +62,7 @@
     X(qpos_adr, TW_MEAS)                                                                   \
     X(predict, 1)                                                                          \
     X(predict_substeps, 1)                                                                 \
+    X(predict_depth, 1)                                                                    \
     X(control_period_s, 1)                                                                 \
     X(swing_time_s, 1)                                                                     \
     X(leg_length_m, 1)                                                                     \
@@ -156,6 +157,7 @@
     X(sensor_qd_estimate, TW_MEAS, P)                                                      \
     X(sensor_contact, TW_SWITCH, P)                                                        \
     X(sensor_head, 1, P)                                                                   \
+    X(sensor_predictor_head, 1, P)                                                         \
     X(time_s, 1, F)                                                                        \
     X(step_time_s, 1, F)                                                                   \
     X(step_duration_s, 1, F)                                                               \
@@ -221,7 +223,7 @@
     X(pos_history)     /* depth x TW_MEAS */                                               \
     X(gyro_history)    /* depth */                                                         \
     X(contact_history) /* depth x TW_SWITCH */                                             \
-    X(command_history) /* depth x nu: the predictor's applied commands */                  \
+    X(command_history) /* predict_depth x nu: the predictor's applied commands */          \
     X(noise)           /* ticks x TW_NOISE standard normal draws */                        \
     X(model)                                                                               \
     X(data)                                                                                \
@@ -382,13 +384,17 @@ static double warning_count(const tw_context *c, const int *number) {
     return count;
 }
 
-/* predictor.DelayPredictor.predict: record the applied command in row `head`, then carry
- * the delayed estimate (sensor_q / sensor_qd) forward to the present on the predictor's
- * model; a prediction that diverged is not used. */
-static void predict(const tw_context *c, int head) {
+/* predictor.DelayPredictor.predict: record the applied command in the ring's next row, then
+ * carry the delayed estimate (sensor_q / sensor_qd) forward to the present on the
+ * predictor's model; a prediction that diverged is not used. */
+static void predict(const tw_context *c) {
     const double *p = c->params;
     double *s = c->state;
-    int nu = (int)p[P_nu], nq = (int)p[P_nq], nv = (int)p[P_nv], depth = (int)p[P_depth];
+    int nu = (int)p[P_nu], nq = (int)p[P_nq], nv = (int)p[P_nv];
+    int depth = (int)p[P_predict_depth];
+    int head = (int)s[S_sensor_predictor_head] + 1;
+    if (head == depth) head = 0;
+    s[S_sensor_predictor_head] = head;
     double *commands = c->command_history;
     const double *ctrl = c->ctrl;
     for (int a = 0; a < nu; a++) commands[head * nu + a] = ctrl[a];
@@ -476,7 +482,7 @@ static void measure(const tw_context *c, const double *noise) {
     for (int i = 0; i < TW_MEAS; i++) q[i] = q_est[i], qd[i] = qd_est[i];
     const double *delayed_switches = (const double *)c->contact_history + oldest * TW_SWITCH;
     for (int i = 0; i < TW_SWITCH; i++) contact[i] = delayed_switches[i];
-    if (p[P_predict] != 0.0) predict(c, head);
+    if (p[P_predict] != 0.0) predict(c);
 }
 
 /* NominalController._read_measurement */

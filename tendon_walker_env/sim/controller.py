@@ -494,7 +494,15 @@ class NominalController:
         state.update(
             {
                 f"sensor_{name}": sensors[name]
-                for name in ("q", "qd", "q_estimate", "qd_estimate", "contact", "head")
+                for name in (
+                    "q",
+                    "qd",
+                    "q_estimate",
+                    "qd_estimate",
+                    "contact",
+                    "head",
+                    "predictor_head",
+                )
             }
         )
         return {name: np.array(value, dtype=float).ravel() for name, value in state.items()}

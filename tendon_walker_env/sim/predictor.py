@@ -2,18 +2,23 @@
 
 The measurement system (``sensors.MeasurementSystem``) gives the controller the state as it
 was ``latency_ticks`` control ticks and one physics step ago (the reading's latency, and
-MuJoCo's ``sensordata`` being computed at the start of the step just taken).  A loop whose
+MuJoCo's ``sensordata`` being computed at the start of the step just taken).  The predictor
+carries it forward over ``ticks`` control ticks plus that step: ``SensorConfig``'s
+``compensated_latency_s`` rounded to whole ticks, by default the modelled latency itself (on
+hardware, whose readings arrive late already, the modelled latency is 0 and the compensated
+one the robot's measured latency).  A loop whose
 feedback acts on that state loses phase as the latency grows: at 30 kg the walk falls from
 6 ms on, the swing knee's feedback being the first to go unstable.  The predictor carries
 the delayed estimate forward to the present through the controller's own model of the
 robot, the commands it has sent since, as a Smith predictor does:
 
 1. every tick it records the command that was applied during the physics steps just taken
-   (``MjData.ctrl`` of the robot: on hardware, the command the controller last sent);
+   (``MjData.ctrl`` of the robot: on hardware, the command the controller last sent) in a
+   ring buffer of ``ticks + 1`` rows;
 2. from the delayed estimate (measured coordinates and estimated velocities, the model's
    whole ``qpos`` / ``qvel``) it runs ``mj_step`` on its own ``MjData``: one physics step
    with the command applied when the reading was taken, then ``substeps`` steps with each
-   later command, ``latency_ticks x substeps + 1`` steps in all, each from a cold solver
+   later command, ``ticks x substeps + 1`` steps in all, each from a cold solver
    start (``qacc_warmstart`` zeroed first, so that a prediction depends on nothing but
    its inputs);
 3. the result replaces what the controller sees (``MeasurementSystem.q`` / ``qd``); the
@@ -43,7 +48,7 @@ class DelayPredictor:
     Args:
         model: The robot the controller was built for (copied; later changes to it, such as
             domain randomisation, do not reach the prediction).
-        latency_ticks: Control ticks of sensing latency (``MeasurementSystem.latency_ticks``).
+        ticks: Control ticks to predict over (besides the one physics step).
         substeps: Physics steps per control tick (``ControllerConfig.control_substeps``).
         qpos_adr, dof_adr: Addresses in ``qpos`` / ``qvel`` of the measured coordinates, in
             ``sensors.POSITION_JOINTS`` order (they must cover the whole state).
@@ -55,7 +60,7 @@ class DelayPredictor:
     def __init__(
         self,
         model: mujoco.MjModel,
-        latency_ticks: int,
+        ticks: int,
         substeps: int,
         qpos_adr: np.ndarray,
         dof_adr: np.ndarray,
@@ -71,30 +76,35 @@ class DelayPredictor:
         self.model = copy.deepcopy(model)
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.data = mujoco.MjData(self.model)
-        self.latency_ticks = int(latency_ticks)
+        self.ticks = int(ticks)
         self.substeps = int(substeps)
-        self.depth = self.latency_ticks + 1
+        self.depth = self.ticks + 1
         self.qpos_adr = np.asarray(qpos_adr)
         self.dof_adr = np.asarray(dof_adr)
         self.commands = np.zeros((self.depth, model.nu))
-        """Ring buffer of the applied commands, one row per tick, indexed as the
-        measurement system's histories (row ``head`` is this tick's)."""
+        """Ring buffer of the applied commands, one row per tick (row ``head``: this tick's)."""
+        self.head = 0
         self._command_rows = list(self.commands)
         self._warnings = np.array(INSTABILITY_WARNINGS)
 
     @property
     def physics_steps(self) -> int:
-        """Physics steps per prediction: ``latency_ticks x substeps + 1``."""
-        return self.latency_ticks * self.substeps + 1
+        """Physics steps per prediction: ``ticks x substeps + 1``."""
+        return self.ticks * self.substeps + 1
 
     def reset(self, data: mujoco.MjData) -> None:
         """Start a walk: every recorded command is ``data.ctrl``'s (the command at rest)."""
         self.commands[:] = data.ctrl
+        self.head = 0
 
-    def predict(self, data: mujoco.MjData, head: int, q: np.ndarray, qd: np.ndarray) -> None:
-        """Record ``data.ctrl`` in row ``head``, then overwrite ``q`` / ``qd`` (the delayed
-        estimate, of the reading in row ``head + 1``) with the predicted present state."""
+    def predict(self, data: mujoco.MjData, q: np.ndarray, qd: np.ndarray) -> None:
+        """Record ``data.ctrl`` in the next row, then overwrite ``q`` / ``qd`` (the delayed
+        estimate) with the predicted present state."""
         depth = self.depth
+        head = self.head + 1
+        if head == depth:
+            head = 0
+        self.head = head
         self._command_rows[head][:] = data.ctrl
         m, d = self.model, self.data
         d.qpos[self.qpos_adr] = q

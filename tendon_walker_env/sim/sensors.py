@@ -139,8 +139,13 @@ class MeasurementSystem:
                     "delay compensation is not allowed with ideal sensors: they have no latency "
                     "to compensate"
                 )
+            compensated_s = cfg.resolved_compensated_latency_s(self.control_period_s)
             self.predictor = DelayPredictor(
-                model, self.latency_ticks, predict_substeps, self._qpos_adr, _indices(self.dof_adr)
+                model,
+                round(compensated_s / self.control_period_s),
+                predict_substeps,
+                self._qpos_adr,
+                _indices(self.dof_adr),
             )
 
     @property
@@ -165,14 +170,15 @@ class MeasurementSystem:
             "filter_alpha": self.filter_alpha,
             "predict": self.predictor is not None,
             "predict_substeps": 0 if self.predictor is None else self.predictor.substeps,
+            "predict_depth": 0 if self.predictor is None else self.predictor.depth,
         }
 
     def export_state(self) -> dict[str, np.ndarray]:
         """The outputs (``q``, ``qd``, ``contact``), the estimator's delayed estimate
         (``q_estimate``, ``qd_estimate``), the ring buffers' head and the histories
         (``pos_history``, ``gyro_history``, ``contact_history``, and the predictor's
-        ``command_history``, zeros without one; one row per latency tick), as float arrays
-        (copies)."""
+        ``command_history``, no columns without one, and its ``predictor_head``; one row per
+        tick), as float arrays (copies)."""
         return {
             "q": self.q.astype(float),
             "qd": self.qd.copy(),
@@ -180,13 +186,12 @@ class MeasurementSystem:
             "qd_estimate": self._qd_estimate.copy(),
             "contact": self.contact.astype(float),
             "head": np.array([float(self._head)]),
+            "predictor_head": np.array([0.0 if self.predictor is None else self.predictor.head]),
             "pos_history": self._pos_history.copy(),
             "gyro_history": np.array(self._gyro_history, dtype=float),
             "contact_history": self._contact_history.astype(float),
             "command_history": (
-                np.zeros((len(self._gyro_history), 0))
-                if self.predictor is None
-                else self.predictor.commands.copy()
+                np.zeros((1, 0)) if self.predictor is None else self.predictor.commands.copy()
             ),
         }
 
@@ -263,4 +268,4 @@ class MeasurementSystem:
         self.qd[:] = qd
         self.contact[:] = self._contact_rows[oldest]
         if self.predictor is not None:
-            self.predictor.predict(data, head, self.q, self.qd)
+            self.predictor.predict(data, self.q, self.qd)

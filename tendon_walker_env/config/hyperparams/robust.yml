@@ -3,8 +3,9 @@
 # ticks at 30 kg, where the uncompensated walk falls from 6 ms) and the controller predicts
 # the present from them (delay compensation); each reset draws the floor friction, the
 # strings' stiffness and the trunk's mass (a payload) within +-30 % of nominal, which the
-# controller's model does not know; and the trunk is pushed about every 4 s, up to 0.5 m
-# sqrt(g L) (40 N s at 30 kg) forward or backward.
+# controller's model does not know.  Random pushes in training (push_impulse 0.5, seed 0)
+# made both the pushes survived and the cost of transport worse (docs/evaluation.md), so
+# there are none here.
 #
 #     python train/ppo.py --hyperparams robust --accel 0.7
 #
@@ -16,4 +17,3 @@ TendonWalker-v0:
     sensor_latency_s: 0.01
     delay_compensation: true
     domain_randomization: 0.3
-    push_impulse: 0.5
