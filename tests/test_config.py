@@ -282,6 +282,7 @@ NON_DEFAULT_ENV = EnvConfig(
     control_period_s=0.01,
     ideal_sensors=True,
     sensor_latency_s=0.003,
+    compensated_latency_s=0.004,
     pre_push_off=True,
     sensor_noise_scale=0.5,
     domain_randomization=0.1,

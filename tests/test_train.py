@@ -97,12 +97,15 @@ def test_robust_file_resolves_to_the_shipped_robust_run():
     recorded = yaml.safe_load(path.open())
     shipped = TrainConfig.from_dict(recorded).to_dict()  # later keywords take their defaults
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
+        "compensated_latency_s",
         "pre_push_off",
         "push_impulse",
     }
     assert config == shipped
-    benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7})
-    changed = {k for k, v in config["env_kwargs"].items() if benchmark.env_kwargs[k] != v}
+    benchmark = resolve_train_config(
+        DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7}
+    ).to_dict()
+    changed = {k for k, v in config["env_kwargs"].items() if benchmark["env_kwargs"][k] != v}
     assert changed == {
         "sensor_latency_s",
         "delay_compensation",
@@ -120,6 +123,7 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     shipped = TrainConfig.from_dict(recorded).to_dict()
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
         "delay_compensation",
+        "compensated_latency_s",
         "pre_push_off",
         "push_impulse",
     }
