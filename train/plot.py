@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from pathlib import Path
 
 from tensorboard.backend.event_processing import event_accumulator
@@ -141,7 +142,7 @@ def plot(
     for axis in list(axes.flat)[len(metrics) :]:
         axis.axis("off")
     axes.flat[0].legend(fontsize=8)
-    figure.suptitle(title, fontsize=11)
+    figure.suptitle(textwrap.fill(title, width=120), fontsize=11)
     figure.tight_layout()
     figure.savefig(out, dpi=90)
     plt.close(figure)
