@@ -530,11 +530,12 @@ class ControllerConfig:
             contacts, through the commands it sent since, ``latency_s`` plus one physics
             step; default False (the controller acts on the delayed estimate).  The
             controller's model is the nominal robot (a payload or softer strings make the
-            prediction wrong), and the latency it predicts over is the configured one.
+            prediction wrong), and the latency it predicts over is
+            ``SensorConfig.compensated_latency_s`` (by default the modelled latency).
             Without it the walk falls from 6 ms of latency at 30 kg; with it the nominal
             walk at 10 ms is the walk at 2 ms (``tests/test_predictor.py``).  Costs
-            ``latency_s / timestep + 1`` extra physics steps per tick.  Needs non-ideal
-            sensors.
+            ``compensated latency / timestep + 1`` extra physics steps per tick.  Needs
+            non-ideal sensors.
         backend: Implementation of the per-tick code: ``"native"`` (compiled, see
             ``native.py``), ``"python"`` (the reference in ``controller.py``; the same walk,
             the env about 5x slower) or ``"auto"`` (default: native when it is built, else

@@ -2,15 +2,14 @@
 
 The measurement system (``sensors.MeasurementSystem``) gives the controller the state as it
 was ``latency_ticks`` control ticks and one physics step ago (the reading's latency, and
-MuJoCo's ``sensordata`` being computed at the start of the step just taken).  The predictor
-carries it forward over ``ticks`` control ticks plus that step: ``SensorConfig``'s
-``compensated_latency_s`` rounded to whole ticks, by default the modelled latency itself (on
-hardware, whose readings arrive late already, the modelled latency is 0 and the compensated
-one the robot's measured latency).  A loop whose
+MuJoCo's ``sensordata`` being computed at the start of the step just taken).  A loop whose
 feedback acts on that state loses phase as the latency grows: at 30 kg the walk falls from
 6 ms on, the swing knee's feedback being the first to go unstable.  The predictor carries
 the delayed estimate forward to the present through the controller's own model of the
-robot, the commands it has sent since, as a Smith predictor does:
+robot and the commands it has sent since, as a Smith predictor does, over ``ticks`` control
+ticks plus that physics step: ``SensorConfig.compensated_latency_s`` rounded to whole ticks,
+by default the modelled latency itself (on hardware, whose readings arrive late already,
+the modelled latency is 0 and the compensated one the robot's measured latency).
 
 1. every tick it records the command that was applied during the physics steps just taken
    (``MjData.ctrl`` of the robot: on hardware, the command the controller last sent) in a
