@@ -166,3 +166,13 @@ def test_a_record_from_before_the_settings_agrees_with_the_default_walk_only():
         "controller.pre_push_accel_g: not recorded, this version 1.0",
         "controller.speed_lean_gain: recorded 1.0, this version 3.0",
     ]
+
+
+def test_the_acceptance_parameters_file_is_the_preset():
+    """``eval/data/pre_push_off_params.json`` (``eval/speed_tracking.py --params``) holds the
+    preset's controller keywords and nothing else."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "eval" / "data" / "pre_push_off_params.json"
+    assert json.loads(path.read_text()) == {"controller": dict(PRE_PUSH_OFF_GAINS)}
