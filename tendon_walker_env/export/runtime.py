@@ -516,14 +516,19 @@ def run_closed_loop(
     pitch_low, pitch_high = config.healthy_pitch_range_rad
     x_start = float(data.qpos[root["root_x"]])
     runtime.reset(data.sensordata, data.qvel, rng)
-    readings = collections.deque(
-        [data.sensordata.copy()] * (reading_delay_ticks + 1), maxlen=reading_delay_ticks + 1
+    # Readings in flight, oldest first; none kept without a delay (the tick reads them live).
+    late = collections.deque(
+        [data.sensordata.copy()] * reading_delay_ticks, maxlen=reading_delay_ticks
     )
     observations, residuals = [runtime.observation], [runtime.residual]
     substeps, fell, done = env.physics_substeps, False, 0
     while done < ticks and not fell:
-        readings.append(data.sensordata.copy())
-        data.ctrl[:] = runtime.tick(readings[0])
+        if reading_delay_ticks:
+            reading = late[0]
+            late.append(data.sensordata.copy())
+        else:
+            reading = data.sensordata
+        data.ctrl[:] = runtime.tick(reading)
         for _ in range(substeps):
             mujoco.mj_step(model, data)
         done += 1
