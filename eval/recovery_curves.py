@@ -20,6 +20,7 @@ import numpy as np
 
 from tendon_walker_env import cli
 from tendon_walker_env.analysis import curves
+from tendon_walker_env.config.train import env_kwargs_from_strings
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import suite
 from tendon_walker_env.runs import run_dir as rd
@@ -70,6 +71,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="ramp accelerations of the nominal walks (and of --policy-tasks nominal) "
         "[m/s^2], each "
         f"{cli.ACCEL_MPS2.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="--source nominal: these env keywords over every walk's, typed by the env's "
+        "config (e.g. pre_push_off=true: the push-off preset); not the keywords the walks "
+        f"set ({', '.join(suite.NOMINAL_CURVE_KEYWORDS)}); default: the env's defaults",
     )
     parser.add_argument(
         "--min-cycles",
@@ -161,14 +171,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     with cli.flag_errors(parser, {**flags, "accel_count": "--accel-count"}):
         args.grid = curves.Grid.with_accel_count(args.masses, args.speeds, args.accel_count)
         args.bins = curves.Bins(args.grid.speeds_mps, args.grid.accels_mps2, args.min_cycles)
+    if args.env_kwargs and args.source != "nominal":
+        parser.error("--env-kwargs is for --source nominal (a policy walks its run's task)")
     if args.source == "nominal":
-        args.jobs = suite.nominal_curve_jobs(
-            args.grid.masses_kg,
-            args.grid.speeds_mps,
-            evaluation.held_out_seeds(args.seeds),
-            args.ramp_accels,
-            args.max_episode_steps,
-        )
+        try:
+            overrides = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
+            args.jobs = suite.nominal_curve_jobs(
+                args.grid.masses_kg,
+                args.grid.speeds_mps,
+                evaluation.held_out_seeds(args.seeds),
+                args.ramp_accels,
+                args.max_episode_steps,
+                overrides,
+            )
+        except ValueError as error:
+            parser.error(str(error))
         with cli.flag_errors(parser, {"mass_kg": "--masses", "speed_mps": "--speeds"}):
             for job in args.jobs:
                 evaluation.make_env(job.env_id, job.env_kwargs).close()

@@ -20,6 +20,18 @@ swing-foot pitch to the searched box, walks ``RAMP_CASES`` at ``--seeds`` seeds 
     python eval/tune_controller.py --objective ramps --start defaults --seeds 2 \
         --generations 24 --popsize 12 --sigma 0.12 --out runs/tune_ramps.json
 
+``--objective push_off`` (the search that gives ``PRE_PUSH_OFF_GAINS`` and
+``PRE_PUSH_OFF_GAIT``, the env keyword ``pre_push_off=True``) searches the push-off's
+settings with the speed-loop, placement and cadence gains and the trunk lean
+(``SEARCHED_PUSH_OFF``) on ``PUSH_OFF_CASES`` (the top-speed walks, the Fig. 5 task's speed
+levels, ramps to +-1.2 m/s^2, all three walkers), in two stages::
+
+    python eval/tune_controller.py --objective push_off --start preset --seeds 2 \
+        --generations 40 --popsize 12 --sigma 0.1 --out runs/tune/push_off.json
+    python eval/tune_controller.py --objective push_off --start runs/tune/push_off.json \
+        --seeds 2 --generations 30 --popsize 12 --sigma 0.08 --seed 2 \
+        --out runs/tune/push_off2.json
+
 The walk is chaotic in its parameters (a change of 1e-9 in one of them moves a walk's cost
 by several per cent), so the best sample of a generation is partly luck; ``--out`` holds
 the best sample and, under ``"mean"``, the search distribution's mean, the estimate to
@@ -34,7 +46,9 @@ import json
 import math
 import sys
 import time
+from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 
@@ -82,7 +96,33 @@ SEARCHED_GAINS = {
 """``--objective gains``: the ramps box with the swing gains added, which the other
 objectives leave at their defaults (a swing ankle at 1.5 chatters: ``eval/chatter_table.py``)."""
 
-BOXES = {"speeds": SEARCHED, "ramps": SEARCHED_RAMPS, "gains": SEARCHED_GAINS}
+SEARCHED_PUSH_OFF = {
+    "pre_push_accel_g": ("controller", 0.3, 1.6),
+    "pre_push_lead_ts": ("controller", 0.0, 0.2),
+    "pre_push_cop": ("controller", 0.5, 1.0),
+    "max_lean_rad": ("controller", 0.2, 0.6),
+    "speed_lean_gain": ("controller", 0.0, 4.0),
+    "speed_push_gain": ("controller", 0.0, 1.5),
+    "cop_speed_gain": ("controller", 0.0, 8.0),
+    "speed_ki": ("controller", 0.0, 1.5),
+    "speed_integral_max_g": ("controller", 0.0, 0.2),
+    "placement_cv": ("controller", 0.2, 1.2),
+    "placement_ca": ("controller", 0.0, 3.0),
+    "swing_time_ts": ("controller", 1.1, 2.0),
+    "cadence_exponent": ("controller", 0.0, 0.8),
+    "step_speed_min_fraction": ("controller", 0.0, 0.5),
+    "trunk_lean_rad": ("gait", 0.0, 0.2),
+}
+"""``--objective push_off``: the pre-emptive push-off's settings (``PRE_PUSH_OFF_GAINS``)
+with the speed-control gains that act with it (lean, centre of pressure, placement,
+cadence)."""
+
+BOXES = {
+    "speeds": SEARCHED,
+    "ramps": SEARCHED_RAMPS,
+    "gains": SEARCHED_GAINS,
+    "push_off": SEARCHED_PUSH_OFF,
+}
 """Each objective's searched box."""
 
 TRAINING_CASES = (
@@ -129,6 +169,31 @@ RAMP_CASES = (
 accelerations) is ``eval/speed_tracking.py``."""
 RAMP_TOLERANCE_MPS2 = 0.15
 
+PUSH_OFF_CASES = (
+    # (mass [kg], speed [m/s], accel [m/s^2], speed min, speed max [m/s], seconds[, levels])
+    (30.0, 1.5, 0.0, 0.5, 1.5, 10.0),  # the top-speed walks: a target above the goal
+    (80.0, 1.77, 0.0, 0.6, 1.77, 10.0),
+    (0.5, 0.76, 0.0, 0.3, 0.76, 10.0),
+    (30.0, 0.6, 1.2, 0.3, 1.2, 20.0, 10),  # the Fig. 5 task's speed levels (file fig5)
+    (80.0, 0.6, 1.2, 0.3, 1.5, 20.0, 13),
+    (0.5, 0.6, 1.2, 0.2, 0.9, 20.0, 8),
+    (30.0, 0.5, 0.7, 0.5, 1.0, 12.0),  # the env's default bounds and rate
+    (30.0, 0.5, 1.2, 0.5, 1.3, 10.0),
+    (30.0, 1.3, -1.2, 0.5, 1.3, 10.0),
+    (80.0, 0.6, 1.2, 0.6, 1.5, 10.0),
+    (80.0, 1.5, -1.2, 0.6, 1.5, 10.0),
+    (0.5, 0.3, 0.7, 0.3, 0.8, 8.0),
+    (0.5, 0.8, -1.0, 0.3, 0.8, 8.0),
+)
+"""Walks of ``--objective push_off``, each at ``--seeds`` seeds from 100: the top-speed
+walks, the Fig. 5 task's ``"levels"`` profile (a seventh element: the number of levels;
+accelerations drawn up to 1.2 m/s^2) and ramps (alternating profile, hold 2 cycles); the
+cost is ``ramp_case_cost``'s.  The held-out check is ``eval/speed_tracking.py --params``
+(seeds 0-4, 20 s)."""
+PUSH_OFF_STEADY_WEIGHT = 3.0
+"""``--objective push_off`` weighs the top-speed walks' speed error 3x: the push-off is
+there for the top speed, which the ramps' tracking would otherwise trade away."""
+
 
 def configs(x: np.ndarray, box: dict = SEARCHED) -> tuple[dict, dict]:
     """(controller keywords, gait keywords) of a point of the unit ``box``."""
@@ -140,17 +205,22 @@ def configs(x: np.ndarray, box: dict = SEARCHED) -> tuple[dict, dict]:
 
 
 def _walk(x, box: dict, case: tuple, seed: int) -> rollout.NominalWalk:
-    """One training walk of ``case`` (alternating profile, hold 2 cycles) at point ``x`` of
-    the unit ``box``, compiled controller, default sensors."""
-    mass, speed, accel, low, high, seconds = case
+    """One training walk of ``case`` (alternating profile, hold 2 cycles; with a seventh
+    element the ``"levels"`` profile with that many levels) at point ``x`` of the unit
+    ``box``, compiled controller, default sensors."""
+    mass, speed, accel, low, high, seconds, *levels = case
     controller, gait_kw = configs(np.asarray(x), box)
+    profile = (
+        {"speed_profile": "levels", "speed_levels": levels[0]}
+        if levels
+        else {"speed_profile": "alternating", "hold_cycles": 2}
+    )
     gait = GaitConfig(
         speed_mps=speed,
         accel_mps2=accel,
         speed_min_mps=low,
         speed_max_mps=high,
-        speed_profile="alternating",
-        hold_cycles=2,
+        **profile,
         **gait_kw,
     )
     return rollout.run_nominal_walk(
@@ -168,11 +238,14 @@ def ramp_case_cost(args: tuple) -> float:
     it did not walk; else 10 x flight fraction + 8 x |d / d* - 1| (d the COM's travel,
     d* the target speed's: a walker that stalls instead of falling pays too), and on a
     ramp walk 1.5 x the mean over its ramps of min(|achieved - target| / 0.15 m/s^2, 4) +
-    0.1 x CoT, on a steady walk 5 x the relative speed error of the last half + 0.3 x CoT
-    (CoT capped at 5)."""
+    0.1 x CoT, on a steady walk ``steady_weight`` (``--objective push_off``:
+    ``PUSH_OFF_STEADY_WEIGHT``, else 1) x 5 x the relative speed error of the last half +
+    0.3 x CoT (CoT capped at 5)."""
     x, case, seed, *objective = args  # the objective whose box x is in (default ramps)
+    name = objective[0] if objective else "ramps"
+    steady_weight = PUSH_OFF_STEADY_WEIGHT if name == "push_off" else 1.0
     seconds, accel = case[5], case[2]
-    walk = _walk(x, BOXES[objective[0] if objective else "ramps"], case, seed)
+    walk = _walk(x, BOXES[name], case, seed)
     if walk.fell:
         return 30.0 + 20.0 * (1.0 - walk.duration_s / seconds)
     s = walk.series
@@ -183,7 +256,8 @@ def ramp_case_cost(args: tuple) -> float:
     cot = min(cot, 5.0) if math.isfinite(cot) else 5.0
     if accel == 0.0:
         track = rollout.speed_tracking(walk, window_s=seconds / 2)
-        cost += 5.0 * abs(track.mean_speed_last_mps / track.target_last_mps - 1.0) + 0.3 * cot
+        error = abs(track.mean_speed_last_mps / track.target_last_mps - 1.0)
+        cost += steady_weight * 5.0 * error + 0.3 * cot
     else:
         errors = [
             min(abs(r.achieved_accel_mps2 - r.target_accel_mps2) / RAMP_TOLERANCE_MPS2, 4.0)
@@ -261,9 +335,22 @@ PREVIOUS_DEFAULTS = {
 """The hand-tuned defaults before the search: the first stage's start."""
 
 
-def committed_defaults(box: dict) -> dict[str, float]:
-    """The ``ControllerConfig`` / ``GaitConfig`` defaults of this version for ``box``."""
-    objects = {"controller": ControllerConfig(), "gait": GaitConfig()}
+HAND_SET_PUSH_OFF = {
+    "pre_push_accel_g": 1.0,
+    "pre_push_lead_ts": 0.07,
+    "pre_push_cop": 1.0,
+    "max_lean_rad": 0.5,
+    "speed_lean_gain": 3.0,
+}
+"""The hand-set push-off the ``push_off`` search starts from (``--start preset``): a push of
+1 g from 0.07 sqrt(L/g) with the centre of pressure at the toe bound, a lean bound of 0.5
+rad and three times the default lean per unit of speed error."""
+
+
+def committed_defaults(box: dict, preset: Mapping[str, Any] | None = None) -> dict[str, float]:
+    """The ``ControllerConfig`` / ``GaitConfig`` defaults of this version for ``box``, with
+    the ``ControllerConfig`` keywords ``preset`` over them."""
+    objects = {"controller": ControllerConfig(**(preset or {})), "gait": GaitConfig()}
     return {name: float(getattr(objects[kind], name)) for name, (kind, _, _) in box.items()}
 
 
@@ -283,9 +370,10 @@ CASES = cli.bounded_int(1, 1000)
 
 
 def start_source(text: str) -> str | dict:
-    """argparse type of ``--start``: ``defaults``, or a JSON file of an earlier ``--out``
-    (its ``controller`` and ``gait`` mappings, merged)."""
-    if text == "defaults":
+    """argparse type of ``--start``: ``defaults``, ``preset`` (the defaults with
+    ``HAND_SET_PUSH_OFF``), or a JSON file of an earlier ``--out`` (its ``controller`` and
+    ``gait`` mappings, merged)."""
+    if text in ("defaults", "preset"):
         return text
     path = cli.input_file(text)
     try:
@@ -327,8 +415,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--start",
         type=start_source,
         default=None,
-        help="start from this JSON (an --out of an earlier stage) or 'defaults' (this "
-        "version's config defaults); default: PREVIOUS_DEFAULTS",
+        help="start from this JSON (an --out of an earlier stage), 'defaults' (this "
+        "version's config defaults) or 'preset' (the defaults with HAND_SET_PUSH_OFF, the "
+        "hand-set push-off); "
+        "default: PREVIOUS_DEFAULTS",
     )
     parser.add_argument(
         "--objective",
@@ -336,7 +426,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="speeds",
         help="'speeds': TRAINING_CASES and case_cost (the first search); 'ramps': "
         "RAMP_CASES, ramp_case_cost, SEARCHED_RAMPS; 'gains': the same with SEARCHED_GAINS "
-        "(the swing gains too); default speeds",
+        "(the swing gains too); 'push_off': PUSH_OFF_CASES, ramp_case_cost, "
+        "SEARCHED_PUSH_OFF (the push-off preset); default speeds",
     )
     parser.add_argument(
         "--seeds",
@@ -358,8 +449,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
-    ramps = args.objective in ("ramps", "gains")
-    all_cases = RAMP_CASES if ramps else TRAINING_CASES
+    ramps = args.objective in ("ramps", "gains", "push_off")
+    all_cases = {"push_off": PUSH_OFF_CASES}.get(
+        args.objective, RAMP_CASES if ramps else TRAINING_CASES
+    )
     box = BOXES[args.objective]
     cost = ramp_case_cost if ramps else case_cost
     if args.cases == len(TRAINING_CASES) or args.cases > len(all_cases):
@@ -374,6 +467,8 @@ def main(argv: list[str] | None = None) -> int:
     start = None
     if args.start == "defaults":
         start = committed_defaults(box)
+    elif args.start == "preset":
+        start = committed_defaults(box, HAND_SET_PUSH_OFF)
     elif args.start:
         start = args.start
         missing = [name for name in box if name not in start]
@@ -402,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
         }
 
     with ProcessPoolExecutor(args.workers) as pool:
-        tag = args.objective if args.objective == "gains" else None
+        tag = args.objective if args.objective in ("gains", "push_off") else None
         best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag)[0]
         best_x = x0
         print(f"start: cost {best:.3f}", flush=True)

@@ -17,6 +17,8 @@ allowed, before any simulation runs and before anything is written:
   location that cannot be written (probed without leaving anything behind), and
   ``output_directory`` creates the directory only for the writes at the end, removing what
   it created if they fail;
+- ``key_value_pairs``: the ``KEY=VALUE`` items of ``--env-kwargs`` as a mapping of
+  strings (typed afterwards by ``config.train.env_kwargs_from_strings``);
 - ``add_walk_flags`` / ``walk_configs``: the mass and target-speed flags of every script
   that walks, turned into a ``WalkerConfig`` and a resolved ``GaitConfig``; a config's
   ``ValueError`` becomes a parser error naming the flag (``speed_max_mps`` ->
@@ -518,6 +520,20 @@ def check_list(
     if repeated:
         listed = ", ".join(_number(v) for v in repeated)
         parser.error(f"{flag} repeats {listed}; give each value once")
+
+
+def key_value_pairs(items: Sequence[str], flag: str = "--env-kwargs") -> dict[str, str]:
+    """``["key=value", ...]`` -> ``{"key": "value"}``; ValueError naming ``flag`` on a
+    malformed item or a key given twice."""
+    pairs: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"{flag} {bounded_text(repr(item))}: expected KEY=VALUE")
+        if key in pairs:
+            raise ValueError(f"{flag}: {bounded_text(repr(key))} is given twice")
+        pairs[key] = value
+    return pairs
 
 
 def add_walk_flags(

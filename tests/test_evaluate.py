@@ -489,3 +489,37 @@ def test_policy_on_the_nominal_walks_keeps_its_run_keywords():
         assert job.env_kwargs["residual_scale"] == own[0].env_kwargs["residual_scale"]
     with pytest.raises(ValueError, match="tasks"):
         suite.policy_curve_jobs([RUN], seeds, tasks="any")
+
+
+def test_nominal_curve_env_kwargs_reach_every_walk_and_cannot_replace_the_grid():
+    seeds = evaluation.held_out_seeds(1)
+    default = suite.nominal_curve_jobs([30.0], (0.7,), seeds, (0.6,))
+    preset = suite.nominal_curve_jobs(
+        [30.0], (0.7,), seeds, (0.6,), env_kwargs={"pre_push_off": True}
+    )
+    assert [job.case for job in preset] == [job.case for job in default]
+    for job, reference in zip(preset, default, strict=True):
+        assert job.env_kwargs == {**reference.env_kwargs, "pre_push_off": True}
+    with pytest.raises(ValueError, match=r"speed_mps: the Fig\. 5 walks set these"):
+        suite.nominal_curve_jobs([30.0], (0.7,), seeds, env_kwargs={"speed_mps": 1.0})
+
+
+def test_recovery_curves_env_kwargs_is_typed_by_the_env_and_only_for_nominal(tmp_path, capsys):
+    out = tmp_path / "fig5"
+    base = ["--out", str(out), "--masses", "30", "--speeds", "0.8", "--seeds", "1"]
+    for argv, message in (
+        (["--source", "nominal", "--env-kwargs", "pre_push_off=maybe"], "pre_push_off"),
+        (["--source", "nominal", "--env-kwargs", "no_such_keyword=1"], "no_such_keyword"),
+        (["--source", "nominal", "--env-kwargs", "accel_mps2=1"], "set these themselves"),
+        (["--source", "nominal", "--env-kwargs", "pre_push_off"], "expected KEY=VALUE"),
+        (["--source", "analytic", "--env-kwargs", "pre_push_off=true"], "for --source nominal"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            recovery_curves.parse_args([*argv, *base])
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+    assert not out.exists()
+    args = recovery_curves.parse_args(
+        ["--source", "nominal", "--env-kwargs", "pre_push_off=true", *base]
+    )
+    assert args.jobs and all(job.env_kwargs["pre_push_off"] is True for job in args.jobs)

@@ -15,6 +15,7 @@ import pytest
 import tendon_walker_env  # noqa: F401
 from tendon_walker_env.config import (
     PRE_PUSH_OFF_GAINS,
+    PRE_PUSH_OFF_GAIT,
     ControllerConfig,
     GaitConfig,
     SensorConfig,
@@ -158,7 +159,7 @@ CASES = {
     ),
     "30kg-pre-push-off-steady": (
         WalkerConfig(mass_kg=30),
-        GaitConfig(speed_mps=1.2, speed_max_mps=1.2, speed_profile="single"),
+        GaitConfig(**PRE_PUSH_OFF_GAIT, speed_mps=1.2, speed_max_mps=1.2, speed_profile="single"),
         SensorConfig(),
         PRE_PUSH_OFF_GAINS,
     ),

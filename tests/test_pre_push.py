@@ -1,5 +1,5 @@
 """The pre-emptive push-off (``ControllerConfig.pre_push_accel_g``, the preset
-``PRE_PUSH_OFF_GAINS``, the env keyword ``pre_push_off``).
+``PRE_PUSH_OFF_GAINS`` with ``PRE_PUSH_OFF_GAIT``, the env keyword ``pre_push_off``).
 
 With the preset the nominal walk's top steady speed is higher and the walk stays a walk;
 without it (the default) the push-off never runs.  The compiled controller's push-off is
@@ -19,6 +19,7 @@ import pytest
 import tendon_walker_env  # noqa: F401
 from tendon_walker_env.config import (
     PRE_PUSH_OFF_GAINS,
+    PRE_PUSH_OFF_GAIT,
     ControllerConfig,
     EnvConfig,
     GaitConfig,
@@ -43,9 +44,10 @@ NEW_SETTINGS = ("max_lean_rad", "pre_push_accel_g", "pre_push_lead_ts", "pre_pus
 def _walk(pre_push_off: bool, seed: int) -> rollout.NominalWalk:
     """The 30 kg walker told to walk at 1.5 m/s, beyond its nominal top speed."""
     gains = PRE_PUSH_OFF_GAINS if pre_push_off else {}
+    lean = PRE_PUSH_OFF_GAIT if pre_push_off else {}
     return rollout.run_nominal_walk(
         walker=WalkerConfig(mass_kg=30),
-        gait=GaitConfig(speed_mps=1.5, speed_profile="single"),
+        gait=GaitConfig(**lean, speed_mps=1.5, speed_profile="single"),
         controller=ControllerConfig(**gains),
         seconds=SECONDS,
         seed=seed,
@@ -61,7 +63,7 @@ def _steady_speed_mps(walk: rollout.NominalWalk) -> float:
 def test_the_push_off_raises_the_top_speed_and_the_walk_stays_a_walk(seed):
     nominal, pushed = _walk(False, seed), _walk(True, seed)
     assert not nominal.fell and not pushed.fell
-    # Measured: 0.99 -> 1.20-1.21 m/s, flight 3.8-4.5 % (0.1-0.3 % without).
+    # Measured: 0.99 -> 1.17-1.18 m/s, flight 2.5-3.0 % (0.1-0.3 % without).
     assert _steady_speed_mps(pushed) >= _steady_speed_mps(nominal) + 0.15
     assert pushed.flight_fraction() < 0.05
 
@@ -104,12 +106,15 @@ def test_the_env_keyword_applies_the_preset_and_round_trips():
     assert cfg.pre_push_off is True
     assert EnvConfig.from_strings({"pre_push_off": "0"}) == EnvConfig()
     assert cfg.controller() == ControllerConfig(**PRE_PUSH_OFF_GAINS)
+    assert cfg.gait() == GaitConfig(**PRE_PUSH_OFF_GAIT)
+    assert EnvConfig().gait() == GaitConfig()
     both = EnvConfig(pre_push_off=True, delay_compensation=True, controller_backend="python")
     assert both.controller() == ControllerConfig(
         **PRE_PUSH_OFF_GAINS, delay_compensation=True, backend="python"
     )
     env = gymnasium.make("TendonWalker-v0", pre_push_off=True).unwrapped
     assert env.controller_config == ControllerConfig(**PRE_PUSH_OFF_GAINS)
+    assert env.gait_config.trunk_lean_rad == PRE_PUSH_OFF_GAIT["trunk_lean_rad"]
     assert env.controller.pre_push is False  # a state output of either backend
 
 
@@ -160,19 +165,61 @@ def test_a_record_from_before_the_settings_agrees_with_the_default_walk_only():
     current = settings_record(walker, gait, sensors, ControllerConfig())
     assert settings_differences(old, current) == []
     preset = settings_record(walker, gait, sensors, ControllerConfig(**PRE_PUSH_OFF_GAINS))
-    # The preset's lead and centre of pressure are the defaults: only the rest differs.
-    assert sorted(settings_differences(old, preset)) == [
-        "controller.max_lean_rad: not recorded, this version 0.5",
-        "controller.pre_push_accel_g: not recorded, this version 1.0",
-        "controller.speed_lean_gain: recorded 1.0, this version 3.0",
+    # The four new settings read as not recorded; every other preset gain as the old value.
+    default = ControllerConfig()
+    expected = [
+        f"controller.{name}: not recorded, this version {value!r}"
+        if name in NEW_SETTINGS
+        else f"controller.{name}: recorded {getattr(default, name)!r}, this version {value!r}"
+        for name, value in PRE_PUSH_OFF_GAINS.items()
+        if value != getattr(default, name)
     ]
+    assert len(expected) == len(PRE_PUSH_OFF_GAINS)  # the preset sets no gain to its default
+    assert sorted(settings_differences(old, preset)) == sorted(expected)
+    assert "controller.pre_push_accel_g: not recorded, this version 0.91" in expected
 
 
 def test_the_acceptance_parameters_file_is_the_preset():
     """``eval/data/pre_push_off_params.json`` (``eval/speed_tracking.py --params``) holds the
-    preset's controller keywords and nothing else."""
+    preset's controller and gait keywords and nothing else."""
     import json
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "eval" / "data" / "pre_push_off_params.json"
-    assert json.loads(path.read_text()) == {"controller": dict(PRE_PUSH_OFF_GAINS)}
+    assert json.loads(path.read_text()) == {
+        "controller": dict(PRE_PUSH_OFF_GAINS),
+        "gait": dict(PRE_PUSH_OFF_GAIT),
+    }
+
+
+def _tuner():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "eval" / "tune_controller.py"
+    spec = importlib.util.spec_from_file_location("tune_controller", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_preset_is_a_point_of_the_push_off_search_and_its_start_is_the_hand_set_one():
+    """``PRE_PUSH_OFF_GAINS`` and ``PRE_PUSH_OFF_GAIT`` are exactly the settings that
+    ``eval/tune_controller.py --objective push_off`` searches, inside its box; its ``--start
+    preset`` is the hand-set push-off, not the preset the search produced."""
+    tuner = _tuner()
+    box = tuner.SEARCHED_PUSH_OFF
+    kinds = {"controller": dict(PRE_PUSH_OFF_GAINS), "gait": dict(PRE_PUSH_OFF_GAIT)}
+    assert {name: kind for name, (kind, _, _) in box.items()} == {
+        name: kind for kind, values in kinds.items() for name in values
+    }
+    for name, (kind, low, high) in box.items():
+        assert low <= kinds[kind][name] <= high, name
+    # The unit-box point of the preset maps back to the preset.
+    values = {**kinds["controller"], **kinds["gait"]}
+    controller, gait = tuner.configs(tuner.start_point(values, box), box)
+    for name, value in {**controller, **gait}.items():
+        assert value == pytest.approx(values[name], abs=1e-12), name
+    start = tuner.committed_defaults(box, tuner.HAND_SET_PUSH_OFF)
+    assert start["pre_push_accel_g"] == 1.0 and start["speed_lean_gain"] == 3.0
+    assert start["trunk_lean_rad"] == GaitConfig().trunk_lean_rad

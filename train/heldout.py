@@ -30,8 +30,6 @@ import math
 import sys
 from pathlib import Path
 
-from ppo import split_pairs
-
 from tendon_walker_env import cli
 from tendon_walker_env.config.train import env_kwargs_from_strings
 from tendon_walker_env.evaluation.evaluator import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
@@ -168,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     seeds = held_out_seeds(args.seeds)
     evaluations = []
     try:
-        overrides = env_kwargs_from_strings(split_pairs(args.env_kwargs))
+        overrides = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
         for run_dir in args.run_dirs:
             evaluations.append(evaluate_run(run_dir, args.checkpoint, seeds, overrides))
     except (rd.RunDirError, ValueError) as error:

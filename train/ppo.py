@@ -212,19 +212,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def split_pairs(items: list[str]) -> dict[str, str]:
-    """``["key=value", ...]`` -> ``{"key": "value"}``; ValueError on a malformed or repeated key."""
-    pairs: dict[str, str] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--env-kwargs {cli.bounded_text(repr(item))}: expected KEY=VALUE")
-        if key in pairs:
-            raise ValueError(f"--env-kwargs: {cli.bounded_text(repr(key))} is given twice")
-        pairs[key] = value
-    return pairs
-
-
 def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
     """(config, run directory, resume?) from the flags; ValueError naming a bad flag."""
     given = [name for name in (*ENV_FLAG_KEYWORDS, *TRAIN_FLAGS) if getattr(args, name) is not None]
@@ -244,7 +231,7 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
             config = config.replace(total_timesteps=args.total_timesteps)
         return config, args.resume, True
 
-    env_kwargs = env_kwargs_from_strings(split_pairs(args.env_kwargs))
+    env_kwargs = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
     for flag, keyword in ENV_FLAG_KEYWORDS.items():
         value = getattr(args, flag)
         if value is None:

@@ -31,7 +31,7 @@ from tendon_walker_env import cli
 from tendon_walker_env.config.train import DEFAULT_HYPERPARAMETERS, METRIC_GOALS, EnvConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ppo import non_negative_int, positive_int, split_pairs
+from ppo import non_negative_int, positive_int
 
 SWEEP_TRAIN_FLAGS = ("total_timesteps", "n_envs", "eval_every_steps", "eval_episodes")
 """train/ppo.py flags a sweep passes to every trial (the rest come from --hyperparams)."""
@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
             masses_kg=tuple(args.mass or ()),
             seeds=args.seeds,
             hyperparams=str(hyperparameter_file(args.hyperparams).resolve()),
-            env_kwargs=env_kwargs_from_strings(split_pairs(args.env_kwargs)),
+            env_kwargs=env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs)),
             overrides=overrides,
             trials=args.trials if args.search else 1,
             metric=args.metric,

@@ -28,6 +28,7 @@ from tendon_walker_env.config.walk import (
     HEALTHY_PITCH_RANGE_RAD,
     MASS_RANGE_KG,
     PRE_PUSH_OFF_GAINS,
+    PRE_PUSH_OFF_GAIT,
     ControllerConfig,
     GaitConfig,
     ResolvedGait,
@@ -208,9 +209,9 @@ class EnvConfig:
     pre_push_off: bool = _field(
         False,
         "the nominal controller pushes the body up and forward with the stance leg just "
-        "before the swing heel strikes, with a wider trunk lean (True: "
-        "config.PRE_PUSH_OFF_GAINS; a faster top speed: 1.21 against 0.99 m/s at 30 kg) or "
-        "not",
+        "before the swing heel strikes, with the gains and trunk lean that walk with it (True: "
+        "config.PRE_PUSH_OFF_GAINS and PRE_PUSH_OFF_GAIT; a faster top speed, 1.17 against "
+        "0.99 m/s at 30 kg, and +-1.2 m/s^2 ramps tracked) or not",
     )
     compensated_latency_s: float | None = _field(
         SensorConfig.compensated_latency_s,
@@ -357,8 +358,11 @@ class EnvConfig:
         )
 
     def gait(self) -> GaitConfig:
-        """The target-speed profile (speeds left None, for the controller to derive)."""
+        """The target-speed profile (speeds left None, for the controller to derive), with
+        ``PRE_PUSH_OFF_GAIT`` (the trunk's target lean) when ``pre_push_off``."""
+        gait: Mapping[str, Any] = PRE_PUSH_OFF_GAIT if self.pre_push_off else {}
         return GaitConfig(
+            **gait,
             speed_mps=self.speed_mps,
             accel_mps2=self.accel_mps2,
             speed_min_mps=self.speed_min_mps,
@@ -404,7 +408,8 @@ class EnvConfig:
 
     def controller(self) -> ControllerConfig:
         """The nominal controller: default gains (with ``PRE_PUSH_OFF_GAINS`` when
-        ``pre_push_off``), ``delay_compensation``, ``controller_backend``."""
+        ``pre_push_off``; its gait part is in :meth:`gait`), ``delay_compensation``,
+        ``controller_backend``."""
         gains: Mapping[str, Any] = PRE_PUSH_OFF_GAINS if self.pre_push_off else {}
         return ControllerConfig(
             **gains, delay_compensation=self.delay_compensation, backend=self.controller_backend

@@ -512,12 +512,12 @@ class ControllerConfig:
             ``mj_inverse`` is asked for ``qacc[root z] = pre_push_accel_g g`` and the
             stance centre of pressure sits at ``pre_push_cop`` of the heel-toe support
             instead of the acceleration-shifted point.  The stance leg pushes the body up
-            and forward just before the heel strikes.  With ``PRE_PUSH_OFF_GAINS``
-            (``tests/test_pre_push.py``; seeds 0-1, 12 s) the nominal walk's top steady
-            speed rises at 30 kg from 0.99 to 1.20-1.21 m/s, at 80 kg from 1.17 to 1.43 m/s
-            and at 0.5 kg from 0.49 to 0.62 m/s, with no falls and 3.8-4.7 % flight (0.5 %
-            at 0.5 kg); on the acceptance table (``eval/speed_tracking.py``, 2 seeds x
-            12 s) 8 of 82 walks fall with it (at 0.5 kg and on 80 kg ramps), none without.
+            and forward just before the heel strikes.  With ``PRE_PUSH_OFF_GAINS`` and
+            ``PRE_PUSH_OFF_GAIT`` (the acceptance table, ``eval/speed_tracking.py --params
+            eval/data/pre_push_off_params.json``, 5 seeds x 20 s) the nominal walk's top
+            steady speed rises at 30 kg from 0.99 to 1.17-1.18 m/s, at 80 kg from 1.17 to
+            1.37-1.38 m/s and at 0.5 kg from 0.49 to 0.65-0.66 m/s, and none of its 195
+            walks falls.
         pre_push_lead_ts: How long before the predicted heel strike the push-off starts, in
             units of the pendulum time sqrt(L/g) [-], in [0, 1]; default 0.07 (19 ms at
             30 kg).
@@ -617,15 +617,30 @@ class ControllerConfig:
 
 PRE_PUSH_OFF_GAINS: Mapping[str, Any] = MappingProxyType(
     {
-        "pre_push_accel_g": 1.0,
-        "pre_push_lead_ts": 0.07,
-        "pre_push_cop": 1.0,
-        "max_lean_rad": 0.5,
-        "speed_lean_gain": 3.0,
+        "pre_push_accel_g": 0.91,
+        "pre_push_lead_ts": 0.08,
+        "pre_push_cop": 0.96,
+        "max_lean_rad": 0.42,
+        "speed_lean_gain": 0.95,
+        "speed_push_gain": 0.23,
+        "cop_speed_gain": 2.04,
+        "speed_ki": 0.44,
+        "speed_integral_max_g": 0.117,
+        "placement_cv": 0.75,
+        "placement_ca": 0.11,
+        "swing_time_ts": 1.65,
+        "cadence_exponent": 0.16,
+        "step_speed_min_fraction": 0.0,
     }
 )
-"""The pre-emptive push-off's ``ControllerConfig`` settings, read-only
-(``ControllerConfig(**PRE_PUSH_OFF_GAINS)``; the env keyword ``pre_push_off=True``): a push
-of 1 g from 0.07 sqrt(L/g) before the predicted heel strike with the centre of pressure at
-the toe bound, and the trunk allowed to lean twice as far (0.5 rad) with three times the
-lean per unit of speed error, which the faster walk needs."""
+"""The pre-emptive push-off walk's ``ControllerConfig`` settings, read-only
+(``ControllerConfig(**PRE_PUSH_OFF_GAINS)``; with :data:`PRE_PUSH_OFF_GAIT`, the env
+keyword ``pre_push_off=True``): a push of 0.91 g from 0.08 sqrt(L/g) before the predicted
+heel strike with the centre of pressure near the toe bound, and the speed-loop, placement
+and cadence gains that walk with it, the rounded best of ``eval/tune_controller.py
+--objective push_off`` (two stages: ``--start preset`` from the hand-set push-off, then
+from the first stage's best with its top-speed walks weighed 3x)."""
+
+PRE_PUSH_OFF_GAIT: Mapping[str, Any] = MappingProxyType({"trunk_lean_rad": 0.2})
+"""The pre-emptive push-off walk's ``GaitConfig`` settings, read-only: the trunk's target
+lean, twice the default's (the search's upper bound), which the faster walk needs."""

@@ -339,17 +339,41 @@ def curve_speed_bounds(mass_kg: float) -> tuple[float, float]:
     return (round(low * factor, 3), round(high * factor, 3))
 
 
+NOMINAL_CURVE_KEYWORDS = (
+    "mass_kg",
+    "speed_mps",
+    "accel_mps2",
+    "speed_min_mps",
+    "speed_max_mps",
+    "speed_profile",
+)
+"""The env keywords each of :func:`nominal_curve_jobs`' walks sets itself."""
+
+
 def nominal_curve_jobs(
     masses_kg: Sequence[float],
     speeds_mps: Sequence[float],
     seeds: Sequence[int],
     ramp_accels_mps2: Sequence[float] = CURVE_RAMP_ACCELS_MPS2,
     max_episode_steps: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> list[Job]:
     """The nominal controller's Fig. 5 walks: per mass, one steady walk per speed and one
     ``"alternating"`` ramp walk per acceleration between :func:`curve_speed_bounds`,
     starting at the lower bound (a start in the band's middle made the 0.5 kg walker fall
-    within a few cycles); default env keywords otherwise (sensors, noise, episode)."""
+    within a few cycles); the env keywords ``env_kwargs`` (e.g. ``pre_push_off=True``)
+    over the defaults otherwise (sensors, noise, episode).
+
+    Raises:
+        ValueError: if ``env_kwargs`` sets one of ``NOMINAL_CURVE_KEYWORDS``.
+    """
+    extra = dict(env_kwargs or {})
+    taken = sorted(set(extra) & set(NOMINAL_CURVE_KEYWORDS))
+    if taken:
+        raise ValueError(
+            f"--env-kwargs {', '.join(taken)}: the Fig. 5 walks set these themselves; "
+            f"give any other env keyword (not {', '.join(NOMINAL_CURVE_KEYWORDS)})"
+        )
     jobs = []
     for mass in masses_kg:
         low, high = curve_speed_bounds(mass)
@@ -370,7 +394,7 @@ def nominal_curve_jobs(
             jobs.append(
                 Job(
                     Case(float(mass), float(speed), float(accel)),
-                    {"mass_kg": float(mass), **kwargs},
+                    {**extra, "mass_kg": float(mass), **kwargs},
                     tuple(seeds),
                     ("nominal",),
                     max_episode_steps=max_episode_steps,
