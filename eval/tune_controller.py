@@ -29,8 +29,11 @@ levels, ramps to +-1.2 m/s^2, all three walkers), in two stages::
     python eval/tune_controller.py --objective push_off --start preset --seeds 2 \
         --generations 40 --popsize 12 --sigma 0.1 --out runs/tune/push_off.json
     python eval/tune_controller.py --objective push_off --start runs/tune/push_off.json \
-        --seeds 2 --generations 30 --popsize 12 --sigma 0.08 --seed 2 \
+        --seeds 2 --generations 30 --popsize 12 --sigma 0.08 --seed 2 --steady-weight 3 \
         --out runs/tune/push_off2.json
+
+(the second stage weighs the top-speed walks' speed error 3x, so that the ramps' tracking
+does not trade the top speed away).
 
 The walk is chaotic in its parameters (a change of 1e-9 in one of them moves a walk's cost
 by several per cent), so the best sample of a generation is partly luck; ``--out`` holds
@@ -190,9 +193,6 @@ walks, the Fig. 5 task's ``"levels"`` profile (a seventh element: the number of 
 accelerations drawn up to 1.2 m/s^2) and ramps (alternating profile, hold 2 cycles); the
 cost is ``ramp_case_cost``'s.  The held-out check is ``eval/speed_tracking.py --params``
 (seeds 0-4, 20 s)."""
-PUSH_OFF_STEADY_WEIGHT = 3.0
-"""``--objective push_off`` weighs the top-speed walks' speed error 3x: the push-off is
-there for the top speed, which the ramps' tracking would otherwise trade away."""
 
 
 def configs(x: np.ndarray, box: dict = SEARCHED) -> tuple[dict, dict]:
@@ -238,12 +238,13 @@ def ramp_case_cost(args: tuple) -> float:
     it did not walk; else 10 x flight fraction + 8 x |d / d* - 1| (d the COM's travel,
     d* the target speed's: a walker that stalls instead of falling pays too), and on a
     ramp walk 1.5 x the mean over its ramps of min(|achieved - target| / 0.15 m/s^2, 4) +
-    0.1 x CoT, on a steady walk ``steady_weight`` (``--objective push_off``:
-    ``PUSH_OFF_STEADY_WEIGHT``, else 1) x 5 x the relative speed error of the last half +
-    0.3 x CoT (CoT capped at 5)."""
-    x, case, seed, *objective = args  # the objective whose box x is in (default ramps)
-    name = objective[0] if objective else "ramps"
-    steady_weight = PUSH_OFF_STEADY_WEIGHT if name == "push_off" else 1.0
+    0.1 x CoT, on a steady walk ``steady_weight`` (``--steady-weight``, default 1) x 5 x the
+    relative speed error of the last half + 0.3 x CoT (CoT capped at 5).  ``args`` is
+    ``(x, case, seed[, objective[, steady_weight]])``, ``objective`` the one whose box ``x``
+    is in (default ramps)."""
+    x, case, seed, *tail = args
+    name = tail[0] if tail else "ramps"
+    steady_weight = float(tail[1]) if len(tail) > 1 else 1.0
     seconds, accel = case[5], case[2]
     walk = _walk(x, BOXES[name], case, seed)
     if walk.fell:
@@ -299,10 +300,12 @@ def total_costs(
     seeds: int = 1,
     cost=case_cost,
     objective: str | None = None,
+    steady_weight: float = 1.0,
 ) -> list[float]:
     """Cost of each point: the sum over the training ``cases``, each at ``seeds`` seeds
-    from ``seed``."""
-    tail = () if objective is None else (objective,)
+    from ``seed`` (``objective`` and ``steady_weight`` are passed on to ``cost``)."""
+    tail: tuple = () if objective is None else (objective,)
+    tail += (steady_weight,) if steady_weight != 1.0 else ()
     jobs = [
         (np.asarray(p).tolist(), case, seed + k, *tail)
         for p in points
@@ -367,6 +370,7 @@ SIGMA = cli.finite_float(0.0, 1.0, low_inclusive=False)
 WORKERS = cli.bounded_int(1, 64)
 SEEDS = cli.bounded_int(1, 100)
 CASES = cli.bounded_int(1, 1000)
+STEADY_WEIGHT = cli.finite_float(0.0, 100.0)
 
 
 def start_source(text: str) -> str | dict:
@@ -417,8 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="start from this JSON (an --out of an earlier stage), 'defaults' (this "
         "version's config defaults) or 'preset' (the defaults with HAND_SET_PUSH_OFF, the "
-        "hand-set push-off); "
-        "default: PREVIOUS_DEFAULTS",
+        "hand-set push-off); default: PREVIOUS_DEFAULTS",
     )
     parser.add_argument(
         "--objective",
@@ -434,6 +437,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=SEEDS,
         default=1,
         help=f"seeds per training case (100, 101, ...), {SEEDS.allowed}",
+    )
+    parser.add_argument(
+        "--steady-weight",
+        type=STEADY_WEIGHT,
+        default=1.0,
+        help="weight of the steady walks' speed error (--objective ramps, gains, push_off), "
+        f"{STEADY_WEIGHT.allowed}; the push-off's second stage weighs its top-speed walks 3 "
+        "(default 1)",
     )
     parser.add_argument(
         "--cases",
@@ -453,6 +464,8 @@ def main(argv: list[str] | None = None) -> int:
     all_cases = {"push_off": PUSH_OFF_CASES}.get(
         args.objective, RAMP_CASES if ramps else TRAINING_CASES
     )
+    if args.steady_weight != 1.0 and not ramps:
+        parser.error("--steady-weight is for --objective ramps, gains or push_off")
     box = BOXES[args.objective]
     cost = ramp_case_cost if ramps else case_cost
     if args.cases == len(TRAINING_CASES) or args.cases > len(all_cases):
@@ -498,12 +511,14 @@ def main(argv: list[str] | None = None) -> int:
 
     with ProcessPoolExecutor(args.workers) as pool:
         tag = args.objective if args.objective in ("gains", "push_off") else None
-        best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag)[0]
+        weight = args.steady_weight
+        tag = args.objective if weight != 1.0 else tag
+        best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag, weight)[0]
         best_x = x0
         print(f"start: cost {best:.3f}", flush=True)
         for generation in range(args.generations):
             points = es.ask()
-            costs = total_costs(points, pool, TRAINING_SEED, cases, args.seeds, cost, tag)
+            costs = total_costs(points, pool, TRAINING_SEED, cases, args.seeds, cost, tag, weight)
             es.tell(points, costs)
             k = int(np.argmin(costs))
             if costs[k] < best:

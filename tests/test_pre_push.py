@@ -223,3 +223,11 @@ def test_the_preset_is_a_point_of_the_push_off_search_and_its_start_is_the_hand_
     start = tuner.committed_defaults(box, tuner.HAND_SET_PUSH_OFF)
     assert start["pre_push_accel_g"] == 1.0 and start["speed_lean_gain"] == 3.0
     assert start["trunk_lean_rad"] == GaitConfig().trunk_lean_rad
+
+
+def test_the_tuner_refuses_a_steady_weight_its_objective_does_not_use(capsys):
+    tuner = _tuner()
+    with pytest.raises(SystemExit) as exit_info:
+        tuner.main(["--objective", "speeds", "--steady-weight", "3"])
+    assert exit_info.value.code == 2
+    assert "--steady-weight is for --objective ramps, gains or push_off" in capsys.readouterr().err
