@@ -194,6 +194,14 @@ accelerations drawn up to 1.2 m/s^2) and ramps (alternating profile, hold 2 cycl
 cost is ``ramp_case_cost``'s.  The held-out check is ``eval/speed_tracking.py --params``
 (seeds 0-4, 20 s)."""
 
+CASES_BY_OBJECTIVE = {
+    "speeds": TRAINING_CASES,
+    "ramps": RAMP_CASES,
+    "gains": RAMP_CASES,
+    "push_off": PUSH_OFF_CASES,
+}
+"""Each objective's walks."""
+
 
 def configs(x: np.ndarray, box: dict = SEARCHED) -> tuple[dict, dict]:
     """(controller keywords, gait keywords) of a point of the unit ``box``."""
@@ -461,9 +469,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
     ramps = args.objective in ("ramps", "gains", "push_off")
-    all_cases = {"push_off": PUSH_OFF_CASES}.get(
-        args.objective, RAMP_CASES if ramps else TRAINING_CASES
-    )
+    all_cases = CASES_BY_OBJECTIVE[args.objective]
     if args.steady_weight != 1.0 and not ramps:
         parser.error("--steady-weight is for --objective ramps, gains or push_off")
     box = BOXES[args.objective]
@@ -510,9 +516,10 @@ def main(argv: list[str] | None = None) -> int:
         }
 
     with ProcessPoolExecutor(args.workers) as pool:
-        tag = args.objective if args.objective in ("gains", "push_off") else None
         weight = args.steady_weight
-        tag = args.objective if weight != 1.0 else tag
+        # ramp_case_cost reads the box (and the weight) from the objective it is given.
+        tagged = args.objective in ("gains", "push_off") or weight != 1.0
+        tag = args.objective if tagged else None
         best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag, weight)[0]
         best_x = x0
         print(f"start: cost {best:.3f}", flush=True)
