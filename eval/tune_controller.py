@@ -20,20 +20,29 @@ swing-foot pitch to the searched box, walks ``RAMP_CASES`` at ``--seeds`` seeds 
     python eval/tune_controller.py --objective ramps --start defaults --seeds 2 \
         --generations 24 --popsize 12 --sigma 0.12 --out runs/tune_ramps.json
 
-``--objective push_off`` (the search that gives ``PRE_PUSH_OFF_GAINS`` and
-``PRE_PUSH_OFF_GAIT``, the env keyword ``pre_push_off=True``) searches the push-off's
-settings with the speed-loop, placement and cadence gains and the trunk lean
-(``SEARCHED_PUSH_OFF``) on ``PUSH_OFF_CASES`` (the top-speed walks, the Fig. 5 task's speed
-levels, ramps to +-1.2 m/s^2, all three walkers), in two stages::
+``--objective push_off`` searches the push-off's settings with the speed-loop, placement
+and cadence gains and the trunk lean (``SEARCHED_PUSH_OFF``) on ``PUSH_OFF_CASES`` (the
+top-speed walks, the Fig. 5 task's speed levels, ramps to +-1.2 m/s^2, all three
+walkers); ``--objective push_off_guarded`` is the same search with the brake guard on
+(``FIXED_BY_OBJECTIVE``).  ``PRE_PUSH_OFF_GAINS`` and ``PRE_PUSH_OFF_GAIT`` (the env
+keyword ``pre_push_off=True``) come from four stages::
 
     python eval/tune_controller.py --objective push_off --start preset --seeds 2 \
         --generations 40 --popsize 12 --sigma 0.1 --out runs/tune/push_off.json
     python eval/tune_controller.py --objective push_off --start runs/tune/push_off.json \
         --seeds 2 --generations 30 --popsize 12 --sigma 0.08 --seed 2 --steady-weight 3 \
         --out runs/tune/push_off2.json
+    python eval/tune_controller.py --objective push_off \
+        --start eval/data/pre_push_off_stage2_params.json --seeds 2 --generations 30 \
+        --popsize 12 --sigma 0.08 --seed 3 --steady-weight 3 --out runs/tune/push_off3.json
+    python eval/tune_controller.py --objective push_off_guarded \
+        --start runs/tune/push_off3.json --seeds 2 --generations 30 --popsize 12 \
+        --sigma 0.08 --seed 4 --steady-weight 3 --out runs/tune/push_off4.json
 
-(the second stage weighs the top-speed walks' speed error 3x, so that the ramps' tracking
-does not trade the top speed away).
+(the second stage on weighs the top-speed walks' speed error 3x, so that the ramps'
+tracking does not trade the top speed away; the third starts from the second's rounded
+best, ``eval/data/pre_push_off_stage2_params.json``, and takes the trunk lean to the
+box's bound, 0.3 rad, the most ``GaitConfig`` allows; the fourth adds the brake guard).
 
 The walk is chaotic in its parameters (a change of 1e-9 in one of them moves a walk's cost
 by several per cent), so the best sample of a generation is partly luck; ``--out`` holds
@@ -114,7 +123,7 @@ SEARCHED_PUSH_OFF = {
     "swing_time_ts": ("controller", 1.1, 2.0),
     "cadence_exponent": ("controller", 0.0, 0.8),
     "step_speed_min_fraction": ("controller", 0.0, 0.5),
-    "trunk_lean_rad": ("gait", 0.0, 0.2),
+    "trunk_lean_rad": ("gait", 0.0, 0.3),
 }
 """``--objective push_off``: the pre-emptive push-off's settings (``PRE_PUSH_OFF_GAINS``)
 with the speed-control gains that act with it (lean, centre of pressure, placement,
@@ -125,8 +134,13 @@ BOXES = {
     "ramps": SEARCHED_RAMPS,
     "gains": SEARCHED_GAINS,
     "push_off": SEARCHED_PUSH_OFF,
+    "push_off_guarded": SEARCHED_PUSH_OFF,
 }
 """Each objective's searched box."""
+
+FIXED_BY_OBJECTIVE: dict[str, dict[str, Any]] = {"push_off_guarded": {"brake_guard": True}}
+"""``ControllerConfig`` settings an objective's walks hold fixed (not searched):
+``push_off_guarded`` is ``push_off`` with the brake guard on."""
 
 TRAINING_CASES = (
     # (mass [kg], speed [m/s], accel [m/s^2], speed min, speed max [m/s], seconds)
@@ -199,6 +213,7 @@ CASES_BY_OBJECTIVE = {
     "ramps": RAMP_CASES,
     "gains": RAMP_CASES,
     "push_off": PUSH_OFF_CASES,
+    "push_off_guarded": PUSH_OFF_CASES,
 }
 """Each objective's walks."""
 
@@ -212,10 +227,13 @@ def configs(x: np.ndarray, box: dict = SEARCHED) -> tuple[dict, dict]:
     return controller, gait
 
 
-def _walk(x, box: dict, case: tuple, seed: int) -> rollout.NominalWalk:
+def _walk(
+    x, box: dict, case: tuple, seed: int, fixed: Mapping[str, Any] | None = None
+) -> rollout.NominalWalk:
     """One training walk of ``case`` (alternating profile, hold 2 cycles; with a seventh
     element the ``"levels"`` profile with that many levels) at point ``x`` of the unit
-    ``box``, compiled controller, default sensors."""
+    ``box`` with the ``ControllerConfig`` settings ``fixed``, compiled controller, default
+    sensors."""
     mass, speed, accel, low, high, seconds, *levels = case
     controller, gait_kw = configs(np.asarray(x), box)
     profile = (
@@ -235,7 +253,7 @@ def _walk(x, box: dict, case: tuple, seed: int) -> rollout.NominalWalk:
         WalkerConfig(mass_kg=mass),
         gait,
         SensorConfig(),
-        ControllerConfig(backend="native", **controller),
+        ControllerConfig(backend="native", **controller, **(fixed or {})),
         seconds=seconds,
         seed=seed,
     )
@@ -254,7 +272,7 @@ def ramp_case_cost(args: tuple) -> float:
     name = tail[0] if tail else "ramps"
     steady_weight = float(tail[1]) if len(tail) > 1 else 1.0
     seconds, accel = case[5], case[2]
-    walk = _walk(x, BOXES[name], case, seed)
+    walk = _walk(x, BOXES[name], case, seed, FIXED_BY_OBJECTIVE.get(name))
     if walk.fell:
         return 30.0 + 20.0 * (1.0 - walk.duration_s / seconds)
     s = walk.series
@@ -438,7 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="'speeds': TRAINING_CASES and case_cost (the first search); 'ramps': "
         "RAMP_CASES, ramp_case_cost, SEARCHED_RAMPS; 'gains': the same with SEARCHED_GAINS "
         "(the swing gains too); 'push_off': PUSH_OFF_CASES, ramp_case_cost, "
-        "SEARCHED_PUSH_OFF (the push-off preset); default speeds",
+        "SEARCHED_PUSH_OFF; 'push_off_guarded': the same with the brake guard on (the "
+        "push-off preset); default speeds",
     )
     parser.add_argument(
         "--seeds",
@@ -450,15 +469,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--steady-weight",
         type=STEADY_WEIGHT,
         default=1.0,
-        help="weight of the steady walks' speed error (--objective ramps, gains, push_off), "
-        f"{STEADY_WEIGHT.allowed}; the push-off's second stage weighs its top-speed walks 3 "
-        "(default 1)",
+        help="weight of the steady walks' speed error (--objective ramps, gains, push_off, "
+        f"push_off_guarded), {STEADY_WEIGHT.allowed}; the push-off's stages from the second "
+        "weigh its top-speed walks 3 (default 1)",
     )
     parser.add_argument(
         "--cases",
         type=CASES,
-        default=len(TRAINING_CASES),
-        help=f"use the first N training cases, {CASES.allowed}",
+        default=None,
+        help=f"use the first N of the objective's walks, {CASES.allowed}; default all",
     )
     return parser
 
@@ -468,14 +487,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
-    ramps = args.objective in ("ramps", "gains", "push_off")
+    ramps = args.objective in ("ramps", "gains", "push_off", "push_off_guarded")
     all_cases = CASES_BY_OBJECTIVE[args.objective]
     if args.steady_weight != 1.0 and not ramps:
-        parser.error("--steady-weight is for --objective ramps, gains or push_off")
+        parser.error(
+            "--steady-weight is for --objective ramps, gains, push_off or push_off_guarded"
+        )
     box = BOXES[args.objective]
     cost = ramp_case_cost if ramps else case_cost
-    if args.cases == len(TRAINING_CASES) or args.cases > len(all_cases):
-        args.cases = min(args.cases, len(all_cases))
+    if args.cases is None:
+        args.cases = len(all_cases)
     if not 1 <= args.cases <= len(all_cases) or args.seeds < 1:
         parser.error(f"--cases must be in [1, {len(all_cases)}] and --seeds >= 1")
     try:
@@ -518,7 +539,7 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(args.workers) as pool:
         weight = args.steady_weight
         # ramp_case_cost reads the box (and the weight) from the objective it is given.
-        tagged = args.objective in ("gains", "push_off") or weight != 1.0
+        tagged = args.objective in ("gains", "push_off", "push_off_guarded") or weight != 1.0
         tag = args.objective if tagged else None
         best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag, weight)[0]
         best_x = x0

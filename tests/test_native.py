@@ -177,9 +177,23 @@ CASES = {
     ),
     "30kg-pre-push-off-slow-ticks": (
         WalkerConfig(mass_kg=30),
-        GaitConfig(speed_mps=1.0, accel_mps2=0.7, speed_max_mps=1.4, speed_profile="single"),
+        GaitConfig(**PRE_PUSH_OFF_GAIT, speed_mps=0.8, speed_profile="single"),
         SensorConfig(),
         {**PRE_PUSH_OFF_GAINS, "control_substeps": 2, "feedforward_substeps": 1},
+    ),
+    "30kg-pre-push-off-guarded-down-ramp": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(
+            **PRE_PUSH_OFF_GAIT,
+            speed_mps=1.2,
+            accel_mps2=-1.2,
+            speed_min_mps=0.3,
+            speed_max_mps=1.2,
+            steady_cycles=1,
+            speed_profile="single",
+        ),
+        SensorConfig(),
+        {**PRE_PUSH_OFF_GAINS, "brake_guard": True},
     ),
     "30kg-pre-push-off-delay-compensated-10ms": (
         WalkerConfig(mass_kg=30),

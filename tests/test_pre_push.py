@@ -37,7 +37,13 @@ SEEDS = (0, 1)
 SECONDS = 12.0
 STEADY_S = 6.0
 """The steady speed is the mean COM speed over the walk's last STEADY_S seconds."""
-NEW_SETTINGS = ("max_lean_rad", "pre_push_accel_g", "pre_push_lead_ts", "pre_push_cop")
+NEW_SETTINGS = (
+    "max_lean_rad",
+    "pre_push_accel_g",
+    "pre_push_lead_ts",
+    "pre_push_cop",
+    "brake_guard",
+)
 
 
 @functools.cache
@@ -63,9 +69,10 @@ def _steady_speed_mps(walk: rollout.NominalWalk) -> float:
 def test_the_push_off_raises_the_top_speed_and_the_walk_stays_a_walk(seed):
     nominal, pushed = _walk(False, seed), _walk(True, seed)
     assert not nominal.fell and not pushed.fell
-    # Measured: 0.99 -> 1.17-1.18 m/s, flight 2.5-3.0 % (0.1-0.3 % without).
-    assert _steady_speed_mps(pushed) >= _steady_speed_mps(nominal) + 0.15
-    assert pushed.flight_fraction() < 0.05
+    # Measured: 0.99 -> 1.27 m/s; flight 6 % (0.1-0.3 % without): brief flight phases at
+    # the top speed, far from a run's 30-40 %.
+    assert _steady_speed_mps(pushed) >= _steady_speed_mps(nominal) + 0.2
+    assert pushed.flight_fraction() < 0.08
 
 
 def _pushes(cfg: ControllerConfig, seconds: float = 3.0) -> tuple[list[np.ndarray], int]:
@@ -165,7 +172,7 @@ def test_a_record_from_before_the_settings_agrees_with_the_default_walk_only():
     current = settings_record(walker, gait, sensors, ControllerConfig())
     assert settings_differences(old, current) == []
     preset = settings_record(walker, gait, sensors, ControllerConfig(**PRE_PUSH_OFF_GAINS))
-    # The four new settings read as not recorded; every other preset gain as the old value.
+    # The new settings read as not recorded; every other preset gain as the old value.
     default = ControllerConfig()
     expected = [
         f"controller.{name}: not recorded, this version {value!r}"
@@ -176,7 +183,8 @@ def test_a_record_from_before_the_settings_agrees_with_the_default_walk_only():
     ]
     assert len(expected) == len(PRE_PUSH_OFF_GAINS)  # the preset sets no gain to its default
     assert sorted(settings_differences(old, preset)) == sorted(expected)
-    assert "controller.pre_push_accel_g: not recorded, this version 0.91" in expected
+    assert "controller.pre_push_accel_g: not recorded, this version 1.21" in expected
+    assert "controller.brake_guard: not recorded, this version True" in expected
 
 
 def test_the_acceptance_parameters_file_is_the_preset():
@@ -205,11 +213,16 @@ def _tuner():
 
 def test_the_preset_is_a_point_of_the_push_off_search_and_its_start_is_the_hand_set_one():
     """``PRE_PUSH_OFF_GAINS`` and ``PRE_PUSH_OFF_GAIT`` are exactly the settings that
-    ``eval/tune_controller.py --objective push_off`` searches, inside its box; its ``--start
-    preset`` is the hand-set push-off, not the preset the search produced."""
+    ``eval/tune_controller.py --objective push_off_guarded`` searches, inside its box, and
+    the one it holds fixed; its ``--start preset`` is the hand-set push-off, not the preset
+    the search produced."""
     tuner = _tuner()
     box = tuner.SEARCHED_PUSH_OFF
-    kinds = {"controller": dict(PRE_PUSH_OFF_GAINS), "gait": dict(PRE_PUSH_OFF_GAIT)}
+    fixed = tuner.FIXED_BY_OBJECTIVE["push_off_guarded"]
+    assert fixed == {"brake_guard": True}
+    assert {k: PRE_PUSH_OFF_GAINS[k] for k in fixed} == fixed
+    searched = {k: v for k, v in PRE_PUSH_OFF_GAINS.items() if k not in fixed}
+    kinds = {"controller": searched, "gait": dict(PRE_PUSH_OFF_GAIT)}
     assert {name: kind for name, (kind, _, _) in box.items()} == {
         name: kind for kind, values in kinds.items() for name in values
     }
@@ -230,4 +243,53 @@ def test_the_tuner_refuses_a_steady_weight_its_objective_does_not_use(capsys):
     with pytest.raises(SystemExit) as exit_info:
         tuner.main(["--objective", "speeds", "--steady-weight", "3"])
     assert exit_info.value.code == 2
-    assert "--steady-weight is for --objective ramps, gains or push_off" in capsys.readouterr().err
+    message = "--steady-weight is for --objective ramps, gains, push_off or push_off_guarded"
+    assert message in capsys.readouterr().err
+
+
+def test_the_tuner_walks_all_of_its_objectives_walks_unless_told_fewer(capsys):
+    """``--cases`` defaults to every walk of the objective (``CASES_BY_OBJECTIVE``), and a
+    count beyond them is refused with the objective's own bound."""
+    tuner = _tuner()
+    assert tuner.build_parser().parse_args(["--objective", "push_off_guarded"]).cases is None
+    assert tuner.CASES_BY_OBJECTIVE["push_off_guarded"] is tuner.PUSH_OFF_CASES
+    assert tuner.BOXES["push_off_guarded"] is tuner.SEARCHED_PUSH_OFF
+    with pytest.raises(SystemExit) as exit_info:
+        tuner.main(["--objective", "push_off", "--cases", str(len(tuner.PUSH_OFF_CASES) + 1)])
+    assert exit_info.value.code == 2
+    assert f"--cases must be in [1, {len(tuner.PUSH_OFF_CASES)}]" in capsys.readouterr().err
+
+
+def test_the_brake_guard_keeps_the_feedback_from_braking_a_slow_walker():
+    """With ``brake_guard`` the acceleration demand is never below the target's own while
+    the measured speed is below the target, and the guard does bind on a steep down-ramp
+    (the unguarded demand, recomputed from the controller's state, would have braked)."""
+    walker = WalkerConfig(mass_kg=30)
+    gait = GaitConfig(
+        **PRE_PUSH_OFF_GAIT,
+        speed_mps=1.2,
+        accel_mps2=-1.2,
+        speed_min_mps=0.3,
+        speed_max_mps=1.2,
+        speed_profile="single",
+    )
+    cfg = ControllerConfig(**{**PRE_PUSH_OFF_GAINS, "brake_guard": True}, backend="python")
+    model = build_model(walker)
+    data = mujoco.MjData(model)
+    controller = NominalController(model, walker, gait, SensorConfig(), cfg)
+    initial_state(model, data, walker, gait, np.random.default_rng(3), noise_scale=1.0)
+    controller.reset(data, np.random.default_rng(4))
+    slow, bound = 0, 0
+    for _ in range(round(4.0 / controller.control_period_s)):
+        data.ctrl[:] = controller.update(data)
+        mujoco.mj_step(model, data)
+        target, accel = controller.target_speed_mps, controller.target_accel_mps2
+        error = target - controller.mean_speed_mps
+        unguarded = accel + controller.cop_gain_per_s * error + controller.speed_integral_mps2
+        if controller.forward_speed_mps < target:
+            slow += 1
+            assert controller.accel_demand_mps2 >= accel
+            bound += unguarded < accel
+        else:
+            assert controller.accel_demand_mps2 == unguarded
+    assert slow > 0 and bound > 0, (slow, bound)

@@ -515,15 +515,21 @@ class ControllerConfig:
             and forward just before the heel strikes.  With ``PRE_PUSH_OFF_GAINS`` and
             ``PRE_PUSH_OFF_GAIT`` (the acceptance table, ``eval/speed_tracking.py --params
             eval/data/pre_push_off_params.json``, 5 seeds x 20 s) the nominal walk's top
-            steady speed rises at 30 kg from 0.99 to 1.17-1.18 m/s, at 80 kg from 1.17 to
-            1.37-1.38 m/s and at 0.5 kg from 0.49 to 0.65-0.66 m/s, and none of its 195
-            walks falls.
+            steady speed rises at 30 kg from 0.99 to 1.27-1.28 m/s, at 80 kg from 1.17 to
+            1.46-1.48 m/s and at 0.5 kg from 0.49 to 0.73-0.75 m/s (on the three of five
+            seeds where the 0.5 kg walker, told to walk at 0.93 m/s, does not fall).
         pre_push_lead_ts: How long before the predicted heel strike the push-off starts, in
             units of the pendulum time sqrt(L/g) [-], in [0, 1]; default 0.07 (19 ms at
             30 kg).
         pre_push_cop: Where along the stance foot's heel-toe support (``cop_range_m``)
             the centre of pressure sits during the push-off [-], in [0, 1]: 0 the heel
             bound, 1 the toe bound; default 1.0.
+        brake_guard: Whether the centre-of-pressure speed feedback is kept from braking a
+            walker whose measured forward speed is below its target: while it is, the
+            acceleration demand is at least the target speed's own acceleration (the
+            feedback acts on a step-long mean that lags the walk; at the end of a steep
+            down-ramp it went on braking a walker already slowed to a stop over its stance
+            foot, which then tipped backwards); default False (the feedback as is).
         delay_compensation: Whether the measurement system carries its delayed estimate
             forward to the present (``predictor.DelayPredictor``, a Smith predictor): from
             the delayed reading it steps the controller's own model of the robot, with
@@ -571,6 +577,7 @@ class ControllerConfig:
     pre_push_accel_g: float = 0.0
     pre_push_lead_ts: float = 0.07
     pre_push_cop: float = 1.0
+    brake_guard: bool = False
     delay_compensation: bool = False
     backend: str = "auto"
 
@@ -607,6 +614,10 @@ class ControllerConfig:
         check_range("pre_push_accel_g", self.pre_push_accel_g, 0.0, 2.0)
         check_range("pre_push_lead_ts", self.pre_push_lead_ts, 0.0, 1.0)
         check_range("pre_push_cop", self.pre_push_cop, 0.0, 1.0)
+        if not isinstance(self.brake_guard, bool):
+            raise ValueError(
+                f"brake_guard={self.brake_guard!r} is not allowed; expected True or False"
+            )
         if not isinstance(self.delay_compensation, bool):
             raise ValueError(
                 f"delay_compensation={self.delay_compensation!r} is not allowed; expected True "
@@ -617,30 +628,31 @@ class ControllerConfig:
 
 PRE_PUSH_OFF_GAINS: Mapping[str, Any] = MappingProxyType(
     {
-        "pre_push_accel_g": 0.91,
+        "pre_push_accel_g": 1.21,
         "pre_push_lead_ts": 0.08,
-        "pre_push_cop": 0.96,
-        "max_lean_rad": 0.42,
-        "speed_lean_gain": 0.95,
-        "speed_push_gain": 0.23,
-        "cop_speed_gain": 2.04,
-        "speed_ki": 0.44,
-        "speed_integral_max_g": 0.117,
-        "placement_cv": 0.75,
-        "placement_ca": 0.11,
-        "swing_time_ts": 1.65,
-        "cadence_exponent": 0.16,
-        "step_speed_min_fraction": 0.0,
+        "pre_push_cop": 0.99,
+        "max_lean_rad": 0.46,
+        "speed_lean_gain": 1.45,
+        "speed_push_gain": 0.3,
+        "cop_speed_gain": 2.78,
+        "speed_ki": 0.29,
+        "speed_integral_max_g": 0.104,
+        "placement_cv": 0.48,
+        "placement_ca": 0.01,
+        "swing_time_ts": 1.64,
+        "cadence_exponent": 0.2,
+        "step_speed_min_fraction": 0.01,
+        "brake_guard": True,
     }
 )
 """The pre-emptive push-off walk's ``ControllerConfig`` settings, read-only
 (``ControllerConfig(**PRE_PUSH_OFF_GAINS)``; with :data:`PRE_PUSH_OFF_GAIT`, the env
-keyword ``pre_push_off=True``): a push of 0.91 g from 0.08 sqrt(L/g) before the predicted
-heel strike with the centre of pressure near the toe bound, and the speed-loop, placement
-and cadence gains that walk with it, the rounded best of ``eval/tune_controller.py
---objective push_off`` (two stages: ``--start preset`` from the hand-set push-off, then
-from the first stage's best with its top-speed walks weighed 3x)."""
+keyword ``pre_push_off=True``): a push of 1.21 g from 0.08 sqrt(L/g) before the predicted
+heel strike with the centre of pressure near the toe bound, the speed-loop, placement and
+cadence gains that walk with it and the brake guard, the rounded best of ``eval/tune_controller.py
+--objective push_off_guarded`` (the last of four stages, see that script)."""
 
-PRE_PUSH_OFF_GAIT: Mapping[str, Any] = MappingProxyType({"trunk_lean_rad": 0.2})
+PRE_PUSH_OFF_GAIT: Mapping[str, Any] = MappingProxyType({"trunk_lean_rad": 0.3})
 """The pre-emptive push-off walk's ``GaitConfig`` settings, read-only: the trunk's target
-lean, twice the default's (the search's upper bound), which the faster walk needs."""
+lean, three times the default's and the most ``GaitConfig`` allows (the search's upper
+bound), which the faster walk needs."""

@@ -113,6 +113,7 @@
     X(pre_push_lead_s, 1)                                                                  \
     X(pre_push_cop, 1)                                                                     \
     X(pre_push_min_tau, 1)                                                                 \
+    X(brake_guard, 1)                                                                      \
     X(heel_x_m, 1)                                                                         \
     X(inverse_dynamics, 1)                                                                 \
     X(feedforward_substeps, 1)                                                             \
@@ -715,8 +716,11 @@ static void references(const tw_context *c) {
     double lean = p[P_trunk_lean_rad] + p[P_lean_per_mps] * speed_error + s[S_gait_lean_rad];
     lean = py_clamp(lean, -p[P_max_lean_rad], p[P_max_lean_rad]);
     s[S_trunk_lean_ref_rad] = lean;
-    s[S_accel_demand_mps2] = s[S_target_accel_mps2] + p[P_cop_gain_per_s] * speed_error +
-                             s[S_speed_integral_mps2];
+    double demand = s[S_target_accel_mps2] + p[P_cop_gain_per_s] * speed_error +
+                    s[S_speed_integral_mps2];
+    if (p[P_brake_guard] != 0.0 && s[S_forward_speed_mps] < s[S_target_speed_mps])
+        demand = py_max(demand, s[S_target_accel_mps2]); /* no feedback braking when slow */
+    s[S_accel_demand_mps2] = demand;
     double push = p[P_push_off_rad] + p[P_push_per_mps] * speed_error;
     s[S_push_off_ref_rad] = py_clamp(push, 0.0, p[P_max_push_off_rad]);
     q_ref[st + HIP] = (q[st + HIP] - pitch) + lean;

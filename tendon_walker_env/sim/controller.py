@@ -44,7 +44,10 @@ steps; the command is held in between) and returns the actuator command:
    heel is predicted to strike within ``pre_push_lead_ts sqrt(L/g)``, the trunk is asked
    to accelerate upwards by ``pre_push_accel_g g`` and the centre of pressure sits at
    ``pre_push_cop`` of the support (the toe bound at 1), so the stance leg pushes the body
-   up and forward into the next step.
+   up and forward into the next step.  With the brake guard (``ControllerConfig.brake_guard``,
+   off by default) the demanded acceleration is at least the target's own while the
+   measured speed is below the target: the speed feedback, on a lagging step-long mean,
+   does not brake a walker that is already slow.
 6. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
    m g L (so they scale with the walker).  The stance hip does not track a joint angle: it
    holds the trunk pitch, ``tau_stance_hip = tau_trunk - tau_swing_hip`` (SIMBICON).
@@ -447,6 +450,7 @@ class NominalController:
             "pre_push_accel_mps2": self.pre_push_accel_mps2,
             "pre_push_lead_s": self.pre_push_lead_s,
             "pre_push_cop": cfg.pre_push_cop,
+            "brake_guard": cfg.brake_guard,
             "pre_push_min_tau": PRE_PUSH_MIN_TAU,
             "heel_x_m": self.heel_x_m,
             "inverse_dynamics": cfg.inverse_dynamics,
@@ -730,9 +734,12 @@ class NominalController:
         lean = self.gait_cfg.trunk_lean_rad + self.lean_per_mps * speed_error + self.gait_lean_rad
         bound = self.cfg.max_lean_rad
         lean = self.trunk_lean_ref_rad = min(max(lean, -bound), bound)
-        self.accel_demand_mps2 = (
+        demand = (
             self.target_accel_mps2 + self.cop_gain_per_s * speed_error + self.speed_integral_mps2
         )
+        if self.cfg.brake_guard and self.forward_speed_mps < self.target_speed_mps:
+            demand = max(demand, self.target_accel_mps2)  # no feedback braking when slow
+        self.accel_demand_mps2 = demand
         push = self.gait_cfg.push_off_rad + self.push_per_mps * speed_error
         self.push_off_ref_rad = min(max(push, 0.0), MAX_PUSH_OFF_RAD)
         q_ref[st + HIP] = (q[st + HIP] - pitch) + lean
