@@ -154,6 +154,10 @@ def test_the_env_keyword_applies_the_preset_and_round_trips():
         ),
         (lambda: ControllerConfig(pre_push_cop="1"), "pre_push_cop='1' is not a real number"),
         (
+            lambda: ControllerConfig(brake_guard=1),
+            "brake_guard=1 is not allowed; expected True or False",
+        ),
+        (
             lambda: ControllerConfig(max_lean_rad=-0.1),
             "max_lean_rad=-0.1 is outside the allowed range [0.0, 1.0]",
         ),
