@@ -487,12 +487,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.generations < 1 or args.popsize < 4 or args.workers < 1:
         parser.error("need --generations >= 1, --popsize >= 4, --workers >= 1")
-    ramps = args.objective in ("ramps", "gains", "push_off", "push_off_guarded")
+    ramp_objectives = [name for name in BOXES if name != "speeds"]  # all but the first
+    ramps = args.objective in ramp_objectives
     all_cases = CASES_BY_OBJECTIVE[args.objective]
     if args.steady_weight != 1.0 and not ramps:
-        parser.error(
-            "--steady-weight is for --objective ramps, gains, push_off or push_off_guarded"
-        )
+        listed = f"{', '.join(ramp_objectives[:-1])} or {ramp_objectives[-1]}"
+        parser.error(f"--steady-weight is for --objective {listed}")
     box = BOXES[args.objective]
     cost = ramp_case_cost if ramps else case_cost
     if args.cases is None:
@@ -538,9 +538,9 @@ def main(argv: list[str] | None = None) -> int:
 
     with ProcessPoolExecutor(args.workers) as pool:
         weight = args.steady_weight
-        # ramp_case_cost reads the box (and the weight) from the objective it is given.
-        tagged = args.objective in ("gains", "push_off", "push_off_guarded") or weight != 1.0
-        tag = args.objective if tagged else None
+        # ramp_case_cost reads the box, the fixed settings (and the weight) from the
+        # objective it is given.
+        tag = args.objective if ramps else None
         best = total_costs([x0], pool, TRAINING_SEED, cases, args.seeds, cost, tag, weight)[0]
         best_x = x0
         print(f"start: cost {best:.3f}", flush=True)
