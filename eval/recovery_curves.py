@@ -78,8 +78,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="KEY=VALUE",
         help="--source nominal: these env keywords over every walk's, typed by the env's "
-        "config (e.g. pre_push_off=true: the push-off preset); not the keywords the walks "
-        f"set ({', '.join(suite.NOMINAL_CURVE_KEYWORDS)}); default: the env's defaults",
+        "config (e.g. pre_push_off=true: the push-off preset); not the keywords the curve "
+        f"walks set ({', '.join(suite.NOMINAL_CURVE_KEYWORDS)}), nor mass_kg with --task; "
+        "default: the env's defaults",
+    )
+    parser.add_argument(
+        "--task",
+        default=None,
+        metavar="HYPERPARAMETERS",
+        help="--source nominal: walk the task of this hyperparameter file (a shipped name, "
+        "e.g. fig5, or a path) at each of --masses, one walk per seed, instead of the "
+        "steady and --ramp-accels walks; the nominal on the policies' training task "
+        "(--env-kwargs over it; default: the curve walks)",
     )
     parser.add_argument(
         "--min-cycles",
@@ -173,19 +183,29 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.bins = curves.Bins(args.grid.speeds_mps, args.grid.accels_mps2, args.min_cycles)
     if args.env_kwargs and args.source != "nominal":
         parser.error("--env-kwargs is for --source nominal (a policy walks its run's task)")
+    if args.task is not None and args.source != "nominal":
+        parser.error("--task is for --source nominal (a policy walks its run's task)")
+    if args.task is not None and args.ramp_accels != list(suite.CURVE_RAMP_ACCELS_MPS2):
+        parser.error("--ramp-accels is for the curve walks; --task walks the file's task")
     if args.source == "nominal":
         try:
             overrides = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
-            args.jobs = suite.nominal_curve_jobs(
-                args.grid.masses_kg,
-                args.grid.speeds_mps,
-                evaluation.held_out_seeds(args.seeds),
-                args.ramp_accels,
-                args.max_episode_steps,
-                overrides,
-            )
+            seeds = evaluation.held_out_seeds(args.seeds)
+            if args.task is None:
+                args.jobs = suite.nominal_curve_jobs(
+                    args.grid.masses_kg,
+                    args.grid.speeds_mps,
+                    seeds,
+                    args.ramp_accels,
+                    args.max_episode_steps,
+                    overrides,
+                )
+            else:
+                args.jobs = suite.nominal_task_jobs(
+                    args.grid.masses_kg, seeds, args.task, args.max_episode_steps, overrides
+                )
         except ValueError as error:
-            parser.error(str(error))
+            parser.error(f"{'--task ' + args.task + ': ' if args.task else ''}{error}")
         with cli.flag_errors(parser, {"mass_kg": "--masses", "speed_mps": "--speeds"}):
             for job in args.jobs:
                 evaluation.make_env(job.env_id, job.env_kwargs).close()

@@ -523,3 +523,63 @@ def test_recovery_curves_env_kwargs_is_typed_by_the_env_and_only_for_nominal(tmp
         ["--source", "nominal", "--env-kwargs", "pre_push_off=true", *base]
     )
     assert args.jobs and all(job.env_kwargs["pre_push_off"] is True for job in args.jobs)
+
+
+def test_nominal_on_a_training_task_walks_the_runs_env_keywords_at_each_mass():
+    """``--task fig5``: the nominal walks what ``train/ppo.py --hyperparams fig5`` trains
+    on, the file's mass overrides applied per mass, ``--env-kwargs`` over them."""
+    from tendon_walker_env.config.train import resolve_train_config
+
+    seeds = evaluation.held_out_seeds(2)
+    jobs = suite.nominal_task_jobs([0.5, 30.0], seeds, "fig5", 200, {"pre_push_off": True})
+    for job, mass in zip(jobs, (0.5, 30.0), strict=True):
+        trained = resolve_train_config("fig5", env_kwargs={"mass_kg": mass}).env_kwargs
+        assert job.env_kwargs == {**trained, "pre_push_off": True}
+        assert job.case == suite.Case(mass, 0.6, 1.2) and job.controllers == ("nominal",)
+        assert job.seeds == tuple(seeds) and job.max_episode_steps == 200
+    assert jobs[0].env_kwargs["speed_max_mps"] == 0.9 and jobs[1].env_kwargs["speed_levels"] == 10
+    with pytest.raises(ValueError, match="mass_kg: the walks' masses are --masses"):
+        suite.nominal_task_jobs([30.0], seeds, "fig5", env_kwargs={"mass_kg": 80.0})
+    with pytest.raises(ValueError, match="not_shipped"):
+        suite.nominal_task_jobs([30.0], seeds, "not_shipped")
+
+
+def test_recovery_curves_task_is_for_the_nominal_and_replaces_its_curve_walks(tmp_path, capsys):
+    out = tmp_path / "fig5"
+    base = ["--out", str(out), "--masses", "30", "--speeds", "0.8", "--seeds", "1"]
+    for argv, message in (
+        (["--source", "analytic", "--task", "fig5"], "--task is for --source nominal"),
+        (["--source", "nominal", "--task", "fig5", "--ramp-accels", "0.3"], "--ramp-accels is"),
+        (["--source", "nominal", "--task", "nope"], "--task nope:"),
+        (["--source", "nominal", "--task", "fig5", "--env-kwargs", "mass_kg=3"], "--masses"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            recovery_curves.parse_args([*argv, *base])
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+    assert not out.exists()
+    args = recovery_curves.parse_args(
+        ["--source", "nominal", "--task", "fig5", "--env-kwargs", "speed_levels=5", *base]
+    )
+    assert [job.case for job in args.jobs] == [suite.Case(30.0, 0.6, 1.2)]
+    assert args.jobs[0].env_kwargs["speed_profile"] == "levels"
+    assert args.jobs[0].env_kwargs["speed_levels"] == 5
+
+
+def test_the_push_off_task_file_keeps_the_fig5_levels_at_the_panels_speeds():
+    """``eval/data/fig5_push_off_task.yml``: the fig5 task on the push-off walk, its speed
+    levels still 0.1 m/s apart and through the panels' speeds each walker reaches (0.6 and
+    0.7 m/s at 0.5 kg, 0.6-0.9 m/s at 30 and 80 kg), above the slowest levels of fig5."""
+    task = ROOT / "eval" / "data" / "fig5_push_off_task.yml"
+    panels = {0.5: (0.6, 0.7), 30.0: (0.6, 0.7, 0.8, 0.9), 80.0: (0.6, 0.7, 0.8, 0.9)}
+    for mass, job in zip(panels, suite.nominal_task_jobs(list(panels), [0], task), strict=True):
+        kw = job.env_kwargs
+        fig5 = suite.nominal_task_jobs([mass], [0], "fig5")[0].env_kwargs
+        assert kw["pre_push_off"] is True and not fig5["pre_push_off"]
+        assert {k: kw[k] for k in ("speed_profile", "accel_mps2", "gait_actions")} == {
+            k: fig5[k] for k in ("speed_profile", "accel_mps2", "gait_actions")
+        }
+        levels = np.linspace(kw["speed_min_mps"], kw["speed_max_mps"], kw["speed_levels"])
+        assert np.allclose(np.diff(levels), 0.1)
+        assert all(np.isclose(levels, v).any() for v in panels[mass])
+        assert kw["speed_min_mps"] > fig5["speed_min_mps"]

@@ -403,6 +403,45 @@ def nominal_curve_jobs(
     return jobs
 
 
+def nominal_task_jobs(
+    masses_kg: Sequence[float],
+    seeds: Sequence[int],
+    hyperparameters: str | Path,
+    max_episode_steps: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> list[Job]:
+    """The nominal controller alone on a training task: per mass, one walk of the env
+    keywords the hyperparameter file ``hyperparameters`` (a shipped name such as
+    ``"fig5"``, or a path) gives a run at that mass (its mass overrides applied), with
+    ``env_kwargs`` over them; the walks ``train/ppo.py --hyperparams`` trains a policy on,
+    so the nominal and the policies can be drawn on one task.
+
+    Raises:
+        ValueError: naming the file or keyword of a bad hyperparameter file or
+            ``env_kwargs`` (``env_kwargs`` may not set ``mass_kg``: ``masses_kg`` does).
+    """
+    from tendon_walker_env.config.train import resolve_train_config
+
+    extra = dict(env_kwargs or {})
+    if "mass_kg" in extra:
+        raise ValueError("--env-kwargs mass_kg: the walks' masses are --masses; drop mass_kg")
+    jobs = []
+    for mass in masses_kg:
+        config = resolve_train_config(hyperparameters, env_kwargs={**extra, "mass_kg": mass})
+        kwargs = dict(config.env_kwargs)
+        jobs.append(
+            Job(
+                Case(float(mass), float(kwargs["speed_mps"]), float(kwargs["accel_mps2"])),
+                kwargs,
+                tuple(seeds),
+                ("nominal",),
+                max_episode_steps=max_episode_steps,
+                env_id=config.env_id,
+            )
+        )
+    return jobs
+
+
 POLICY_TASKS = ("own", "nominal")
 """What a policy walks for the Fig. 5 curves: its run's own task, or the nominal
 controller's Fig. 5 walks at its run's mass (:func:`nominal_curve_jobs`)."""
