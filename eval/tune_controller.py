@@ -25,7 +25,9 @@ and cadence gains and the trunk lean (``SEARCHED_PUSH_OFF``) on ``PUSH_OFF_CASES
 top-speed walks, the Fig. 5 task's speed levels, ramps to +-1.2 m/s^2, all three
 walkers); ``--objective push_off_guarded`` is the same search with the brake guard on
 (``FIXED_BY_OBJECTIVE``).  ``PRE_PUSH_OFF_GAINS`` and ``PRE_PUSH_OFF_GAIT`` (the env
-keyword ``pre_push_off=True``) come from four stages::
+keyword ``pre_push_off=True``) come from four stages (the fourth's rounded best is
+``eval/data/pre_push_off_stage4_params.json``) and two settings set by hand after them, the
+trunk lean raised to 0.4 rad and the speed governor at Froude 0.35::
 
     python eval/tune_controller.py --objective push_off --start preset --seeds 2 \
         --generations 40 --popsize 12 --sigma 0.1 --out runs/tune/push_off.json
@@ -42,7 +44,7 @@ keyword ``pre_push_off=True``) come from four stages::
 (the second stage on weighs the top-speed walks' speed error 3x, so that the ramps'
 tracking does not trade the top speed away; the third starts from the second's rounded
 best, ``eval/data/pre_push_off_stage2_params.json``, and takes the trunk lean to the
-box's bound, 0.3 rad, the most ``GaitConfig`` allows; the fourth adds the brake guard).
+box's bound, 0.3 rad; the fourth adds the brake guard).
 
 The walk is chaotic in its parameters (a change of 1e-9 in one of them moves a walk's cost
 by several per cent), so the best sample of a generation is partly luck; ``--out`` holds

@@ -195,6 +195,26 @@ CASES = {
         SensorConfig(),
         {**PRE_PUSH_OFF_GAINS, "brake_guard": True},
     ),
+    "0.5kg-pre-push-off-governed-ramp": (  # the ramp passes the governor's 0.80 m/s
+        WalkerConfig(mass_kg=0.5),
+        GaitConfig(
+            **PRE_PUSH_OFF_GAIT,
+            speed_mps=0.6,
+            accel_mps2=0.7,
+            speed_min_mps=0.6,
+            speed_max_mps=0.93,
+            steady_cycles=1,
+            speed_profile="single",
+        ),
+        SensorConfig(),
+        PRE_PUSH_OFF_GAINS,
+    ),
+    "0.5kg-pre-push-off-governed-from-the-start": (
+        WalkerConfig(mass_kg=0.5),
+        GaitConfig(**PRE_PUSH_OFF_GAIT, speed_mps=0.93, speed_profile="single"),
+        SensorConfig(),
+        PRE_PUSH_OFF_GAINS,
+    ),
     "30kg-pre-push-off-delay-compensated-10ms": (
         WalkerConfig(mass_kg=30),
         GaitConfig(speed_mps=1.0, accel_mps2=0.7, speed_max_mps=1.4, speed_profile="single"),
@@ -246,6 +266,8 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
         assert not any(pushes)
     if gait.speed_profile != "single":  # ramps ended at a bound and the next ones began
         assert reference.profile.segment >= 3
+    if "governed" in case:  # the speed governor's cap bound
+        assert reference.target_speed_mps == reference.governor_speed_mps > 0.0
 
 
 def test_both_backends_agree_bit_for_bit_under_a_changing_gait_command():

@@ -9,6 +9,7 @@ held to the reference's bit for bit in ``tests/test_native.py``.
 from __future__ import annotations
 
 import functools
+import math
 import re
 
 import gymnasium
@@ -43,6 +44,7 @@ NEW_SETTINGS = (
     "pre_push_lead_ts",
     "pre_push_cop",
     "brake_guard",
+    "speed_max_froude",
 )
 
 
@@ -69,9 +71,9 @@ def _steady_speed_mps(walk: rollout.NominalWalk) -> float:
 def test_the_push_off_raises_the_top_speed_and_the_walk_stays_a_walk(seed):
     nominal, pushed = _walk(False, seed), _walk(True, seed)
     assert not nominal.fell and not pushed.fell
-    # Measured: 0.99 -> 1.27 m/s; flight 6 % (0.1-0.3 % without): brief flight phases at
+    # Measured: 0.99 -> 1.31 m/s; flight 6 % (0.1-0.3 % without): brief flight phases at
     # the top speed, far from a run's 30-40 %.
-    assert _steady_speed_mps(pushed) >= _steady_speed_mps(nominal) + 0.2
+    assert _steady_speed_mps(pushed) >= _steady_speed_mps(nominal) + 0.3
     assert pushed.flight_fraction() < 0.08
 
 
@@ -161,6 +163,18 @@ def test_the_env_keyword_applies_the_preset_and_round_trips():
             lambda: ControllerConfig(max_lean_rad=-0.1),
             "max_lean_rad=-0.1 is outside the allowed range [0.0, 1.0]",
         ),
+        (
+            lambda: ControllerConfig(speed_max_froude=0.0),
+            "speed_max_froude=0.0 is outside the allowed range (0.0, 2.0]",
+        ),
+        (
+            lambda: ControllerConfig(speed_max_froude=math.inf),
+            "speed_max_froude=inf",
+        ),
+        (
+            lambda: GaitConfig(trunk_lean_rad=0.6),
+            "trunk_lean_rad=0.6 is outside the allowed range [-0.5, 0.5]",
+        ),
     ],
 )
 def test_bad_values_are_refused_by_name(make, message):
@@ -189,6 +203,7 @@ def test_a_record_from_before_the_settings_agrees_with_the_default_walk_only():
     assert sorted(settings_differences(old, preset)) == sorted(expected)
     assert "controller.pre_push_accel_g: not recorded, this version 1.21" in expected
     assert "controller.brake_guard: not recorded, this version True" in expected
+    assert "controller.speed_max_froude: not recorded, this version 0.35" in expected
 
 
 def test_the_acceptance_parameters_file_is_the_preset():
@@ -215,24 +230,39 @@ def _tuner():
     return module
 
 
-def test_the_preset_is_a_point_of_the_push_off_search_and_its_start_is_the_hand_set_one():
-    """``PRE_PUSH_OFF_GAINS`` and ``PRE_PUSH_OFF_GAIT`` are exactly the settings that
+HAND_SET_AFTER_SEARCH = {"trunk_lean_rad": 0.4, "speed_max_froude": 0.35}
+"""The preset's settings set by hand after the search: the lean above the search's box and
+the speed governor, which the search did not have."""
+
+
+def test_the_preset_is_the_last_search_stage_and_two_hand_set_settings():
+    """``PRE_PUSH_OFF_GAINS`` and ``PRE_PUSH_OFF_GAIT`` are the fourth search stage's rounded
+    best (``eval/data/pre_push_off_stage4_params.json``: exactly the settings that
     ``eval/tune_controller.py --objective push_off_guarded`` searches, inside its box, and
-    the one it holds fixed; its ``--start preset`` is the hand-set push-off, not the preset
-    the search produced."""
+    the one it holds fixed) with the lean raised past the box and the speed governor; its
+    ``--start preset`` is the hand-set push-off, not the preset the search produced."""
+    import json
+    from pathlib import Path
+
     tuner = _tuner()
     box = tuner.SEARCHED_PUSH_OFF
     fixed = tuner.FIXED_BY_OBJECTIVE["push_off_guarded"]
     assert fixed == {"brake_guard": True}
-    assert {k: PRE_PUSH_OFF_GAINS[k] for k in fixed} == fixed
-    searched = {k: v for k, v in PRE_PUSH_OFF_GAINS.items() if k not in fixed}
-    kinds = {"controller": searched, "gait": dict(PRE_PUSH_OFF_GAIT)}
+    data = Path(__file__).resolve().parents[1] / "eval" / "data"
+    stage4 = json.loads((data / "pre_push_off_stage4_params.json").read_text())
+    preset = {**PRE_PUSH_OFF_GAINS, **PRE_PUSH_OFF_GAIT}
+    assert preset == {**stage4["controller"], **stage4["gait"], **HAND_SET_AFTER_SEARCH}
+    assert {k: stage4["controller"][k] for k in fixed} == fixed
+    searched = {k: v for k, v in stage4["controller"].items() if k not in fixed}
+    kinds = {"controller": searched, "gait": stage4["gait"]}
     assert {name: kind for name, (kind, _, _) in box.items()} == {
         name: kind for kind, values in kinds.items() for name in values
     }
     for name, (kind, low, high) in box.items():
         assert low <= kinds[kind][name] <= high, name
-    # The unit-box point of the preset maps back to the preset.
+    assert stage4["gait"]["trunk_lean_rad"] == box["trunk_lean_rad"][2]  # at the box's bound
+    assert PRE_PUSH_OFF_GAIT["trunk_lean_rad"] > box["trunk_lean_rad"][2]
+    # The unit-box point of the stage's best maps back to it.
     values = {**kinds["controller"], **kinds["gait"]}
     controller, gait = tuner.configs(tuner.start_point(values, box), box)
     for name, value in {**controller, **gait}.items():
@@ -297,3 +327,54 @@ def test_the_brake_guard_keeps_the_feedback_from_braking_a_slow_walker():
         else:
             assert controller.accel_demand_mps2 == unguarded
     assert slow > 0 and bound > 0, (slow, bound)
+
+
+def test_the_speed_governor_caps_the_target_at_its_froude_number_and_only_above_it():
+    """``speed_max_froude``: a target above sqrt(Fr g L) is walked at that speed with no
+    target acceleration, one below it is the profile's own; along a ramp through the cap
+    the controller's target is min(profile, cap)."""
+    walker = WalkerConfig(mass_kg=0.5)
+    gait = GaitConfig(
+        speed_mps=0.5, accel_mps2=0.5, speed_min_mps=0.5, speed_max_mps=0.93, speed_profile="single"
+    )
+    cfg = ControllerConfig(speed_max_froude=0.35, backend="python")
+    model = build_model(walker)
+    data = mujoco.MjData(model)
+    controller = NominalController(model, walker, gait, SensorConfig(), cfg)
+    cap = math.sqrt(0.35 * controller.gravity_mps2 * controller.leg_length_m)
+    assert cap == pytest.approx(0.795, abs=0.001)  # 0.5 kg: leg 0.184 m
+    initial_state(model, data, walker, gait, np.random.default_rng(1), noise_scale=1.0)
+    controller.reset(data, np.random.default_rng(2))
+    capped = 0
+    for _ in range(round(1.5 / controller.control_period_s)):
+        data.ctrl[:] = controller.update(data)
+        mujoco.mj_step(model, data)
+        profile_speed, profile_accel = controller.profile.target(controller.time_s)
+        if profile_speed > cap:
+            capped += 1
+            assert controller.target_speed_mps == cap and controller.target_accel_mps2 == 0.0
+        else:
+            assert controller.target_speed_mps == profile_speed
+            assert controller.target_accel_mps2 == profile_accel
+    assert capped > 0  # the ramp went through the cap
+
+
+def test_a_walker_told_to_walk_beyond_its_range_walks_at_the_governors_cap():
+    """The 0.5 kg push-off walker told to walk at 0.93 m/s (Froude 0.48) walks at the cap,
+    0.80 m/s; the 30 kg walker's top-speed target (1.5 m/s, Froude 0.32) is below it."""
+    pushed = EnvConfig(pre_push_off=True)
+    for mass, target, capped in ((0.5, 0.93, True), (30.0, 1.5, False)):
+        walk = rollout.run_nominal_walk(
+            WalkerConfig(mass_kg=mass),
+            GaitConfig(**PRE_PUSH_OFF_GAIT, speed_mps=target),
+            SensorConfig(),
+            pushed.controller(),
+            seconds=2.0,
+            seed=0,
+        )
+        targets = walk.series["target_speed_mps"]
+        assert not walk.fell
+        if capped:
+            assert np.all(targets == pytest.approx(0.795, abs=0.001))
+        else:
+            assert np.all(targets == target)

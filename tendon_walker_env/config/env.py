@@ -210,7 +210,7 @@ class EnvConfig:
         False,
         "the nominal controller pushes the body up and forward with the stance leg just "
         "before the swing heel strikes, with the gains and trunk lean that walk with it (True: "
-        "config.PRE_PUSH_OFF_GAINS and PRE_PUSH_OFF_GAIT; a faster top speed, 1.17 against "
+        "config.PRE_PUSH_OFF_GAINS and PRE_PUSH_OFF_GAIT; a faster top speed, 1.31 against "
         "0.99 m/s at 30 kg, and +-1.2 m/s^2 ramps tracked) or not",
     )
     compensated_latency_s: float | None = _field(

@@ -45,6 +45,7 @@ SETTINGS_ADDED = {
     ("controller", "pre_push_lead_ts"): 0.07,
     ("controller", "pre_push_cop"): 1.0,
     ("controller", "brake_guard"): False,
+    ("controller", "speed_max_froude"): None,
 }
 """(group, field) -> the value the walk had before the field was a setting: a record made
 before then, which lacks the field, agrees with a current value equal to this one."""

@@ -199,8 +199,8 @@ class GaitConfig:
         push_off_rad: Stance-ankle plantar-flexion at the end of stance [rad]; default 0 (a
             plantar-flexed ankle moves the centre of pressure to the toe, which brakes: the
             controller's centre-of-pressure shift is what propels the walker).
-        trunk_lean_rad: Target trunk pitch, forward positive [rad]; default 0.10
-            (searched).
+        trunk_lean_rad: Target trunk pitch, forward positive [rad], in [-0.5, 0.5]; default
+            0.10 (searched).
         swing_foot_pitch_rad: World pitch the swing foot is held at, toe up negative [rad],
             in [-0.3, 0.1], for toe clearance and a heel-first strike; default -0.02
             (searched, at the search box's edge: a nearly flat foot lands without the
@@ -244,7 +244,7 @@ class GaitConfig:
         check_range("swing_knee_flexion_rad", self.swing_knee_flexion_rad, 0.2, 1.6)
         check_range("stance_knee_flexion_rad", self.stance_knee_flexion_rad, 0.0, 0.6)
         check_range("push_off_rad", self.push_off_rad, 0.0, 0.6)
-        check_range("trunk_lean_rad", self.trunk_lean_rad, -0.3, 0.3)
+        check_range("trunk_lean_rad", self.trunk_lean_rad, -0.5, 0.5)
         check_range("swing_foot_pitch_rad", self.swing_foot_pitch_rad, -0.3, 0.1)
 
     def __eq__(self, other: object) -> bool:
@@ -515,9 +515,9 @@ class ControllerConfig:
             and forward just before the heel strikes.  With ``PRE_PUSH_OFF_GAINS`` and
             ``PRE_PUSH_OFF_GAIT`` (the acceptance table, ``eval/speed_tracking.py --params
             eval/data/pre_push_off_params.json``, 5 seeds x 20 s) the nominal walk's top
-            steady speed rises at 30 kg from 0.99 to 1.27-1.28 m/s, at 80 kg from 1.17 to
-            1.46-1.48 m/s and at 0.5 kg from 0.49 to 0.73-0.75 m/s (on the three of five
-            seeds where the 0.5 kg walker, told to walk at 0.93 m/s, does not fall).
+            steady speed rises at 30 kg from 0.99 to 1.31-1.32 m/s, at 80 kg from 1.17 to
+            1.53-1.54 m/s and at 0.5 kg from 0.49 to 0.70 m/s (told to walk at 0.93 m/s, it
+            walks at the speed governor's cap, ``speed_max_froude``).
         pre_push_lead_ts: How long before the predicted heel strike the push-off starts, in
             units of the pendulum time sqrt(L/g) [-], in [0, 1]; default 0.07 (19 ms at
             30 kg).
@@ -530,6 +530,12 @@ class ControllerConfig:
             feedback acts on a step-long mean that lags the walk; at the end of a steep
             down-ramp it went on braking a walker already slowed to a stop over its stance
             foot, which then tipped backwards); default False (the feedback as is).
+        speed_max_froude: The speed governor: the most Froude number v^2 / (g L) the
+            controller walks at, in (0, 2]; a target speed above sqrt(speed_max_froude g L)
+            is walked at that speed, with no target acceleration (the speed profile runs on
+            unchanged underneath); default None (no cap).  The push-off preset's 0.35 binds
+            only on a walker told to walk beyond its walking range: 0.80 m/s at 0.5 kg
+            (1.57 m/s at 30 kg, 1.85 m/s at 80 kg, above their top speeds).
         delay_compensation: Whether the measurement system carries its delayed estimate
             forward to the present (``predictor.DelayPredictor``, a Smith predictor): from
             the delayed reading it steps the controller's own model of the robot, with
@@ -578,6 +584,7 @@ class ControllerConfig:
     pre_push_lead_ts: float = 0.07
     pre_push_cop: float = 1.0
     brake_guard: bool = False
+    speed_max_froude: float | None = None
     delay_compensation: bool = False
     backend: str = "auto"
 
@@ -618,6 +625,8 @@ class ControllerConfig:
             raise ValueError(
                 f"brake_guard={self.brake_guard!r} is not allowed; expected True or False"
             )
+        if self.speed_max_froude is not None:
+            check_range("speed_max_froude", self.speed_max_froude, 0.0, 2.0, low_inclusive=False)
         if not isinstance(self.delay_compensation, bool):
             raise ValueError(
                 f"delay_compensation={self.delay_compensation!r} is not allowed; expected True "
@@ -643,6 +652,7 @@ PRE_PUSH_OFF_GAINS: Mapping[str, Any] = MappingProxyType(
         "cadence_exponent": 0.2,
         "step_speed_min_fraction": 0.01,
         "brake_guard": True,
+        "speed_max_froude": 0.35,
     }
 )
 """The pre-emptive push-off walk's ``ControllerConfig`` settings, read-only
@@ -650,9 +660,12 @@ PRE_PUSH_OFF_GAINS: Mapping[str, Any] = MappingProxyType(
 keyword ``pre_push_off=True``): a push of 1.21 g from 0.08 sqrt(L/g) before the predicted
 heel strike with the centre of pressure near the toe bound, the speed-loop, placement and
 cadence gains that walk with it and the brake guard, the rounded best of ``eval/tune_controller.py
---objective push_off_guarded`` (the last of four stages, see that script)."""
+--objective push_off_guarded`` (the last of four stages, see that script), and the speed
+governor at Froude 0.35, set by hand with the trunk lean of :data:`PRE_PUSH_OFF_GAIT`."""
 
-PRE_PUSH_OFF_GAIT: Mapping[str, Any] = MappingProxyType({"trunk_lean_rad": 0.3})
+PRE_PUSH_OFF_GAIT: Mapping[str, Any] = MappingProxyType({"trunk_lean_rad": 0.4})
 """The pre-emptive push-off walk's ``GaitConfig`` settings, read-only: the trunk's target
-lean, three times the default's and the most ``GaitConfig`` allows (the search's upper
-bound), which the faster walk needs."""
+lean, four times the default's, set by hand above the search's bound of 0.3 rad (where the
+search took it): 0.4 rad is faster at 30 and 80 kg, and with the speed governor of
+:data:`PRE_PUSH_OFF_GAINS` the 0.5 kg walker told to walk beyond its walking range walks
+at the cap instead of hopping."""

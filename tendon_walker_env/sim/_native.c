@@ -114,6 +114,7 @@
     X(pre_push_cop, 1)                                                                     \
     X(pre_push_min_tau, 1)                                                                 \
     X(brake_guard, 1)                                                                      \
+    X(governor_speed_mps, 1)                                                               \
     X(heel_x_m, 1)                                                                         \
     X(inverse_dynamics, 1)                                                                 \
     X(feedforward_substeps, 1)                                                             \
@@ -871,6 +872,10 @@ static void tick(const tw_context *c, const double *noise) {
     read_measurement(c);
     advance_phase(c);
     speed_target(c);
+    if (0.0 < p[P_governor_speed_mps] && p[P_governor_speed_mps] < s[S_target_speed_mps]) {
+        s[S_target_speed_mps] = p[P_governor_speed_mps]; /* the speed governor */
+        s[S_target_accel_mps2] = 0.0;
+    }
     references(c);
     if (s[S_ticks_since_feedforward] >= p[P_feedforward_substeps] - 1.0) {
         feedforward(c);

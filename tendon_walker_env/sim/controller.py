@@ -195,6 +195,16 @@ def check_same_model(model: mujoco.MjModel, data: mujoco.MjData) -> None:
         )
 
 
+def governor_speed_mps(cfg: ControllerConfig, leg_length_m: float, gravity_mps2: float) -> float:
+    """The speed governor's cap [m/s]: sqrt(``cfg.speed_max_froude`` g L), 0 for none.
+
+    A target speed above it is walked at it (``NominalController.update``), and the walker
+    starts at most at it (``simulation.initial_state``)."""
+    if cfg.speed_max_froude is None:
+        return 0.0
+    return math.sqrt(cfg.speed_max_froude * gravity_mps2 * leg_length_m)
+
+
 class NominalController:
     """The paper's nominal controller (Fig. 3 a-d) for the planar tendon biped.
 
@@ -380,6 +390,7 @@ class NominalController:
         self.cop_gain_per_s = c.cop_speed_gain / self.time_scale_s
         self.pre_push_accel_mps2 = c.pre_push_accel_g * self.gravity_mps2
         self.pre_push_lead_s = c.pre_push_lead_ts * self.time_scale_s
+        self.governor_speed_mps = governor_speed_mps(c, self.leg_length_m, self.gravity_mps2)
         self.speed_ki_per_s = c.speed_ki / self.time_scale_s
         self.speed_integral_max_mps2 = c.speed_integral_max_g * self.gravity_mps2
         self.placement_ca_per_mps2 = c.placement_ca / self.gravity_mps2
@@ -451,6 +462,7 @@ class NominalController:
             "pre_push_lead_s": self.pre_push_lead_s,
             "pre_push_cop": cfg.pre_push_cop,
             "brake_guard": cfg.brake_guard,
+            "governor_speed_mps": self.governor_speed_mps,
             "pre_push_min_tau": PRE_PUSH_MIN_TAU,
             "heel_x_m": self.heel_x_m,
             "inverse_dynamics": cfg.inverse_dynamics,
@@ -528,7 +540,10 @@ class NominalController:
         self.time_s = 0.0
         self._ticks_since_feedforward = self.cfg.feedforward_substeps
         self.stance_side = 1
-        self.step_duration_s = self.gait.step_duration_s(self.gait_cfg.speed_mps)
+        start_mps = self.gait_cfg.speed_mps
+        if 0.0 < self.governor_speed_mps < start_mps:  # the speed governor
+            start_mps = self.governor_speed_mps
+        self.step_duration_s = self.gait.step_duration_s(start_mps)
         self.step_time_s = 0.5 * self.step_duration_s
         self.swing_clock_s = self.step_time_s
         self.swing_restarts = 0
@@ -538,12 +553,12 @@ class NominalController:
         self.cycle_completed = False
         self._swing_lifted = False
         self.phase = 0.0
-        self.target_speed_mps = self.gait_cfg.speed_mps
+        self.target_speed_mps = start_mps
         self.target_accel_mps2 = 0.0
         self.accel_demand_mps2 = 0.0
         self.speed_integral_mps2 = 0.0
         self.step_speed_offset_mps = 0.0
-        self.step_speed_mps = self.gait_cfg.speed_mps
+        self.step_speed_mps = start_mps
         self._step_start_x_m = 0.0
         self.cop_offset_m = 0.0
         self.pre_push = False
@@ -553,7 +568,7 @@ class NominalController:
         self._reach_m = (0.0, 0.0)
         self._touchdown_speed_mps = math.nan  # the nominal touchdown angle's cache
         self._touchdown_thigh_rad = math.nan
-        self.mean_speed_mps = self.gait_cfg.speed_mps
+        self.mean_speed_mps = start_mps
         self.trunk_lean_ref_rad = self.gait_cfg.trunk_lean_rad
         self.push_off_ref_rad = self.gait_cfg.push_off_rad
         self.gait_duration_fraction = 0.0
@@ -920,7 +935,10 @@ class NominalController:
         self.sensors.measure(data)
         self._read_measurement()
         self._advance_phase()
-        self.target_speed_mps, self.target_accel_mps2 = self.profile.target(self.time_s)
+        target_mps, accel_mps2 = self.profile.target(self.time_s)
+        if 0.0 < self.governor_speed_mps < target_mps:  # the speed governor
+            target_mps, accel_mps2 = self.governor_speed_mps, 0.0
+        self.target_speed_mps, self.target_accel_mps2 = target_mps, accel_mps2
         q_ref, qd_ref = self._references()
         if self._ticks_since_feedforward >= self.cfg.feedforward_substeps - 1:
             self._feedforward()

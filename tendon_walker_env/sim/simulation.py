@@ -49,7 +49,11 @@ from tendon_walker_env.config import (
     WalkerConfig,
 )
 from tendon_walker_env.sim import model as walker_model
-from tendon_walker_env.sim.controller import LEG_JOINT_NAMES, NominalController
+from tendon_walker_env.sim.controller import (
+    LEG_JOINT_NAMES,
+    NominalController,
+    governor_speed_mps,
+)
 from tendon_walker_env.sim.gait import SWING_ANKLE_MAX_RAD
 from tendon_walker_env.sim.model import INSTABILITY_WARNINGS
 from tendon_walker_env.sim.native import NativeController, NativeUnavailableError, load_error
@@ -150,9 +154,12 @@ def initial_state(
     gait_cfg: GaitConfig,
     rng: np.random.Generator | None = None,
     noise_scale: float = 0.0,
+    speed_max_mps: float = 0.0,
 ) -> None:
     """Put ``data`` at mid-stance on the right foot, moving at ``gait_cfg.speed_mps``
-    (resolved for this walker, see ``GaitConfig.resolved``).
+    (resolved for this walker, see ``GaitConfig.resolved``), or at ``speed_max_mps`` if
+    that is positive and lower (the controller's speed governor,
+    ``controller.governor_speed_mps``).
 
     The right leg stands with the nominal stance-knee flexion and a flat foot under the
     hip; the left leg is in mid-swing.  With ``noise_scale`` > 0, every joint angle gets
@@ -164,6 +171,8 @@ def initial_state(
     g = -float(model.opt.gravity[2])
     gait_cfg = gait_cfg.resolved(leg, g)  # speeds left None follow the walker's size
     speed = gait_cfg.speed_mps
+    if 0.0 < speed_max_mps < speed:
+        speed = speed_max_mps
     lean = gait_cfg.trunk_lean_rad
     knee = gait_cfg.stance_knee_flexion_rad
     thigh_m = walker_model.THIGH_LENGTH * leg
@@ -302,7 +311,8 @@ class Simulation:
     def reset(self, rng: np.random.Generator, noise_scale: float) -> None:
         """Starting pose (``initial_state``) with ``noise_scale``, the controller reset, and
         ``mj_subtreeVel`` (so the COM samples are current); all noise drawn from ``rng``."""
-        initial_state(self.model, self.data, self.walker_cfg, self.gait_cfg, rng, noise_scale)
+        cap = governor_speed_mps(self.controller.cfg, self.leg_length_m, self.gravity_mps2)
+        initial_state(self.model, self.data, self.walker_cfg, self.gait_cfg, rng, noise_scale, cap)
         self.controller.reset(self.data, rng)
         mujoco.mj_subtreeVel(self.model, self.data)
 
