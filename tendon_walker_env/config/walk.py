@@ -533,7 +533,8 @@ class ControllerConfig:
         speed_max_froude: The speed governor: the most Froude number v^2 / (g L) the
             controller walks at, in (0, 2]; a target speed above sqrt(speed_max_froude g L)
             is walked at that speed, with no target acceleration (the speed profile runs on
-            unchanged underneath); default None (no cap).  The push-off preset's 0.35 binds
+            unchanged underneath), and the walker starts at most at it
+            (``simulation.initial_state``); default None (no cap).  The push-off preset's 0.35 binds
             only on a walker told to walk beyond its walking range: 0.80 m/s at 0.5 kg
             (1.57 m/s at 30 kg, 1.85 m/s at 80 kg, above their top speeds).
         delay_compensation: Whether the measurement system carries its delayed estimate
