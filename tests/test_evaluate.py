@@ -504,20 +504,27 @@ def test_nominal_curve_env_kwargs_reach_every_walk_and_cannot_replace_the_grid()
         suite.nominal_curve_jobs([30.0], (0.7,), seeds, env_kwargs={"speed_mps": 1.0})
 
 
+def _refused_by_recovery_curves(refusals, base, capsys) -> None:
+    """Every ``(argv, message)`` of ``refusals`` (with ``base`` after it) exits 2 with
+    ``message`` in its error."""
+    for argv, message in refusals:
+        with pytest.raises(SystemExit) as exit_info:
+            recovery_curves.parse_args([*argv, *base])
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+
+
 def test_recovery_curves_env_kwargs_is_typed_by_the_env_and_only_for_nominal(tmp_path, capsys):
     out = tmp_path / "fig5"
     base = ["--out", str(out), "--masses", "30", "--speeds", "0.8", "--seeds", "1"]
-    for argv, message in (
+    refusals = (
         (["--source", "nominal", "--env-kwargs", "pre_push_off=maybe"], "pre_push_off"),
         (["--source", "nominal", "--env-kwargs", "no_such_keyword=1"], "no_such_keyword"),
         (["--source", "nominal", "--env-kwargs", "accel_mps2=1"], "set these themselves"),
         (["--source", "nominal", "--env-kwargs", "pre_push_off"], "expected KEY=VALUE"),
         (["--source", "analytic", "--env-kwargs", "pre_push_off=true"], "for --source nominal"),
-    ):
-        with pytest.raises(SystemExit) as exit_info:
-            recovery_curves.parse_args([*argv, *base])
-        assert exit_info.value.code == 2
-        assert message in capsys.readouterr().err
+    )
+    _refused_by_recovery_curves(refusals, base, capsys)
     assert not out.exists()
     args = recovery_curves.parse_args(
         ["--source", "nominal", "--env-kwargs", "pre_push_off=true", *base]
@@ -547,16 +554,13 @@ def test_nominal_on_a_training_task_walks_the_runs_env_keywords_at_each_mass():
 def test_recovery_curves_task_is_for_the_nominal_and_replaces_its_curve_walks(tmp_path, capsys):
     out = tmp_path / "fig5"
     base = ["--out", str(out), "--masses", "30", "--speeds", "0.8", "--seeds", "1"]
-    for argv, message in (
+    refusals = (
         (["--source", "analytic", "--task", "fig5"], "--task is for --source nominal"),
         (["--source", "nominal", "--task", "fig5", "--ramp-accels", "0.3"], "--ramp-accels is"),
         (["--source", "nominal", "--task", "nope"], "--task nope:"),
         (["--source", "nominal", "--task", "fig5", "--env-kwargs", "mass_kg=3"], "--masses"),
-    ):
-        with pytest.raises(SystemExit) as exit_info:
-            recovery_curves.parse_args([*argv, *base])
-        assert exit_info.value.code == 2
-        assert message in capsys.readouterr().err
+    )
+    _refused_by_recovery_curves(refusals, base, capsys)
     assert not out.exists()
     args = recovery_curves.parse_args(
         ["--source", "nominal", "--task", "fig5", "--env-kwargs", "speed_levels=5", *base]
