@@ -3,7 +3,7 @@
 # what that walk holds. After a hard braking ramp its nominal controller stalls over the
 # stance foot at fig5's slowest levels (0.2 m/s at 0.5 kg, 0.3 m/s at 30 and 80 kg), and
 # the 0.5 kg walker stalls at 0.9 m/s (above its top speed), so the levels here are
-# 0.3-0.8 m/s at 0.5 kg, 0.5-1.2 at 30 kg and 0.5-1.5 at 80 kg.
+# 0.3-0.8 m/s at 0.5 kg, 0.4-1.2 at 30 kg and 0.5-1.5 at 80 kg.
 #
 #     python eval/recovery_curves.py --source nominal --task eval/data/fig5_push_off_task.yml ...
 #
@@ -17,6 +17,6 @@ TendonWalker-v0:
     - max_mass_kg: 2.0
       env_kwargs: {speed_min_mps: 0.3, speed_max_mps: 0.8, speed_levels: 6}
     - max_mass_kg: 40.0
-      env_kwargs: {speed_min_mps: 0.5, speed_levels: 8}
+      env_kwargs: {speed_min_mps: 0.4, speed_levels: 9}
     - max_mass_kg: 1000.0
       env_kwargs: {speed_min_mps: 0.5, speed_levels: 11}
