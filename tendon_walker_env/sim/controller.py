@@ -47,7 +47,9 @@ steps; the command is held in between) and returns the actuator command:
    up and forward into the next step.  With the brake guard (``ControllerConfig.brake_guard``,
    off by default) the demanded acceleration is at least the target's own while the
    measured speed is below the target: the speed feedback, on a lagging step-long mean,
-   does not brake a walker that is already slow.
+   does not brake a walker that is already slow.  With the speed governor
+   (``ControllerConfig.speed_max_froude``, off by default) a target speed above
+   sqrt(Fr g L) is walked at that speed with no target acceleration.
 6. **Regulator** (block c): PD on the tracking error of every leg joint, gains in units of
    m g L (so they scale with the walker).  The stance hip does not track a joint angle: it
    holds the trunk pitch, ``tau_stance_hip = tau_trunk - tau_swing_hip`` (SIMBICON).
@@ -203,6 +205,12 @@ def governor_speed_mps(cfg: ControllerConfig, leg_length_m: float, gravity_mps2:
     if cfg.speed_max_froude is None:
         return 0.0
     return math.sqrt(cfg.speed_max_froude * gravity_mps2 * leg_length_m)
+
+
+def governed_speed_mps(speed_mps: float, cap_mps: float) -> float:
+    """``speed_mps`` under the governor's cap ``cap_mps`` (:func:`governor_speed_mps`; 0:
+    none)."""
+    return cap_mps if 0.0 < cap_mps < speed_mps else speed_mps
 
 
 class NominalController:
@@ -540,9 +548,7 @@ class NominalController:
         self.time_s = 0.0
         self._ticks_since_feedforward = self.cfg.feedforward_substeps
         self.stance_side = 1
-        start_mps = self.gait_cfg.speed_mps
-        if 0.0 < self.governor_speed_mps < start_mps:  # the speed governor
-            start_mps = self.governor_speed_mps
+        start_mps = governed_speed_mps(self.gait_cfg.speed_mps, self.governor_speed_mps)
         self.step_duration_s = self.gait.step_duration_s(start_mps)
         self.step_time_s = 0.5 * self.step_duration_s
         self.swing_clock_s = self.step_time_s
@@ -936,8 +942,9 @@ class NominalController:
         self._read_measurement()
         self._advance_phase()
         target_mps, accel_mps2 = self.profile.target(self.time_s)
-        if 0.0 < self.governor_speed_mps < target_mps:  # the speed governor
-            target_mps, accel_mps2 = self.governor_speed_mps, 0.0
+        governed_mps = governed_speed_mps(target_mps, self.governor_speed_mps)
+        if governed_mps != target_mps:  # capped: walked at the cap, no acceleration
+            target_mps, accel_mps2 = governed_mps, 0.0
         self.target_speed_mps, self.target_accel_mps2 = target_mps, accel_mps2
         q_ref, qd_ref = self._references()
         if self._ticks_since_feedforward >= self.cfg.feedforward_substeps - 1:

@@ -52,6 +52,7 @@ from tendon_walker_env.sim import model as walker_model
 from tendon_walker_env.sim.controller import (
     LEG_JOINT_NAMES,
     NominalController,
+    governed_speed_mps,
     governor_speed_mps,
 )
 from tendon_walker_env.sim.gait import SWING_ANKLE_MAX_RAD
@@ -170,9 +171,7 @@ def initial_state(
     leg = walker_cfg.leg_length_m
     g = -float(model.opt.gravity[2])
     gait_cfg = gait_cfg.resolved(leg, g)  # speeds left None follow the walker's size
-    speed = gait_cfg.speed_mps
-    if 0.0 < speed_max_mps < speed:
-        speed = speed_max_mps
+    speed = governed_speed_mps(gait_cfg.speed_mps, speed_max_mps)
     lean = gait_cfg.trunk_lean_rad
     knee = gait_cfg.stance_knee_flexion_rad
     thigh_m = walker_model.THIGH_LENGTH * leg
