@@ -1,46 +1,47 @@
-"""Benchmark: SB3 PPO training throughput on TendonWalker-v0 against Gymnasium's Walker2d-v5.
+"""Benchmark: SB3 PPO training throughput on TendonWalker-v0, against the previous default
+configuration or against Gymnasium's Walker2d-v5.
 
-    python bench/bench_train.py [--rounds 30] [--hyperparams NAME|FILE]
-                                [--vec-env inline|dummy|subproc] [--concurrent SWAPS]
-                                [--normalize compiled|stock] [--walker2d-normalize stock|compiled]
-                                [--breakdown]
+    python bench/bench_train.py [--rounds 30] [--baseline previous|walker2d]
+                                [--hyperparams NAME|FILE] [--vec-env KIND]
+                                [--concurrent SWAPS] [--normalize compiled|stock]
+                                [--walker2d-normalize stock|compiled] [--breakdown]
 
-Both train in this one process with identical PPO settings (the hyperparameter file's
-TendonWalker-v0 entry: n_envs, n_steps, batch size, epochs, network, VecNormalize on
-observations and rewards, one torch thread).  A round is one PPO iteration of each (one
-rollout of ``n_envs x n_steps`` env steps and its update, ``model.learn`` of one rollout
-after one warm-up rollout), back to back, alternating which goes first; the ratio is taken
-within each round, whose two timings (about 1.5 s each) share the machine's load of that
+Both train in this one process.  A round is one PPO iteration of each (one rollout of
+``n_envs x n_steps`` env steps and its update, ``model.learn`` of one rollout after one
+warm-up rollout), back to back, alternating which goes first; the ratio of their env steps
+per second is taken within each round, whose two timings share the machine's load of that
 moment, so that a shared machine's load, which drifts over seconds to minutes, cancels.
 Reported: the median round's ratio with the middle half of the rounds' ratios, and the
 ratio of the summed timings.
 
-- TendonWalker-v0 trains through the training suite's own env stack and per-episode metrics
-  callback (``tendon_walker_env.training.trainer``), as ``train/ppo.py`` does, without the
-  periodic evaluations and checkpoints (timed separately: one evaluation's wall time); by
-  default the hyperparameter file's ``vec_env`` (``inline``: the suite's ``WalkerVecEnv``),
-  ``--vec-env dummy`` for SB3's ``DummyVecEnv`` stack with Gymnasium's wrappers and
-  ``Monitor``, which trains to the same policy; with the suite's ``VecNormalize``, whose
-  training step is compiled (``WalkerVecNormalize``, SB3's numbers bit for bit), or
-  ``--normalize stock`` for SB3's own;
-- Walker2d-v5 trains with plain SB3 (``Monitor``, ``DummyVecEnv``, ``VecNormalize``), or
-  ``--walker2d-normalize compiled`` with the suite's ``VecNormalize``: like for like, which
-  leaves the envs and the observation and action sizes as the difference.
+- ``--baseline previous`` (default): the hyperparameter file's configuration (default: the
+  benchmark's, ``ppo``) against the configuration that was the default before it,
+  :data:`PREVIOUS_DEFAULT` (2 envs in this process, rollouts of 2 x 1,024 steps, minibatches
+  of 64, 10 epochs, step size 3e-4, torch's unfused Adam), both on TendonWalker-v0 through
+  the training suite's env stack and per-episode metrics callback
+  (``tendon_walker_env.training.trainer``), as ``train/ppo.py`` does, without the periodic
+  evaluations and checkpoints (timed separately: one evaluation's wall time).  Target: 5x.
+- ``--baseline walker2d``: the configuration on TendonWalker-v0 against the same PPO
+  settings on Walker2d-v5 with plain SB3 (``Monitor``, ``DummyVecEnv``, ``VecNormalize``), or
+  ``--walker2d-normalize compiled`` with the suite's ``VecNormalize``; ``--vec-env`` and
+  ``--normalize stock`` choose TendonWalker's stack.  Target: >= 0.95x.
 
 fps = env steps per wall second, updates included (and per CPU second of this process,
-which the other processes of a shared machine disturb less).
+which the other processes of a shared machine disturb less; with worker processes, the
+training process's CPU alone).
 
-``--concurrent SWAPS`` measures the other way round: the two train at the same time, each in
-its own process pinned to its own core (``--rounds`` iterations each), so that they share
-the machine's load of the same seconds; then they swap cores, ``SWAPS`` times in all.  The
-ratio of each run's summed timings is reported per core assignment, and their geometric
-mean (which cancels a difference between the two cores).  Needs two cores.
+``--concurrent SWAPS`` (against Walker2d-v5) measures the other way round: the two train at
+the same time, each in its own process pinned to its own core (``--rounds`` iterations
+each), so that they share the machine's load of the same seconds; then they swap cores,
+``SWAPS`` times in all.  The ratio of each run's summed timings is reported per core
+assignment, and their geometric mean (which cancels a difference between the two cores).
+Needs two cores and a configuration stepping its envs in one process.
 
 ``--breakdown`` reports instead where an env step's time goes on each, from the wall time of
 SB3's own calls inside the same iterations (the envs' ``step_wait``, VecNormalize's share,
-the policy's forward pass, the rollout buffer, the rest of the rollout, the update).
-
-Target: TendonWalker-v0 >= 0.95x Walker2d-v5 on plain SB3 (the defaults).
+the policy's forward pass, the rollout buffer, the rest of the rollout, the update), and the
+share of the wall time spent stepping the envs (the physics, the compiled controller and the
+env's Python; on every core at once with ``vec_env: parallel``).
 """
 
 from __future__ import annotations
@@ -63,11 +64,25 @@ from tendon_walker_env.config.train import (
     VEC_ENVS,
     resolve_train_config,
 )
-from tendon_walker_env.evaluation.evaluator import Evaluator
 from tendon_walker_env.training.callbacks import EpisodeMetricsCallback
-from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize
+from tendon_walker_env.training.trainer import (
+    make_evaluator,
+    make_ppo,
+    make_training_env,
+    normalize,
+)
 
 NORMALIZE = ("compiled", "stock")
+BASELINES = ("previous", "walker2d")
+
+PREVIOUS_DEFAULT = {
+    "n_envs": 2,
+    "vec_env": "inline",
+    "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3.0e-4},
+    "policy_kwargs": {"fused_adam": False},
+}
+"""The training configuration that was the default before the current one (over the same
+hyperparameter file): its env count, env stack, rollout, minibatch, epochs and step size."""
 
 ROUNDS = cli.bounded_int(3, 1000)
 SWAPS = cli.bounded_int(2, 100)
@@ -202,6 +217,11 @@ def breakdown(trainers: dict[str, Trainer], rounds: int) -> None:
         print(f"  {label:50s} " + " / ".join(f"{us[n][key]:6.1f}" for n in names))
     totals = [us[n]["collect"] + us[n]["update"] for n in names]
     print(f"  {'in all':50s} " + " / ".join(f"{t:6.1f}" for t in totals))
+    shares = [100 * us[n]["env"] / total for n, total in zip(names, totals, strict=True)]
+    print(
+        f"  {'share of the wall time stepping the envs [%]':50s} "
+        + " / ".join(f"{share:6.1f}" for share in shares)
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -211,6 +231,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=ROUNDS,
         default=30,
         help=f"paired PPO iterations, {ROUNDS.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--baseline",
+        choices=BASELINES,
+        default="previous",
+        help="compare against the previous default configuration (default) or Walker2d-v5",
     )
     parser.add_argument(
         "--hyperparams",
@@ -225,7 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--concurrent",
         type=SWAPS,
         metavar="SWAPS",
-        help=f"train both at once, one per core, swapping cores SWAPS times, {SWAPS.allowed}",
+        help=f"train both at once, one per core, swapping cores SWAPS times, {SWAPS.allowed} "
+        "(with --baseline walker2d)",
     )
     parser.add_argument(
         "--normalize",
@@ -247,6 +274,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _describe(name: str, config) -> str:
+    ppo = config.ppo
+    return (
+        f"{name}: {config.n_envs} envs ({config.vec_env}), n_steps {ppo.n_steps}, batch "
+        f"{ppo.batch_size}, {ppo.n_epochs} epochs, learning rate {ppo.learning_rate:g}, net "
+        f"{list(config.policy_kwargs.net_arch.pi)} {config.policy_kwargs.activation_fn}"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -261,47 +297,72 @@ def main(argv: list[str] | None = None) -> int:
     if args.vec_env is not None:
         config = config.replace(vec_env=args.vec_env)
     if args.concurrent is not None:
+        if args.baseline != "walker2d":
+            parser.error("--concurrent compares against Walker2d-v5: add --baseline walker2d")
+        if config.vec_env == "parallel":
+            parser.error("--concurrent pins each side to one core: add --vec-env inline")
         if len(os.sched_getaffinity(0)) < 2:
             parser.error("--concurrent needs two cores")
         concurrent(config, compiled, args.rounds, args.concurrent)
         return 0
     torch.set_num_threads(config.torch_threads)
-    ppo = config.ppo
+    ours = tendon_walker(config, 0, compiled["ours"])
+    if args.baseline == "previous":
+        previous = resolve_train_config(args.hyperparams, overrides=PREVIOUS_DEFAULT)
+        names = ("TendonWalker-v0", "previous default")
+        print(_describe(names[0], config), flush=True)
+        print(_describe(names[1], previous), flush=True)
+        theirs = tendon_walker(previous, 0, compiled["ours"])
+        target = 5.0
+    else:
+        names = ("TendonWalker-v0", "Walker2d-v5")
+        print(
+            _describe("both", config) + f"; VecNormalize: TendonWalker-v0 {args.normalize}, "
+            f"Walker2d-v5 {args.walker2d_normalize}",
+            flush=True,
+        )
+        theirs = walker2d(config, 0, compiled["theirs"])
+        target = 0.95
     print(
-        f"PPO: {config.n_envs} envs (TendonWalker-v0: {config.vec_env}), n_steps {ppo.n_steps}, "
-        f"batch {ppo.batch_size}, {ppo.n_epochs} epochs, net "
-        f"{list(config.policy_kwargs.net_arch.pi)}, {config.torch_threads} torch thread(s), "
-        f"device {config.device}; VecNormalize: TendonWalker-v0 {args.normalize}, Walker2d-v5 "
-        f"{args.walker2d_normalize}; {args.rounds} rounds of one PPO iteration each",
+        f"{config.torch_threads} torch thread(s), device {config.device}; {args.rounds} rounds "
+        "of one PPO iteration each",
         flush=True,
     )
-    ours = tendon_walker(config, 0, compiled["ours"])
-    theirs = walker2d(config, 0, compiled["theirs"])
     if args.breakdown:
-        breakdown({"TendonWalker-v0": ours, "Walker2d-v5": theirs}, args.rounds)
+        breakdown(dict(zip(names, (ours, theirs), strict=True)), args.rounds)
+        ours.model.get_env().close()
+        theirs.model.get_env().close()
         return 0
-    steps = ours.steps
     times = np.zeros((args.rounds, 4))  # our wall, CPU; their wall, CPU [s]
     for r in range(args.rounds):
         if r % 2 == 0:
             times[r, :2], times[r, 2:] = ours.iterate(), theirs.iterate()
         else:
             times[r, 2:], times[r, :2] = theirs.iterate(), ours.iterate()
-    ratios = times[:, 2] / times[:, 0]  # fps ratio = their time / ours
-    cpu_ratios = times[:, 3] / times[:, 1]
+    fps = {
+        "ours": ours.steps / times[:, 0],
+        "theirs": theirs.steps / times[:, 2],
+        "ours_cpu": ours.steps / times[:, 1],
+        "theirs_cpu": theirs.steps / times[:, 3],
+    }
+    ratios = fps["ours"] / fps["theirs"]
+    cpu_ratios = fps["ours_cpu"] / fps["theirs_cpu"]
+    summed = (ours.steps * args.rounds / times[:, 0].sum()) / (
+        theirs.steps * args.rounds / times[:, 2].sum()
+    )
     q1, median, q3 = np.percentile(ratios, [25, 50, 75])
     print(
-        f"TendonWalker-v0 {steps * args.rounds / times[:, 0].sum():.0f} fps, Walker2d-v5 "
-        f"{steps * args.rounds / times[:, 2].sum():.0f} fps over all rounds"
+        f"{names[0]} {ours.steps * args.rounds / times[:, 0].sum():.0f} fps, {names[1]} "
+        f"{theirs.steps * args.rounds / times[:, 2].sum():.0f} fps over all rounds"
     )
     print(
         f"ratio: median round {median:.3f}x (middle half of the rounds {q1:.3f}-{q3:.3f}; "
-        f"summed timings {times[:, 2].sum() / times[:, 0].sum():.3f}x; per CPU second, "
-        f"median {np.median(cpu_ratios):.3f}x); target >= 0.95"
+        f"summed timings {summed:.3f}x; per CPU second of the training process, median "
+        f"{np.median(cpu_ratios):.3f}x); target >= {target}"
     )
     print("every round: " + ", ".join(f"{x:.2f}" for x in ratios))
 
-    evaluator = Evaluator(config.env_id, config.env_kwargs, range(config.eval_episodes))
+    evaluator = make_evaluator(config)
     model = ours.model
     statistics_env = model.get_vec_normalize_env()
 
@@ -313,11 +374,11 @@ def main(argv: list[str] | None = None) -> int:
     evaluator.evaluate(act, 0)
     evaluation_s = time.perf_counter() - start
     evaluator.close()
-    training_s = config.eval_every_steps * times[:, 0].sum() / (steps * args.rounds)
+    training_s = config.eval_every_steps * times[:, 0].sum() / (ours.steps * args.rounds)
     print(
-        f"one periodic evaluation ({config.eval_episodes} episodes): {evaluation_s:.2f} s, "
-        f"{100 * evaluation_s / training_s:.1f} % of the {config.eval_every_steps:,} steps "
-        "of training between two"
+        f"one periodic evaluation ({config.eval_episodes} episodes): "
+        f"{evaluation_s:.2f} s, {100 * evaluation_s / training_s:.1f} % of the "
+        f"{config.eval_every_steps:,} steps of training between two"
     )
     model.get_env().close()
     theirs.model.get_env().close()

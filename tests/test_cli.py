@@ -33,6 +33,8 @@ SCRIPTS = {
     "bench_controller": "bench/bench_controller.py",
     "bench_env": "bench/bench_env.py",
     "bench_train": "bench/bench_train.py",
+    "bench_vec_env": "bench/bench_vec_env.py",
+    "bench_main_job": "bench/bench_main_job.py",
 }
 WRITERS = ("nominal_walk", "tendon_table", "filmstrip", "energy_cycle", "recovery_curves")
 """The CLIs with ``--out``."""
@@ -129,6 +131,13 @@ BAD_SIZES = [
     ("bench_train", ["--normalize", "numpy"], "--normalize"),
     ("bench_train", ["--walker2d-normalize", "fast"], "--walker2d-normalize"),
     ("bench_train", ["--hyperparams", "/nonexistent/ppo.yml"], "--hyperparams"),
+    ("bench_train", ["--concurrent", "2"], "--concurrent"),  # needs --baseline walker2d
+    ("bench_train", ["--baseline", "walker2d", "--concurrent", "2"], "--concurrent"),  # parallel
+    ("bench_train", ["--baseline", "sb3"], "--baseline"),
+    *(("bench_vec_env", ["--envs-per-core", n], "--envs-per-core") for n in ("0", "65", "x")),
+    ("bench_vec_env", ["--rounds", "0"], "--rounds"),
+    ("bench_vec_env", ["--steps", "10"], "--steps"),
+    *(("bench_main_job", ["--steps", n], "--steps") for n in ("100", "1e6", "-1")),
 ]
 
 

@@ -40,12 +40,14 @@ MARKER = "TENDON_WALKER_SWEEP_TEST"
 TINY = {
     "TendonWalker-v0": {
         "n_envs": 2,
+        "vec_env": "inline",
         "eval_every_steps": 256,
         "eval_episodes": 1,
         "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2},
     }
 }
-"""Rollouts of 128 steps, an evaluation (and checkpoint) every 256 steps on one episode."""
+"""Rollouts of 128 steps, an evaluation (and checkpoint) every 256 steps on one episode; a
+trial is one process on one core, so that two trials run at once on two cores."""
 
 needs_ray = pytest.mark.skipif(
     importlib.util.find_spec("ray") is None,
@@ -330,7 +332,7 @@ def _free_port() -> int:
 
 @needs_ray
 @pytest.mark.slow
-def test_a_sweep_runs_on_a_two_node_cluster_with_address(tmp_path, ray_env, tiny_hyperparams):
+def test_a_sweep_runs_on_a_two_node_cluster_with_address(tmp_path, ray_env):
     ray_cli = str(Path(sys.executable).parent / "ray")
     port = _free_port()
     address = f"{LOOPBACK}:{port}"
@@ -342,9 +344,14 @@ def test_a_sweep_runs_on_a_two_node_cluster_with_address(tmp_path, ray_env, tiny
         started = subprocess.run(command, env=ray_env, capture_output=True, text=True, timeout=90)
         assert started.returncode == 0, started.stdout + started.stderr
     # The head has no CPU: a trial can only run on the worker node, never in this process.
+    # Each trial steps its envs in two processes (the training default), so it takes both of
+    # the worker node's CPUs, and forks its env worker inside Ray's.
+    parallel = tmp_path / "parallel.yml"
+    entry = {**TINY["TendonWalker-v0"], "vec_env": "parallel"}
+    parallel.write_text(yaml.safe_dump({"TendonWalker-v0": entry}))
     out = tmp_path / "cluster"
     args = ["--accel", "0.3", "0.7", "--total-timesteps", "256"]
-    args += ["--hyperparams", str(tiny_hyperparams), "--out", str(out), "--verbose", "0"]
+    args += ["--hyperparams", str(parallel), "--out", str(out), "--verbose", "0"]
     done = _run_cli([*args, "--address", address], ray_env)
     assert done.returncode == 0, done.stdout + done.stderr
     nodes = subprocess.run(

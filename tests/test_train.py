@@ -75,7 +75,7 @@ def policy_parameters(checkpoint: Path) -> list[torch.Tensor]:
 def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
     config = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={ACCEL: 0.7})
     assert config.env_kwargs[ACCEL] == 0.7
-    assert config.n_envs == 2 and config.torch_threads == 1
+    assert config.n_envs == 32 and config.vec_env == "parallel" and config.torch_threads == 1
     entry = yaml.safe_load(hyperparameter_file(DEFAULT_HYPERPARAMETERS).read_text())
     for key, value in entry["TendonWalker-v0"]["env_kwargs"].items():
         assert config.env_kwargs[key] == value
@@ -89,19 +89,37 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
     assert set(config.env_kwargs) >= set(ENV_FLAG_KEYWORDS.values()) | {"residual_scale"}
 
 
+SPEED_SETTINGS = {
+    "n_envs": 2,
+    "vec_env": "inline",
+    "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3.0e-4},
+    "policy_kwargs": {"fused_adam": False},
+}
+"""The training-speed settings the shipped fig5 and robust runs were trained with (the
+defaults of their day), which the fast defaults replaced; everything else of theirs is what
+their hyperparameter file resolves to."""
+
+
+def _with_speed_of_the_shipped_runs(config: dict) -> dict:
+    config = dict(config)
+    for key, value in SPEED_SETTINGS.items():
+        config[key] = {**config[key], **value} if isinstance(value, dict) else value
+    return config
+
+
 def test_robust_file_resolves_to_the_shipped_robust_run():
     """``--hyperparams robust --accel 0.7`` is docs/runs/robust_accel0.7_seed0's configuration:
     the benchmark's with latency, delay compensation and randomisation."""
     config = resolve_train_config("robust", env_kwargs={"accel_mps2": 0.7}).to_dict()
     path = ROOT / "docs" / "runs" / "robust_accel0.7_seed0" / "config.yaml"
     recorded = yaml.safe_load(path.open())
-    shipped = TrainConfig.from_dict(recorded).to_dict()  # later keywords take their defaults
+    shipped = rd.load_config(path.parent).to_dict()  # later keywords take their defaults
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
         "compensated_latency_s",
         "pre_push_off",
         "push_impulse",
     }
-    assert config == shipped
+    assert _with_speed_of_the_shipped_runs(config) == shipped
     benchmark = resolve_train_config(
         DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7}
     ).to_dict()
@@ -118,16 +136,17 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     """``--hyperparams fig5 --mass M`` is the configuration docs/runs/fig5_<M>kg was trained
     with, and differs from the benchmark's file only by the Fig. 5 task and the run's length."""
     config = resolve_train_config("fig5", env_kwargs={MASS: mass}).to_dict()
-    recorded = yaml.safe_load((ROOT / "docs" / "runs" / f"fig5_{mass:g}kg" / "config.yaml").open())
+    run = ROOT / "docs" / "runs" / f"fig5_{mass:g}kg"
+    recorded = yaml.safe_load((run / "config.yaml").open())
     # As this version reads the record: env keywords added since take their defaults.
-    shipped = TrainConfig.from_dict(recorded).to_dict()
+    shipped = rd.load_config(run).to_dict()
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
         "delay_compensation",
         "compensated_latency_s",
         "pre_push_off",
         "push_impulse",
     }
-    assert config == shipped
+    assert _with_speed_of_the_shipped_runs(config) == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
     differs = {k for k in config if config[k] != benchmark[k]}
     assert differs == {"env_kwargs", "total_timesteps"}
@@ -154,7 +173,7 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
         ({"policy_kwargs": {"net_arch": {"pi": [64, "x"]}}}, "net_arch.pi[1]='x'"),
         ({"env_kwargs": {"nope": 1}}, "unknown keyword(s) 'nope'"),
         ({"env_kwargs": {"tendons": "yes"}}, "env_kwargs.tendons='yes'"),
-        ({"ppo": {"batch_size": 4096}}, "ppo.batch_size=4096 is larger than a rollout"),
+        ({"ppo": {"batch_size": 8192}}, "ppo.batch_size=8192 is larger than a rollout"),
         ({"total_timesteps": -5}, "total_timesteps=-5 is outside"),
     ],
 )
@@ -430,6 +449,22 @@ def test_a_checkpoint_with_statistics_of_another_is_refused(smoke_run, tmp_path)
         rd.load_checkpoint(mixed)
 
 
+def test_a_resumed_run_continues_the_same_way_every_time(tmp_path):
+    """Two copies of a stopped run, resumed with the default VecEnv (envs in two processes),
+    end with the same parameters: a resume continues from the checkpoint's model, optimiser
+    and statistics, with envs seeded by the step count, nothing else."""
+    first = tmp_path / "first"
+    train(tiny(total_timesteps=256), first, verbose=0)
+    copy = tmp_path / "copy"
+    shutil.copytree(first, copy)
+    for run in (first, copy):
+        train(tiny(total_timesteps=512), run, resume=True, verbose=0)
+    ours = policy_parameters(first / rd.FINAL_DIR)
+    theirs = policy_parameters(copy / rd.FINAL_DIR)
+    assert all(torch.equal(x, y) for x, y in zip(ours, theirs, strict=True))
+    assert _without_time(rd.read_evaluations(first)) == _without_time(rd.read_evaluations(copy))
+
+
 def test_resume_continues_the_step_counter_and_the_tensorboard_step(tmp_path):
     run = tmp_path / "run"
     # Episodes end within a few steps (tight pitch limits), so training episodes are logged.
@@ -468,12 +503,14 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
     a = train(tiny(**one_update), tmp_path / "a", verbose=0)
     b = train(tiny(**one_update), tmp_path / "b", verbose=0)
     c = train(tiny(**one_update, seed=1), tmp_path / "c", verbose=0)
-    # The suite's own VecEnv (the default) and SB3's DummyVecEnv stack train alike.
+    # Every VecEnv kind trains alike: the envs split over processes (the default), all in
+    # this process, and SB3's DummyVecEnv stack.
     d = train(tiny(**one_update, vec_env="dummy"), tmp_path / "d", verbose=0)
-    assert tiny().vec_env == "inline"
-    assert a.steps == b.steps == c.steps == d.steps == 128
+    e = train(tiny(**one_update, vec_env="inline"), tmp_path / "e", verbose=0)
+    assert tiny().vec_env == "parallel"
+    assert a.steps == b.steps == c.steps == d.steps == e.steps == 128
     same = policy_parameters(tmp_path / "a" / rd.FINAL_DIR)
-    for other in ("b", "d"):
+    for other in ("b", "d", "e"):
         assert all(
             torch.equal(x, y)
             for x, y in zip(same, policy_parameters(tmp_path / other / rd.FINAL_DIR), strict=True)
@@ -486,6 +523,33 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
     assert not all(
         torch.equal(x, y.detach()) for x, y in zip(same, initial.policy.parameters(), strict=True)
     )
+    initial.get_env().close()
+
+
+def test_training_is_deterministic_for_a_seed_and_env_count_across_vec_envs(tmp_path):
+    """Several updates with the default's many envs split over processes: the same seed and
+    env count give the same parameters, the same evaluations and the same best checkpoint,
+    whichever VecEnv steps them."""
+    config = tiny(n_envs=5, total_timesteps=640, eval_every_steps=320, checkpoint_every_steps=320)
+    runs = {kind: tmp_path / kind for kind in ("parallel", "inline")}
+    for kind, run in runs.items():
+        train(config.replace(vec_env=kind), run, verbose=0)
+    again = tmp_path / "again"
+    train(config, again, verbose=0)
+    reference = policy_parameters(runs["parallel"] / rd.FINAL_DIR)
+    for run in (runs["inline"], again):
+        params = policy_parameters(run / rd.FINAL_DIR)
+        assert all(torch.equal(x, y) for x, y in zip(reference, params, strict=True))
+        assert _without_time(rd.read_evaluations(run)) == _without_time(
+            rd.read_evaluations(runs["parallel"])
+        )
+        best = rd.read_manifest(run / rd.BEST_DIR)
+        assert best["steps"] == rd.read_manifest(runs["parallel"] / rd.BEST_DIR)["steps"]
+
+
+def _without_time(rows):
+    """Evaluation rows without the session's wall time (the one column that may differ)."""
+    return [{k: v for k, v in row.items() if k != "session_time_s"} for row in rows]
 
 
 # --------------------------------------------------------------------------- interruption

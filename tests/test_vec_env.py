@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from tendon_walker_env.evaluation.evaluator import make_env
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY
-from tendon_walker_env.training.vec_env import WalkerVecEnv
+from tendon_walker_env.training.vec_env import ParallelWalkerVecEnv, WalkerVecEnv
 
 ENV_ID = "TendonWalker-v0"
 
@@ -94,3 +94,90 @@ def test_walker_vec_env_works_under_vec_normalize_and_sb3_api():
 def test_walker_vec_env_rejects_no_envs():
     with pytest.raises(ValueError, match="n_envs must be at least 1"):
         WalkerVecEnv(ENV_ID, {}, 0)
+
+
+def _step_both(ours, theirs, steps, scale, seed):
+    """Step two VecEnvs with the same random actions; assert the same returns; count ends."""
+    ours.seed(seed)
+    theirs.seed(seed)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    assert ours.reset_infos == theirs.reset_infos
+    rng = np.random.default_rng(seed)
+    ends = 0
+    for _ in range(steps):
+        actions = rng.uniform(-scale, scale, (ours.num_envs, *ours.action_space.shape))
+        obs, rewards, dones, infos = ours.step(actions.astype(np.float32))
+        obs_ref, rewards_ref, dones_ref, infos_ref = theirs.step(actions.astype(np.float32))
+        np.testing.assert_array_equal(obs, obs_ref)
+        np.testing.assert_array_equal(rewards, rewards_ref)
+        assert rewards.dtype == rewards_ref.dtype
+        np.testing.assert_array_equal(dones, dones_ref)
+        for info, info_ref in zip(infos, infos_ref, strict=True):
+            _assert_same_info(info, info_ref)
+        ends += int(dones.sum())
+    return ends
+
+
+@pytest.mark.parametrize(("n_envs", "n_processes"), [(3, 2), (5, 3)])
+def test_parallel_vec_env_returns_what_the_inline_one_returns(n_envs, n_processes):
+    """Slices in worker processes, joined in env order: the same values as one process,
+    through falls (terminations and resets inside the workers) and truncations."""
+    kwargs, limit = {"accel_mps2": 0.7, "residual_scale": 2.0}, 30
+    ours = ParallelWalkerVecEnv(
+        ENV_ID, kwargs, n_envs, max_episode_steps=limit, n_processes=n_processes
+    )
+    theirs = WalkerVecEnv(ENV_ID, kwargs, n_envs, max_episode_steps=limit)
+    assert ours.n_processes == n_processes and ours.max_episode_steps == limit
+    try:
+        assert _step_both(ours, theirs, 70, 1.0, 11) >= n_envs
+        # The SB3 VecEnv methods reach the envs in the workers, in env order.
+        assert ours.get_attr("dt") == theirs.get_attr("dt")
+        assert ours.get_attr("np_random_seed", indices=[n_envs - 1, 0]) == theirs.get_attr(
+            "np_random_seed", indices=[n_envs - 1, 0]
+        )
+        ours.set_attr("render_mode", None, indices=[n_envs - 1])
+        np.testing.assert_array_equal(
+            ours.env_method("observation", indices=[n_envs - 1])[0],
+            theirs.env_method("observation", indices=[n_envs - 1])[0],
+        )
+        ours.seed(5)
+        theirs.seed(5)
+        np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    finally:
+        ours.close()
+        theirs.close()
+    ours.close()  # closing twice is allowed
+
+
+def test_threaded_vec_env_returns_what_one_thread_returns():
+    kwargs, limit = {"accel_mps2": 0.7, "residual_scale": 2.0}, 30
+    ours = WalkerVecEnv(ENV_ID, kwargs, 3, max_episode_steps=limit, n_threads=2)
+    theirs = WalkerVecEnv(ENV_ID, kwargs, 3, max_episode_steps=limit)
+    try:
+        assert _step_both(ours, theirs, 70, 1.0, 3) >= 3
+    finally:
+        ours.close()
+        theirs.close()
+
+
+def test_parallel_vec_env_rejects_bad_counts():
+    with pytest.raises(ValueError, match=r"n_processes must be in \[1, n_envs=2\], got 3"):
+        ParallelWalkerVecEnv(ENV_ID, {}, 2, n_processes=3)
+    with pytest.raises(ValueError, match="n_envs must be at least 1"):
+        ParallelWalkerVecEnv(ENV_ID, {}, 0)
+    with pytest.raises(ValueError, match=r"n_threads must be in \[1, n_envs=2\], got 0"):
+        WalkerVecEnv(ENV_ID, {}, 2, n_threads=0)
+
+
+def test_parallel_vec_env_worker_error_is_raised_here():
+    """A bad action fails in the worker that steps it; the error reaches the caller, and the
+    env still closes."""
+    venv = ParallelWalkerVecEnv(ENV_ID, {}, 2, n_processes=2)
+    try:
+        venv.reset()
+        actions = np.zeros((2, *venv.action_space.shape))
+        actions[1, 0] = np.nan
+        with pytest.raises(ValueError, match="non-finite"):
+            venv.step(actions)
+    finally:
+        venv.close()

@@ -151,11 +151,14 @@ TRAINABLE_ENV_IDS = (ENV_ID,)
 """Env ids :func:`tendon_walker_env.training.train` accepts (it evaluates the nominal
 controller alone, which only these envs have)."""
 
-VEC_ENVS = ("inline", "dummy", "subproc")
-"""``"inline"``: every env in the training process, stepped by the suite's own
-``vec_env.WalkerVecEnv`` (fastest on 2 cores); ``"dummy"``: the same through SB3's
-``DummyVecEnv`` with Gymnasium's wrappers and SB3's ``Monitor``; ``"subproc"``: one process
-per env."""
+VEC_ENVS = ("parallel", "inline", "dummy", "subproc")
+"""``"parallel"``: the envs split over one process per usable core, the training process
+stepping the first slice and forked workers the others, each slice with the suite's own
+``vec_env.WalkerVecEnv`` (``vec_env.ParallelWalkerVecEnv``; fastest on 2 cores);
+``"inline"``: every env in the training process, stepped by one ``WalkerVecEnv``;
+``"dummy"``: the same through SB3's ``DummyVecEnv`` with Gymnasium's wrappers and SB3's
+``Monitor``; ``"subproc"``: SB3's ``SubprocVecEnv``, one process per env.  All four return
+the same values, so they train the same policy."""
 
 ACTIVATIONS = ("tanh", "relu", "elu")
 """Allowed ``PolicyConfig.activation_fn`` values (names of ``torch.nn`` modules, lower case)."""
@@ -204,12 +207,18 @@ class PolicyConfig:
         ortho_init: Orthogonal initialisation (default True).  With it SB3 scales the
             action head's weights by 0.01, so the initial deterministic residual is ~0 and
             training starts from the nominal walk.
+        fused_adam: Torch's fused Adam (``optimizer_kwargs={"fused": True}``): the same
+            update rule in one kernel per parameter tensor instead of a dozen small
+            operations each, about a fifth of a minibatch's time at this network's size on
+            the CPU.  Default True (a run directory written before this setting existed
+            reads as False: ``run_dir.load_config``).
     """
 
     log_std_init: float = -2.0
     net_arch: NetArch = field(default_factory=NetArch)
     activation_fn: str = "tanh"
     ortho_init: bool = True
+    fused_adam: bool = True
 
     def __post_init__(self) -> None:
         check_range("policy_kwargs.log_std_init", self.log_std_init, -5.0, 1.0)
@@ -220,12 +229,20 @@ class PolicyConfig:
 class PPOConfig:
     """Arguments of ``stable_baselines3.PPO`` (same names and meanings), typed and checked.
 
+    The defaults were chosen by the wall time to the benchmark's targets on this 2-core
+    machine (docs/performance.md): a minibatch costs about 3 ms of SB3 and torch overhead
+    whatever its size up to a few hundred samples, and the policy learned on this task in
+    proportion to the number of minibatches far more than to their size (at 450,000 steps,
+    seed 0: 14,000 minibatches of 256 reached a cost of transport of 0.35, 8,800 of 512 at
+    twice the step size 0.42-0.45, 2,200 of 1,024 0.58).
+
     Attributes:
-        learning_rate: Adam step size, constant, in (0, 1); default 3e-4.
-        n_steps: Steps collected per env per update; default 1024 (2048 per update with two
-            envs, the setting measured to learn on this task).
-        batch_size: Minibatch size, at most ``n_steps * n_envs``; default 64.
-        n_epochs: Passes over each rollout; default 10.
+        learning_rate: Adam step size, constant, in (0, 1); default 6e-4 (twice SB3's 3e-4
+            for minibatches four times SB3's 64: the square-root rule).
+        n_steps: Steps collected per env per update; default 128 (4,096 per update with the
+            default 32 envs).
+        batch_size: Minibatch size, at most ``n_steps * n_envs``; default 256.
+        n_epochs: Passes over each rollout; default 8 (128 minibatches per update).
         gamma: Discount per env step, in (0, 1]; default 0.99 (a 100-step, 2 s horizon at
             30 kg: about three walking cycles).  Also VecNormalize's reward discount.
         gae_lambda: GAE lambda, in [0, 1]; default 0.95.
@@ -237,10 +254,10 @@ class PPOConfig:
             never stops early.
     """
 
-    learning_rate: float = 3.0e-4
-    n_steps: int = 1024
-    batch_size: int = 64
-    n_epochs: int = 10
+    learning_rate: float = 6.0e-4
+    n_steps: int = 128
+    batch_size: int = 256
+    n_epochs: int = 8
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -274,11 +291,15 @@ class TrainConfig:
             (:func:`resolve_env_kwargs`); checked by the env's own config.
         total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
             default 450,000 (the benchmark meets its held-out targets by 250,000-300,000).
-        n_envs: Envs stepped together, in [1, 64]; default 2 (two envs in one process: the
-            fastest set-up on 2 cores).
-        vec_env: ``"inline"`` (default; all envs in this process, ``vec_env.WalkerVecEnv``:
-            ``"dummy"``'s results, faster), ``"dummy"`` (the same through SB3's
-            ``DummyVecEnv``) or ``"subproc"``.
+        n_envs: Envs stepped together, in [1, 64]; default 32 (the policy's forward pass
+            is one batched call over them: about 9 us per env step at 32 envs against 50 at
+            2 on the reference machine; more envs than 32 no longer pay, docs/performance.md).
+        vec_env: ``"parallel"`` (default; the envs split over one process per usable core,
+            this one and forked workers, ``vec_env.ParallelWalkerVecEnv``), ``"inline"`` (all
+            envs in this process, ``vec_env.WalkerVecEnv``), ``"dummy"`` (the same through
+            SB3's ``DummyVecEnv``) or ``"subproc"`` (SB3's, one process per env).  Every kind
+            returns the same values, so a seed and an env count train the same policy with
+            any of them.
         seed: Seed of the policy, of SB3 and of env ``i``'s first reset (``seed + i``).
         device: Torch device, ``"cpu"`` (default; an MLP policy is faster there), ``"cuda"``,
             ``"cuda:N"`` or ``"auto"``.
@@ -311,8 +332,8 @@ class TrainConfig:
     env_id: str = ENV_ID
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     total_timesteps: int = 450_000
-    n_envs: int = 2
-    vec_env: str = "inline"
+    n_envs: int = 32
+    vec_env: str = "parallel"
     seed: int = 0
     device: str = "cpu"
     torch_threads: int = 1

@@ -41,12 +41,15 @@ class WeightsError(ValueError):
 
 def policy_kwargs(policy: PolicyConfig) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` of ``policy``."""
-    return {
+    kwargs: dict[str, Any] = {
         "log_std_init": policy.log_std_init,
         "net_arch": {"pi": list(policy.net_arch.pi), "vf": list(policy.net_arch.vf)},
         "activation_fn": ACTIVATIONS[policy.activation_fn],
         "ortho_init": policy.ortho_init,
     }
+    if policy.fused_adam:
+        kwargs["optimizer_kwargs"] = {"fused": True}
+    return kwargs
 
 
 def make_ppo(config: TrainConfig, env: Any) -> PPO:

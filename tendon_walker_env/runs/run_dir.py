@@ -461,6 +461,20 @@ def check_run_dir(run_dir: Path) -> None:
         )
 
 
+CONFIG_KEYS_ADDED: dict[tuple[str, str], Any] = {("policy_kwargs", "fused_adam"): False}
+"""Config keys added after runs were written, with the value that such a run had (section,
+key): a ``config.yaml`` without one means that value, not today's default."""
+
+
+def _with_added_keys(data: dict[str, Any]) -> dict[str, Any]:
+    data = dict(data)
+    for (section, key), value in CONFIG_KEYS_ADDED.items():
+        part = data.get(section)
+        if isinstance(part, dict) and key not in part:
+            data[section] = {**part, key: value}
+    return data
+
+
 def load_config(run_dir: Path) -> TrainConfig:
     """The run's :class:`TrainConfig`; ``RunDirError`` naming the file if absent or invalid."""
     path = Path(run_dir) / CONFIG_FILE
@@ -475,7 +489,7 @@ def load_config(run_dir: Path) -> TrainConfig:
                 f"{path} is not a valid training configuration: it holds a "
                 f"{type(data).__name__}, not a mapping"
             )
-        return TrainConfig.from_dict(data, where=str(path))
+        return TrainConfig.from_dict(_with_added_keys(data), where=str(path))
     except UnicodeDecodeError as err:
         raise RunDirError(f"{path} is not UTF-8 text (byte {err.start})") from None
     except OSError as err:

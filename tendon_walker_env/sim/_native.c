@@ -23,12 +23,14 @@
  * so that the Python side builds every name table from this one definition.  Integers and
  * booleans are stored as doubles.
  *
- * Not thread-safe: one context (one controller, one MjData) must not be used from two
- * threads at once (MuJoCo's mj_step on one MjData is not either).
+ * One context (one controller, one MjData) must not be used from two threads at once
+ * (MuJoCo's mj_step on one MjData is not either); distinct contexts may run on distinct
+ * threads together (see timers_off).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <pthread.h>
 
 #define TW_LEG 6    /* leg joints: hip, knee, ankle of the left, then the right leg */
 #define TW_MEAS 9   /* measured coordinates: root x, z, pitch, then the leg joints */
@@ -902,22 +904,35 @@ int tw_sizes(int *out) {
  * step of this walker in a perf profile.  The compiled entry points run MuJoCo with the
  * callback unset and put it back before they return, so their calls add no durations to
  * mjData.timer (its counts still advance; nothing else changes: the timers only record).
- * The callback is a process global: compiled calls on two threads at once may leave it
- * unset for good, which stops MuJoCo's timers and nothing else. */
-static void *timers_off(const tw_context *c) {
-    void **callback = (void **)c->mjcb_time;
-    void *saved = *callback;
-    *callback = NULL;
-    return saved;
+ * The callback is a process global and envs step on several threads at once
+ * (training.vec_env.WalkerVecEnv; ctypes releases the GIL for these calls): a count of the
+ * compiled calls in progress, under a mutex, unsets it at the first and puts it back at the
+ * last, so no call runs with it set and it is never lost. */
+static pthread_mutex_t timers_lock = PTHREAD_MUTEX_INITIALIZER;
+static int timers_users = 0;
+static void *timers_saved = NULL;
+
+static void timers_off(const tw_context *c) {
+    pthread_mutex_lock(&timers_lock);
+    if (timers_users++ == 0) {
+        void **callback = (void **)c->mjcb_time;
+        timers_saved = *callback;
+        *callback = NULL;
+    }
+    pthread_mutex_unlock(&timers_lock);
 }
 
-static void timers_on(const tw_context *c, void *saved) { *(void **)c->mjcb_time = saved; }
+static void timers_on(const tw_context *c) {
+    pthread_mutex_lock(&timers_lock);
+    if (--timers_users == 0) *(void **)c->mjcb_time = timers_saved;
+    pthread_mutex_unlock(&timers_lock);
+}
 
 /* One control tick; the noise of this tick is the first TW_NOISE entries of context.noise. */
 void tw_tick(const tw_context *c) {
-    void *timer = timers_off(c);
+    timers_off(c);
     tick(c, (const double *)c->noise);
-    timers_on(c, timer);
+    timers_on(c);
 }
 
 static double instability_count(const tw_context *c) {
@@ -1011,9 +1026,9 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
 }
 
 void tw_env_step(const tw_context *c, int ticks, int substeps, double *out) {
-    void *timer = timers_off(c);
+    timers_off(c);
     env_step(c, ticks, substeps, out);
-    timers_on(c, timer);
+    timers_on(c);
 }
 
 /* A module object, so that the library can be found with importlib like any extension. */

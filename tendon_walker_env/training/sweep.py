@@ -76,6 +76,7 @@ from tendon_walker_env.config.train import (
     resolve_train_config,
 )
 from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.training.vec_env import default_processes
 
 TELEMETRY_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0",
@@ -582,7 +583,9 @@ def run_sweep(
         raise
     _, tune = import_ray()
     sample = next(iter(configs.values()))
-    cpus = sample.n_envs if sample.vec_env == "subproc" else 1
+    cpus = {"subproc": sample.n_envs, "parallel": default_processes(sample.n_envs)}.get(
+        sample.vec_env, 1
+    )
     data = {name: config.to_dict() for name, config in configs.items()}
     trainable = tune.with_resources(
         tune.with_parameters(run_trial, configs=data, sweep_dir=str(sweep_dir)), {"cpu": cpus}

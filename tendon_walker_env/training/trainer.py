@@ -52,7 +52,7 @@ from tendon_walker_env.training.callbacks import (
     PeriodicTasks,
     StopRequest,
 )
-from tendon_walker_env.training.vec_env import WalkerVecEnv
+from tendon_walker_env.training.vec_env import ParallelWalkerVecEnv, WalkerVecEnv
 
 SUMMARY_METRICS = ("return", "fell", "cost_of_transport", "recovery_ratio", "tracking_rms_rad")
 """Metrics of the best evaluation in the final summary line."""
@@ -81,7 +81,9 @@ def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
     """``config.n_envs`` monitored envs with per-episode metrics, as ``config.vec_env`` asks;
     env ``i`` first resets with seed ``seed + i``.  Not yet normalised (:func:`normalize`)."""
     venv: VecEnv
-    if config.vec_env == "inline":
+    if config.vec_env == "parallel":
+        venv = ParallelWalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
+    elif config.vec_env == "inline":
         venv = WalkerVecEnv(config.env_id, dict(config.env_kwargs), config.n_envs)
     else:
         factories: list[Callable[[], gymnasium.Env]] = [
@@ -95,6 +97,14 @@ def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
             venv = DummyVecEnv(factories)
     venv.seed(seed)
     return venv
+
+
+def make_evaluator(config: TrainConfig) -> Evaluator:
+    """The periodic evaluation's episodes: seeds ``eval_seed ... + eval_episodes - 1``, in
+    lockstep in this process (its 5 episodes gain nothing from the worker processes: a vector
+    step of 3 envs and a pipe round trip costs what 5 envs cost here)."""
+    seeds = range(config.eval_seed, config.eval_seed + config.eval_episodes)
+    return Evaluator(config.env_id, config.env_kwargs, seeds)
 
 
 def normalize(venv: VecEnv, config: TrainConfig, *, compiled: bool = True) -> VecNormalize:
@@ -263,11 +273,7 @@ def _train_locked(
         model.set_random_seed(config.seed + start_steps)
     logger = configure(str(run_dir / rd.TB_DIR), ["tensorboard"])
     model.set_logger(logger)
-    evaluator = Evaluator(
-        config.env_id,
-        config.env_kwargs,
-        range(config.eval_seed, config.eval_seed + config.eval_episodes),
-    )
+    evaluator = make_evaluator(config)
     best = _stored_best(run_dir)
     stop = StopRequest()
     tasks = PeriodicTasks(

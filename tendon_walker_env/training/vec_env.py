@@ -16,12 +16,30 @@ What it leaves out is what costs time at this env's step rate: the wrappers' cal
 checks (the env raises on a step after its episode ended, on a bad action, on a bad keyword),
 and ``DummyVecEnv``'s deep copies of every step's observations and infos (they are built new
 each step here).  ``env_is_wrapped`` is False for every wrapper: there are none.
+
+With ``n_threads`` > 1 the envs are split into that many contiguous slices, each stepped by its
+own thread (the calling thread steps the first).  The compiled env step
+(``sim/_native.c``, called through ``ctypes``, which releases the GIL) holds about four fifths
+of an env step's time, so the threads step the physics and the controller on as many cores at
+once while their Python takes turns.  Every env owns its model, data, controller and random
+generator, and each thread writes only its own slice of the results, so the returns are the
+same, bit for bit, whatever the thread count (a test compares 1 and 2).
 """
 
 from __future__ import annotations
 
+import contextlib
+import itertools
+import multiprocessing
+import os
+import pickle
+import signal
+import threading
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from typing import Any, cast
 
 import gymnasium
@@ -45,9 +63,12 @@ class WalkerVecEnv(VecEnv):
         n_envs: How many envs, >= 1.
         max_episode_steps: Episode length at which an episode is truncated; default the
             registered one.
+        n_threads: Threads that step the envs, in [1, n_envs]; default 1 (the calling thread
+            alone).  :func:`default_threads` gives one per usable core.
 
     Raises:
-        ValueError: if ``n_envs`` < 1 or no episode length is registered or given.
+        ValueError: if ``n_envs`` < 1, ``n_threads`` is not in [1, n_envs], or no episode
+            length is registered or given.
     """
 
     def __init__(
@@ -57,9 +78,12 @@ class WalkerVecEnv(VecEnv):
         n_envs: int,
         *,
         max_episode_steps: int | None = None,
+        n_threads: int = 1,
     ) -> None:
         if n_envs < 1:
             raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+        if not 1 <= n_threads <= n_envs:
+            raise ValueError(f"n_threads must be in [1, n_envs={n_envs}], got {n_threads}")
         made = [gymnasium.make(env_id, **env_kwargs) for _ in range(n_envs)]
         spec = made[0].spec
         registered = None if spec is None else spec.max_episode_steps
@@ -86,6 +110,14 @@ class WalkerVecEnv(VecEnv):
             (n_envs, *space_shape(self.observation_space)), self.observation_space.dtype
         )
         self.actions: np.ndarray | None = None
+        bounds = np.linspace(0, n_envs, n_threads + 1).round().astype(int).tolist()
+        self._slices = list(itertools.pairwise(bounds))
+        self.n_threads = n_threads
+        self._pool = (
+            ThreadPoolExecutor(n_threads - 1, thread_name_prefix="WalkerVecEnv")
+            if n_threads > 1
+            else None
+        )
 
     def _begin_episode(self, index: int, obs: np.ndarray, info: dict[str, Any]) -> None:
         self.metrics[index].reset(obs, info)
@@ -108,13 +140,40 @@ class WalkerVecEnv(VecEnv):
         self.actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
-        rewards = np.zeros(self.num_envs, np.float32)
-        dones = np.zeros(self.num_envs, bool)
-        infos: list[dict[str, Any]] = []
         actions = self.actions
         if actions is None:
             raise RuntimeError("step_wait() before step_async()")
-        for index, env in enumerate(self.envs):
+        rewards = np.zeros(self.num_envs, np.float32)
+        dones = np.zeros(self.num_envs, bool)
+        infos: list[dict[str, Any]] = [{}] * self.num_envs
+        if self._pool is None:
+            self._step_slice(0, self.num_envs, actions, rewards, dones, infos)
+        else:
+            (first, *rest) = self._slices
+            futures = [
+                self._pool.submit(self._step_slice, lo, hi, actions, rewards, dones, infos)
+                for lo, hi in rest
+            ]
+            try:
+                self._step_slice(*first, actions, rewards, dones, infos)
+            finally:
+                for future in futures:
+                    future.result()  # waits; re-raises a worker's exception
+        return self._obs.copy(), rewards, dones, infos
+
+    def _step_slice(
+        self,
+        lo: int,
+        hi: int,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Step envs ``lo ... hi - 1``, writing their entries of the results (and of the
+        observation buffer) only."""
+        for index in range(lo, hi):
+            env = self.envs[index]
             action = actions[index]
             obs, reward, terminated, truncated, info = env.step(action)
             self.metrics[index].step(action, obs, reward, terminated, info)
@@ -135,10 +194,12 @@ class WalkerVecEnv(VecEnv):
                 obs, reset_info = env.reset()
                 self._begin_episode(index, obs, reset_info)
             self._obs[index] = obs
-            infos.append(out)
-        return self._obs.copy(), rewards, dones, infos
+            infos[index] = out
 
     def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
         for env in self._made:
             env.close()
 
@@ -164,3 +225,257 @@ class WalkerVecEnv(VecEnv):
 
     def _targets(self, indices: VecEnvIndices) -> list[gymnasium.Env]:
         return [self.envs[i] for i in self._get_indices(indices)]
+
+
+def default_threads(n_envs: int) -> int:
+    """Threads for ``n_envs`` envs: one per core this process may run on, at most ``n_envs``."""
+    return max(1, min(n_envs, len(os.sched_getaffinity(0))))
+
+
+# --------------------------------------------------------------------------- worker processes
+SPIN_S = 0.005
+"""How long a process polls its pipe before it blocks on it [s].  On a virtual machine a
+blocked process's core sleeps, and waking it costs 100-400 us a vector step (measured on the
+reference machine: a worker's slice took 1.4 ms a step blocking and 1.0 ms polling, and the
+training process waited 0.4 ms instead of 0.1-0.2 ms for it); a worker polls through the
+training process's work between two steps (the policy's forward pass, about 0.5 ms) and blocks
+only during the update."""
+
+
+def _receive(connection: Connection) -> Any:
+    """The next message on ``connection``: polled for :data:`SPIN_S`, then waited for."""
+    deadline = time.perf_counter() + SPIN_S
+    while not connection.poll(0):
+        if time.perf_counter() > deadline:
+            break
+        os.sched_yield()  # a process that has work on this core (a busy machine) goes first
+    return connection.recv()
+
+
+def _worker(
+    connection: Connection, env_id: str, env_kwargs: dict[str, Any], n_envs: int, limit: int
+) -> None:
+    """A worker process of :class:`ParallelWalkerVecEnv`: a :class:`WalkerVecEnv` of its slice,
+    driven by the commands that arrive on ``connection``, each answered ``(True, result)``, or
+    ``(False, exception)`` if it raised."""
+    venv = WalkerVecEnv(env_id, env_kwargs, n_envs, max_episode_steps=limit)
+    try:
+        while True:
+            command, payload = _receive(connection)
+            if command == "close":
+                break
+            try:
+                if command == "step":
+                    venv.step_async(payload)
+                    result: Any = venv.step_wait()
+                elif command == "reset":
+                    venv._seeds, venv._options = payload
+                    result = (venv.reset(), venv.reset_infos)
+                else:  # "call"
+                    name, args, kwargs = payload
+                    result = getattr(venv, name)(*args, **kwargs)
+            except Exception as error:
+                connection.send((False, _picklable(error)))
+            else:
+                connection.send((True, result))
+    except (EOFError, KeyboardInterrupt, BrokenPipeError):
+        pass  # the training process has gone or stops: nothing is left to answer
+    finally:
+        venv.close()
+        connection.close()
+
+
+def _picklable(error: Exception) -> Exception:
+    """``error`` if it survives a pipe, else a ``RuntimeError`` naming it."""
+    try:
+        pickle.dumps(error)
+    except Exception:
+        return RuntimeError(f"{type(error).__name__}: {error}")
+    return error
+
+
+def _answer(connection: Connection) -> Any:
+    """A worker's answer to the last command: its result, or its exception raised here."""
+    ok, result = _receive(connection)
+    if not ok:
+        raise result
+    return result
+
+
+class ParallelWalkerVecEnv(VecEnv):
+    """``n_envs`` envs of ``env_id`` split over ``n_processes`` processes: this one steps the
+    first slice, each of ``n_processes - 1`` forked worker processes another, all at once.
+
+    It returns what :class:`WalkerVecEnv` of the same envs returns, value for value (each
+    env's episodes depend on its own seed alone; the slices' results are joined in env
+    order), so training through it gives the same policy.  A worker's slice is one
+    :class:`WalkerVecEnv`; the actions go out and its results come back through one pipe
+    per worker, once per vector step, so the pipe's cost is shared by the slice's envs.
+
+    Args:
+        env_id, env_kwargs, n_envs, max_episode_steps: As :class:`WalkerVecEnv`.
+        n_processes: Processes stepping envs, in [1, n_envs], this one included; default
+            :func:`default_processes` (one per usable core).  1 steps every env here.
+
+    Raises:
+        ValueError: for a bad ``n_envs``, ``n_processes`` or episode length.
+    """
+
+    def __init__(
+        self,
+        env_id: str,
+        env_kwargs: dict[str, Any],
+        n_envs: int,
+        *,
+        max_episode_steps: int | None = None,
+        n_processes: int | None = None,
+    ) -> None:
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+        n_processes = default_processes(n_envs) if n_processes is None else n_processes
+        if not 1 <= n_processes <= n_envs:
+            raise ValueError(f"n_processes must be in [1, n_envs={n_envs}], got {n_processes}")
+        bounds = np.linspace(0, n_envs, n_processes + 1).round().astype(int).tolist()
+        self._slices = list(itertools.pairwise(bounds))
+        lo, hi = self._slices[0]
+        self.local = WalkerVecEnv(env_id, env_kwargs, hi - lo, max_episode_steps=max_episode_steps)
+        limit = self.local.max_episode_steps
+        context = multiprocessing.get_context("fork")
+        self._connections: list[Connection] = []
+        self._processes: list[BaseProcess] = []
+        previous = signal.getsignal(signal.SIGINT)
+        in_main = threading.current_thread() is threading.main_thread()
+        if in_main:  # a Ctrl-C reaches the whole process group; the trainer handles it
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            for lo, hi in self._slices[1:]:
+                ours, theirs = context.Pipe()
+                process = context.Process(
+                    target=_worker,
+                    args=(theirs, env_id, env_kwargs, hi - lo, limit),
+                    daemon=True,
+                    name=f"ParallelWalkerVecEnv[{lo}:{hi}]",
+                )
+                process.start()
+                theirs.close()
+                self._connections.append(ours)
+                self._processes.append(process)
+        finally:
+            if in_main:
+                signal.signal(signal.SIGINT, previous)
+        self.max_episode_steps = limit
+        self.n_processes = n_processes
+        self._closed = False
+        super().__init__(n_envs, self.local.observation_space, self.local.action_space)
+
+    def reset(self) -> np.ndarray:
+        (lo, hi), rest = self._slices[0], self._slices[1:]
+        for connection, (a, b) in zip(self._connections, rest, strict=True):
+            connection.send(("reset", (self._seeds[a:b], self._options[a:b])))
+        self.local._seeds, self.local._options = self._seeds[lo:hi], self._options[lo:hi]
+        answers = self._answers(self.local.reset)
+        parts = [answers[0]]
+        self.reset_infos[lo:hi] = self.local.reset_infos
+        for (obs, reset_infos), (a, b) in zip(answers[1:], rest, strict=True):
+            parts.append(obs)
+            self.reset_infos[a:b] = reset_infos
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate(parts)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        for connection, (a, b) in zip(self._connections, self._slices[1:], strict=True):
+            connection.send(("step", actions[a:b]))
+        lo, hi = self._slices[0]
+        self.local.step_async(actions[lo:hi])
+
+    def step_wait(self) -> VecEnvStepReturn:
+        parts = self._answers(self.local.step_wait)
+        obs, rewards, dones, infos = zip(*parts, strict=True)
+        return (
+            np.concatenate(obs),
+            np.concatenate(rewards),
+            np.concatenate(dones),
+            [info for part in infos for info in part],
+        )
+
+    def _answers(self, local: Any) -> list[Any]:
+        """``[local(), every worker's answer]`` to the command just sent to all workers; every
+        answer is read (the pipes stay in step) before the first error is raised."""
+        results: list[Any] = []
+        errors: list[BaseException] = []
+        try:
+            results.append(local())
+        except Exception as error:
+            errors.append(error)
+        for connection in self._connections:
+            try:
+                results.append(_answer(connection))
+            except Exception as error:
+                errors.append(error)
+        if errors:
+            raise errors[0]
+        return results
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for connection in self._connections:
+            with contextlib.suppress(OSError):
+                connection.send(("close", None))
+        for process in self._processes:
+            process.join(timeout=10)
+            if process.is_alive():
+                process.terminate()
+        for connection in self._connections:
+            connection.close()
+        self.local.close()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return self._gather("get_images", None)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return self._gather("get_attr", indices, attr_name)
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        self._gather("set_attr", indices, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kwargs: Any
+    ) -> list[Any]:
+        return self._gather("env_method", indices, method_name, *method_args, **kwargs)
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def _gather(self, name: str, indices: VecEnvIndices, *args: Any, **kwargs: Any) -> list[Any]:
+        """``WalkerVecEnv.name(*args, indices=..., **kwargs)`` on every slice that holds one of
+        ``indices`` (all envs for None), results in the order of ``indices``."""
+        wanted = list(self._get_indices(indices))
+        out: dict[int, Any] = {}
+        for slice_index, (lo, hi) in enumerate(self._slices):
+            mine = [i for i in wanted if lo <= i < hi]
+            if not mine and indices is not None:
+                continue
+            local = [i - lo for i in mine]
+            call_kwargs = dict(kwargs) if name == "get_images" else {**kwargs, "indices": local}
+            if slice_index == 0:
+                results = getattr(self.local, name)(*args, **call_kwargs)
+            else:
+                connection = self._connections[slice_index - 1]
+                connection.send(("call", (name, args, call_kwargs)))
+                results = _answer(connection)
+            if name == "get_images":
+                mine = list(range(lo, hi))
+            for i, result in zip(mine, results or [None] * len(mine), strict=True):
+                out[i] = result
+        return [out[i] for i in (wanted if indices is not None else range(self.num_envs))]
+
+
+def default_processes(n_envs: int) -> int:
+    """Processes for ``n_envs`` envs: one per core this process may run on, at most ``n_envs``."""
+    return max(1, min(n_envs, len(os.sched_getaffinity(0))))
