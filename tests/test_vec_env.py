@@ -38,24 +38,16 @@ def _assert_same_info(ours, theirs):
             assert ours[key] == value
 
 
-@pytest.mark.parametrize(
-    ("env_kwargs", "scale"),
-    [
-        ({"accel_mps2": 0.7}, 0.3),  # walks: every episode ends by truncation
-        ({"accel_mps2": 0.7, "residual_scale": 2.0}, 1.0),  # falls: terminations
-    ],
-)
-def test_walker_vec_env_returns_what_the_sb3_stack_returns(env_kwargs, scale):
-    n_envs, limit, steps = 2, 40, 130
-    ours = WalkerVecEnv(ENV_ID, env_kwargs, n_envs, max_episode_steps=limit)
-    theirs = _reference(env_kwargs, n_envs, limit)
-    ours.seed(7)
-    theirs.seed(7)
+def _step_both(ours, theirs, steps, scale, seed):
+    """Step two VecEnvs with the same random actions, asserting the same returns; the episode
+    ends and, of them, the terminations seen."""
+    ours.seed(seed)
+    theirs.seed(seed)
     np.testing.assert_array_equal(ours.reset(), theirs.reset())
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     ends = terminations = 0
     for _ in range(steps):
-        actions = rng.uniform(-scale, scale, (n_envs, *ours.action_space.shape))
+        actions = rng.uniform(-scale, scale, (ours.num_envs, *ours.action_space.shape))
         actions = actions.astype(np.float32)
         obs, rewards, dones, infos = ours.step(actions)
         obs_ref, rewards_ref, dones_ref, infos_ref = theirs.step(actions)
@@ -68,8 +60,25 @@ def test_walker_vec_env_returns_what_the_sb3_stack_returns(env_kwargs, scale):
             if "episode" in info_ref:
                 ends += 1
                 terminations += not info_ref["TimeLimit.truncated"]
-    ours.close()
-    theirs.close()
+    return ends, terminations
+
+
+@pytest.mark.parametrize(
+    ("env_kwargs", "scale"),
+    [
+        ({"accel_mps2": 0.7}, 0.3),  # walks: every episode ends by truncation
+        ({"accel_mps2": 0.7, "residual_scale": 2.0}, 1.0),  # falls: terminations
+    ],
+)
+def test_walker_vec_env_returns_what_the_sb3_stack_returns(env_kwargs, scale):
+    n_envs, limit = 2, 40
+    ours = WalkerVecEnv(ENV_ID, env_kwargs, n_envs, max_episode_steps=limit)
+    theirs = _reference(env_kwargs, n_envs, limit)
+    try:
+        ends, terminations = _step_both(ours, theirs, 130, scale, 7)
+    finally:
+        ours.close()
+        theirs.close()
     assert ends >= n_envs  # episode ends were compared
     if scale == 1.0:
         assert terminations >= 1
@@ -96,28 +105,6 @@ def test_walker_vec_env_rejects_no_envs():
         WalkerVecEnv(ENV_ID, {}, 0)
 
 
-def _step_both(ours, theirs, steps, scale, seed):
-    """Step two VecEnvs with the same random actions; assert the same returns; count ends."""
-    ours.seed(seed)
-    theirs.seed(seed)
-    np.testing.assert_array_equal(ours.reset(), theirs.reset())
-    assert ours.reset_infos == theirs.reset_infos
-    rng = np.random.default_rng(seed)
-    ends = 0
-    for _ in range(steps):
-        actions = rng.uniform(-scale, scale, (ours.num_envs, *ours.action_space.shape))
-        obs, rewards, dones, infos = ours.step(actions.astype(np.float32))
-        obs_ref, rewards_ref, dones_ref, infos_ref = theirs.step(actions.astype(np.float32))
-        np.testing.assert_array_equal(obs, obs_ref)
-        np.testing.assert_array_equal(rewards, rewards_ref)
-        assert rewards.dtype == rewards_ref.dtype
-        np.testing.assert_array_equal(dones, dones_ref)
-        for info, info_ref in zip(infos, infos_ref, strict=True):
-            _assert_same_info(info, info_ref)
-        ends += int(dones.sum())
-    return ends
-
-
 @pytest.mark.parametrize(("n_envs", "n_processes"), [(3, 2), (5, 3)])
 def test_parallel_vec_env_returns_what_the_inline_one_returns(n_envs, n_processes):
     """Slices in worker processes, joined in env order: the same values as one process,
@@ -129,7 +116,15 @@ def test_parallel_vec_env_returns_what_the_inline_one_returns(n_envs, n_processe
     theirs = WalkerVecEnv(ENV_ID, kwargs, n_envs, max_episode_steps=limit)
     assert ours.n_processes == n_processes and ours.max_episode_steps == limit
     try:
-        assert _step_both(ours, theirs, 70, 1.0, 11) >= n_envs
+        ends, terminations = _step_both(ours, theirs, 70, 1.0, 11)
+        assert ends >= n_envs and terminations >= 1
+        ours.seed(2)
+        theirs.seed(2)
+        np.testing.assert_array_equal(ours.reset(), theirs.reset())
+        assert len(ours.reset_infos) == n_envs
+        for info, info_ref in zip(ours.reset_infos, theirs.reset_infos, strict=True):
+            assert info.keys() == info_ref.keys()
+            assert all(np.array_equal(info[k], info_ref[k]) for k in info)
         # The SB3 VecEnv methods reach the envs in the workers, in env order.
         assert ours.get_attr("dt") == theirs.get_attr("dt")
         assert ours.get_attr("np_random_seed", indices=[n_envs - 1, 0]) == theirs.get_attr(
@@ -154,7 +149,8 @@ def test_threaded_vec_env_returns_what_one_thread_returns():
     ours = WalkerVecEnv(ENV_ID, kwargs, 3, max_episode_steps=limit, n_threads=2)
     theirs = WalkerVecEnv(ENV_ID, kwargs, 3, max_episode_steps=limit)
     try:
-        assert _step_both(ours, theirs, 70, 1.0, 3) >= 3
+        ends, terminations = _step_both(ours, theirs, 70, 1.0, 3)
+        assert ends >= 3 and terminations >= 1
     finally:
         ours.close()
         theirs.close()

@@ -209,7 +209,7 @@ class PolicyConfig:
             training starts from the nominal walk.
         fused_adam: Torch's fused Adam (``optimizer_kwargs={"fused": True}``): the same
             update rule in one kernel per parameter tensor instead of a dozen small
-            operations each, about a fifth of a minibatch's time at this network's size on
+            operations each, about a tenth of a minibatch's time at this network's size on
             the CPU.  Default True (a run directory written before this setting existed
             reads as False: ``run_dir.load_config``).
     """
@@ -234,7 +234,7 @@ class PPOConfig:
     whatever its size up to a few hundred samples, and the policy learned on this task in
     proportion to the number of minibatches far more than to their size (at 450,000 steps,
     seed 0: 14,000 minibatches of 256 reached a cost of transport of 0.35, 8,800 of 512 at
-    twice the step size 0.42-0.45, 2,200 of 1,024 0.58).
+    three to seven times the step size 0.42-0.45, 2,200 of 1,024 0.58).
 
     Attributes:
         learning_rate: Adam step size, constant, in (0, 1); default 6e-4 (twice SB3's 3e-4
@@ -290,10 +290,11 @@ class TrainConfig:
         env_kwargs: Every keyword of ``gymnasium.make(env_id, ...)``, defaults included
             (:func:`resolve_env_kwargs`); checked by the env's own config.
         total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
-            default 450,000 (the benchmark meets its held-out targets by 250,000-300,000).
+            default 450,000 (the benchmark's evaluation curves still fall there:
+            docs/training.md, "The benchmark run").
         n_envs: Envs stepped together, in [1, 64]; default 32 (the policy's forward pass
-            is one batched call over them: about 9 us per env step at 32 envs against 50 at
-            2 on the reference machine; more envs than 32 no longer pay, docs/performance.md).
+            is one batched call over them: about 12 us per env step at 32 envs against 92 at
+            2 on the reference machine, docs/performance.md).
         vec_env: ``"parallel"`` (default; the envs split over one process per usable core,
             this one and forked workers, ``vec_env.ParallelWalkerVecEnv``), ``"inline"`` (all
             envs in this process, ``vec_env.WalkerVecEnv``), ``"dummy"`` (the same through

@@ -1,6 +1,7 @@
 """The training suite: PPO on a residual policy over the nominal controller.
 
-- :mod:`.vec_env`: ``WalkerVecEnv``, the in-process envs as one SB3 VecEnv without wrappers;
+- :mod:`.vec_env`: ``WalkerVecEnv``, the in-process envs as one SB3 VecEnv without wrappers,
+  and ``ParallelWalkerVecEnv``, the same split over one process per core (the default);
 - :mod:`.callbacks`: the SB3 callbacks (TensorBoard metrics, checkpoints, evaluations);
 - :mod:`.trainer`: :func:`train`, one run into a run directory (what ``train/ppo.py`` and a
   Ray Tune trial call);

@@ -5,8 +5,9 @@ config, a Ray Tune trial with its trial's config (it runs in a worker thread: si
 handling is then left to Tune, and ``on_evaluation`` reports to it).  The env stack, inside
 out: ``gymnasium.make(env_id, **env_kwargs)`` (with its ``TimeLimit``), the per-episode
 metrics (``metrics.EpisodeMetricsWrapper``), SB3's ``Monitor``; several envs in one process
-(``DummyVecEnv``) or one per process (``SubprocVecEnv``); or, by default, the suite's
-``vec_env.WalkerVecEnv``, which returns the same as the in-process stack without its wrappers;
+(``DummyVecEnv``) or one per process (``SubprocVecEnv``); or the suite's
+``vec_env.WalkerVecEnv``, which returns the same as the in-process stack without its wrappers,
+by default split over one process per core (``vec_env.ParallelWalkerVecEnv``);
 ``VecNormalize`` on observations and rewards (the suite's ``vec_normalize.WalkerVecNormalize``,
 SB3's numbers with a compiled training step), whose statistics are saved beside every
 checkpoint.

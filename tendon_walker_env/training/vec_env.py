@@ -1,5 +1,6 @@
 """``WalkerVecEnv``: several TendonWalker envs in this process as one SB3 ``VecEnv``, stepped
-in one loop without Gymnasium's wrappers or SB3's ``Monitor``.
+in one loop without Gymnasium's wrappers or SB3's ``Monitor``; ``ParallelWalkerVecEnv``: the
+same over several processes.
 
 It returns what SB3's ``DummyVecEnv`` of ``Monitor(EpisodeMetricsWrapper(gymnasium.make(env_id,
 **env_kwargs), pass_info=False))`` returns, value for value (a test steps both side by side):
@@ -19,11 +20,17 @@ each step here).  ``env_is_wrapped`` is False for every wrapper: there are none.
 
 With ``n_threads`` > 1 the envs are split into that many contiguous slices, each stepped by its
 own thread (the calling thread steps the first).  The compiled env step
-(``sim/_native.c``, called through ``ctypes``, which releases the GIL) holds about four fifths
+(``sim/_native.c``, called through ``ctypes``, which releases the GIL) holds about two thirds
 of an env step's time, so the threads step the physics and the controller on as many cores at
 once while their Python takes turns.  Every env owns its model, data, controller and random
 generator, and each thread writes only its own slice of the results, so the returns are the
-same, bit for bit, whatever the thread count (a test compares 1 and 2).
+same, bit for bit, whatever the thread count (a test compares 1 and 2).  The env's Python
+still takes turns under the GIL, and a thread waiting for it sleeps, so threads gain little.
+
+``ParallelWalkerVecEnv`` (the training default, ``vec_env="parallel"``) splits the envs over
+processes instead: this one and one forked worker per further core, each stepping its slice
+with a ``WalkerVecEnv`` at the same time; the same returns again, joined in env order.
+``docs/performance.md`` compares the kinds.
 """
 
 from __future__ import annotations
@@ -64,7 +71,7 @@ class WalkerVecEnv(VecEnv):
         max_episode_steps: Episode length at which an episode is truncated; default the
             registered one.
         n_threads: Threads that step the envs, in [1, n_envs]; default 1 (the calling thread
-            alone).  :func:`default_threads` gives one per usable core.
+            alone).  :func:`default_processes` gives one per usable core.
 
     Raises:
         ValueError: if ``n_envs`` < 1, ``n_threads`` is not in [1, n_envs], or no episode
@@ -227,11 +234,6 @@ class WalkerVecEnv(VecEnv):
         return [self.envs[i] for i in self._get_indices(indices)]
 
 
-def default_threads(n_envs: int) -> int:
-    """Threads for ``n_envs`` envs: one per core this process may run on, at most ``n_envs``."""
-    return max(1, min(n_envs, len(os.sched_getaffinity(0))))
-
-
 # --------------------------------------------------------------------------- worker processes
 SPIN_S = 0.005
 """How long a process polls its pipe before it blocks on it [s].  On a virtual machine a
@@ -311,6 +313,8 @@ class ParallelWalkerVecEnv(VecEnv):
     order), so training through it gives the same policy.  A worker's slice is one
     :class:`WalkerVecEnv`; the actions go out and its results come back through one pipe
     per worker, once per vector step, so the pipe's cost is shared by the slice's envs.
+    ``reset_infos`` holds the infos of the last :meth:`reset` (an episode's automatic reset
+    inside a step does not reach it; SB3 reads it only after ``reset``).
 
     Args:
         env_id, env_kwargs, n_envs, max_episode_steps: As :class:`WalkerVecEnv`.
@@ -459,7 +463,7 @@ class ParallelWalkerVecEnv(VecEnv):
         out: dict[int, Any] = {}
         for slice_index, (lo, hi) in enumerate(self._slices):
             mine = [i for i in wanted if lo <= i < hi]
-            if not mine and indices is not None:
+            if not mine:
                 continue
             local = [i - lo for i in mine]
             call_kwargs = dict(kwargs) if name == "get_images" else {**kwargs, "indices": local}

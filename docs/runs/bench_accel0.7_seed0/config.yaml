@@ -8,11 +8,13 @@ env_kwargs:
   speed_max_mps: null
   steady_cycles: 2
   speed_profile: alternating
+  speed_levels: 4
   hold_cycles: 2
   tendons: true
   tendon_stiffness_scale: 1.0
   actuation: proximal
   residual_scale: 0.4
+  gait_actions: false
   tracking_reward_weight: 1.0
   speed_reward_weight: 1.0
   cost_of_transport_reward_weight: 4.0
@@ -27,9 +29,13 @@ env_kwargs:
   control_period_s: null
   ideal_sensors: false
   sensor_latency_s: null
+  delay_compensation: false
+  pre_push_off: false
+  compensated_latency_s: null
   sensor_noise_scale: 1.0
   domain_randomization: 0.0
   reset_noise_scale: 1.0
+  push_impulse: 0.0
   terminate_when_unhealthy: true
   healthy_height_fraction: 0.6
   healthy_pitch_range_rad:
@@ -39,8 +45,8 @@ env_kwargs:
   height: 480
   controller_backend: auto
 total_timesteps: 450000
-n_envs: 2
-vec_env: inline
+n_envs: 32
+vec_env: parallel
 seed: 0
 device: cpu
 torch_threads: 1
@@ -54,10 +60,10 @@ eval_episodes: 5
 eval_seed: 1000000
 best_metric: task_return
 ppo:
-  learning_rate: 0.0003
-  n_steps: 1024
-  batch_size: 64
-  n_epochs: 10
+  learning_rate: 0.0006
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 8
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
@@ -76,3 +82,4 @@ policy_kwargs:
     - 64
   activation_fn: tanh
   ortho_init: true
+  fused_adam: true
