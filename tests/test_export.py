@@ -19,6 +19,7 @@ import onnx
 import onnxruntime
 import pytest
 import torch
+import yaml
 
 from tendon_walker_env import export as ex
 from tendon_walker_env.config import EnvConfig
@@ -471,13 +472,18 @@ def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
         assert (again / name).read_bytes() == (SHIPPED / name).read_bytes(), name
 
 
+def _set_env_kwargs(run: Path, **changes) -> None:
+    """Rewrite the run's ``config.yaml`` with these env keywords changed (the run trained
+    without them: what the exporter must read from the record alone)."""
+    data = yaml.safe_load((run / rd.CONFIG_FILE).read_text())
+    data["env_kwargs"].update(changes)
+    (run / rd.CONFIG_FILE).write_text(yaml.safe_dump(data, sort_keys=False))
+
+
 def test_a_run_with_gait_actions_is_refused_by_name(source_run, tmp_path):
     run = tmp_path / "gait_run"
     shutil.copytree(source_run, run)
-    config = (run / rd.CONFIG_FILE).read_text()
-    (run / rd.CONFIG_FILE).write_text(
-        config.replace("  tendons: true\n", "  tendons: true\n  gait_actions: true\n")
-    )
+    _set_env_kwargs(run, gait_actions=True)
     assert "gait_actions: true" in (run / rd.CONFIG_FILE).read_text()
     with pytest.raises(ex.ExportError, match=r"gait_actions=True; the export .* residuals only"):
         ex.export_run(run, tmp_path / "out", "best")
@@ -489,16 +495,8 @@ def test_training_perturbations_stay_out_of_the_controller_side(source_run, tmp_
     the manifest's env_kwargs hold no randomisation and no pushes, its source the run's."""
     run = tmp_path / "perturbed_run"
     shutil.copytree(source_run, run)
-    config = (run / rd.CONFIG_FILE).read_text()
-    config = config.replace("  domain_randomization: 0.0\n", "  domain_randomization: 0.3\n")
-    (run / rd.CONFIG_FILE).write_text(config + "")
+    _set_env_kwargs(run, domain_randomization=0.3, push_impulse=0.5)
     assert "domain_randomization: 0.3" in (run / rd.CONFIG_FILE).read_text()
-    text = (run / rd.CONFIG_FILE).read_text()
-    (run / rd.CONFIG_FILE).write_text(
-        text.replace(
-            "  reset_noise_scale: 1.0\n", "  reset_noise_scale: 1.0\n  push_impulse: 0.5\n"
-        )
-    )
     export = ex.load_export(ex.export_run(run, tmp_path / "out", "best"))
     manifest = export.manifest
     assert manifest["env_kwargs"]["domain_randomization"] == 0.0

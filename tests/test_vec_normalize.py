@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import json
 import pickle
 from pathlib import Path
 
@@ -227,57 +228,28 @@ def test_statistics_as_data_load_back_bit_for_bit_and_go_on_as_before(tmp_path):
     _step_side_by_side(loaded, stock, steps=20, seed=1)
 
 
-def test_the_shipped_statistics_equal_the_pickles_they_were_converted_from():
-    """The conversion kept the numbers: the shipped statistics.npz equal, bit for bit, the
-    vecnormalize.pkl of the commit before the conversion (read back from git)."""
+def test_the_shipped_statistics_equal_the_pickles_they_were_converted_from(tmp_path):
+    """The conversion kept the numbers: the statistics.npz that the conversion wrote equal,
+    bit for bit, the vecnormalize.pkl of the commit before it (both read back from git: the
+    run has been retrained since)."""
     import subprocess
 
     root = Path(__file__).resolve().parents[1]
-    checkpoint = root / "docs" / "runs" / "bench_accel0.7_seed0" / "best"
-    manifest = rd.read_manifest(checkpoint)
-    assert manifest["converted"]["from"] == rd.LEGACY_STATISTICS_FILE
-    loaded = rd.load_statistics(checkpoint / rd.STATISTICS_FILE)
-    blob = subprocess.run(
-        [
-            "git",
-            "-C",
-            str(root),
-            "log",
-            "--all",
-            "--format=%H",
-            "-1",
-            "--",
-            "docs/runs/bench_accel0.7_seed0/best/vecnormalize.pkl",
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
-    ).stdout.strip()
+    best = "docs/runs/bench_accel0.7_seed0/best"
+
+    def git(*args: str, check: bool = False) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, check=check)
+
+    converted = git("log", "--all", "--format=%H", "-1", "--", f"{best}/vecnormalize.pkl")
+    blob = converted.stdout.decode().strip()
     if not blob:
         pytest.skip("no git history of the old statistics here")
-    old = subprocess.run(
-        [
-            "git",
-            "-C",
-            str(root),
-            "show",
-            f"{blob}:docs/runs/bench_accel0.7_seed0/best/vecnormalize.pkl",
-        ],
-        capture_output=True,
-        check=False,
-    )
-    if old.returncode != 0:  # the commit that deleted it: take its parent's
-        old = subprocess.run(
-            [
-                "git",
-                "-C",
-                str(root),
-                "show",
-                f"{blob}^:docs/runs/bench_accel0.7_seed0/best/vecnormalize.pkl",
-            ],
-            capture_output=True,
-            check=True,
-        )
+    old = git("show", f"{blob}^:{best}/vecnormalize.pkl", check=True)  # the commit deleted it
+    for name in (rd.MANIFEST_FILE, rd.STATISTICS_FILE):
+        (tmp_path / name).write_bytes(git("show", f"{blob}:{best}/{name}", check=True).stdout)
+    manifest = json.loads((tmp_path / rd.MANIFEST_FILE).read_text())
+    assert manifest["converted"]["from"] == rd.LEGACY_STATISTICS_FILE
+    loaded = rd.load_statistics(tmp_path / rd.STATISTICS_FILE)
     assert hashlib.sha256(old.stdout).hexdigest() == manifest["converted"]["from_sha256"]
     stock = pickle.loads(old.stdout)  # our own shipped file, from our own history
     for a, b in ((loaded.obs_rms, stock.obs_rms), (loaded.ret_rms, stock.ret_rms)):
