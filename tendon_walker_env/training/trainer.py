@@ -53,7 +53,11 @@ from tendon_walker_env.training.callbacks import (
     PeriodicTasks,
     StopRequest,
 )
-from tendon_walker_env.training.vec_env import ParallelWalkerVecEnv, WalkerVecEnv
+from tendon_walker_env.training.vec_env import (
+    ParallelWalkerVecEnv,
+    WalkerVecEnv,
+    sigint_ignored,
+)
 
 SUMMARY_METRICS = ("return", "fell", "cost_of_transport", "recovery_ratio", "tracking_rms_rad")
 """Metrics of the best evaluation in the final summary line."""
@@ -62,20 +66,6 @@ SUMMARY_METRICS = ("return", "fell", "cost_of_transport", "recovery_ratio", "tra
 # --------------------------------------------------------------------------- building blocks
 def _monitored_env(env_id: str, env_kwargs: dict[str, Any]) -> gymnasium.Env:
     return Monitor(make_env(env_id, env_kwargs, pass_info=False))
-
-
-@contextlib.contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """Processes forked inside ignore SIGINT: a Ctrl-C in the terminal reaches the whole
-    process group, and the training process, not its env workers, must handle it."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
@@ -92,7 +82,7 @@ def make_training_env(config: TrainConfig, *, seed: int) -> VecEnv:
             for _ in range(config.n_envs)
         ]
         if config.vec_env == "subproc":
-            with _sigint_ignored():
+            with sigint_ignored():
                 venv = SubprocVecEnv(factories, start_method="fork")
         else:
             venv = DummyVecEnv(factories)
@@ -272,6 +262,7 @@ def _train_locked(
         model, statistics = loaded.model, loaded.statistics
         statistics.training = True
         model.set_random_seed(config.seed + start_steps)
+    _wait_past_event_files(run_dir / rd.TB_DIR)
     logger = configure(str(run_dir / rd.TB_DIR), ["tensorboard"])
     model.set_logger(logger)
     evaluator = make_evaluator(config)
@@ -332,6 +323,23 @@ def _train_locked(
     )
     rd.write_summary(run_dir, summary.to_dict())
     return summary
+
+
+def _wait_past_event_files(tb_dir: Path) -> None:
+    """Wait until this session's TensorBoard event files will sort after the earlier ones.
+
+    TensorBoard reads a directory's event files in name order, and a name starts with the
+    whole second it was made in, then a per-process counter that sorts as text (``...9``
+    after ``...10``): a session resumed within the second its predecessor started in could be
+    read before it.  At most a second's wait, only then."""
+    stamps = [
+        int(part)
+        for path in tb_dir.rglob("events.out.tfevents.*")
+        if (part := path.name.split(".")[3]).isdigit()
+    ]
+    if stamps:
+        while int(time.time()) <= max(stamps):
+            time.sleep(0.05)
 
 
 def _prepare(

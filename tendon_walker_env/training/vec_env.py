@@ -43,7 +43,7 @@ import pickle
 import signal
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
@@ -59,6 +59,17 @@ from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetrics
 
 TRUNCATED, TERMINAL_OBSERVATION, EPISODE = "TimeLimit.truncated", "terminal_observation", "episode"
 """The info keys SB3 reads (its ``DummyVecEnv``'s and ``Monitor``'s names)."""
+
+
+def _slices(n_envs: int, parts: int, name: str) -> list[tuple[int, int]]:
+    """``parts`` contiguous, near-equal ``(lo, hi)`` slices of ``n_envs`` envs; ``ValueError``
+    for ``n_envs`` < 1 or ``parts`` (the argument ``name``) outside [1, n_envs]."""
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+    if not 1 <= parts <= n_envs:
+        raise ValueError(f"{name} must be in [1, n_envs={n_envs}], got {parts}")
+    bounds = np.linspace(0, n_envs, parts + 1).round().astype(int).tolist()
+    return list(itertools.pairwise(bounds))
 
 
 class WalkerVecEnv(VecEnv):
@@ -87,10 +98,7 @@ class WalkerVecEnv(VecEnv):
         max_episode_steps: int | None = None,
         n_threads: int = 1,
     ) -> None:
-        if n_envs < 1:
-            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
-        if not 1 <= n_threads <= n_envs:
-            raise ValueError(f"n_threads must be in [1, n_envs={n_envs}], got {n_threads}")
+        slices = _slices(n_envs, n_threads, "n_threads")
         made = [gymnasium.make(env_id, **env_kwargs) for _ in range(n_envs)]
         spec = made[0].spec
         registered = None if spec is None else spec.max_episode_steps
@@ -117,8 +125,7 @@ class WalkerVecEnv(VecEnv):
             (n_envs, *space_shape(self.observation_space)), self.observation_space.dtype
         )
         self.actions: np.ndarray | None = None
-        bounds = np.linspace(0, n_envs, n_threads + 1).round().astype(int).tolist()
-        self._slices = list(itertools.pairwise(bounds))
+        self._slices = slices
         self.n_threads = n_threads
         self._pool = (
             ThreadPoolExecutor(n_threads - 1, thread_name_prefix="WalkerVecEnv")
@@ -244,6 +251,21 @@ training process's work between two steps (the policy's forward pass, about 0.5 
 only during the update."""
 
 
+@contextlib.contextmanager
+def sigint_ignored() -> Iterator[None]:
+    """Processes forked inside ignore SIGINT: a Ctrl-C in the terminal reaches the whole
+    process group, and the training process, not its env workers, must handle it.  (Only in
+    the main thread: elsewhere, e.g. in a Ray Tune worker thread, signals are the host's.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _receive(connection: Connection) -> Any:
     """The next message on ``connection``: polled for :data:`SPIN_S`, then waited for."""
     deadline = time.perf_counter() + SPIN_S
@@ -334,24 +356,15 @@ class ParallelWalkerVecEnv(VecEnv):
         max_episode_steps: int | None = None,
         n_processes: int | None = None,
     ) -> None:
-        if n_envs < 1:
-            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
         n_processes = default_processes(n_envs) if n_processes is None else n_processes
-        if not 1 <= n_processes <= n_envs:
-            raise ValueError(f"n_processes must be in [1, n_envs={n_envs}], got {n_processes}")
-        bounds = np.linspace(0, n_envs, n_processes + 1).round().astype(int).tolist()
-        self._slices = list(itertools.pairwise(bounds))
+        self._slices = _slices(n_envs, n_processes, "n_processes")
         lo, hi = self._slices[0]
         self.local = WalkerVecEnv(env_id, env_kwargs, hi - lo, max_episode_steps=max_episode_steps)
         limit = self.local.max_episode_steps
         context = multiprocessing.get_context("fork")
         self._connections: list[Connection] = []
         self._processes: list[BaseProcess] = []
-        previous = signal.getsignal(signal.SIGINT)
-        in_main = threading.current_thread() is threading.main_thread()
-        if in_main:  # a Ctrl-C reaches the whole process group; the trainer handles it
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
+        with sigint_ignored():
             for lo, hi in self._slices[1:]:
                 ours, theirs = context.Pipe()
                 process = context.Process(
@@ -364,9 +377,6 @@ class ParallelWalkerVecEnv(VecEnv):
                 theirs.close()
                 self._connections.append(ours)
                 self._processes.append(process)
-        finally:
-            if in_main:
-                signal.signal(signal.SIGINT, previous)
         self.max_episode_steps = limit
         self.n_processes = n_processes
         self._closed = False
