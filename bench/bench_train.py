@@ -17,8 +17,9 @@ ratio of the summed timings.
 - ``--baseline previous`` (default): the hyperparameter file's configuration (default: the
   benchmark's, ``ppo``) against the configuration that was the default before it,
   :data:`PREVIOUS_DEFAULT` (2 envs in this process, rollouts of 2 x 1,024 steps, minibatches
-  of 64, 10 epochs, step size 3e-4, torch's unfused Adam), both on TendonWalker-v0 through
-  the training suite's env stack and per-episode metrics callback
+  of 64, 10 epochs, step size 3e-4, torch's unfused Adam and its distribution checks, the
+  evaluations in the training process), both on TendonWalker-v0 through the training
+  suite's env stack and per-episode metrics callback
   (``tendon_walker_env.training.trainer``), as ``train/ppo.py`` does, without the periodic
   evaluations and checkpoints (timed separately: one evaluation's wall time).  Target: 5x.
 - ``--baseline walker2d``: the configuration on TendonWalker-v0 against the same PPO
@@ -64,6 +65,7 @@ from tendon_walker_env.config.train import (
     VEC_ENVS,
     resolve_train_config,
 )
+from tendon_walker_env.runs.model import distribution_checks
 from tendon_walker_env.training.callbacks import EpisodeMetricsCallback
 from tendon_walker_env.training.trainer import (
     make_evaluator,
@@ -80,9 +82,12 @@ PREVIOUS_DEFAULT = {
     "vec_env": "inline",
     "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3.0e-4},
     "policy_kwargs": {"fused_adam": False},
+    "check_distributions": True,
+    "eval_background": False,
 }
 """The training configuration that was the default before the current one (over the same
-hyperparameter file): its env count, env stack, rollout, minibatch, epochs and step size."""
+hyperparameter file): its env count, env stack, rollout, minibatch, epochs, step size,
+optimiser kernel, distribution checks and evaluations in place."""
 
 ROUNDS = cli.bounded_int(3, 1000)
 SWAPS = cli.bounded_int(2, 100)
@@ -90,23 +95,26 @@ SWAPS = cli.bounded_int(2, 100)
 
 class Trainer:
     """One PPO model and the callback its ``learn`` gets; :meth:`iterate` times one PPO
-    iteration (a rollout and its update)."""
+    iteration (a rollout and its update), with torch's distribution checks as its config
+    asks (``TrainConfig.check_distributions``, as ``trainer.train`` runs it)."""
 
-    def __init__(self, model, callback=None) -> None:
+    def __init__(self, model, config, callback=None) -> None:
         self.model, self.callback = model, callback
+        self.check_distributions = config.check_distributions
         self.steps = model.n_steps * model.n_envs
         self.iterate()  # warm-up
 
     def iterate(self) -> tuple[float, float]:
         """(wall, CPU) seconds of one ``learn`` of one rollout."""
-        wall, cpu = time.perf_counter(), time.process_time()
-        self.model.learn(self.steps, callback=self.callback, reset_num_timesteps=False)
-        return time.perf_counter() - wall, time.process_time() - cpu
+        with distribution_checks(self.check_distributions):
+            wall, cpu = time.perf_counter(), time.process_time()
+            self.model.learn(self.steps, callback=self.callback, reset_num_timesteps=False)
+            return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def tendon_walker(config, seed: int, compiled: bool = True) -> Trainer:
     venv = normalize(make_training_env(config, seed=seed), config, compiled=compiled)
-    return Trainer(make_ppo(config, venv), EpisodeMetricsCallback())
+    return Trainer(make_ppo(config, venv), config, EpisodeMetricsCallback())
 
 
 def walker2d(config, seed: int, compiled: bool = False) -> Trainer:
@@ -114,7 +122,7 @@ def walker2d(config, seed: int, compiled: bool = False) -> Trainer:
         [lambda: Monitor(gymnasium.make("Walker2d-v5")) for _ in range(config.n_envs)]
     )
     env.seed(seed)
-    return Trainer(make_ppo(config, normalize(env, config, compiled=compiled)))
+    return Trainer(make_ppo(config, normalize(env, config, compiled=compiled)), config)
 
 
 def _concurrent_worker(

@@ -95,16 +95,17 @@ def _marked_pids(marker: str, temp: str) -> list[int]:
 
 
 def _trial_workers(trial: str, env: dict) -> list[int]:
-    """Marked processes working in a directory named ``trial``: Tune's trial actor changes
-    to its trial's working directory (``.../working_dirs/<trial>`` in Ray's session)."""
-    pids = []
+    """Marked processes working in a directory named ``trial`` (Tune's trial actor changes
+    to its trial's working directory, ``.../working_dirs/<trial>`` in Ray's session), less
+    the processes that they forked (env workers, background evaluations)."""
+    pids = {}
     for pid in _marked_pids(env[MARKER], env["RAY_TMPDIR"]):
         try:
             if Path(os.readlink(f"/proc/{pid}/cwd")).name == trial:
-                pids.append(pid)
-        except OSError:
+                pids[pid] = int(Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[1])
+        except (OSError, ValueError, IndexError):
             continue
-    return pids
+    return [pid for pid, parent in pids.items() if parent not in pids]
 
 
 def _end(pids: list[int], sig: int) -> None:

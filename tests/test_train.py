@@ -28,6 +28,7 @@ from tendon_walker_env.config.train import (
 from tendon_walker_env.evaluation.evaluator import Evaluator
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.tasks.metrics import EpisodeMetrics
+from tendon_walker_env.training import callbacks
 from tendon_walker_env.training.trainer import make_ppo, make_training_env, normalize, train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -545,6 +546,31 @@ def test_training_is_deterministic_for_a_seed_and_env_count_across_vec_envs(tmp_
         )
         best = rd.read_manifest(run / rd.BEST_DIR)
         assert best["steps"] == rd.read_manifest(runs["parallel"] / rd.BEST_DIR)["steps"]
+
+
+def test_background_evaluations_record_what_evaluations_in_place_record(tmp_path):
+    """Evaluations in a forked child while training goes on give the same rows, the same
+    ``best/`` (step, evaluation, weights), the same TensorBoard curves of the policy and of
+    the nominal, and the same training, as evaluations that pause training."""
+    config = tiny(total_timesteps=768, eval_every_steps=128, checkpoint_every_steps=10_000)
+    runs = {flag: tmp_path / str(flag) for flag in (True, False)}
+    for flag, run in runs.items():
+        summary = train(config.replace(eval_background=flag), run, verbose=0)
+        assert summary.status == "finished" and summary.last.steps == 768
+    here, there = runs[False], runs[True]
+    rows = _without_time(rd.read_evaluations(here))
+    assert [int(row["steps"]) for row in rows] == list(range(0, 769, 128))
+    assert _without_time(rd.read_evaluations(there)) == rows
+    best_here, best_there = (rd.read_manifest(run / rd.BEST_DIR) for run in (here, there))
+    assert best_there["evaluation"] == best_here["evaluation"]
+    assert best_there["steps"] == best_here["steps"]
+    for which in (rd.BEST_DIR, rd.FINAL_DIR):
+        ours, theirs = (policy_parameters(run / which) for run in (here, there))
+        assert all(torch.equal(x, y) for x, y in zip(ours, theirs, strict=True))
+    for tb_run in ("", callbacks.NOMINAL_RUN):
+        curves_here, curves_there = scalars(here, tb_run), scalars(there, tb_run)
+        tags = [tag for tag in curves_here if tag.startswith(("eval/", "eval_policy_"))]
+        assert tags and all(curves_there[tag] == curves_here[tag] for tag in tags)
 
 
 def _without_time(rows):

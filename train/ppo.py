@@ -144,9 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--vec-env",
         choices=VEC_ENVS,
-        help="envs in this process stepped by the suite's own VecEnv (inline), the same "
-        f"through SB3's DummyVecEnv (dummy), or one process each (subproc) (default "
-        f"{file['vec_env']})",
+        help="the suite's own VecEnv split over one process per core (parallel), all in "
+        "this process (inline), these envs through SB3's DummyVecEnv (dummy), or one "
+        f"process each (subproc); the same values from each (default {file['vec_env']})",
     )
     run.add_argument(
         "--seed",

@@ -306,6 +306,10 @@ class TrainConfig:
             ``"cuda:N"`` or ``"auto"``.
         torch_threads: Torch intra-op threads in the training process, in [1, 64]; default 1
             (with torch's default of two threads on this 2-core machine PPO ran 4-12x slower).
+        check_distributions: Torch's argument checks of the policy's action distributions
+            (its default: a Gaussian's mean and scale, and each value given a
+            log-probability, checked on every policy call); default False: the same values,
+            a tenth or more off each minibatch (``model.distribution_checks``).
         normalize_observations: VecNormalize's running observation normalisation (default on).
         normalize_rewards: VecNormalize's running discounted-return scaling (default on).
         clip_observations: Bound of the normalised observation, > 0; default 10.
@@ -315,6 +319,12 @@ class TrainConfig:
         eval_every_steps: A deterministic evaluation of the policy and of the nominal
             controller on the same seeds after every multiple of this many steps (and at step
             0); default 50,000.
+        eval_background: Run each periodic evaluation in a forked child process at the
+            lowest priority while training goes on, on the core that PPO's update leaves
+            idle (``training.background``); default True.  The child is a copy of the
+            training process at the evaluation's step, so the results and ``best/`` are the
+            same as with False (which evaluates in the training process, pausing it); only
+            where ``os.fork`` exists, in the training process elsewhere.
         eval_episodes: Episodes per evaluation, seeds ``eval_seed ... eval_seed + n - 1``;
             in [1, 1000]; default 5.
         eval_seed: First evaluation seed; default 1,000,000 (far from the training seeds).
@@ -338,12 +348,14 @@ class TrainConfig:
     seed: int = 0
     device: str = "cpu"
     torch_threads: int = 1
+    check_distributions: bool = False
     normalize_observations: bool = True
     normalize_rewards: bool = True
     clip_observations: float = 10.0
     clip_rewards: float = 10.0
     checkpoint_every_steps: int = 100_000
     eval_every_steps: int = 50_000
+    eval_background: bool = True
     eval_episodes: int = 5
     eval_seed: int = 1_000_000
     best_metric: str = TASK_RETURN

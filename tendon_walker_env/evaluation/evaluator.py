@@ -361,6 +361,12 @@ class Evaluator:
             self._nominal = self.run(lambda obs: np.zeros((obs.shape[0], *shape)))
         return self._nominal
 
+    def keep_nominal(self, episodes: Sequence[Mapping[str, float]]) -> None:
+        """Take ``episodes`` as :meth:`nominal`'s if it has not run yet: the nominal episodes
+        that a forked copy of this evaluator ran (they depend on nothing but the seeds)."""
+        if self._nominal is None:
+            self._nominal = tuple(dict(e) for e in episodes)
+
     def evaluate(self, act: Act, steps: int) -> Evaluation:
         """``act`` and the nominal controller on the same seeds."""
         policy = self.run(act)

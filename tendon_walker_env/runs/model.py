@@ -17,9 +17,11 @@ model (``run_dir.load_checkpoint`` does, inside the function).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +39,24 @@ MAX_ENTRY_BYTES = 1 << 30
 
 class WeightsError(ValueError):
     """A model file whose weights cannot be read as weights (the message says why)."""
+
+
+@contextlib.contextmanager
+def distribution_checks(on: bool) -> Iterator[None]:
+    """Torch distributions built inside check their arguments (``on``) or not.
+
+    Torch's default checks a Gaussian's mean and scale when it is built and every value whose
+    log-probability it gives, on every policy call.  The values are the same without; it
+    saves a tenth or more of a PPO minibatch's time at this network's size, and a
+    non-finite action then reaches the env, whose ``step`` refuses it by name.  The previous
+    setting is restored on exit.
+    """
+    previous = torch.distributions.Distribution._validate_args
+    torch.distributions.Distribution.set_default_validate_args(on)
+    try:
+        yield
+    finally:
+        torch.distributions.Distribution.set_default_validate_args(previous)
 
 
 def policy_kwargs(policy: PolicyConfig) -> dict[str, Any]:

@@ -27,6 +27,7 @@ step counted so far, so a checkpoint's step count is exactly what it was trained
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import threading
@@ -42,6 +43,7 @@ from tendon_walker_env.config.train import METRIC_GOALS
 from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, policy_act
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY
+from tendon_walker_env.training import background as bg
 
 EVAL, EVAL_GAIN, EPISODE = ("eval", "eval_policy_minus_nominal", "episode")
 """TensorBoard tag prefixes."""
@@ -92,7 +94,10 @@ class PeriodicTasks(BaseCallback):
         evaluations: Rows of ``evaluations.csv`` so far (appended to and rewritten).
         stop: When set, ``_on_step`` returns False and SB3 ends ``learn``.
         on_evaluation: Called with each evaluation and the checkpoint written at the same
-            step, if any (e.g. to report to Ray Tune).
+            step, if any (e.g. to report to Ray Tune), when the evaluation is recorded.
+        background: Run the periodic evaluations in a forked child at the lowest priority
+            while training goes on (:meth:`evaluate`); each is recorded at the first rollout
+            start after it finishes, or at :meth:`collect`.
         verbose: Print one line per evaluation.
     """
 
@@ -108,6 +113,7 @@ class PeriodicTasks(BaseCallback):
         evaluations: list[dict[str, Any]],
         stop: StopRequest,
         on_evaluation: Callable[[Evaluation, Path | None], None] | None = None,
+        background: bool = False,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
@@ -122,6 +128,8 @@ class PeriodicTasks(BaseCallback):
         self.evaluations = evaluations
         self.stop = stop
         self.on_evaluation = on_evaluation
+        self.background = background
+        self._pending: tuple[bg.Forked, Path | None, float] | None = None
         self.rollout_start_steps = 0
         self._started = time.monotonic()
         self._nominal_writer: Any = None
@@ -134,6 +142,7 @@ class PeriodicTasks(BaseCallback):
         self._write_layout()
 
     def _on_rollout_start(self) -> None:
+        self.collect(wait=False)
         steps = self.model.num_timesteps
         self.rollout_start_steps = steps
         checkpoint = None
@@ -141,7 +150,7 @@ class PeriodicTasks(BaseCallback):
             checkpoint = self.save(rd.CHECKPOINTS_DIR + "/" + rd.checkpoint_name(steps), "periodic")
             self._next_checkpoint = _next_multiple(steps, self.checkpoint_every_steps)
         if steps >= self._next_eval:
-            self.evaluate(checkpoint)
+            self.evaluate(checkpoint, background=self.background)
             self._next_eval = _next_multiple(steps, self.eval_every_steps)
 
     def _on_step(self) -> bool:
@@ -157,31 +166,75 @@ class PeriodicTasks(BaseCallback):
             extra=extra,
         )
 
-    def evaluate(self, checkpoint: Path | None = None) -> Evaluation:
-        """Evaluate now, log it, update ``best/`` and ``evaluations.csv``, call the hook."""
+    def evaluate(
+        self, checkpoint: Path | None = None, *, background: bool = False
+    ) -> Evaluation | None:
+        """Evaluate the policy as it is now, update ``best/``, then record the result
+        (TensorBoard, ``evaluations.csv``, the printed line, the hook).
+
+        With ``background`` the episodes run in a forked child at the lowest priority
+        (:mod:`.background`) while training goes on, and the result is recorded by a later
+        :meth:`collect`; this returns None.  The child is a copy of this process at the call,
+        so the result and the choice of ``best/`` are the same either way.  Evaluations are
+        recorded in order: an earlier one still running is waited for first, so the child
+        compares against every earlier score.
+        """
+        self.collect(wait=True)
         act = policy_act(self.model.policy, self.model.get_vec_normalize_env())
-        result = self.evaluator.evaluate(act, self.model.num_timesteps)
-        self.last = result
-        for key in result.policy:
-            policy_value, nominal_value = result.policy[key], result.nominal.get(key, math.nan)
-            self.logger.record(f"{EVAL}/{key}", policy_value)
-            self.logger.record(f"{EVAL_GAIN}/{key}", policy_value - nominal_value)
-            if self._nominal_writer is not None:
-                self._nominal_writer.add_scalar(
-                    f"{EVAL}/{key}", nominal_value, self.model.num_timesteps
-                )
-        if self._nominal_writer is not None:
-            self._nominal_writer.flush()
-        self.logger.dump(self.model.num_timesteps)
+        steps = self.model.num_timesteps
+        session_time_s = round(time.monotonic() - self._started, 3)
+        job = functools.partial(self._evaluate_and_keep_best, act, steps)
+        if background and bg.AVAILABLE:
+            forked = bg.start(job, f"the evaluation at {steps:,} steps")
+            self._pending = (forked, checkpoint, session_time_s)
+            return None
+        return self._record(*job(), checkpoint, session_time_s)
+
+    def collect(self, *, wait: bool) -> None:
+        """Record the background evaluation if it has finished (with ``wait``: once it has);
+        its error, if it raised, is raised here."""
+        if self._pending is None:
+            return
+        forked, checkpoint, session_time_s = self._pending
+        if not wait and not forked.done():
+            return
+        self._pending = None
+        self._record(*forked.result(), checkpoint, session_time_s)
+
+    def _evaluate_and_keep_best(self, act: Any, steps: int) -> tuple[Evaluation, bool]:
+        """The evaluation, and whether it beat ``best_score`` (then it is saved as ``best/``)."""
+        result = self.evaluator.evaluate(act, steps)
         score = result.score(self.best_metric)
-        if math.isfinite(score) and score > self.best_score:
-            self.best_score, self.best = score, result
+        better = math.isfinite(score) and score > self.best_score
+        if better:
             self.save(
                 rd.BEST_DIR,
                 "best",
                 {"evaluation": result.to_dict(), "best_metric": self.best_metric},
             )
-        row = {"steps": result.steps, "session_time_s": round(time.monotonic() - self._started, 3)}
+        return result, better
+
+    def _record(
+        self, result: Evaluation, better: bool, checkpoint: Path | None, session_time_s: float
+    ) -> Evaluation:
+        self.evaluator.keep_nominal(result.nominal_episodes)
+        self.last = result
+        if better:
+            self.best_score, self.best = result.score(self.best_metric), result
+        # Straight into the event files at the evaluation's own step: SB3's logger may hold
+        # values of a later step, which its dump would write at this one.
+        for writer in self._writers():
+            for key, value in result.policy.items():
+                writer.add_scalar(f"{EVAL}/{key}", value, result.steps)
+                nominal_value = result.nominal.get(key, math.nan)
+                writer.add_scalar(f"{EVAL_GAIN}/{key}", value - nominal_value, result.steps)
+            writer.flush()
+        if self._nominal_writer is not None:
+            for key in result.policy:
+                value = result.nominal.get(key, math.nan)
+                self._nominal_writer.add_scalar(f"{EVAL}/{key}", value, result.steps)
+            self._nominal_writer.flush()
+        row = {"steps": result.steps, "session_time_s": session_time_s}
         row.update({f"policy_{k}": v for k, v in result.policy.items()})
         row.update({f"nominal_{k}": v for k, v in result.nominal.items()})
         self.evaluations.append(row)
@@ -191,6 +244,14 @@ class PeriodicTasks(BaseCallback):
         if self.on_evaluation is not None:
             self.on_evaluation(result, checkpoint)
         return result
+
+    def _writers(self) -> list[Any]:
+        """The TensorBoard writers of the logger (the policy's run)."""
+        return [
+            output.writer
+            for output in self.logger.output_formats
+            if isinstance(output, TensorBoardOutputFormat)
+        ]
 
     def _write_layout(self) -> None:
         """Open the nominal controller's TensorBoard run beside the policy's and write the
@@ -206,17 +267,18 @@ class PeriodicTasks(BaseCallback):
                 "Multiline",
                 [f"^{EVAL_GAIN}/{re.escape(metric)}$"],
             ]
-        for output in self.logger.output_formats:
-            if isinstance(output, TensorBoardOutputFormat):
-                output.writer.add_custom_scalars(
-                    {"policy vs nominal": both, "policy minus nominal": gains}
-                )
-                if self._nominal_writer is None:
-                    log_dir = Path(output.writer.log_dir) / NOMINAL_RUN
-                    self._nominal_writer = SummaryWriter(log_dir=str(log_dir))
+        for writer in self._writers():
+            writer.add_custom_scalars({"policy vs nominal": both, "policy minus nominal": gains})
+            if self._nominal_writer is None:
+                log_dir = Path(writer.log_dir) / NOMINAL_RUN
+                self._nominal_writer = SummaryWriter(log_dir=str(log_dir))
 
     def close(self) -> None:
-        """Close the nominal controller's TensorBoard run (after the last evaluation)."""
+        """Stop a background evaluation still running (unrecorded: call :meth:`collect` first
+        to keep it) and close the nominal controller's TensorBoard run."""
+        if self._pending is not None:
+            self._pending[0].kill()
+            self._pending = None
         if self._nominal_writer is not None:
             self._nominal_writer.close()
             self._nominal_writer = None

@@ -46,7 +46,11 @@ from tendon_walker_env.evaluation.evaluator import (
     make_env,
 )
 from tendon_walker_env.runs import run_dir as rd
-from tendon_walker_env.runs.model import make_ppo, policy_kwargs  # noqa: F401 - re-exported
+from tendon_walker_env.runs.model import (  # noqa: F401 - policy_kwargs re-exported
+    distribution_checks,
+    make_ppo,
+    policy_kwargs,
+)
 from tendon_walker_env.runs.vec_normalize import WalkerVecNormalize
 from tendon_walker_env.training.callbacks import (
     EpisodeMetricsCallback,
@@ -214,7 +218,10 @@ def train(
         return done
     config, start, held = _prepare(config, run_dir, resume=resume, overwrite=overwrite)
     try:
-        return _train_locked(config, run_dir, start, command, progress_bar, verbose, on_evaluation)
+        with distribution_checks(config.check_distributions):
+            return _train_locked(
+                config, run_dir, start, command, progress_bar, verbose, on_evaluation
+            )
     except OSError as err:
         if isinstance(err, rd.RunDirWriteError):
             raise
@@ -278,6 +285,7 @@ def _train_locked(
         evaluations=_evaluations_until(run_dir, start_steps),
         stop=stop,
         on_evaluation=on_evaluation,
+        background=config.eval_background,
         verbose=verbose,
     )
     callbacks = [EpisodeMetricsCallback(), tasks]
@@ -293,6 +301,7 @@ def _train_locked(
                 callback=CallbackList(callbacks),
                 reset_num_timesteps=False,
             )
+            tasks.collect(wait=True)
             if stop:
                 # The rollout in progress is dropped: count only the steps trained on.
                 model.num_timesteps = tasks.rollout_start_steps
