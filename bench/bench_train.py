@@ -80,7 +80,13 @@ BASELINES = ("previous", "walker2d")
 PREVIOUS_DEFAULT = {
     "n_envs": 2,
     "vec_env": "inline",
-    "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3.0e-4},
+    "ppo": {
+        "n_steps": 1024,
+        "batch_size": 64,
+        "n_epochs": 10,
+        "learning_rate": 3.0e-4,
+        "learning_rate_end": None,
+    },
     "policy_kwargs": {"fused_adam": False},
     "check_distributions": True,
     "eval_background": False,
@@ -284,9 +290,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _describe(name: str, config) -> str:
     ppo = config.ppo
+    rate = f"{ppo.learning_rate:g}"
+    if ppo.learning_rate_end is not None:
+        rate += f" to {ppo.learning_rate_end:g}"
     return (
         f"{name}: {config.n_envs} envs ({config.vec_env}), n_steps {ppo.n_steps}, batch "
-        f"{ppo.batch_size}, {ppo.n_epochs} epochs, learning rate {ppo.learning_rate:g}, net "
+        f"{ppo.batch_size}, {ppo.n_epochs} epochs, learning rate {rate}, net "
         f"{list(config.policy_kwargs.net_arch.pi)} {config.policy_kwargs.activation_fn}"
     )
 

@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.training import background as bg
 
 pytestmark = pytest.mark.skipif(not bg.AVAILABLE, reason="needs os.fork")
@@ -17,13 +18,22 @@ pytestmark = pytest.mark.skipif(not bg.AVAILABLE, reason="needs os.fork")
 
 def test_the_child_returns_what_the_call_returns_from_the_state_at_the_fork():
     state = {"weights": np.arange(5.0)}
-    forked = bg.start(lambda: (state["weights"] * 2, os.getpid(), os.nice(0)), "doubling")
+    forked = bg.start(lambda: (state["weights"] * 2, os.getpid(), _priority()), "doubling")
     state["weights"] = np.zeros(5)  # the parent goes on; the child keeps its copy
-    doubled, pid, niceness = forked.result()
+    doubled, pid, priority = forked.result()
     np.testing.assert_array_equal(doubled, np.arange(5.0) * 2)
     assert pid == forked.pid != os.getpid()
-    assert niceness == min(os.nice(0) + bg.NICE, 19)  # the kernel caps it at 19
+    if hasattr(os, "SCHED_IDLE"):
+        assert priority == ("policy", os.SCHED_IDLE)
+    else:
+        assert priority == ("nice", min(os.nice(0) + bg.NICE, 19))  # the kernel caps it
     assert forked.done()
+
+
+def _priority():
+    if hasattr(os, "SCHED_IDLE"):
+        return ("policy", os.sched_getscheduler(0))
+    return ("nice", os.nice(0))
 
 
 def test_a_result_larger_than_a_pipe_buffer_arrives_whole():
@@ -36,11 +46,26 @@ def test_a_result_larger_than_a_pipe_buffer_arrives_whole():
 
 def test_an_error_in_the_child_is_raised_in_the_parent_with_its_traceback():
     def fails():
-        raise ValueError("no walk today")
+        raise rd.RunDirWriteError("runs/x/best/model.zip: No space left on device")
 
     forked = bg.start(fails, "the evaluation at 128 steps")
-    with pytest.raises(bg.BackgroundError, match=r"(?s)evaluation at 128 steps.*no walk today"):
+    with pytest.raises(rd.RunDirWriteError, match="No space left") as raised:
         forked.result()
+    (note,) = raised.value.__notes__
+    assert "the evaluation at 128 steps" in note and "in fails" in note
+
+
+class _Unpicklable(Exception):
+    def __reduce__(self):
+        raise TypeError("not today")
+
+
+def test_an_error_that_does_not_pickle_arrives_as_its_traceback():
+    def fails():
+        raise _Unpicklable("a lock inside")
+
+    with pytest.raises(bg.BackgroundError, match=r"(?s)a failing call failed.*a lock inside"):
+        bg.start(fails, "a failing call").result()
 
 
 def test_a_child_that_dies_without_a_result_is_an_error():

@@ -304,7 +304,7 @@ def test_a_yaml_that_repeats_a_default_fails():
             ENV_ID: {
                 "total_timesteps": 450_000,  # TrainConfig's default
                 "n_envs": 4,
-                "ppo": {"learning_rate": 6.0e-4, "n_steps": 512},  # the first is the default
+                "ppo": {"learning_rate": 1.0e-3, "n_steps": 512},  # the first is the default
                 "policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}},  # default
                 "env_kwargs": {"hold_cycles": 1, "residual_scale": 0.4},  # the first: default
                 "mass_overrides": [{"max_mass_kg": 2.0, "env_kwargs": {"residual_scale": 0.4}}],

@@ -1,6 +1,7 @@
 """The training suite: config and hyperparameter files, episode metrics, the run directory,
 resume, interruption, determinism and the command line's refusals."""
 
+import io
 import json
 import math
 import shutil
@@ -8,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +22,7 @@ from tendon_walker_env.config.train import (
     DEFAULT_HYPERPARAMETERS,
     ENV_FLAG_KEYWORDS,
     METRIC_GOALS,
+    PPOConfig,
     TrainConfig,
     env_kwargs_from_strings,
     hyperparameter_file,
@@ -93,7 +96,13 @@ def test_hyperparameter_file_resolves_every_env_keyword_and_the_mass_override():
 SPEED_SETTINGS = {
     "n_envs": 2,
     "vec_env": "inline",
-    "ppo": {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3.0e-4},
+    "ppo": {
+        "n_steps": 1024,
+        "batch_size": 64,
+        "n_epochs": 10,
+        "learning_rate": 3.0e-4,
+        "learning_rate_end": None,
+    },
     "policy_kwargs": {"fused_adam": False},
 }
 """The training-speed settings the shipped fig5 and robust runs were trained with (the
@@ -500,6 +509,8 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
         "total_timesteps": 128,
         "eval_every_steps": 10_000,
         "checkpoint_every_steps": 10_000,
+        # A constant step: the decay reaches its end value, 0, at the run's only update.
+        "ppo": PPOConfig(n_steps=64, batch_size=64, n_epochs=2, learning_rate_end=None),
     }
     a = train(tiny(**one_update), tmp_path / "a", verbose=0)
     b = train(tiny(**one_update), tmp_path / "b", verbose=0)
@@ -525,6 +536,36 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
         torch.equal(x, y.detach()) for x, y in zip(same, initial.policy.parameters(), strict=True)
     )
     initial.get_env().close()
+
+
+def test_a_decaying_step_size_falls_linearly_over_the_run_and_resumes_on_its_line(tmp_path):
+    ppo = {"n_steps": 64, "batch_size": 64, "n_epochs": 2}
+    config = tiny(ppo=PPOConfig(**ppo, learning_rate=1.0e-3, learning_rate_end=1.0e-4))
+    model = make_ppo(config, normalize(make_training_env(config, seed=0), config))
+    assert [model.lr_schedule(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([1e-3, 5.5e-4, 1e-4])
+    model.get_env().close()
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    config = config.replace(checkpoint_every_steps=128)
+    train(config, straight, verbose=0)
+    train(config.replace(total_timesteps=256), resumed, verbose=0)
+    train(config, resumed, resume=True, verbose=0)
+
+    def step_size(run: Path, which: str) -> float:
+        """Adam's step size as the checkpoint's optimizer state holds it."""
+        with zipfile.ZipFile(run / which / rd.MODEL_FILE) as archive:
+            entry = io.BytesIO(archive.read("policy.optimizer.pth"))
+        return torch.load(entry, weights_only=True)["param_groups"][0]["lr"]
+
+    # SB3 counts the progress after each rollout: the update after 384 of 512 steps ran at
+    # a quarter of the way from the end value, on the resumed run as on the straight one,
+    # and the last update at the end value.
+    for run in (straight, resumed):
+        assert step_size(run, f"{rd.CHECKPOINTS_DIR}/{rd.checkpoint_name(384)}") == pytest.approx(
+            1e-4 + 0.25 * 9e-4
+        )
+        assert step_size(run, rd.FINAL_DIR) == pytest.approx(1e-4)
+    with pytest.raises(ValueError, match="learning_rate_end"):
+        PPOConfig(learning_rate_end=-0.1)
 
 
 def test_training_is_deterministic_for_a_seed_and_env_count_across_vec_envs(tmp_path):

@@ -237,8 +237,15 @@ class PPOConfig:
     three to seven times the step size 0.42-0.45, 2,200 of 1,024 0.58).
 
     Attributes:
-        learning_rate: Adam step size, constant, in (0, 1); default 6e-4 (twice SB3's 3e-4
-            for minibatches four times SB3's 64: the square-root rule).
+        learning_rate: Adam step size at step 0, in (0, 1); default 1e-3.
+        learning_rate_end: The step size at ``total_timesteps``, in [0, 1]: it falls
+            linearly from ``learning_rate`` over the run (SB3's ``LinearSchedule`` of the
+            run's progress, so a resumed run continues on the same line); default 0.  None
+            keeps ``learning_rate`` constant (a run directory written before this setting
+            existed reads as None).  With the benchmark's 450,000 steps the decay from 1e-3
+            learned faster and further than a constant 6e-4 (twice SB3's 3e-4 for
+            minibatches four times SB3's 64) on the two seeds of seven that the constant step
+            left short of the distance target (docs/performance.md).
         n_steps: Steps collected per env per update; default 128 (4,096 per update with the
             default 32 envs).
         batch_size: Minibatch size, at most ``n_steps * n_envs``; default 256.
@@ -254,7 +261,8 @@ class PPOConfig:
             never stops early.
     """
 
-    learning_rate: float = 6.0e-4
+    learning_rate: float = 1.0e-3
+    learning_rate_end: float | None = 0.0
     n_steps: int = 128
     batch_size: int = 256
     n_epochs: int = 8
@@ -268,6 +276,8 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         check_range("ppo.learning_rate", self.learning_rate, 0.0, 1.0, low_inclusive=False)
+        if self.learning_rate_end is not None:
+            check_range("ppo.learning_rate_end", self.learning_rate_end, 0.0, 1.0)
         check_int_range("ppo.n_steps", self.n_steps, 1, 1_000_000)
         check_int_range("ppo.batch_size", self.batch_size, 2, 1_000_000)
         check_int_range("ppo.n_epochs", self.n_epochs, 1, 1000)

@@ -27,6 +27,7 @@ from typing import Any
 
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.utils import LinearSchedule
 
 from tendon_walker_env.config.train import PolicyConfig, TrainConfig
 
@@ -72,12 +73,22 @@ def policy_kwargs(policy: PolicyConfig) -> dict[str, Any]:
     return kwargs
 
 
+def ppo_kwargs(config: TrainConfig) -> dict[str, Any]:
+    """``config.ppo`` as ``stable_baselines3.PPO``'s keyword arguments (the step size a
+    ``LinearSchedule`` when it decays)."""
+    kwargs: dict[str, Any] = dataclasses.asdict(config.ppo)
+    end = kwargs.pop("learning_rate_end")
+    if end is not None:
+        kwargs["learning_rate"] = LinearSchedule(kwargs["learning_rate"], end, 1.0)
+    return kwargs
+
+
 def make_ppo(config: TrainConfig, env: Any) -> PPO:
     """A new PPO on ``env`` with ``config``'s hyperparameters, seed and device."""
     return PPO(
         "MlpPolicy",
         env,
-        **dataclasses.asdict(config.ppo),
+        **ppo_kwargs(config),
         policy_kwargs=policy_kwargs(config.policy_kwargs),
         seed=config.seed,
         device=config.device,
@@ -93,7 +104,7 @@ def inference_ppo(
     model = PPO(
         "MlpPolicy",
         None,  # type: ignore[arg-type]  # PPO.load builds its model without an env too
-        **dataclasses.asdict(config.ppo),
+        **ppo_kwargs(config),
         policy_kwargs=policy_kwargs(config.policy_kwargs),
         seed=config.seed,
         device=device,

@@ -461,7 +461,10 @@ def check_run_dir(run_dir: Path) -> None:
         )
 
 
-CONFIG_KEYS_ADDED: dict[tuple[str, str], Any] = {("policy_kwargs", "fused_adam"): False}
+CONFIG_KEYS_ADDED: dict[tuple[str, str], Any] = {
+    ("policy_kwargs", "fused_adam"): False,
+    ("ppo", "learning_rate_end"): None,
+}
 """Config keys added after runs were written, with the value that such a run had (section,
 key): a ``config.yaml`` without one means that value, not today's default."""
 

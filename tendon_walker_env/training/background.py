@@ -1,20 +1,21 @@
 """A function called in a forked, low-priority child process while this one goes on.
 
 The periodic evaluations of a training run go here (``callbacks.PeriodicTasks``): PPO's
-update runs on one core and leaves the other idle for a third of the run, and the child,
-at the lowest priority (``nice`` :data:`NICE`), runs in that idle time instead of pausing the
-training for each evaluation.  The child is a copy of this process at the moment of the fork,
-so it evaluates the policy, the normalisation statistics and the evaluator's envs exactly as
-they were then, whatever training does meanwhile: its result is the one that the same call
-would have returned here, value for value.
+update runs on one core and leaves the other idle for a third of the run, and the child, at
+the lowest priority (Linux's ``SCHED_IDLE``: a core only when nothing else wants it), runs in
+that idle time instead of pausing the training for each evaluation.  The child is a copy of
+this process at the moment of the fork, so it evaluates the policy, the normalisation
+statistics and the evaluator's envs exactly as they were then, whatever training does
+meanwhile: its result is the one that the same call would have returned here, value for
+value.
 
 :func:`start` forks; :class:`Forked` is the parent's handle: :meth:`Forked.done` without
 waiting, :meth:`Forked.result` waiting (the child's return value, or its exception raised
-here as :class:`BackgroundError` with the child's traceback), :meth:`Forked.kill`.  The child
-ignores SIGINT (a Ctrl-C in the terminal reaches the whole process group; the parent decides),
-dies with the thread that forked it (on Linux), never returns into the parent's code, and
-leaves by ``os._exit`` without running the parent's exit handlers.  Only where ``os.fork`` exists (:data:`AVAILABLE`); elsewhere callers run the
-function themselves.
+here, with the child's traceback), :meth:`Forked.kill`.  The child ignores SIGINT (a Ctrl-C
+in the terminal reaches the whole process group; the parent decides), dies with the thread
+that forked it (on Linux), never returns into the parent's code, and leaves by ``os._exit``
+without running the parent's exit handlers.  Only where ``os.fork`` exists
+(:data:`AVAILABLE`); elsewhere callers run the function themselves.
 """
 
 from __future__ import annotations
@@ -32,14 +33,14 @@ from typing import Any
 AVAILABLE = hasattr(os, "fork")
 """Whether :func:`start` can fork here (POSIX)."""
 NICE = 19
-"""Niceness added in the child: the scheduler gives it a core only when nothing of normal
-priority (the training process, its env workers) wants one."""
+"""Niceness added in the child where the ``SCHED_IDLE`` policy is missing."""
 _CHUNK_BYTES = 1 << 16
 _PR_SET_PDEATHSIG = 1
 
 
 class BackgroundError(RuntimeError):
-    """The child raised, or died without a result; the message carries its traceback."""
+    """The child died without a result, or raised an exception that does not pickle (the
+    message then carries its traceback)."""
 
 
 class Forked:
@@ -57,16 +58,24 @@ class Forked:
         return self._read(wait=False)
 
     def result(self) -> Any:
-        """The function's return value, waiting for the child; raises :class:`BackgroundError`
-        if the child raised or died without one."""
+        """The function's return value, waiting for the child.  If the function raised, its
+        exception is raised here (the same type and message, the child's traceback in a
+        note; :class:`BackgroundError` with the traceback if it does not pickle), and
+        :class:`BackgroundError` if the child died without a result."""
         self._read(wait=True)
         payload, self._payload = self._payload, b""
+        status: str
+        value: Any
         try:
             status, value = pickle.loads(payload) if payload else ("died", None)
-        except Exception as error:  # a truncated message: the child died while writing it
-            status, value = "died", f"unreadable result ({error})"
+        except Exception:  # a truncated message: the child died while writing it
+            status, value = "died", None
         if status == "ok":
             return value
+        if status == "raised":
+            raised, text = value
+            raised.add_note(f"{self.what}, in the background process:\n{text}")
+            raise raised
         if status == "died":
             raise BackgroundError(f"{self.what}: the background process died without a result")
         raise BackgroundError(f"{self.what} failed in the background process:\n{value}")
@@ -101,6 +110,22 @@ class Forked:
             os.waitpid(self.pid, 0)
 
 
+def _lowest_priority() -> None:
+    """Run only on a core that nothing else wants: Linux's ``SCHED_IDLE`` policy, or
+    ``nice`` :data:`NICE` where it is missing.  (Niceness alone is not enough beside
+    ``ParallelWalkerVecEnv``: its processes yield their core while they poll, and the kernel
+    hands it to a niced process for a whole time slice; a niced busy process halved the
+    parallel envs' steps per second on the reference machine, a ``SCHED_IDLE`` one cost
+    0-15 %, within the machine's noise.)"""
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            return
+        except OSError:
+            pass
+    os.nice(NICE)
+
+
 def _die_with(parent: int) -> None:
     """Have the kernel kill this child when the thread that forked it ends (Linux), so that a
     training killed mid-evaluation leaves no child behind to write into its run directory;
@@ -128,11 +153,16 @@ def start(function: Callable[[], Any], what: str) -> Forked:
         os.close(read_fd)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        os.nice(NICE)
+        _lowest_priority()
         try:
             payload = pickle.dumps(("ok", function()))
-        except BaseException:
-            payload = pickle.dumps(("error", traceback.format_exc()))
+        except BaseException as error:
+            text = traceback.format_exc()
+            try:
+                payload = pickle.dumps(("raised", (error, text)))
+                pickle.loads(payload)  # an exception that pickles but does not unpickle
+            except Exception:
+                payload = pickle.dumps(("error", text))
         view = memoryview(payload)
         while view:
             view = view[os.write(write_fd, view) :]

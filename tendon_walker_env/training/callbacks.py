@@ -188,7 +188,8 @@ class PeriodicTasks(BaseCallback):
             forked = bg.start(job, f"the evaluation at {steps:,} steps")
             self._pending = (forked, checkpoint, session_time_s)
             return None
-        return self._record(*job(), checkpoint, session_time_s)
+        result, better = job()
+        return self._record(result, better, checkpoint, session_time_s)
 
     def collect(self, *, wait: bool) -> None:
         """Record the background evaluation if it has finished (with ``wait``: once it has);
@@ -199,7 +200,8 @@ class PeriodicTasks(BaseCallback):
         if not wait and not forked.done():
             return
         self._pending = None
-        self._record(*forked.result(), checkpoint, session_time_s)
+        result, better = forked.result()
+        self._record(result, better, checkpoint, session_time_s)
 
     def _evaluate_and_keep_best(self, act: Any, steps: int) -> tuple[Evaluation, bool]:
         """The evaluation, and whether it beat ``best_score`` (then it is saved as ``best/``)."""

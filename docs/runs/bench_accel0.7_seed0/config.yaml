@@ -50,17 +50,20 @@ vec_env: parallel
 seed: 0
 device: cpu
 torch_threads: 1
+check_distributions: false
 normalize_observations: true
 normalize_rewards: true
 clip_observations: 10.0
 clip_rewards: 10.0
 checkpoint_every_steps: 100000
 eval_every_steps: 50000
+eval_background: true
 eval_episodes: 5
 eval_seed: 1000000
 best_metric: task_return
 ppo:
-  learning_rate: 0.0006
+  learning_rate: 0.001
+  learning_rate_end: 0.0
   n_steps: 128
   batch_size: 256
   n_epochs: 8

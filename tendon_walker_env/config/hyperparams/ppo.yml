@@ -22,6 +22,14 @@ TendonWalker-v0:
     # a cost of transport of 1.16 at 350,000 steps, where weight 4 reached 0.74; README).
     cost_of_transport_reward_weight: 4.0
     recovery_reward_weight: 2.0
-  # No mass_overrides (entries {max_mass_kg: M, ...} that override the values above for
-  # walkers up to M kg): the env derives its target speeds from the mass by dynamic
-  # similarity.
+  # The env derives its target speeds from the mass by dynamic similarity; mass_overrides
+  # (entries {max_mass_kg: M, ...} over the values above for walkers up to M kg) change
+  # only the step size of the small walker.
+  mass_overrides:
+    # A constant 6e-4 at 0.5 kg: the default decay from 1e-3 to 0 reached a held-out cost
+    # of transport of 0.71 and 91 % of the target's travel there (seed 0), the constant
+    # step 0.52 and 95 % (docs/training.md, "At 80 kg and 0.5 kg").
+    - max_mass_kg: 2.0
+      ppo:
+        learning_rate: 6.0e-4
+        learning_rate_end: null
