@@ -27,6 +27,7 @@ from typing import Any
 
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import LinearSchedule
 
 from tendon_walker_env.config.train import PolicyConfig, TrainConfig
@@ -84,8 +85,10 @@ def ppo_kwargs(config: TrainConfig) -> dict[str, Any]:
 
 
 def make_ppo(config: TrainConfig, env: Any) -> PPO:
-    """A new PPO on ``env`` with ``config``'s hyperparameters, seed and device."""
-    return PPO(
+    """A new PPO on ``env`` with ``config``'s hyperparameters, seed and device, logging
+    nowhere until it is given a logger (SB3's own default makes an empty ``/tmp/SB3-<time>``
+    directory for every model that learns without one)."""
+    model = PPO(
         "MlpPolicy",
         env,
         **ppo_kwargs(config),
@@ -94,6 +97,8 @@ def make_ppo(config: TrainConfig, env: Any) -> PPO:
         device=config.device,
         verbose=0,
     )
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def inference_ppo(
