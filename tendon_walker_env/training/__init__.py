@@ -3,6 +3,7 @@
 - :mod:`.vec_env`: ``WalkerVecEnv``, the in-process envs as one SB3 VecEnv without wrappers,
   and ``ParallelWalkerVecEnv``, the same split over one process per core (the default);
 - :mod:`.callbacks`: the SB3 callbacks (TensorBoard metrics, checkpoints, evaluations);
+- :mod:`.background`: a call in a forked, lowest-priority child (the periodic evaluations);
 - :mod:`.trainer`: :func:`train`, one run into a run directory (what ``train/ppo.py`` and a
   Ray Tune trial call);
 - :mod:`.sweep`: hyperparameter sweeps on Ray Tune (what ``train/sweep.py`` calls).
