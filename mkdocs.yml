@@ -79,6 +79,7 @@ nav:
   - Export and the hardware runtime: export.md
   - Sweeps on Ray Tune: sweeps.md
   - Command-line tools: cli.md
+  - Extending: extending.md
   - Performance: performance.md
   - Tests: testing.md
   - Results: results.md

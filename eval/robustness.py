@@ -6,9 +6,8 @@ each perturbation family, on the same held-out seeds.
 
 Loads the checkpoint (its model and statistics, checked as ``eval/evaluate.py`` does) and
 the run's env keywords, then for each family of ``--families`` (default all:
-``tendon_walker_env.evaluation.robustness.FAMILIES``: trunk payload, string stiffness, motor
-strength, joint damping, floor friction, sensing latency, sensor noise, trunk pushes, floor
-slope) and each magnitude of its sweep runs one deterministic episode per held-out seed
+the families of ``tendon_walker_env.tasks.perturbations`` that have a sweep,
+``tasks.families`` for the built-in ones) and each magnitude of its sweep runs one deterministic episode per held-out seed
 (2,000,000, 2,000,001, ...) under the policy and under the nominal controller alone, the
 same perturbation for both (the controller's internal model is never changed).  Writes
 ``DIR/robustness.md`` (the largest magnitude each controller survives on every seed per
@@ -57,10 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--families",
         nargs="+",
-        choices=list(robustness.FAMILIES),
-        default=list(robustness.FAMILIES),
+        choices=list(robustness.families()),
+        default=list(robustness.families()),
         metavar="FAMILY",
-        help=f"perturbation families, of {', '.join(robustness.FAMILIES)} (default all)",
+        help=f"perturbation families, of {', '.join(robustness.families())} (default all)",
     )
     parser.add_argument(
         "--magnitudes",

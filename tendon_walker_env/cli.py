@@ -47,6 +47,7 @@ from tendon_walker_env.config import (
     ResolvedGait,
     WalkerConfig,
 )
+from tendon_walker_env.config.env import WALK_FLAGS
 from tendon_walker_env.sim import native
 
 MAX_MESSAGE_CHARS = 1000
@@ -256,15 +257,7 @@ WALK_SPEED_PROFILE = "single"
 """The speed profile of the scripts' nominal walks (:func:`walk_configs`): one ramp at
 ``--accel`` to the bound it points at, then that bound held to the end."""
 
-WALK_FLAGS = {
-    "mass_kg": "--mass",
-    "speed_mps": "--speed",
-    "speed_min_mps": "--speed-min",
-    "speed_max_mps": "--speed-max",
-    "accel_mps2": "--accel",
-    "steady_cycles": "--steady-cycles",
-}
-"""Config field -> the flag that sets it, for error messages."""
+
 
 
 def _shown(path: Path | str) -> str:

@@ -9,6 +9,13 @@ import pytest
 
 from tendon_walker_env.analysis import scaling
 from tendon_walker_env.analysis.scaling import STANDARD_GRAVITY_MPS2, WALK_FROUDE_MAX, froude_number
+from tendon_walker_env.config.env import (
+    KEYWORD_ALIASES,
+    SECTIONS,
+    TaskConfig,
+    apply_overrides,
+    keyword_fields,
+)
 from tendon_walker_env.config import (
     ControllerConfig,
     EnvConfig,
@@ -82,6 +89,11 @@ def test_defaults_follow_the_walker_scale():
 
 
 # ----------------------------------------------------------------- types of values
+def ENV(**kwargs):
+    """The env config of flat keywords (the env's own way in)."""
+    return EnvConfig.from_kwargs(kwargs)
+
+
 @pytest.mark.parametrize(
     ("factory", "field", "value"),
     [
@@ -93,22 +105,22 @@ def test_defaults_follow_the_walker_scale():
         (GaitConfig, "speed_mps", "0.8"),
         (SensorConfig, "angle_noise_std_rad", "2e-4"),
         (ControllerConfig, "control_substeps", 1.0),
-        (EnvConfig, "mass_kg", "30"),
-        (EnvConfig, "speed_max_mps", "1.0"),
-        (EnvConfig, "control_period_s", "0.02"),
-        (EnvConfig, "steady_cycles", 2.0),
-        (EnvConfig, "width", "480"),
-        (EnvConfig, "height", True),
-        (EnvConfig, "tendons", 1),
-        (EnvConfig, "ideal_sensors", "false"),
-        (EnvConfig, "terminate_when_unhealthy", None),
-        (EnvConfig, "healthy_pitch_range_rad", None),
-        (EnvConfig, "healthy_pitch_range_rad", (-0.8, 0.0, 0.8)),
-        (EnvConfig, "healthy_pitch_range_rad", "-0.8,0.8"),
-        (EnvConfig, "healthy_pitch_range_rad", ("-0.8", 0.8)),
-        (EnvConfig, "healthy_pitch_range_rad", (0.1, 0.8)),
-        (EnvConfig, "healthy_pitch_range_rad", (-0.8, math.nan)),
-        (EnvConfig, "actuation", None),
+        (ENV, "mass_kg", "30"),
+        (ENV, "speed_max_mps", "1.0"),
+        (ENV, "policy_period_s", "0.02"),
+        (ENV, "steady_cycles", 2.0),
+        (ENV, "width", "480"),
+        (ENV, "height", True),
+        (ENV, "strings", 1),
+        (ENV, "ideal_sensors", "false"),
+        (ENV, "terminate_when_unhealthy", None),
+        (ENV, "healthy_pitch_range_rad", None),
+        (ENV, "healthy_pitch_range_rad", (-0.8, 0.0, 0.8)),
+        (ENV, "healthy_pitch_range_rad", "-0.8,0.8"),
+        (ENV, "healthy_pitch_range_rad", ("-0.8", 0.8)),
+        (ENV, "healthy_pitch_range_rad", (0.1, 0.8)),
+        (ENV, "healthy_pitch_range_rad", (-0.8, math.nan)),
+        (ENV, "actuation", None),
     ],
 )
 def test_a_value_of_the_wrong_type_raises_value_error_naming_the_field(factory, field, value):
@@ -123,20 +135,20 @@ def test_numpy_numbers_are_real_numbers():
 
 
 def test_pitch_range_is_stored_as_a_tuple_of_floats():
-    assert EnvConfig(healthy_pitch_range_rad=[-1, 0.5]).healthy_pitch_range_rad == (-1.0, 0.5)
+    assert ENV(healthy_pitch_range_rad=[-1, 0.5]).termination.healthy_pitch_range_rad == (-1.0, 0.5)
 
 
 # ----------------------------------------------------------------- defaults at every mass
 @pytest.mark.parametrize("mass_kg", [0.1, 0.5, 30.0, 80.0, 500.0])
 def test_every_env_default_builds_and_walks_at_every_mass(mass_kg):
-    cfg = EnvConfig(mass_kg=mass_kg)
-    walker = cfg.walker()
-    cfg.sensors(), cfg.controller()
-    gait = cfg.gait().resolved(walker.leg_length_m, STANDARD_GRAVITY_MPS2)
+    cfg = ENV(mass_kg=mass_kg)
+    walker = cfg.walker_config()
+    cfg.sensor_config(), cfg.controller_config()
+    gait = cfg.gait_config().resolved(walker.leg_length_m, STANDARD_GRAVITY_MPS2)
     assert gait.speed_min_mps <= gait.speed_mps <= gait.speed_max_mps
     top = froude_number(gait.speed_max_mps, walker.leg_length_m, STANDARD_GRAVITY_MPS2)
     assert 0.0 < top <= WALK_FROUDE_MAX
-    controller = NominalController(build_model(walker), walker, cfg.gait())
+    controller = NominalController(build_model(walker), walker, cfg.gait_config())
     assert controller.gait_cfg == gait
 
 
@@ -203,7 +215,7 @@ def test_resolved_speeds_must_be_a_walk_and_the_error_names_the_field(kwargs, fi
     with pytest.raises(ValueError, match=re.escape(field)):
         GaitConfig(**kwargs).resolved(leg, 9.81)
     with pytest.raises(ValueError, match=re.escape(field)):
-        EnvConfig(mass_kg=0.5, **kwargs)
+        ENV(mass_kg=0.5, **kwargs)
 
 
 # ----------------------------------------------------------------- the env's keywords
@@ -215,7 +227,7 @@ def test_unknown_env_keyword_lists_the_allowed_ones():
 
 
 def test_env_config_builds_the_other_configs():
-    cfg = EnvConfig(
+    cfg = ENV(
         mass_kg=80.0,
         speed_mps=0.7,
         accel_mps2=0.5,
@@ -230,16 +242,16 @@ def test_env_config_builds_the_other_configs():
         sensor_noise_scale=2.0,
         controller_backend="python",
     )
-    assert cfg.walker() == WalkerConfig(
+    assert cfg.walker_config() == WalkerConfig(
         mass_kg=80.0, tendons=False, tendon_stiffness_scale=2.0, actuation="direct"
     )
-    assert cfg.gait() == GaitConfig(
+    assert cfg.gait_config() == GaitConfig(
         speed_mps=0.7, accel_mps2=0.5, steady_cycles=1, speed_profile="random", hold_cycles=3
     )
-    sensors = cfg.sensors()
+    sensors = cfg.sensor_config()
     assert sensors.ideal and sensors.latency_s == 0.004
     assert sensors.gyro_noise_std_radps == 2.0 * SensorConfig().gyro_noise_std_radps
-    assert cfg.controller() == ControllerConfig(backend="python")
+    assert cfg.controller_config() == ControllerConfig(backend="python")
 
 
 def _text(value) -> str:
@@ -248,12 +260,14 @@ def _text(value) -> str:
         return "true" if value else "false"
     if value is None:
         return "none"
+    if isinstance(value, tuple) and value and isinstance(value[0], tuple):
+        return ",".join(f"{name}={magnitude!r}" for name, magnitude in value)
     if isinstance(value, tuple):
         return ",".join(repr(v) for v in value)
     return str(value)
 
 
-NON_DEFAULT_ENV = EnvConfig(
+NON_DEFAULT_ENV = ENV(
     mass_kg=0.5,
     speed_mps=0.45,
     accel_mps2=-0.3,
@@ -294,9 +308,10 @@ NON_DEFAULT_ENV = EnvConfig(
     width=64,
     height=32,
     controller_backend="python",
+    perturbations=(("payload", 1.2), ("slope", 2.0)),
 )
-DELAY_COMPENSATED_ENV = dataclasses.replace(
-    NON_DEFAULT_ENV, ideal_sensors=False, delay_compensation=True
+DELAY_COMPENSATED_ENV = apply_overrides(
+    NON_DEFAULT_ENV, {"ideal_sensors": False, "delay_compensation": True}
 )
 """The field NON_DEFAULT_ENV cannot set: delay compensation needs non-ideal sensors."""
 
@@ -307,21 +322,26 @@ DELAY_COMPENSATED_ENV = dataclasses.replace(
     ids=["defaults", "non-defaults", "delay-compensated"],
 )
 def test_from_strings_round_trips_every_field(cfg):
-    fields = dataclasses.fields(EnvConfig)
-    if cfg is NON_DEFAULT_ENV:  # the two cover every field with a value of its own
-        assert [f.name for f in fields if getattr(cfg, f.name) == f.default] == [
-            "delay_compensation"
-        ]
-        assert DELAY_COMPENSATED_ENV.delay_compensation
-    pairs = {f.name: _text(getattr(cfg, f.name)) for f in fields}
+    keywords = cfg.keywords()
+    defaults = EnvConfig().keywords()
+    if cfg is NON_DEFAULT_ENV:  # the two cover every keyword with a value of its own
+        assert [k for k, v in defaults.items() if keywords[k] == v] == ["delay_compensation"]
+        assert set(keywords) - set(defaults) == {
+            f"{term}_reward_{kind}"
+            for term in ("tracking", "speed", "cost_of_transport", "recovery", "alive")
+            for kind in ("weight", "scale")
+        } - {"recovery_reward_scale", "alive_reward_scale"}
+        assert DELAY_COMPENSATED_ENV.controller.delay_compensation
+    pairs = {k: _text(v) for k, v in keywords.items()}
     assert EnvConfig.from_strings(pairs) == cfg
+    assert apply_overrides(None, keywords) == cfg
     assert EnvConfig.from_strings({}) == EnvConfig()
 
 
 @pytest.mark.parametrize(
     ("pairs", "message"),
     [
-        ({"mass": "30"}, "unknown keyword(s) mass"),
+        ({"mass": "30"}, "unknown keyword argument(s) mass"),
         ({"mass_kg": "thirty"}, "mass_kg='thirty' is not allowed; expected a real number"),
         ({"mass_kg": "none"}, "mass_kg='none' is not allowed; expected a real number"),
         ({"mass_kg": "nan"}, "mass_kg=nan is not finite"),
@@ -341,19 +361,43 @@ def test_from_strings_errors_name_the_keyword_and_what_is_expected(pairs, messag
         EnvConfig.from_strings(pairs)
 
 
-def test_env_arguments_table_lists_every_field_with_its_default():
+def test_env_arguments_table_lists_every_keyword_with_its_default():
     rows = {}
     for line in env_arguments_table().splitlines()[2:]:
-        keyword, default, meaning = (cell.strip() for cell in line.strip("|").split("|"))
-        rows[keyword.strip("`")] = (default, meaning)
-    fields = dataclasses.fields(EnvConfig)
-    assert list(rows) == [f.name for f in fields] + ["render_mode"]
-    for f in fields:
-        default, meaning = rows[f.name]
+        if not line.startswith("|"):
+            break
+        keyword, section, default, meaning = (cell.strip() for cell in line.strip("|").split("|"))
+        rows[keyword.strip("`")] = (section, default, meaning)
+    fields = keyword_fields()
+    assert list(rows) == [*fields, "render_mode"]
+    defaults = EnvConfig().keywords()
+    for keyword, (section, name) in fields.items():
+        f = next(f for f in dataclasses.fields(SECTIONS[section]) if f.name == name)
+        assert rows[keyword][0] == section
+        default = rows[keyword][1]
         assert default == (f'"{f.default}"' if isinstance(f.default, str) else repr(f.default))
-        assert meaning == f.metadata["doc"]
+        assert rows[keyword][2] == f.metadata["doc"]
         # The documented default is the one a bare EnvConfig() has.
-        assert getattr(EnvConfig(), f.name) == f.default
+        assert defaults[keyword] == f.default
+
+
+def test_every_older_spelling_means_its_keyword_and_both_at_once_is_an_error():
+    for old, new in KEYWORD_ALIASES.items():
+        value = {"strings": False, "policy_period_s": 0.01}.get(new, 0.3)
+        assert ENV(**{old: value}) == ENV(**{new: value})
+        with pytest.raises(ValueError, match="both given"):
+            ENV(**{old: value, new: value})
+
+
+def test_sections_are_given_whole_or_as_mappings_and_flat_keywords_go_over_them():
+    by_mapping = ENV(reward={"speed_window_s": 1.0}, task={"accel_mps2": 0.5})
+    assert by_mapping.reward.speed_window_s == 1.0 and by_mapping.task.accel_mps2 == 0.5
+    assert ENV(task=TaskConfig(accel_mps2=0.5)).task == by_mapping.task
+    assert ENV(task={"accel_mps2": 0.5}, accel_mps2=0.3).task.accel_mps2 == 0.3
+    with pytest.raises(ValueError, match=r"unknown field\(s\) accel of task; allowed: speed_mps"):
+        ENV(task={"accel": 0.5})
+    with pytest.raises(ValueError, match="expected a TaskConfig or a mapping"):
+        ENV(task=0.5)
 
 
 def test_a_record_from_before_a_setting_existed_agrees_only_at_the_old_value():

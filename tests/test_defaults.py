@@ -28,7 +28,7 @@ import yaml
 
 from tendon_walker_env.config import env as env_config_module
 from tendon_walker_env.config import train as train_config
-from tendon_walker_env.config.env import EnvConfig
+from tendon_walker_env.config.env import SECTIONS, EnvConfig, EnvWalkerConfig
 from tendon_walker_env.config.train import (
     NetArch,
     PolicyConfig,
@@ -39,25 +39,28 @@ from tendon_walker_env.config.train import (
 )
 from tendon_walker_env.config.walk import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.envs import tendon_walker as env_module
+from tendon_walker_env.tasks.reward_terms import reward_terms
 
 ENV_ID = "TendonWalker-v0"
 MIRRORED_CONFIGS = (GaitConfig, SensorConfig, WalkerConfig, ControllerConfig)
 RENAMED_MIRRORS = {
-    "ideal_sensors": (SensorConfig, "ideal"),
-    "sensor_latency_s": (SensorConfig, "latency_s"),
-    "controller_backend": (ControllerConfig, "backend"),
+    "strings": (WalkerConfig, "tendons"),
+    "string_stiffness_scale": (WalkerConfig, "tendon_stiffness_scale"),
 }
-"""EnvConfig fields that mirror a field of another name (``EnvConfig.sensors()`` and
-``.controller()`` pass them on)."""
+"""Env config fields that mirror a field of another name (``EnvWalkerConfig.walker_config``
+passes them on)."""
 
 
 # --------------------------------------------------------------------------- the checks
 def config_defaults() -> dict[str, Any]:
     """Every default a hyperparameter entry can override, as YAML would write it."""
     defaults = TrainConfig().to_dict()
+    keywords = EnvConfig().keywords()
+    for term in reward_terms():
+        keywords[f"{term.name}_reward_weight"] = term.weight
+        keywords[f"{term.name}_reward_scale"] = term.scale
     defaults["env_kwargs"] = {
-        f.name: list(f.default) if isinstance(f.default, tuple) else f.default
-        for f in dataclasses.fields(EnvConfig)
+        k: list(v) if isinstance(v, tuple) else v for k, v in keywords.items()
     }
     return defaults
 
@@ -256,28 +259,35 @@ def test_the_shipped_files_are_the_benchmark_the_fig5_task_and_the_robot_policy(
     assert train_config.DEFAULT_HYPERPARAMETERS in shipped_hyperparameters()
 
 
-def test_env_config_takes_every_mirrored_default_from_its_config():
+@pytest.mark.parametrize("section", list(SECTIONS))
+def test_env_config_takes_every_mirrored_default_from_its_config(section):
+    cls = SECTIONS[section]
     source = inspect.getsource(env_config_module)
-    assert own_literal_defaults(source) == []
+    assert own_literal_defaults(source, cls.__name__) == []
     # And the values agree (a mirror of a renamed field included).
-    for f in dataclasses.fields(EnvConfig):
-        for cls in MIRRORED_CONFIGS:
-            if f.name in {g.name for g in dataclasses.fields(cls)}:
-                assert f.default == getattr(cls, f.name), f.name
+    for f in dataclasses.fields(cls):
+        for mirrored in MIRRORED_CONFIGS:
+            if f.name in {g.name for g in dataclasses.fields(mirrored)}:
+                assert f.default == getattr(mirrored, f.name), f.name
         if f.name in RENAMED_MIRRORS:
-            cls, name = RENAMED_MIRRORS[f.name]
-            assert f.default == getattr(cls, name), f.name
+            mirrored, name = RENAMED_MIRRORS[f.name]
+            assert f.default == getattr(mirrored, name), f.name
 
 
 def test_the_renamed_mirrors_are_the_ones_the_env_config_passes_on():
-    source = inspect.getsource(EnvConfig.sensors) + inspect.getsource(EnvConfig.controller)
+    source = inspect.getsource(EnvWalkerConfig.walker_config)
     for env_name, (_, name) in RENAMED_MIRRORS.items():
         assert f"{name}=self.{env_name}" in source, env_name
 
 
-def test_the_env_signature_reads_every_default_from_env_config():
-    source = inspect.getsource(env_module.TendonWalkerEnv.__init__)
-    assert signature_defaults_not_from(source, "__init__", "EnvConfig") == []
+def test_the_env_signature_shows_the_sections_defaults():
+    shown = {
+        name: p.default for name, p in inspect.signature(env_module.TendonWalkerEnv).parameters.items()
+    }
+    for keyword, value in EnvConfig().keywords().items():
+        assert shown[keyword] == value, keyword
+    for term in reward_terms():
+        assert shown[f"{term.name}_reward_weight"] == term.weight
 
 
 @pytest.mark.parametrize(
@@ -341,7 +351,7 @@ def test_a_mirrored_field_with_a_literal_default_fails():
             mass_kg: float = _field(WalkerConfig.mass_kg, "mass")
             speed_profile: str = _field("alternating", "the profile")
             hold_cycles: int = _field(GaitConfig.speed_levels, "the wrong field")
-            ideal_sensors: bool = _field(False, "renamed mirror")
+            strings: bool = _field(False, "renamed mirror")
             residual_scale: float = _field(0.2, "the env's own")
         """
     )
@@ -350,7 +360,7 @@ def test_a_mirrored_field_with_a_literal_default_fails():
         "GaitConfig.speed_profile",
         "EnvConfig.hold_cycles: default GaitConfig.speed_levels is written here; take it from "
         "GaitConfig.hold_cycles",
-        "EnvConfig.ideal_sensors: default False is written here; take it from SensorConfig.ideal",
+        "EnvConfig.strings: default False is written here; take it from WalkerConfig.tendons",
     ]
 
 

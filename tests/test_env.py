@@ -81,8 +81,8 @@ def test_keywords_reach_the_model_controller_and_reward():
         ({"actuation": "hydraulic"}, "actuation='hydraulic'"),
         ({"residual_scale": -0.1}, "residual_scale=-0.1"),
         ({"recovery_reward_weight": -1.0}, "recovery_reward_weight"),
-        ({"tendon_stiffness_scale": -1.0}, "tendon_stiffness_scale"),
-        ({"control_period_s": 0.5}, r"control_period_s=0.5 is outside the allowed range"),
+        ({"tendon_stiffness_scale": -1.0}, "string_stiffness_scale"),
+        ({"control_period_s": 0.5}, r"policy_period_s=0.5 is outside the allowed range"),
         ({"sensor_latency_s": 0.5}, "sensor_latency"),
         ({"domain_randomization": 0.9}, "domain_randomization"),
         ({"render_mode": "ascii"}, "render_mode='ascii'"),
@@ -230,9 +230,9 @@ def test_reward_terms_recomputed_from_the_state_match():
         assert info["reward_cost_of_transport"] == pytest.approx(expected_cot, rel=1e-9)
         assert info["reward_recovery"] == pytest.approx(expected_recovery, rel=1e-9, abs=1e-12)
         assert info["reward_alive"] == 1.0
-        assert reward == sum(info[t] for t in env_module.REWARD_TERMS)
+        assert reward == sum(info[t] for t in env.unwrapped.reward_terms)
     assert credited >= 2, "too few walking cycles completed in 200 steps"
-    assert info["tendon_elastic_energy"] > 0.0 and math.isfinite(info["cost_of_transport"])
+    assert info["string_elastic_energy"] > 0.0 and math.isfinite(info["cost_of_transport"])
 
 
 def test_determinism_seeds_memory_and_no_constant_observation():
@@ -362,16 +362,16 @@ def test_mis_shaped_actions_follow_gymnasiums_convention_and_out_of_bounds_clip(
 
 def test_control_period_rounds_to_whole_ticks_at_any_mass():
     for mass in (0.5, 30.0, 80.0):
-        env = gymnasium.make(ENV_ID, mass_kg=mass, control_period_s=0.02).unwrapped
+        env = gymnasium.make(ENV_ID, mass_kg=mass, policy_period_s=0.02).unwrapped
         tick_s = env.model.opt.timestep * env.controller_config.control_substeps
-        assert abs(env.control_period_s - 0.02) <= tick_s / 2 + 1e-12
-        assert env.control_period_s == pytest.approx(env.ticks_per_step * tick_s)
-        assert env.dt == env.control_period_s
+        assert abs(env.policy_period_s - 0.02) <= tick_s / 2 + 1e-12
+        assert env.policy_period_s == pytest.approx(env.ticks_per_step * tick_s)
+        assert env.dt == env.policy_period_s
         env.reset(seed=0)
         t0 = env.data.time
         env.step(np.zeros(env.action_space.shape))
-        assert env.data.time - t0 == pytest.approx(env.control_period_s)
-    tiny = gymnasium.make(ENV_ID, control_period_s=1e-4).unwrapped
+        assert env.data.time - t0 == pytest.approx(env.policy_period_s)
+    tiny = gymnasium.make(ENV_ID, policy_period_s=1e-4).unwrapped
     assert tiny.ticks_per_step == 1  # at least one controller tick
 
 
@@ -392,21 +392,22 @@ def test_copies_and_new_envs_refuse_to_step_before_reset():
         twin.step(zero)  # a fresh episode after reset
 
 
-def test_init_keywords_are_envconfigs_fields_with_its_defaults():
-    import dataclasses
+def test_the_signature_shows_every_keyword_with_its_default_and_the_docstring_names_it():
     import inspect
 
-    from tendon_walker_env.config import EnvConfig
+    from tendon_walker_env.config.env import EnvConfig
 
-    parameters = inspect.signature(env_module.TendonWalkerEnv.__init__).parameters
-    fields = {f.name: f.default for f in dataclasses.fields(EnvConfig)}
-    explicit = {
+    parameters = inspect.signature(env_module.TendonWalkerEnv).parameters
+    defaults = EnvConfig().keywords()
+    shown = {
         name: p.default
         for name, p in parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "render_mode"
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and name in defaults
     }
-    assert explicit == fields
-    for name in fields:
+    assert shown == defaults
+    assert list(parameters)[:2] == ["config", "render_mode"]
+    for name in [*defaults, "tracking_reward_weight", "alive_reward_scale"]:
+        assert name in parameters
         assert f"``{name}``" in env_module.TendonWalkerEnv.__doc__
 
 
@@ -444,14 +445,14 @@ def test_each_reward_weight_scales_its_own_term_of_the_envs_return():
     ``info`` and from the reward (the walk itself does not depend on the weights)."""
     import dataclasses
 
-    from tendon_walker_env.config import EnvConfig
+    from tendon_walker_env.tasks.reward_terms import reward_term, reward_terms
 
-    assert set(REWARD_WEIGHT_TERMS.values()) == set(env_module.REWARD_TERMS)
+    assert set(REWARD_WEIGHT_TERMS.values()) == {f"reward_{t.name}" for t in reward_terms()}
     rewards, terms = _term_rollout()
     np.testing.assert_allclose(rewards, sum(terms.values()), rtol=0, atol=1e-12)
     for weight, term in REWARD_WEIGHT_TERMS.items():
         assert terms[term].sum() > 1.0, f"{term} never paid: the test would prove nothing"
-        default = {f.name: f.default for f in dataclasses.fields(EnvConfig)}[weight]
+        default = reward_term(term.removeprefix("reward_")).weight
         tripled_rewards, tripled = _term_rollout(**{weight: 3.0 * default})
         np.testing.assert_allclose(tripled[term], 3.0 * terms[term], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(

@@ -154,8 +154,8 @@ def test_the_manifest_round_trips_and_describes_the_env(exported, source_run, ch
     config = rd.load_config(source_run)
     env = TendonWalkerEnv(**config.env_kwargs)
     assert (
-        EnvConfig(
-            **{k: tuple(v) if isinstance(v, list) else v for k, v in manifest["env_kwargs"].items()}
+        EnvConfig.from_kwargs(
+            {k: tuple(v) if isinstance(v, list) else v for k, v in manifest["env_kwargs"].items()}
         )
         == env.config
     )

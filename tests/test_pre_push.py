@@ -110,15 +110,17 @@ def test_the_push_off_is_off_by_default_and_off_means_the_default_walk():
 
 
 def test_the_env_keyword_applies_the_preset_and_round_trips():
-    assert EnvConfig().controller() == ControllerConfig()
+    assert EnvConfig().controller_config() == ControllerConfig()
     cfg = EnvConfig.from_strings({"pre_push_off": "true"})
-    assert cfg.pre_push_off is True
+    assert cfg.controller.pre_push_off is True
     assert EnvConfig.from_strings({"pre_push_off": "0"}) == EnvConfig()
-    assert cfg.controller() == ControllerConfig(**PRE_PUSH_OFF_GAINS)
-    assert cfg.gait() == GaitConfig(**PRE_PUSH_OFF_GAIT)
-    assert EnvConfig().gait() == GaitConfig()
-    both = EnvConfig(pre_push_off=True, delay_compensation=True, controller_backend="python")
-    assert both.controller() == ControllerConfig(
+    assert cfg.controller_config() == ControllerConfig(**PRE_PUSH_OFF_GAINS)
+    assert cfg.gait_config() == GaitConfig(**PRE_PUSH_OFF_GAIT)
+    assert EnvConfig().gait_config() == GaitConfig()
+    both = EnvConfig.from_kwargs(
+        {"pre_push_off": True, "delay_compensation": True, "controller_backend": "python"}
+    )
+    assert both.controller_config() == ControllerConfig(
         **PRE_PUSH_OFF_GAINS, delay_compensation=True, backend="python"
     )
     env = gymnasium.make("TendonWalker-v0", pre_push_off=True).unwrapped
@@ -131,7 +133,7 @@ def test_the_env_keyword_applies_the_preset_and_round_trips():
     ("make", "message"),
     [
         (
-            lambda: EnvConfig(pre_push_off=1),
+            lambda: EnvConfig.from_kwargs({"pre_push_off": 1}),
             "pre_push_off=1 is not allowed; expected True or False",
         ),
         (
@@ -362,13 +364,13 @@ def test_the_speed_governor_caps_the_target_at_its_froude_number_and_only_above_
 def test_a_walker_told_to_walk_beyond_its_range_walks_at_the_governors_cap():
     """The 0.5 kg push-off walker told to walk at 0.93 m/s (Froude 0.48) walks at the cap,
     0.80 m/s; the 30 kg walker's top-speed target (1.5 m/s, Froude 0.32) is below it."""
-    pushed = EnvConfig(pre_push_off=True)
+    pushed = EnvConfig.from_kwargs({"pre_push_off": True})
     for mass, target, capped in ((0.5, 0.93, True), (30.0, 1.5, False)):
         walk = rollout.run_nominal_walk(
             WalkerConfig(mass_kg=mass),
             GaitConfig(**PRE_PUSH_OFF_GAIT, speed_mps=target),
             SensorConfig(),
-            pushed.controller(),
+            pushed.controller_config(),
             seconds=2.0,
             seed=0,
         )

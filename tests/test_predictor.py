@@ -148,7 +148,7 @@ def test_compensation_needs_non_ideal_sensors():
     with pytest.raises(ValueError, match="not allowed with ideal sensors"):
         MeasurementSystem(model, SensorConfig(ideal=True), 0.002, predict_substeps=1)
     with pytest.raises(ValueError, match="delay_compensation=True is not allowed with ideal"):
-        EnvConfig(delay_compensation=True, ideal_sensors=True)
+        EnvConfig.from_kwargs({"delay_compensation": True, "ideal_sensors": True})
     with pytest.raises(ValueError, match="delay_compensation=1 is not allowed"):
         ControllerConfig(delay_compensation=1)
 

@@ -1,4 +1,5 @@
-"""Random training pushes (env keyword ``push_impulse``, envs/pushes.py)."""
+"""Random training pushes (env keyword ``push_impulse_msqrtgl``, the ``random_pushes``
+family of tasks/families.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,13 @@ import numpy as np
 import pytest
 
 import tendon_walker_env  # noqa: F401
-from tendon_walker_env.envs.pushes import PUSH_DURATION_S, PUSH_INTERVAL_S
+from tendon_walker_env.tasks.families import PUSH_INTERVAL_S, RandomPushes
+from tendon_walker_env.tasks.perturbations import PUSH_DURATION_S
+
+
+def _pushes(inner):
+    """The env's random pushes, or None."""
+    return next((a for a in inner.perturbations if isinstance(a, RandomPushes)), None)
 
 
 def _episode(seed, steps=400, **kwargs):
@@ -19,7 +26,7 @@ def _episode(seed, steps=400, **kwargs):
     observations, forces = [obs], []
     zero = np.zeros(env.action_space.shape)
     for _ in range(steps):
-        forces.append(0.0 if inner._pushes is None else inner._pushes.force_n)
+        forces.append(0.0 if _pushes(inner) is None else _pushes(inner).force_n())
         obs, _, terminated, _, _ = env.step(zero)
         observations.append(obs)
         assert inner.data.xfrc_applied[:, 0].tolist() == [0.0] * inner.model.nbody
@@ -31,7 +38,7 @@ def _episode(seed, steps=400, **kwargs):
 
 def test_no_pushes_by_default():
     _, forces, inner = _episode(0, steps=5)
-    assert inner._pushes is None and not forces.any()
+    assert _pushes(inner) is None and not forces.any()
 
 
 def test_pushes_are_seeded_and_leave_the_other_streams_alone():
@@ -41,7 +48,7 @@ def test_pushes_are_seeded_and_leave_the_other_streams_alone():
     np.testing.assert_array_equal(pushed, again)  # the same seed, the same pushes
     np.testing.assert_array_equal(forces, forces_again)
     np.testing.assert_array_equal(pushed[0], plain[0])  # reset: the same start, same noise
-    pushes = inner._pushes
+    pushes = _pushes(inner)
     # Each push is a run of equal forces over whole steps, its impulse within the bound.
     unit_ns = inner.mass_kg * math.sqrt(inner.gravity_mps2 * inner.leg_length_m)
     assert pushes.steps_per_push == max(1, round(PUSH_DURATION_S / inner.dt))
@@ -54,11 +61,11 @@ def test_pushes_are_seeded_and_leave_the_other_streams_alone():
 
 def test_pushes_come_at_the_documented_rate_with_both_signs():
     env = gymnasium.make("TendonWalker-v0", push_impulse=0.2)
-    pushes = env.unwrapped._pushes
-    pushes.reset(np.random.default_rng(0))
+    pushes = _pushes(env.unwrapped)
+    pushes.start(np.random.default_rng(0), None)
     forces = []
     for _ in range(20_000):  # the schedule alone, without stepping the walker
-        forces.append(pushes.force_n)
+        forces.append(pushes.force_n())
         pushes.advance()
     env.close()
     forces = np.array(forces)
@@ -73,15 +80,17 @@ def test_a_refused_action_starts_no_push_and_leaves_no_force():
     env = gymnasium.make("TendonWalker-v0", push_impulse=0.5)
     inner = env.unwrapped
     env.reset(seed=1)
-    state = inner._pushes._rng.bit_generator.state
+    state = _pushes(inner)._rng.bit_generator.state
     with pytest.raises(ValueError, match="non-finite"):
         env.step(np.full(env.action_space.shape, np.nan))
-    assert inner._pushes._rng.bit_generator.state == state
+    assert _pushes(inner)._rng.bit_generator.state == state
     assert not inner.data.xfrc_applied.any()
     env.close()
 
 
 @pytest.mark.parametrize("value", [-0.1, 1.5, math.nan])
 def test_a_bad_push_impulse_is_refused_by_name(value):
-    with pytest.raises(ValueError, match="push_impulse"):
+    with pytest.raises(ValueError, match="push_impulse_msqrtgl"):
         gymnasium.make("TendonWalker-v0", push_impulse=value)
+    with pytest.raises(ValueError, match="push_impulse_msqrtgl"):
+        gymnasium.make("TendonWalker-v0", push_impulse_msqrtgl=value)

@@ -17,6 +17,9 @@ import pytest
 
 from tendon_walker_env import ENV_ID
 from tendon_walker_env.evaluation import robustness as rb
+from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.tasks.families import PUSHES_PER_EPISODE
+from tendon_walker_env.tasks.perturbations import PUSH_DURATION_S
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
@@ -43,48 +46,68 @@ def _model_snapshot(model: mujoco.MjModel) -> dict[str, np.ndarray]:
     return snapshot
 
 
+def _perturbed(family, magnitude, **kwargs):
+    """An env with one perturbation family at ``magnitude`` (the env keyword)."""
+    return gymnasium.make(ENV_ID, **KWARGS, **kwargs, perturbations=((family, magnitude),))
+
+
+def _expected_payload(expected, inner, x):
+    trunk = inner.model.body("trunk").id
+    expected["body_mass"][trunk] *= x
+    expected["body_inertia"][trunk] *= x
+
+
+def _expected_string_stiffness(expected, inner, x):
+    expected["tendon_stiffness"][walker_model.string_ids(inner.model)] *= x
+
+
+def _expected_motor_strength(expected, inner, x):
+    expected["actuator_gear"] *= x
+
+
+def _expected_joint_damping(expected, inner, x):
+    unit = inner.mass_kg * inner.gravity_mps2 * inner.leg_length_m
+    unit *= math.sqrt(inner.leg_length_m / inner.gravity_mps2)
+    legs = [int(inner.model.joint(f"{j}_{s}").dofadr[0]) for s in ("left", "right")
+            for j in ("hip", "knee", "ankle")]  # fmt: skip
+    expected["dof_damping"][legs] += x * unit
+
+
+def _expected_floor_friction(expected, inner, x):
+    expected["geom_friction"][:, 0] *= x
+
+
+def _expected_slope(expected, inner, x):
+    g = np.linalg.norm(expected["gravity"])
+    angle = math.radians(x)
+    expected["gravity"] = np.array([-g * math.sin(angle), 0.0, -g * math.cos(angle)])
+
+
 MODEL_CASES = {
-    "payload": 1.6,
-    "string_stiffness": 0.5,
-    "motor_strength": 0.6,
-    "joint_damping": 0.05,
-    "floor_friction": 0.3,
-    "slope": 4.0,
+    "payload": (1.6, _expected_payload),
+    "string_stiffness": (0.5, _expected_string_stiffness),
+    "motor_strength": (0.6, _expected_motor_strength),
+    "joint_damping": (0.05, _expected_joint_damping),
+    "floor_friction": (0.3, _expected_floor_friction),
+    "slope": (4.0, _expected_slope),
 }
+"""Each built-in model family's magnitude and what it must do to the model: the spec,
+written out independently of tasks/families.py."""
 
 
 @pytest.mark.parametrize("family", list(MODEL_CASES))
 def test_model_perturbation_changes_the_plant_as_specified_not_the_controller(family):
-    magnitude = MODEL_CASES[family]
-    env = gymnasium.make(ENV_ID, **KWARGS)
+    magnitude, expect = MODEL_CASES[family]
+    plain = gymnasium.make(ENV_ID, **KWARGS)
+    before = _model_snapshot(plain.unwrapped.model)
+    settings = plain.unwrapped.nominal_settings()
+    env = _perturbed(family, magnitude)
     inner = env.unwrapped
-    before = _model_snapshot(inner.model)
-    settings = inner.nominal_settings()
-    wrapped = rb.ModelPerturbation(env, family, magnitude)
     for _ in range(2):  # a second reset does not compound the change
-        wrapped.reset(seed=SEED)
+        env.reset(seed=SEED)
         after = _model_snapshot(inner.model)
         expected = {k: v.copy() for k, v in before.items()}
-        trunk = inner.model.body("trunk").id
-        strings = rb.walker_model.string_ids(inner.model)
-        legs = [int(inner.model.joint(n).dofadr[0]) for n in rb.LEG_JOINT_NAMES]
-        if family == "payload":
-            expected["body_mass"][trunk] *= magnitude
-            expected["body_inertia"][trunk] *= magnitude
-        elif family == "string_stiffness":
-            expected["tendon_stiffness"][strings] *= magnitude
-        elif family == "motor_strength":
-            expected["actuator_gear"] *= magnitude
-        elif family == "joint_damping":
-            unit = inner.mass_kg * inner.gravity_mps2 * inner.leg_length_m
-            unit *= math.sqrt(inner.leg_length_m / inner.gravity_mps2)
-            expected["dof_damping"][legs] += magnitude * unit
-        elif family == "floor_friction":
-            expected["geom_friction"][:, 0] *= magnitude
-        elif family == "slope":
-            g = np.linalg.norm(before["gravity"])
-            angle = math.radians(magnitude)
-            expected["gravity"] = np.array([-g * math.sin(angle), 0.0, -g * math.cos(angle)])
+        expect(expected, inner, magnitude)
         for field, values in expected.items():
             np.testing.assert_allclose(after[field], values, err_msg=field)
         changed = [f for f in expected if not np.array_equal(after[f], before[f])]
@@ -93,64 +116,57 @@ def test_model_perturbation_changes_the_plant_as_specified_not_the_controller(fa
         assert inner.nominal_settings() == settings
         assert inner.mass_kg == pytest.approx(30.0)
     env.close()
+    plain.close()
 
 
 def test_unperturbed_magnitudes_change_nothing():
     env = gymnasium.make(ENV_ID, **KWARGS)
     before = _model_snapshot(env.unwrapped.model)
-    for name, family in rb.FAMILIES.items():
-        if family.kind == "model":
-            rb.ModelPerturbation(env, name, family.unperturbed).reset(seed=SEED)
-            after = _model_snapshot(env.unwrapped.model)
+    for name, family in rb.families().items():
+        if family.bind is not None:
+            perturbed = _perturbed(name, family.unperturbed)
+            perturbed.reset(seed=SEED)
+            after = _model_snapshot(perturbed.unwrapped.model)
             for field in before:
                 np.testing.assert_array_equal(after[field], before[field], err_msg=name)
+            perturbed.close()
     env.close()
 
 
-class _ForceProbe(gymnasium.Wrapper):
-    """Records the trunk's applied horizontal force during every step."""
-
-    def __init__(self, env):
-        super().__init__(env)
-        self.trunk = env.unwrapped.model.body("trunk").id
-        self.forces: list[float] = []
-
-    def step(self, action):
-        self.forces.append(float(self.env.unwrapped.data.xfrc_applied[self.trunk, 0]))
-        return self.env.step(action)
-
-
 def test_pushes_deliver_the_requested_impulse_at_seeded_times():
-    env = gymnasium.make(ENV_ID, **KWARGS)
-    probe = _ForceProbe(env)
-    pushes = rb.Pushes(probe, 0.3, horizon_steps=400)
-    pushes.reset(seed=SEED)
-    schedule = list(pushes.schedule)
-    unit = rb.push_unit_ns(env)
-    assert unit == pytest.approx(30.0 * math.sqrt(9.80665 * env.unwrapped.leg_length_m), rel=1e-3)
-    assert pushes.force_n * pushes.duration_s == pytest.approx(0.3 * unit)
-    assert pushes.duration_s == pytest.approx(rb.PUSH_DURATION_S)
+    env = _perturbed("pushes", 0.3)
+    inner = env.unwrapped
+    inner.episode_steps = 400
+    (pushes,) = inner.perturbations
+    env.reset(seed=SEED)
+    schedule = list(pushes.plan)
+    unit = inner.mass_kg * math.sqrt(inner.gravity_mps2 * inner.leg_length_m)
+    assert unit == pytest.approx(30.0 * math.sqrt(9.80665 * inner.leg_length_m), rel=1e-3)
+    assert pushes.impulse_ns == pytest.approx(0.3 * unit)
+    assert pushes.duration_s == pytest.approx(PUSH_DURATION_S)
     zero = np.zeros(env.action_space.shape)
+    forces = []
     for _ in range(400):
-        *_, terminated, truncated, _ = pushes.step(zero)
-        assert env.unwrapped.data.xfrc_applied[probe.trunk, 0] == 0.0  # cleared after a step
+        forces.append(pushes.force_n())
+        *_, terminated, truncated, _ = env.step(zero)
+        assert inner.data.xfrc_applied[inner.model.body("trunk").id, 0] == 0.0  # cleared
         if terminated or truncated:
             break
-    forces = np.array(probe.forces)
-    dt = env.unwrapped.dt
+    forces = np.array(forces)
+    dt = inner.dt
     pushed = np.flatnonzero(forces)
     reached = [start for start, _ in schedule if start < len(forces)]
     assert sorted(pushed.tolist()) == sorted(reached)
     for start, sign in schedule:
         if start < len(forces):
             assert forces[start] * dt == pytest.approx(sign * 0.3 * unit)
-    assert len(schedule) == rb.PUSHES_PER_EPISODE
+    assert len(schedule) == PUSHES_PER_EPISODE
     assert all(50 <= s < 350 for s, _ in schedule)
     # The same seed draws the same pushes; another seed others.
-    pushes.reset(seed=SEED)
-    assert pushes.schedule == schedule
-    pushes.reset(seed=SEED + 1)
-    assert pushes.schedule != schedule
+    env.reset(seed=SEED)
+    assert pushes.plan == schedule
+    env.reset(seed=SEED + 1)
+    assert pushes.plan != schedule
     env.close()
 
 
@@ -274,7 +290,10 @@ def test_every_job_walks_the_runs_task_on_the_nominal_plant():
     for job in jobs:
         assert job.env_kwargs["accel_mps2"] == 0.7 and job.env_kwargs["mass_kg"] == 30.0
         assert job.env_kwargs["domain_randomization"] == 0.0
-        assert job.env_kwargs["push_impulse"] == 0.0
+        assert job.env_kwargs["push_impulse_msqrtgl"] == 0.0
+        assert job.env_kwargs["perturbations"] == (
+            ((job.family, job.magnitude),) if job.family == "payload" else ()
+        )
         assert job.env_kwargs["delay_compensation"]  # the controller's setting: the run's
         latency = job.magnitude if job.family == "latency" else None
         noise = job.magnitude if job.family == "sensor_noise" else 1.0
@@ -290,10 +309,9 @@ def test_a_model_perturbation_scales_the_envs_own_randomisation():
     plain.reset(seed=SEED)
     trunk = plain.unwrapped.model.body("trunk").id
     randomised = float(plain.unwrapped.model.body_mass[trunk])
-    env = gymnasium.make(ENV_ID, **KWARGS, domain_randomization=0.2)
-    wrapped = rb.ModelPerturbation(env, "payload", 1.3)
+    env = _perturbed("payload", 1.3, domain_randomization=0.2)
     for _ in range(2):
-        wrapped.reset(seed=SEED)
+        env.reset(seed=SEED)
         assert env.unwrapped.model.body_mass[trunk] == pytest.approx(1.3 * randomised)
     plain.close()
     env.close()

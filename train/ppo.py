@@ -93,7 +93,7 @@ def _file_defaults() -> dict:
     """The default hyperparameter file's values at the env's default mass (for --help)."""
     try:
         entry = load_hyperparameters(
-            DEFAULT_HYPERPARAMETERS, ENV_ID, getattr(EnvConfig(), MASS_KEYWORD)
+            DEFAULT_HYPERPARAMETERS, ENV_ID, EnvConfig().keywords()[MASS_KEYWORD]
         )
     except ValueError:
         entry = {}
@@ -101,7 +101,7 @@ def _file_defaults() -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    env = EnvConfig()
+    env = EnvConfig().keywords()
     file = _file_defaults()
     source = f"from {DEFAULT_HYPERPARAMETERS}"
     parser = cli.ArgumentParser(
@@ -113,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     task = parser.add_argument_group("task: env keywords (default: the env's, or the file's)")
     for flag, (unit, meaning) in TASK_FLAGS.items():
-        default = getattr(env, ENV_FLAG_KEYWORDS[flag])
+        default = env[ENV_FLAG_KEYWORDS[flag]]
         task.add_argument(
             "--" + flag.replace("_", "-"),
             type=float,

@@ -38,7 +38,7 @@ SWEEP_TRAIN_FLAGS = ("total_timesteps", "n_envs", "eval_every_steps", "eval_epis
 
 
 def build_parser() -> argparse.ArgumentParser:
-    env = EnvConfig()
+    env = EnvConfig().keywords()
     parser = cli.ArgumentParser(
         prog="sweep.py",
         description=__doc__.split("\n\n")[0],
@@ -51,14 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         nargs="+",
         metavar="A",
-        help=f"ramp accelerations [m/s^2], one trial each (default the env's, {env.accel_mps2})",
+        help=f"ramp accelerations [m/s^2], one trial each (default the env's, {env['accel_mps2']})",
     )
     task.add_argument(
         "--mass",
         type=float,
         nargs="+",
         metavar="M",
-        help=f"walker masses [kg], one trial each (default the env's, {env.mass_kg})",
+        help=f"walker masses [kg], one trial each (default the env's, {env['mass_kg']})",
     )
     task.add_argument(
         "--seeds",

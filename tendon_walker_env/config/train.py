@@ -35,8 +35,9 @@ task) and ``"robust"`` (the benchmark with sensing latency, delay compensation a
 randomisation: the policy for a robot); :func:`hyperparameter_file` turns a name or a path
 into the file.
 
-The env keywords are named in one place, :data:`ENV_FLAG_KEYWORDS`, and parsed from
-``key=value`` strings in one function, :func:`env_kwargs_from_strings`.
+The command-line flags that set env keywords are the env config's :data:`~tendon_walker_env.config.env.WALK_FLAGS`
+(:data:`ENV_FLAG_KEYWORDS` is its view by argparse destination); ``key=value`` strings are
+parsed in one function, :func:`env_kwargs_from_strings`.
 """
 
 from __future__ import annotations
@@ -55,7 +56,14 @@ import yaml
 
 from tendon_walker_env import ENV_ID
 from tendon_walker_env._validate import check_choice, check_int_range, check_range, short_repr
-from tendon_walker_env.config.env import EnvConfig
+from tendon_walker_env.config.env import (
+    SECTIONS,
+    WALK_FLAGS,
+    EnvConfig,
+    check_keywords,
+    keyword_type,
+    parse_keyword_strings,
+)
 
 METRIC_GOALS: dict[str, str | None] = {
     "return": "max",
@@ -134,15 +142,14 @@ the bounded reward terms can add up to)."""
 BEST_METRICS = (TASK_RETURN, *(name for name, goal in METRIC_GOALS.items() if goal is not None))
 """Every criterion that can pick ``best/``: ``task_return`` and each ranked metric."""
 
+TRAINING_WALK_FLAGS = ("mass_kg", "speed_mps", "accel_mps2", "speed_min_mps", "speed_max_mps")
+"""The env keywords ``train/ppo.py`` has a flag for (their flags: ``WALK_FLAGS``)."""
 ENV_FLAG_KEYWORDS: dict[str, str] = {
-    "mass": "mass_kg",
-    "speed": "speed_mps",
-    "accel": "accel_mps2",
-    "speed_min": "speed_min_mps",
-    "speed_max": "speed_max_mps",
+    WALK_FLAGS[keyword].removeprefix("--").replace("-", "_"): keyword
+    for keyword in TRAINING_WALK_FLAGS
 }
-"""Command-line flag (argparse dest) -> TendonWalker-v0 keyword it sets: the only place the
-training code names an env keyword."""
+"""Argparse destination of each training flag -> the env keyword it sets (a view of
+``WALK_FLAGS``)."""
 
 MASS_KEYWORD = ENV_FLAG_KEYWORDS["mass"]
 """The env keyword of the walker's total mass [kg], which selects a file's mass override."""
@@ -297,8 +304,9 @@ class TrainConfig:
 
     Attributes:
         env_id: Gymnasium id of the task; one of :data:`TRAINABLE_ENV_IDS`.
-        env_kwargs: Every keyword of ``gymnasium.make(env_id, ...)``, defaults included
-            (:func:`resolve_env_kwargs`); checked by the env's own config.
+        env_kwargs: Every keyword of ``gymnasium.make(env_id, ...)``, defaults included,
+            under current spellings (:func:`resolve_env_kwargs`); checked by the env's own
+            config.
         total_timesteps: Env steps of the whole run (over all envs and sessions), >= 1;
             default 450,000 (the benchmark's evaluation curves still fall there:
             docs/training.md, "The benchmark run").
@@ -421,43 +429,45 @@ class TrainConfig:
 
 
 # --------------------------------------------------------------------------- env keywords
-def _env_field_types() -> dict[str, Any]:
-    return typing.get_type_hints(EnvConfig)
-
-
 def resolve_env_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """Every env keyword with its value: ``kwargs`` (type-checked) over the env's defaults.
+    """Every env keyword with its value: ``kwargs`` (type-checked) over the env's defaults,
+    under their current spellings (``EnvConfig.keywords``: the reward weights and scales
+    given, each term's registered default otherwise).
 
-    Raises ``ValueError`` naming an unknown keyword, a value of the wrong type, or a value the
-    env's config rejects (its range checks).
+    Raises ``ValueError`` naming an unknown keyword (``config.env.check_keywords``, the
+    env's own check), a value of the wrong type, or a value the env's config rejects.
     """
     if not isinstance(kwargs, Mapping):
         raise ValueError(f"env_kwargs={short_repr(kwargs)} is not a mapping of keyword: value")
-    types_ = _env_field_types()
-    unknown = sorted(set(kwargs) - set(types_))
-    if unknown:
-        raise ValueError(
-            f"env_kwargs: unknown keyword(s) {short_repr(unknown)[1:-1]} for {ENV_ID}; "
-            f"allowed: {', '.join(types_)}"
-        )
+    check_keywords(list(kwargs), f"{ENV_ID} (env_kwargs)")
     checked = {
-        name: _check_type(f"env_kwargs.{name}", value, types_[name])
+        name: value
+        if name in SECTIONS
+        else _check_type(f"env_kwargs.{name}", value, keyword_type(name))
         for name, value in kwargs.items()
     }
-    env_config = EnvConfig.from_kwargs(checked)
-    return {f.name: getattr(env_config, f.name) for f in dataclasses.fields(env_config)}
+    return _plain_keywords(EnvConfig.from_kwargs(checked).keywords())
+
+
+def _plain_keywords(keywords: Mapping[str, Any]) -> dict[str, Any]:
+    """Keywords as YAML writes and reads them back equal (pairs as tuples, nested)."""
+    return {
+        k: tuple(tuple(p) for p in v) if k == "perturbations" else v for k, v in keywords.items()
+    }
 
 
 def env_kwargs_from_strings(pairs: Mapping[str, str]) -> dict[str, Any]:
     """Typed env keywords from ``{"keyword": "value"}`` strings (``--env-kwargs key=value``).
 
-    Converted and checked by the env's own ``EnvConfig.from_strings`` (a float, an integer,
+    Converted by the env's own ``config.env.parse_keyword_strings`` (a float, an integer,
     ``true``/``false``, a string, ``none`` for an optional value, ``low,high`` for the pitch
-    range; nothing is evaluated).  Returns only the keywords given.  Raises ``ValueError``
-    naming the keyword, the text and the expected form, or the range the config enforces.
+    range, ``name=magnitude,...`` for ``perturbations``; nothing is evaluated) and checked
+    by its config.  Returns only the keywords given.  Raises ``ValueError`` naming the
+    keyword, the text and the expected form, or the range the config enforces.
     """
-    config = EnvConfig.from_strings(dict(pairs))
-    return {name: getattr(config, name) for name in pairs}
+    values = parse_keyword_strings(dict(pairs))
+    EnvConfig.from_kwargs(values)
+    return values
 
 
 # --------------------------------------------------------------------------- hyperparameter file
@@ -614,7 +624,7 @@ def resolve_train_config(
     entry_mass = _base_env_kwargs(hyperparameters, env_id).get(MASS_KEYWORD)
     mass = env_kwargs.get(MASS_KEYWORD, entry_mass)
     if mass is None:
-        mass = getattr(EnvConfig(), MASS_KEYWORD)
+        mass = EnvConfig().walker.mass_kg
     mass = _check_type(MASS_KEYWORD, mass, float)
     data = load_hyperparameters(hyperparameters, env_id, mass)
     data = _merge(data, {"env_id": env_id, "env_kwargs": env_kwargs, **(overrides or {})})

@@ -2,25 +2,20 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
 from typing import TYPE_CHECKING, Any
 
 import gymnasium
-import mujoco
 import numpy as np
 from gymnasium import spaces, utils
 
+from tendon_walker_env import MAX_EPISODE_STEPS
 from tendon_walker_env._validate import check_choice
 from tendon_walker_env.analysis import scaling
-from tendon_walker_env.config import (
-    RENDER_MODES,
-    EnvConfig,
-    env_arguments_table,
-    settings_record,
-)
-from tendon_walker_env.envs.pushes import RandomPushes
+from tendon_walker_env.config import RENDER_MODES, EnvConfig, settings_record
+from tendon_walker_env.config.env import apply_overrides, env_arguments_table
+from tendon_walker_env.envs.rendering import make_renderer
+from tendon_walker_env.envs.signature import keyword_signature
 from tendon_walker_env.sim import model as walker_model
 from tendon_walker_env.sim.protocols import Controller
 from tendon_walker_env.sim.sensors import CONTACT_SWITCHES
@@ -29,7 +24,12 @@ from tendon_walker_env.sim.simulation import (
     Simulation,
     StepResult,
 )
-from tendon_walker_env.tasks.reward import REWARD_TERMS, WalkReward
+from tendon_walker_env.tasks.command import Command
+from tendon_walker_env.tasks.observation import Observer, observation_bounds, observation_structure
+from tendon_walker_env.tasks.perturbations import MODEL_FIELDS, Active, Target, perturbation
+from tendon_walker_env.tasks.reward import WalkReward
+from tendon_walker_env.tasks.reward_terms import term_table
+from tendon_walker_env.tasks.termination import Termination
 
 if TYPE_CHECKING:
     from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
@@ -40,17 +40,12 @@ _NEEDS_RESET = (
 )
 DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
 """Default policy period in physics steps: 20 ms at 30 kg, scaled with sqrt(L/g) by the timestep."""
-MAX_RATE_RADPS = 100.0
-"""Bound of the angular-rate observations [rad/s]; a walking joint stays far below it."""
-MAX_SPEED_FROUDE_UNITS = 5.0
-"""Bound of the forward-speed observation [sqrt(g L)]: ten times the walk-run transition."""
+LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in walker_model.SIDES for j in walker_model.LEG_JOINTS)
+"""The six leg joints, left then right."""
 
 
 def _rms(values: np.ndarray) -> float:
     return math.sqrt(float(np.dot(values, values)) / values.size)
-
-
-_KEYWORDS = frozenset(f.name for f in dataclasses.fields(EnvConfig))
 
 
 class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
@@ -205,7 +200,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     envs define it: the root's displacement over the step divided by ``dt``; at reset, the
     root joint's velocity), ``root_x_velocity`` [m/s] (the root joint's velocity at the end
     of the step, which the speed-error metric reads), ``target_velocity`` [m/s],
-    ``target_accel`` [m/s^2], ``tendon_elastic_energy`` [J], ``actuator_positive_work`` and
+    ``target_accel`` [m/s^2], ``string_elastic_energy`` [J], ``actuator_positive_work`` and
     ``actuator_absolute_work`` [J] (episode), ``cycle_count``, ``step_count`` (walking
     steps), ``speed_error_windowed`` [m/s] (e above), ``efficiency_gate`` [-] (g above),
     ``foot_contact`` (True when a heel or toe touch sensor of either foot reads a force
@@ -277,86 +272,45 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
       ``docs/changelog.md`` lists what each release changes.
     """
 
-    __doc__ = __doc__.replace("{arguments}", env_arguments_table().replace("\n", "\n    "))
+    __doc__ = __doc__.replace(
+        "{arguments}", env_arguments_table(term_table()).replace("\n", "\n    ")
+    )
 
     # Not a ClassVar: gymnasium.Env declares metadata an instance variable, and __init__ sets
     # each env's own (its render_fps); this is the default it starts from.
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012
 
     def __init__(
-        self,
-        *,
-        mass_kg: float = EnvConfig.mass_kg,
-        speed_mps: float | None = EnvConfig.speed_mps,
-        accel_mps2: float = EnvConfig.accel_mps2,
-        speed_min_mps: float | None = EnvConfig.speed_min_mps,
-        speed_max_mps: float | None = EnvConfig.speed_max_mps,
-        steady_cycles: int = EnvConfig.steady_cycles,
-        speed_profile: str = EnvConfig.speed_profile,
-        speed_levels: int = EnvConfig.speed_levels,
-        hold_cycles: int = EnvConfig.hold_cycles,
-        tendons: bool = EnvConfig.tendons,
-        tendon_stiffness_scale: float = EnvConfig.tendon_stiffness_scale,
-        actuation: str = EnvConfig.actuation,
-        residual_scale: float = EnvConfig.residual_scale,
-        gait_actions: bool = EnvConfig.gait_actions,
-        tracking_reward_weight: float = EnvConfig.tracking_reward_weight,
-        speed_reward_weight: float = EnvConfig.speed_reward_weight,
-        cost_of_transport_reward_weight: float = EnvConfig.cost_of_transport_reward_weight,
-        recovery_reward_weight: float = EnvConfig.recovery_reward_weight,
-        healthy_reward: float = EnvConfig.healthy_reward,
-        tracking_scale_rad: float = EnvConfig.tracking_scale_rad,
-        speed_scale: float = EnvConfig.speed_scale,
-        cost_of_transport_scale: float = EnvConfig.cost_of_transport_scale,
-        speed_window_s: float | None = EnvConfig.speed_window_s,
-        cost_of_transport_window_s: float = EnvConfig.cost_of_transport_window_s,
-        nominal_speed_factor: float = EnvConfig.nominal_speed_factor,
-        control_period_s: float | None = EnvConfig.control_period_s,
-        ideal_sensors: bool = EnvConfig.ideal_sensors,
-        sensor_latency_s: float | None = EnvConfig.sensor_latency_s,
-        delay_compensation: bool = EnvConfig.delay_compensation,
-        compensated_latency_s: float | None = EnvConfig.compensated_latency_s,
-        pre_push_off: bool = EnvConfig.pre_push_off,
-        sensor_noise_scale: float = EnvConfig.sensor_noise_scale,
-        domain_randomization: float = EnvConfig.domain_randomization,
-        reset_noise_scale: float = EnvConfig.reset_noise_scale,
-        push_impulse: float = EnvConfig.push_impulse,
-        terminate_when_unhealthy: bool = EnvConfig.terminate_when_unhealthy,
-        healthy_height_fraction: float = EnvConfig.healthy_height_fraction,
-        healthy_pitch_range_rad: tuple[float, float] = EnvConfig.healthy_pitch_range_rad,
-        width: int = EnvConfig.width,
-        height: int = EnvConfig.height,
-        controller_backend: str = EnvConfig.controller_backend,
-        render_mode: str | None = None,
-        **unknown: Any,
+        self, config: EnvConfig | None = None, *, render_mode: str | None = None, **overrides: Any
     ) -> None:
-        if unknown:
+        if config is not None and not isinstance(config, EnvConfig):
             raise ValueError(
-                f"unknown keyword argument(s) {', '.join(sorted(unknown))} for "
-                f"TendonWalker-v0; allowed: {', '.join(sorted(_KEYWORDS))}, render_mode"
+                f"config={config!r} is not allowed; expected an EnvConfig or None (keywords "
+                "go as keyword arguments)"
             )
-        keywords = {name: value for name, value in locals().items() if name in _KEYWORDS}
-        utils.EzPickle.__init__(self, render_mode=render_mode, **keywords)
+        utils.EzPickle.__init__(self, config, render_mode=render_mode, **overrides)
         if render_mode is not None:
             check_choice("render_mode", render_mode, RENDER_MODES)
-        self.config = EnvConfig(**keywords)
-        """The frozen, checked keywords (``config.EnvConfig``)."""
+        self.config = apply_overrides(config, overrides)
+        """The frozen, checked config (``config.EnvConfig``): ``config`` with the keywords."""
         self.render_mode = render_mode
-        self.walker_config = self.config.walker()
+        self.walker_config = self.config.walker_config()
         leg_m, gravity = self.walker_config.leg_length_m, scaling.STANDARD_GRAVITY_MPS2
-        self.task_gait_config = self.config.gait().resolved(leg_m, gravity)
+        self.command = Command(self.config, leg_m, gravity)
+        """The task's command (the target-speed profile) and the controller's."""
+        self.task_gait_config = self.command.task_gait
         """The task's target-speed profile, every speed resolved (what the reward tracks)."""
-        self.gait_config = self.config.commanded_gait(leg_m, gravity)
-        self.sensor_config = self.config.sensors()
-        self.controller_config = self.config.controller()
+        self.sensor_config = self.config.sensor_config()
+        self.controller_config = self.config.controller_config()
+        controller = self.config.controller
         self._simulation = Simulation(
             self.walker_config,
-            self.gait_config,
+            self.command.commanded_gait,
             self.sensor_config,
             self.controller_config,
             ticks_per_step=self._ticks_per_step(),
-            residual_scale=self.config.residual_scale,
-            gait_actions=self.config.gait_actions,
+            residual_scale=controller.residual_scale,
+            gait_actions=controller.gait_actions,
         )
         sim = self._simulation
         self.model, self.data = sim.model, sim.data
@@ -365,63 +319,15 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """The profile the nominal controller is commanded, every speed resolved."""
         self.ticks_per_step, self.physics_substeps = sim.ticks_per_step, sim.physics_substeps
         self.dt = sim.dt_s
-        """Simulated time per ``env.step`` [s]: the control period actually used."""
-        self.control_period_s = self.dt
+        """Simulated time per ``env.step`` [s]: the policy period actually used."""
+        self.policy_period_s = self.dt
+        """The policy period [s] (``dt``); the controller ticks ``ticks_per_step`` times in it."""
         self._native = sim.native
-        self._fall_thresholds = (
-            self.config.healthy_height_fraction,
-            self.config.healthy_pitch_range_rad,
-        )
-        self._bind_simulation()
-        self._pushes = (
-            RandomPushes(
-                self.data,
-                sim.trunk_body,
-                self.config.push_impulse,
-                self.mass_kg * math.sqrt(self.gravity_mps2 * self.leg_length_m),
-                self.dt,
-            )
-            if self.config.push_impulse > 0.0
-            else None
-        )
-        self._nominal_model_values = (
-            self.model.geom_friction.copy(),
-            self.model.tendon_stiffness.copy(),
-            self.model.body_mass.copy(),
-        )
-        n = self.model.nu
-        self.action_space = spaces.Box(-1.0, 1.0, (sim.action_size,), np.float32)
-        self.observation_structure = self._observation_structure(n)
-        self._obs_low, self._obs_high = self._observation_bounds()
-        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float64)
-        self._gather = self._observation_gather()
-        self._phase_sin = self.observation_structure["phase_sin_cos"].start
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
-        self._renderer: MujocoRenderer | None = None
-        self._episode_reset()
-        self._needs_reset = True
-
-    # ------------------------------------------------------------------ construction
-    def _ticks_per_step(self) -> int:
-        """Control ticks per env step: ``control_period_s`` rounded to whole controller ticks
-        (at least one); ``None`` gives ``DEFAULT_PHYSICS_STEPS_PER_ENV_STEP`` physics steps."""
-        timestep = self.walker_config.resolved_timestep_s()
-        tick_s = self.controller_config.control_substeps * timestep
-        if self.config.control_period_s is None:
-            period = DEFAULT_PHYSICS_STEPS_PER_ENV_STEP * timestep
-        else:
-            period = self.config.control_period_s
-        return max(1, round(period / tick_s))
-
-    def _bind_simulation(self) -> None:
-        """The simulation's model handles, limits and walker constants as attributes of the
-        env (read every step), and the reward built for them."""
-        sim = self._simulation
+        self._termination = Termination(self.config.termination, sim)
         self.actuator_names = walker_model.actuator_names(self.walker_config.actuation)
         self._actuator_limit = sim.actuator_limit
         self._residual_per_action = sim.residual_per_action
         self._trunk = sim.trunk_body
-        self._strings = sim.string_ids
         self._touch = walker_model.contiguous_index(
             [self.model.sensor(f"{n}_touch").adr[0] for n in CONTACT_SWITCHES]
         )
@@ -430,67 +336,102 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._weight_n = self.mass_kg * self.gravity_mps2
         self.leg_length_m = sim.leg_length_m
         self._reward = WalkReward(
-            self.config,
+            self.config.reward,
             dt_s=self.dt,
             mass_kg=self.mass_kg,
             gravity_mps2=self.gravity_mps2,
             leg_length_m=self.leg_length_m,
         )
-        self._speed_unit_mps = self._reward.speed_unit_mps
+        self.reward_terms = self._reward.info_keys
+        """The ``info`` keys of the reward's terms, in the order they are summed."""
         self.speed_window_s = self._reward.speed_window_s
         """Time constant of the moving averages of the speed error and of the distances that
         the reward sees [s] (``speed_window_s`` resolved)."""
-        self._root_z_offset_m = sim.root_z_offset_m
-
-    @staticmethod
-    def _observation_structure(n_actuators: int) -> dict[str, slice]:
-        blocks = (
-            ("joint_angles", 6),
-            ("joint_velocities", 6),
-            ("trunk_pitch", 1),
-            ("trunk_pitch_rate", 1),
-            ("forward_speed", 1),
-            ("hip_height", 1),
-            ("phase_sin_cos", 2),
-            ("stance_side", 1),
-            ("target_speed", 1),
-            ("target_accel", 1),
-            ("joint_references", 6),
-            ("tracking_errors", 6),
-            ("foot_switches", len(CONTACT_SWITCHES)),
-            ("nominal_command", n_actuators),
+        self.episode_steps = MAX_EPISODE_STEPS
+        """The episode length [env steps] that scheduled perturbations plan over:
+        ``MAX_EPISODE_STEPS`` unless the code that wraps the env in a shorter or longer
+        ``TimeLimit`` sets it (``gymnasium.make`` does not tell the env)."""
+        self._bind_perturbations()
+        n = self.model.nu
+        self.action_space = spaces.Box(-1.0, 1.0, (sim.action_size,), np.float32)
+        self.observation_structure = observation_structure(n)
+        self._obs_low, self._obs_high = observation_bounds(
+            self.observation_structure,
+            leg_length_m=self.leg_length_m,
+            speed_unit_mps=self._reward.speed_unit_mps,
+            speed_max_mps=self.gait_config.speed_max_mps,
         )
-        structure, start = {}, 0
-        for name, size in blocks:
-            structure[name] = slice(start, start + size)
-            start += size
-        return structure
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float64)
+        self._observer = Observer(sim, self.observation_structure, self._obs_low, self._obs_high)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
+        self._renderer: MujocoRenderer | None = None
+        self._episode_reset()
+        self._needs_reset = True
 
-    def _observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Physical bounds of every observation block (the observation is clipped to them)."""
-        leg, unit = self.leg_length_m, self._speed_unit_mps
-        bounds: dict[str, float | tuple[float, float]] = {
-            "joint_angles": math.pi,
-            "joint_velocities": MAX_RATE_RADPS,
-            "trunk_pitch": math.pi,
-            "trunk_pitch_rate": MAX_RATE_RADPS,
-            "forward_speed": MAX_SPEED_FROUDE_UNITS * unit,
-            "hip_height": (0.0, 2.0 * leg),
-            "phase_sin_cos": 1.0,
-            "stance_side": 1.0,
-            "target_speed": (0.0, self.gait_config.speed_max_mps),
-            "target_accel": 1.2,
-            "joint_references": math.pi,
-            "tracking_errors": 2.0 * math.pi,
-            "foot_switches": (0.0, 1.0),
-            "nominal_command": 1.0,
-        }
-        size = max(s.stop for s in self.observation_structure.values())
-        low, high = np.empty(size), np.empty(size)
-        for name, block in self.observation_structure.items():
-            bound = bounds[name]
-            low[block], high[block] = bound if isinstance(bound, tuple) else (-bound, bound)
-        return low, high
+    # ------------------------------------------------------------------ construction
+    def _ticks_per_step(self) -> int:
+        """Controller ticks per env step: ``policy_period_s`` rounded to whole controller
+        ticks (at least one); ``None`` gives ``DEFAULT_PHYSICS_STEPS_PER_ENV_STEP`` physics
+        steps."""
+        timestep = self.walker_config.resolved_timestep_s()
+        tick_s = self.controller_config.control_substeps * timestep
+        period = self.config.controller.policy_period_s
+        if period is None:
+            period = DEFAULT_PHYSICS_STEPS_PER_ENV_STEP * timestep
+        return max(1, round(period / tick_s))
+
+    def _bind_perturbations(self) -> None:
+        """The perturbation families the config names (``tasks.perturbations``), bound to
+        this env, and the nominal model values they are restored from at each reset."""
+        m, sim = self.model, self._simulation
+        nominal = {name: getattr(m, name).copy() for name in MODEL_FIELDS}
+        nominal["gravity"] = m.opt.gravity.copy()
+        self._nominal_model = nominal
+        self._perturbation_target = Target(
+            model=m,
+            data=self.data,
+            nominal=nominal,
+            trunk_body=sim.trunk_body,
+            string_ids=sim.string_ids,
+            leg_dofs=np.array([int(m.joint(n).dofadr[0]) for n in LEG_JOINT_NAMES]),
+            mass_kg=self.mass_kg,
+            gravity_mps2=self.gravity_mps2,
+            leg_length_m=self.leg_length_m,
+            dt_s=self.dt,
+            episode_steps=self.episode_steps,
+        )
+        r = self.config.randomization
+        named = [
+            ("domain_randomization", r.domain_randomization),
+            ("random_pushes", r.push_impulse_msqrtgl),
+        ]
+        named = [(name, x) for name, x in named if x > 0.0] + list(r.perturbations)
+        self.perturbations: tuple[Active, ...] = tuple(
+            self._bind(name, magnitude) for name, magnitude in named
+        )
+        """The active perturbation families, in the order they act."""
+        self._stepped = tuple(
+            a
+            for a in self.perturbations
+            if type(a).force_n is not Active.force_n or type(a).advance is not Active.advance
+        )
+        self._push_force = self.data.xfrc_applied[self._trunk]  # a view: force xyz, torque xyz
+
+    def _bind(self, name: str, magnitude: float) -> Active:
+        family = perturbation(name)
+        x = family.check(magnitude)
+        if family.bind is None:
+            raise ValueError(
+                f"perturbations: {name!r} is an env setting; give its keywords "
+                f"({', '.join(family.keywords(x)) if family.keywords else ''}) instead"
+            )
+        return family.bind(self._perturbation_target, x)
+
+    @property
+    def weight_factor(self) -> float:
+        """The perturbed walker's weight over the nominal one (a payload adds weight): the
+        product of the active families' ``weight_factor``."""
+        return math.prod(a.weight_factor for a in self.perturbations)
 
     @property
     def residual_per_action(self) -> np.ndarray:
@@ -511,7 +452,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         """The observation of the controller's state now (a new array), as ``reset`` and
         ``step`` return it; for a controller ticked outside ``step`` (the hardware runtime of
         ``tendon_walker_env.export``)."""
-        return self._observation()
+        return self._observer.observe()
 
     # ------------------------------------------------------------------ episode
     def _episode_reset(self) -> None:
@@ -521,36 +462,31 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self._reward.reset(self._simulation.root_x_m(), self._simulation.com_sample())
         self._last_obs = np.zeros(self._obs_low.shape)  # the observation space's shape
 
-    def _randomize_model(self) -> None:
-        friction, stiffness, mass = self._nominal_model_values
-        self.model.geom_friction[:] = friction
-        self.model.tendon_stiffness[:] = stiffness
-        self.model.body_mass[:] = mass
-        f = self.config.domain_randomization
-        if f == 0.0:
-            return
-        factors = self.np_random.uniform(1.0 - f, 1.0 + f, size=3)
-        self.model.geom_friction[:, 0] = friction[:, 0] * factors[0]
-        self.model.tendon_stiffness[self._strings] = stiffness[self._strings] * factors[1]
-        self.model.body_mass[self._trunk] = mass[self._trunk] * factors[2]
+    def _restore_model(self) -> None:
+        m, nominal = self.model, self._nominal_model
+        for name in MODEL_FIELDS:
+            getattr(m, name)[:] = nominal[name]
+        m.opt.gravity[:] = nominal["gravity"]
+        self._push_force[:] = 0.0
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self._randomize_model()
+        self._restore_model()
+        self._perturbation_target.episode_steps = self.episode_steps
+        for active in self.perturbations:
+            active.randomize(self.np_random)
         sim = self._simulation
-        sim.reset(self.np_random, self.config.reset_noise_scale)
-        if self._pushes is not None:
-            self._pushes.reset(self.np_random)
+        sim.reset(self.np_random, self.config.randomization.reset_noise_scale)
         self._episode_reset()
         self._needs_reset = False
-        obs = self._observation()
+        obs = self._observer.observe()
         self._last_obs = obs
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(
-            dict.fromkeys(REWARD_TERMS, 0.0),
+        info = self._info(
+            self._reward.zero_terms(),
             False,
             tracking_rms=_rms(self.controller.tracking_error_rad),
             x_position_m=sim.root_x_m(),
@@ -559,6 +495,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             com_x_m=sim.com_x_m(),
             string_energy_j=sim.string_energy_j(),
         )
+        for active in self.perturbations:
+            active.start(self.np_random, seed)
+        return obs, info
 
     # ------------------------------------------------------------------ step
     def _check_action(self, action: Any) -> np.ndarray:
@@ -567,7 +506,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         if a.shape != self.action_space.shape:
             gait = (
                 f" then {len(GAIT_ACTION_NAMES)} gait actions ({', '.join(GAIT_ACTION_NAMES)})"
-                if self.config.gait_actions
+                if self.config.controller.gait_actions
                 else ""
             )
             raise ValueError(
@@ -580,16 +519,19 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError(_NEEDS_RESET)
-        pushes = self._pushes
-        if pushes is None:
+        if not self._stepped:
             result: StepResult = self._simulation.step(self._check_action(action))
         else:
-            pushes.apply()
+            force_n = 0.0
+            for active in self._stepped:
+                force_n += active.force_n()
+            self._push_force[0] = force_n
             try:
                 result = self._simulation.step(self._check_action(action))
             finally:
-                pushes.clear()
-            pushes.advance()
+                self._push_force[0] = 0.0
+            for active in self._stepped:
+                active.advance()
         diverged = bool(result.diverged)
         cycle_done = bool(result.cycle_completed)
         self._positive_work_j += result.positive_work_j
@@ -599,7 +541,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         terms: dict[str, float]
         if diverged:
             obs = self._last_obs.copy()
-            terms = dict.fromkeys(REWARD_TERMS, 0.0)
+            terms = self._reward.zero_terms()
             terminated = True
             self._needs_reset = True
         else:
@@ -611,14 +553,15 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
                 cycle_done,
                 result.x_after_m,
             )
-            obs = self._observation()
+            obs = self._observer.observe()
             self._last_obs = obs
-            healthy = self._simulation.healthy(result, *self._fall_thresholds)
-            reward_state.update_averages(
-                result.x_after_m - result.x_before_m, target_mps, result.positive_work_j
+            healthy = self._termination.healthy(result)
+            moved_m = result.x_after_m - result.x_before_m
+            reward_state.update_averages(moved_m, target_mps, result.positive_work_j)
+            terms = reward_state.step_terms(
+                healthy, tracking_rms, result.root_pitch_rad, moved_m / self.dt, target_mps
             )
-            terms = reward_state.terms(healthy, tracking_rms)
-            terminated = self.config.terminate_when_unhealthy and not healthy
+            terminated = self._termination.terminated(result, healthy)
         reward = float(sum(terms.values()))
         info = self._info(
             terms,
@@ -637,88 +580,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def target_speed_mps(self) -> float:
         """The task's target speed now [m/s]: the controller's command over
         ``nominal_speed_factor`` (the command itself at the default factor of 1)."""
-        return float(self.controller.target_speed_mps) / self.config.nominal_speed_factor
-
-    def _observation_gather(
-        self,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-        """For the compiled controller: observation = state[index] / divisor + offset, as
-        (state, index, divisor, offset), ``state`` the controller's ``state_buffer``.
-
-        Every observation element but the phase's sine and cosine is an affine function of
-        one entry of the controller's state buffer; gathering them in one call gives the
-        same observation as ``_observation_python``, bit for bit (a test checks), at a third
-        of the cost.  ``None`` for the Python controller.
-        """
-        native = self._simulation.native_controller
-        if native is None:
-            return None
-        fields = native.state_fields
-        size = self._obs_low.shape[0]
-        index, divisor, offset = np.zeros(size, dtype=np.intp), np.ones(size), np.zeros(size)
-        sources = {
-            "joint_angles": "q_meas",
-            "joint_velocities": "qd_meas",
-            "trunk_pitch": "trunk_pitch_rad",
-            "trunk_pitch_rate": "trunk_pitch_rate_radps",
-            "forward_speed": "forward_speed_mps",
-            "phase_sin_cos": "phase",  # overwritten by sin, cos after the gather
-            "stance_side": "stance_side",
-            "target_speed": "target_speed_mps",
-            "target_accel": "target_accel_mps2",
-            "joint_references": "q_ref",
-            "tracking_errors": "tracking_error_rad",
-            "foot_switches": "sensor_contact",
-            "nominal_command": "command",
-        }
-        for name, block in self.observation_structure.items():
-            if name == "hip_height":  # the boom's z reading, from the trunk's body position
-                index[block] = fields["sensor_q"][0] + 1
-                offset[block] = self._root_z_offset_m
-                continue
-            start = fields[sources[name]][0]
-            index[block] = np.arange(start, start + block.stop - block.start)
-        block = self.observation_structure["stance_side"]
-        divisor[block], offset[block] = 0.5, -1.0  # side 0 (left) -> -1, 1 (right) -> +1
-        divisor[self.observation_structure["nominal_command"]] = self._actuator_limit
-        return native.state_buffer, index, divisor, offset
-
-    def _observation(self) -> np.ndarray:
-        if self._gather is None:
-            return self._observation_python()
-        state, index, divisor, offset = self._gather
-        obs = state.take(index)
-        np.divide(obs, divisor, out=obs)
-        np.add(obs, offset, out=obs)
-        phase = 2.0 * math.pi * obs[self._phase_sin]  # the gather put the phase in both
-        obs[self._phase_sin] = math.sin(phase)
-        obs[self._phase_sin + 1] = math.cos(phase)
-        np.maximum(obs, self._obs_low, out=obs)
-        return np.minimum(obs, self._obs_high, out=obs)
-
-    def _observation_python(self) -> np.ndarray:
-        ctrl, s = self.controller, self.controller.sensors
-        phase = 2.0 * math.pi * float(ctrl.phase)
-        obs = np.empty(self._obs_low.shape[0])
-        block = self.observation_structure
-        obs[block["joint_angles"]] = ctrl.q_meas
-        obs[block["joint_velocities"]] = ctrl.qd_meas
-        obs[block["trunk_pitch"].start : block["target_accel"].stop] = (
-            ctrl.trunk_pitch_rad,
-            ctrl.trunk_pitch_rate_radps,
-            ctrl.forward_speed_mps,
-            float(s.q[1]) + self._root_z_offset_m,
-            math.sin(phase),
-            math.cos(phase),
-            1.0 if ctrl.stance_side == 1 else -1.0,
-            ctrl.target_speed_mps,
-            ctrl.target_accel_mps2,
-        )
-        obs[block["joint_references"]] = ctrl.q_ref
-        obs[block["tracking_errors"]] = ctrl.tracking_error_rad
-        obs[block["foot_switches"]] = s.contact
-        np.divide(ctrl.command, self._actuator_limit, out=obs[block["nominal_command"]])
-        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
+        return self.command.target_speed_mps(self.controller)
 
     def _info(
         self,
@@ -752,10 +614,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "x_velocity": x_velocity_mps,
             "root_x_velocity": root_x_velocity_mps,
             "target_velocity": self.target_speed_mps(),
-            "target_accel": float(ctrl.target_accel_mps2) / self.config.nominal_speed_factor,
+            "target_accel": self.command.target_accel_mps2(ctrl),
             "speed_error_windowed": self._reward.speed_error_mps,
             "efficiency_gate": self._reward.gate,
-            "tendon_elastic_energy": string_energy_j,
+            "string_elastic_energy": string_energy_j,
             "actuator_positive_work": self._positive_work_j,
             "actuator_absolute_work": self._absolute_work_j,
             "cycle_count": ctrl.cycle_count,
@@ -770,37 +632,13 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
         if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
-
-            if self.render_mode == "human":
-                import glfw
-
-                # Without a display, Gymnasium's viewer aborts the interpreter in a C assertion.
-                if not glfw.init() or not glfw.get_primary_monitor():
-                    raise RuntimeError(
-                        'render_mode="human" needs a display GLFW can open a window on '
-                        f"(DISPLAY={os.environ.get('DISPLAY')!r}); headless, use "
-                        'render_mode="rgb_array" or run under `xvfb-run -a`'
-                    )
-            self._renderer = MujocoRenderer(
-                self.model,
-                self.data,
-                default_cam_config={
-                    "type": int(mujoco.mjtCamera.mjCAMERA_TRACKING),
-                    "trackbodyid": int(self._trunk),
-                    "distance": 3.0 * self.leg_length_m,
-                    "lookat": np.array([0.0, 0.0, 0.6 * self.leg_length_m]),
-                    "elevation": -10.0,
-                    "azimuth": 90.0,
-                },
-                width=self.config.width,
-                height=self.config.height,
-            )
-            # Gymnasium forces a free camera unless camera_id is None; keep the tracking one.
-            self._renderer.camera_id = None
+            self._renderer = make_renderer(self, self.render_mode)
         return self._renderer.render(self.render_mode)
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+TendonWalkerEnv.__signature__ = keyword_signature()  # type: ignore[attr-defined]

@@ -50,6 +50,8 @@ def make_env(
         {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
     )
     env = gymnasium.make(env_id, **env_kwargs, **limit)
+    if max_episode_steps is not None and hasattr(env.unwrapped, "episode_steps"):
+        env.unwrapped.episode_steps = int(max_episode_steps)  # what scheduled pushes plan over
     if record_cycles:
         env = CycleRecorder(env)
     return EpisodeMetricsWrapper(env, pass_info=pass_info)

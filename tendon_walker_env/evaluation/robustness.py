@@ -1,344 +1,71 @@
 """Robustness curves: a policy and the nominal controller over a magnitude sweep of each
 perturbation family, on the same held-out seeds.
 
-A *family* (:data:`FAMILIES`) is one way the robot can differ from the model the controller
-was tuned on, swept over magnitudes that include the unperturbed value:
-
-- model families change the MuJoCo model of the unwrapped env after every reset
-  (:class:`ModelPerturbation`; the env restores its own nominal values on reset, the
-  wrapper restores the fields it changes), so the plant differs and the controller's
-  internal model (its configs and the settings a run directory records) does not:
-  ``payload`` (trunk body mass and inertia x: a payload spread like the trunk),
-  ``string_stiffness`` (the strings' ``tendon_stiffness`` x), ``motor_strength`` (every
-  ``actuator_gear`` x: torque and force per command),
-  ``joint_damping`` (``dof_damping`` of the leg joints, plus this many m g L / sqrt(g/L):
-  the torque at the walker's natural rate sqrt(g/L) in units of m g L), ``floor_friction``
-  (sliding ``geom_friction`` x), ``slope`` (the floor tilted by rotating ``opt.gravity``
-  about the lateral axis [deg]; positive is uphill);
-- env-keyword families pass the env's own keywords: ``latency`` (``sensor_latency_s`` [s];
-  the sensors round it to whole 2 ms ticks at 30 kg, so the sweep uses multiples of 2 ms;
-  the unperturbed value is the default, one tick: 2 ms at 30 kg) and ``sensor_noise``
-  (``sensor_noise_scale``, the multiplier on every sensor noise);
-- ``pushes`` (:class:`Pushes`): three horizontal impulses on the trunk per episode, of the
-  magnitude in units of m sqrt(g L) and a sign, at times drawn from the reset seed, each
-  as a constant force through ``data.xfrc_applied`` over :data:`PUSH_DURATION_S`.
+The families are those of the registry in ``tasks.perturbations`` that have a sweep
+(:func:`families`; the built-in ones and what each magnitude means are in
+``tasks.families``): one way the robot can differ from the model the controller was tuned
+on, swept over magnitudes that include the unperturbed value.  A family reaches the env
+through its keywords (:func:`env_kwargs_for`): an env-setting family sets its own keywords,
+any other is one entry of ``perturbations``; the plant differs and the controller's
+internal model (its configs and the settings a run directory records) does not.
 
 Every job walks the run's task (its env keywords) on the unperturbed robot
-(:data:`NOMINAL_PLANT`: no domain randomisation or random pushes, the default latency and
-noise) with one
-perturbation.  Each (family, magnitude) is one job (:func:`run_job`): one deterministic
-episode per seed for the policy and for the nominal controller (zero residual) in lockstep
-(``evaluator.Evaluator``), the same perturbation for both.  The unperturbed walk is one job
-shared by every family.  :func:`summarise` turns the episodes into one row per family,
-magnitude and controller (survival rate; cost of transport and speed error RMS over the
-episodes that did not fall); :func:`survived_range` gives the magnitudes each controller
-survives on every seed; :func:`markdown`, :func:`write_csv` and :func:`plot` write the
-table and the figure.  For ``payload`` the cost of transport is divided by the actual
-weight (the env's metric divides by the nominal one).
+(:data:`NOMINAL_PLANT`: no domain randomisation, random pushes or other perturbations, the
+default latency and noise) with one perturbation.  Each (family, magnitude) is one job
+(:func:`run_job`): one deterministic episode per seed for the policy and for the nominal
+controller (zero residual) in lockstep (``evaluator.Evaluator``), the same perturbation for
+both.  The unperturbed walk is one job shared by every family.  :func:`summarise` turns the
+episodes into one row per family, magnitude and controller (survival rate; cost of
+transport and speed error RMS over the episodes that did not fall); :func:`survived_range`
+gives the magnitudes each controller survives on every seed; :func:`markdown`,
+:func:`write_csv` and :func:`plot` write the table and the figure.  The cost of transport is
+divided by the actual weight (a payload adds weight; the env's metric divides by the
+nominal one).
 """
 
 from __future__ import annotations
 
 import csv
-import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, SupportsFloat, cast
+from typing import TYPE_CHECKING, Any, cast
 
-import gymnasium
-import mujoco
-import numpy as np
-
-from tendon_walker_env.envs.pushes import PUSH_DURATION_S
+from tendon_walker_env.config.env import canonical_keyword
 from tendon_walker_env.evaluation import evaluator as evaluation
-from tendon_walker_env.sim import model as walker_model
+from tendon_walker_env.tasks.perturbations import Perturbation, perturbation, swept
 
 if TYPE_CHECKING:
     from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
 
-
-@dataclass(frozen=True)
-class Family:
-    """One perturbation family.
-
-    Attributes:
-        name: Key (``--families``).
-        label: Panel title and table name.
-        unit: What a magnitude means.
-        magnitudes: The sweep, ascending, the unperturbed value included.
-        unperturbed: The magnitude that changes nothing.
-        kind: ``"model"``, ``"env"`` or ``"push"``.
-    """
-
-    name: str
-    label: str
-    unit: str
-    magnitudes: tuple[float, ...]
-    unperturbed: float
-    kind: str
-
-    def __post_init__(self) -> None:
-        if self.unperturbed not in self.magnitudes:
-            raise ValueError(f"{self.name}: the magnitudes must include {self.unperturbed}")
-        if list(self.magnitudes) != sorted(set(self.magnitudes)):
-            raise ValueError(f"{self.name}: magnitudes must be distinct and ascending")
-
-
-FAMILIES: dict[str, Family] = {
-    f.name: f
-    for f in (
-        Family(
-            "payload",
-            "trunk payload",
-            "x trunk mass",
-            (0.5, 0.7, 1.0, 1.15, 1.3, 1.45, 1.6, 2.0, 2.5),
-            1.0,
-            "model",
-        ),
-        Family(
-            "string_stiffness",
-            "string stiffness",
-            "x string stiffness",
-            (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0),
-            1.0,
-            "model",
-        ),
-        Family(
-            "motor_strength",
-            "motor strength",
-            "x actuator gear",
-            (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0),
-            1.0,
-            "model",
-        ),
-        Family(
-            "joint_damping",
-            "joint damping",
-            "+ m g L / sqrt(g/L) per leg joint",
-            (0.0, 0.01, 0.02, 0.05, 0.075, 0.1, 0.2),
-            0.0,
-            "model",
-        ),
-        Family(
-            "floor_friction",
-            "floor friction",
-            "x sliding friction",
-            (0.2, 0.3, 0.4, 0.5, 0.7, 0.85, 1.0),
-            1.0,
-            "model",
-        ),
-        Family(
-            "latency",
-            "sensing latency",
-            "sensor_latency_s [s]",
-            (0.0, 0.002, 0.004, 0.006, 0.008, 0.010, 0.015, 0.02),
-            0.002,
-            "env",
-        ),
-        Family(
-            "sensor_noise",
-            "sensor noise",
-            "sensor_noise_scale",
-            (1.0, 2.0, 3.0, 5.0, 8.0, 10.0),
-            1.0,
-            "env",
-        ),
-        Family(
-            "pushes",
-            "trunk pushes (3 per episode)",
-            "impulse [m sqrt(g L)]",
-            (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4),
-            0.0,
-            "push",
-        ),
-        Family(
-            "slope",
-            "floor slope",
-            "slope [deg], + uphill",
-            (-8.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0),
-            0.0,
-            "model",
-        ),
-    )
-}
-"""Every family, in the order of the table and the figure."""
-
-LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in walker_model.SIDES for j in walker_model.LEG_JOINTS)
-PUSHES_PER_EPISODE = 3
-PUSH_MARGIN_S = 1.0
-"""No push in the first or last second of an episode."""
-PUSH_STREAM = 24_601
-"""Mixed into the reset seed for the push times (the env's own streams stay untouched)."""
 CONTROLLERS = ("policy", "nominal")
 
 
-def check_family(name: str, magnitude: float) -> Family:
-    if name not in FAMILIES:
-        raise ValueError(f"unknown family {name!r}; expected one of {', '.join(FAMILIES)}")
+def families() -> dict[str, Perturbation]:
+    """Every family with a sweep, by name, in the order of the table and the figure."""
+    return swept()
+
+
+def check_family(name: str, magnitude: float) -> Perturbation:
+    """The family ``name``; ``ValueError`` unless it has a sweep and ``magnitude`` is finite."""
+    family = perturbation(name)
+    if not family.magnitudes:
+        raise ValueError(
+            f"{name!r} is not swept; expected one of {', '.join(families())}"
+        )
     if not math.isfinite(magnitude):
         raise ValueError(f"{name}: magnitude {magnitude} is not finite")
-    return FAMILIES[name]
-
-
-LIMITS: dict[str, tuple[float, float]] = {
-    "payload": (0.05, 20.0),
-    "string_stiffness": (0.0, 20.0),
-    "motor_strength": (0.0, 5.0),
-    "joint_damping": (0.0, 10.0),
-    "floor_friction": (0.0, 10.0),
-    "latency": (0.0, 0.05),
-    "sensor_noise": (0.0, 10.0),
-    "pushes": (0.0, 10.0),
-    "slope": (-30.0, 30.0),
-}
-"""The magnitudes each family accepts (latency: the env's own range; sensor noise: times the
-run's scale, which the env keeps within [0, 10])."""
+    return family
 
 
 def check_magnitude(family: str | None, magnitude: float) -> None:
-    """``ValueError`` naming the family unless ``magnitude`` is within its :data:`LIMITS`
+    """``ValueError`` naming the family unless ``magnitude`` is within its limits
     (``family`` None, the unperturbed walk: nothing to check)."""
     if family is None:
         return
-    check_family(family, magnitude)
-    low, high = LIMITS[family]
-    if not low <= magnitude <= high:
-        raise ValueError(f"{family}: magnitude {magnitude:g} is outside [{low:g}, {high:g}]")
-
-
-class ModelPerturbation(gymnasium.Wrapper):
-    """Changes the unwrapped env's MuJoCo model after every reset: ``family`` (a model
-    family of :data:`FAMILIES`) at ``magnitude``.  Before each reset the fields it changes
-    are restored to the values they had when it was made, so the env builds its initial
-    state on the nominal model (and randomises it, with ``domain_randomization``); after
-    the reset they are scaled (or added to) once.  The controller's configs are never
-    touched."""
-
-    def __init__(self, env: gymnasium.Env, family: str, magnitude: float) -> None:
-        super().__init__(env)
-        spec = check_family(family, magnitude)
-        if spec.kind != "model":
-            raise ValueError(f"{family} is not a model family")
-        self.family, self.magnitude = family, float(magnitude)
-        inner = cast("TendonWalkerEnv", env.unwrapped)
-        m = inner.model
-        self._model = m
-        self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-        self._strings = walker_model.string_ids(m)
-        self._leg_dofs = np.array([int(m.joint(n).dofadr[0]) for n in LEG_JOINT_NAMES])
-        self._nominal = {
-            "body_mass": m.body_mass.copy(),
-            "body_inertia": m.body_inertia.copy(),
-            "tendon_stiffness": m.tendon_stiffness.copy(),
-            "actuator_gear": m.actuator_gear.copy(),
-            "dof_damping": m.dof_damping.copy(),
-            "geom_friction": m.geom_friction.copy(),
-        }
-        self._gravity = m.opt.gravity.copy()
-        g, leg = float(inner.gravity_mps2), float(inner.leg_length_m)
-        self.damping_unit = float(inner.mass_kg) * g * leg * math.sqrt(leg / g)
-        """m g L / sqrt(g/L) [N m s/rad]: the unit of ``joint_damping``."""
-        added = (self.magnitude - 1.0) * float(m.body_mass[self._trunk])
-        total = float(inner.mass_kg)
-        self.mass_ratio = (total + added) / total if family == "payload" else 1.0
-        """The perturbed walker's total mass over the nominal one."""
-
-    def _restore(self) -> None:
-        m = self._model
-        for field, values in self._nominal.items():
-            getattr(m, field)[:] = values
-        m.opt.gravity[:] = self._gravity
-
-    def _apply(self) -> None:
-        """Change the fields as the reset left them (after the env's own randomisation,
-        with ``domain_randomization``), once per reset."""
-        m, x = self._model, self.magnitude
-        if self.family == "payload":
-            m.body_mass[self._trunk] *= x
-            m.body_inertia[self._trunk] *= x
-        elif self.family == "string_stiffness":
-            m.tendon_stiffness[self._strings] *= x
-        elif self.family == "motor_strength":
-            m.actuator_gear[:] *= x
-        elif self.family == "joint_damping":
-            m.dof_damping[self._leg_dofs] += x * self.damping_unit
-        elif self.family == "floor_friction":
-            m.geom_friction[:, 0] *= x
-        elif self.family == "slope":
-            g = float(np.linalg.norm(self._gravity))
-            angle = math.radians(x)
-            m.opt.gravity[:] = (-g * math.sin(angle), 0.0, -g * math.cos(angle))
-
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        self._restore()
-        result = self.env.reset(**kwargs)
-        self._apply()
-        return result
-
-
-def push_unit_ns(env: gymnasium.Env) -> float:
-    """m sqrt(g L) of the env's walker [N s]: the unit of a push."""
-    inner = cast("TendonWalkerEnv", env.unwrapped)
-    return float(inner.mass_kg) * math.sqrt(float(inner.gravity_mps2) * float(inner.leg_length_m))
-
-
-class Pushes(gymnasium.Wrapper):
-    """:data:`PUSHES_PER_EPISODE` horizontal pushes on the trunk per episode, each an
-    impulse of ``impulse`` m sqrt(g L) forward or backward, as a constant force over
-    :data:`PUSH_DURATION_S` (whole env steps); start times and signs are drawn from the
-    reset seed, one push in each third of [1 s, end - 1 s] (``horizon_steps``: the episode
-    length).  ``schedule`` holds the current episode's (first step, sign) pairs."""
-
-    def __init__(self, env: gymnasium.Env, impulse: float, horizon_steps: int) -> None:
-        super().__init__(env)
-        check_family("pushes", impulse)
-        inner = cast("TendonWalkerEnv", env.unwrapped)
-        self.dt_s = float(inner.dt)
-        self.steps_per_push = max(1, round(PUSH_DURATION_S / self.dt_s))
-        self.duration_s = self.steps_per_push * self.dt_s
-        self.impulse_ns = float(impulse) * push_unit_ns(env)
-        self.force_n = self.impulse_ns / self.duration_s
-        self.horizon_steps = int(horizon_steps)
-        self._data = inner.data
-        self._trunk = mujoco.mj_name2id(inner.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-        self._rng = np.random.default_rng(PUSH_STREAM)
-        self.schedule: list[tuple[int, float]] = []
-
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        seed = kwargs.get("seed")
-        if seed is not None:
-            self._rng = np.random.default_rng([int(seed), PUSH_STREAM])
-        margin = round(PUSH_MARGIN_S / self.dt_s)
-        low, high = margin, max(margin + 1, self.horizon_steps - margin - self.steps_per_push)
-        edges = np.linspace(low, high, PUSHES_PER_EPISODE + 1)
-        self.schedule = [
-            (
-                int(self._rng.integers(int(a), max(int(a) + 1, int(b)))),
-                float(self._rng.choice([-1, 1])),
-            )
-            for a, b in itertools.pairwise(edges)
-        ]
-        self._step = 0
-        self._data.xfrc_applied[:] = 0.0
-        return self.env.reset(**kwargs)
-
-    def force_now(self) -> float:
-        """The horizontal force on the trunk during the next step [N]."""
-        for start, sign in self.schedule:
-            if start <= self._step < start + self.steps_per_push:
-                return sign * self.force_n
-        return 0.0
-
-    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        self._data.xfrc_applied[self._trunk, 0] = self.force_now()
-        try:
-            return self.env.step(action)
-        finally:
-            self._data.xfrc_applied[self._trunk, 0] = 0.0
-            self._step += 1
+    check_family(family, magnitude).check(magnitude)
 
 
 # --------------------------------------------------------------------------- jobs
@@ -357,25 +84,31 @@ class Job:
 
 NOMINAL_PLANT = {
     "domain_randomization": 0.0,
-    "push_impulse": 0.0,
+    "push_impulse_msqrtgl": 0.0,
+    "perturbations": (),
     "sensor_latency_s": None,
     "sensor_noise_scale": 1.0,
 }
 """The env keywords of the unperturbed robot, over the run's: no randomisation, no random
-pushes, the default latency (one control tick) and sensor noise, so that each job perturbs
-one thing (a run trained with latency, noise, randomisation or pushes is judged on the same
-plant as any other; the controller's settings, delay compensation among them, stay the
-run's)."""
+pushes or other perturbations, the default latency (one control tick) and sensor noise, so
+that each job perturbs one thing (a run trained with latency, noise, randomisation or pushes
+is judged on the same plant as any other; the controller's settings, delay compensation
+among them, stay the run's)."""
 
 
 def env_kwargs_for(family: str | None, magnitude: float, base: Mapping[str, Any]) -> dict:
-    """The env keywords of a job: the run's task on the :data:`NOMINAL_PLANT`, with an env
-    family's keyword set."""
-    kwargs = {**base, **NOMINAL_PLANT}
-    if family == "latency":
-        kwargs["sensor_latency_s"] = float(magnitude)
-    elif family == "sensor_noise":
-        kwargs["sensor_noise_scale"] = float(magnitude)
+    """The env keywords of a job: the run's task on the :data:`NOMINAL_PLANT`, with the
+    family at ``magnitude``: its own keywords for an env-setting family, else the one entry
+    of ``perturbations``."""
+    kwargs = {canonical_keyword(k): v for k, v in base.items()}
+    kwargs.update(NOMINAL_PLANT)
+    if family is None:
+        return kwargs
+    spec = check_family(family, magnitude)
+    if spec.keywords is not None:
+        kwargs.update(spec.keywords(float(magnitude)))
+    else:
+        kwargs["perturbations"] = ((family, float(magnitude)),)
     return kwargs
 
 
@@ -388,7 +121,7 @@ def make_jobs(
     magnitudes: Mapping[str, Sequence[float]] | None = None,
 ) -> list[Job]:
     """The unperturbed job, then every perturbed (family, magnitude) of ``families``
-    (``magnitudes``: a family's sweep replacing :data:`FAMILIES`' own)."""
+    (``magnitudes``: a family's sweep replacing its own)."""
     seeds = tuple(int(s) for s in seeds)
     unperturbed = env_kwargs_for(None, math.nan, base_kwargs)
     jobs = [Job(None, math.nan, unperturbed, seeds, env_id, max_episode_steps)]
@@ -402,28 +135,11 @@ def make_jobs(
     return jobs
 
 
-def wrap(env: gymnasium.Env, family: str | None, magnitude: float, horizon: int) -> gymnasium.Env:
-    """``env`` with the job's wrapper (model families and pushes), else itself."""
-    if family is None:
-        return env
-    kind = check_family(family, magnitude).kind
-    if kind == "model":
-        return ModelPerturbation(env, family, magnitude)
-    if kind == "push":
-        return Pushes(env, magnitude, horizon)
-    return env
-
-
 def _evaluator(job: Job) -> evaluation.Evaluator:
-    """An ``Evaluator`` whose envs carry the job's perturbation (inside the metrics wrapper,
-    so its episodes are measured as the env reports them)."""
-    evaluator = evaluation.Evaluator(
+    """An ``Evaluator`` on the job's env keywords (its perturbation among them)."""
+    return evaluation.Evaluator(
         job.env_id, job.env_kwargs, job.seeds, max_episode_steps=job.max_episode_steps
     )
-    for env in evaluator.envs:
-        horizon = job.max_episode_steps or int(getattr(env.spec, "max_episode_steps", 1000) or 1000)
-        env.env = wrap(env.env, job.family, job.magnitude, horizon)
-    return evaluator
 
 
 _ACT: dict[str, Any] = {}  # the worker's policy: loaded once per process
@@ -452,8 +168,8 @@ def run_job(job: Job) -> list[dict[str, Any]]:
                 episodes = evaluator.run(_ACT["policy"])
             else:
                 episodes = evaluator.nominal()
-            perturbation = evaluator.envs[0].env
-            mass_ratio = float(getattr(perturbation, "mass_ratio", 1.0))
+            inner = cast("TendonWalkerEnv", evaluator.envs[0].unwrapped)
+            mass_ratio = inner.weight_factor
             for seed, episode in zip(job.seeds, episodes, strict=True):
                 row: dict[str, Any] = {
                     "family": job.family or "none",
@@ -518,7 +234,7 @@ def expand(rows: Iterable[Mapping[str, Any]], families: Sequence[str]) -> list[d
     rows = list(rows)
     out = []
     for name in families:
-        unperturbed = FAMILIES[name].unperturbed
+        unperturbed = perturbation(name).unperturbed
         mine = [dict(r) for r in rows if r["family"] == name]
         mine += [
             {**r, "family": name, "magnitude": unperturbed} for r in rows if r["family"] == "none"
@@ -578,7 +294,7 @@ def survived_range(
     interval (low, high) around the unperturbed value: from there outward on each side, up
     to the last magnitude before the first with a fall (a larger magnitude survived after a
     fall does not count).  None when the unperturbed walk itself falls or is missing."""
-    unperturbed = FAMILIES[family].unperturbed
+    unperturbed = perturbation(family).unperturbed
     rows = sorted(
         (r for r in summary if r["family"] == family and r["controller"] == controller),
         key=lambda r: r["magnitude"],
@@ -605,7 +321,7 @@ def range_text(family: str, interval: tuple[float, float] | None, swept: Sequenc
         return "none"
     if interval[0] == interval[1]:
         return f"{interval[0]:g} only"  # survived unperturbed, at no other magnitude
-    unperturbed = FAMILIES[family].unperturbed
+    unperturbed = perturbation(family).unperturbed
     parts = []
     for value, end in ((interval[0], min(swept)), (interval[1], max(swept))):
         if end == unperturbed:
@@ -638,7 +354,7 @@ def markdown(summary: Sequence[Mapping[str, Any]], families: Sequence[str], head
         "|---|---|---|---|",
     ]
     for name in families:
-        family = FAMILIES[name]
+        family = perturbation(name)
         swept = sorted({r["magnitude"] for r in summary if r["family"] == name})
         cells = [range_text(name, survived_range(summary, name, c), swept) for c in CONTROLLERS]
         lines.append(f"| {family.label} | {family.unit} | {cells[0]} | {cells[1]} |")
@@ -660,8 +376,8 @@ def markdown(summary: Sequence[Mapping[str, Any]], families: Sequence[str], head
             cells = []
             for key, fmt in FORMATS:
                 cells.append(" / ".join("n/a" if r is None else _cell(r[key], fmt) for r in rows))
-            mark = " (unperturbed)" if magnitude == FAMILIES[name].unperturbed else ""
-            label = FAMILIES[name].label
+            mark = " (unperturbed)" if magnitude == perturbation(name).unperturbed else ""
+            label = perturbation(name).label
             lines.append(f"| {label} | {magnitude:g}{mark} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -691,7 +407,7 @@ def plot(
     rows_n = math.ceil(len(families) / columns)
     fig, axes = plt.subplots(rows_n, columns, figsize=(5.2 * columns, 3.9 * rows_n), squeeze=False)
     for ax, name in zip(axes.flat, families, strict=False):
-        family = FAMILIES[name]
+        family = perturbation(name)
         right = ax.twinx()
         for controller in CONTROLLERS:
             mine = sorted(

@@ -34,7 +34,7 @@ SENSOR_OVERRIDES = ("sensor_noise_scale", "sensor_latency_s", "compensated_laten
 own noise (``sensor_noise_scale=0``), the real latency replaces the modelled one
 (``sensor_latency_s=0``: the readings are late already) and a delay-compensated controller
 predicts over the robot's measured latency (``compensated_latency_s``)."""
-TRAINING_PERTURBATIONS = ("domain_randomization", "push_impulse")
+TRAINING_PERTURBATIONS = ("domain_randomization", "push_impulse_msqrtgl", "perturbations")
 """Env keywords that perturb the simulated robot during training, not the controller: the
 manifest's ``env_kwargs`` hold them at the env's defaults (the controller side is built for
 the nominal robot) and ``source["training_perturbations"]`` the run's values."""

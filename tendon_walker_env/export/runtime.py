@@ -498,9 +498,10 @@ def run_closed_loop(
 
     env = runtime.env
     config = env.config
-    if config.domain_randomization:
+    if config.randomization.domain_randomization or config.randomization.perturbations:
         raise ValueError(
-            "run_closed_loop simulates the nominal robot; domain_randomization must be 0"
+            "run_closed_loop simulates the nominal robot; domain_randomization must be 0 and "
+            "perturbations empty"
         )
     if isinstance(reading_delay_ticks, bool) or not isinstance(reading_delay_ticks, int):
         raise ValueError(f"reading_delay_ticks={reading_delay_ticks!r} is not an integer")
@@ -509,11 +510,11 @@ def run_closed_loop(
     model = walker_model.build_model(env.walker_config)
     data = mujoco.MjData(model)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))  # gymnasium's
-    initial_state(model, data, env.walker_config, env.gait_config, rng, config.reset_noise_scale)
+    initial_state(model, data, env.walker_config, env.gait_config, rng, config.randomization.reset_noise_scale)
     root = {name: int(model.joint(name).qposadr[0]) for name in walker_model.ROOT_JOINTS}
     hip_offset_m = float(model.body_pos[model.body("trunk").id, 2])
-    low_m = config.healthy_height_fraction * env.walker_config.leg_length_m
-    pitch_low, pitch_high = config.healthy_pitch_range_rad
+    low_m = config.termination.healthy_height_fraction * env.walker_config.leg_length_m
+    pitch_low, pitch_high = config.termination.healthy_pitch_range_rad
     x_start = float(data.qpos[root["root_x"]])
     runtime.reset(data.sensordata, data.qvel, rng)
     # Readings in flight, oldest first; none kept without a delay (the tick reads them live).

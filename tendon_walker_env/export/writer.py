@@ -39,6 +39,15 @@ from tendon_walker_env.export.onnx_graph import onnx_model
 from tendon_walker_env.runs.run_dir import file_sha256, space_shape
 
 
+def _json_value(value: Any) -> Any:
+    """``value`` as JSON holds it (tuples as lists, nested)."""
+    if isinstance(value, tuple | list):
+        return [_json_value(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _json_value(v) for k, v in value.items()}
+    return value
+
+
 def build_manifest(
     env: Any,
     arrays: PolicyArrays,
@@ -53,22 +62,26 @@ def build_manifest(
     run's with the :data:`TRAINING_PERTURBATIONS` at their defaults (the robot the controller
     side is built for is the nominal one); ``source["training_perturbations"]`` records the
     run's values."""
-    from tendon_walker_env.config import EnvConfig
+    from tendon_walker_env.config.env import EnvConfig, apply_overrides
     from tendon_walker_env.runs.run_dir import git_state, package_versions
 
-    trained = EnvConfig(**env_kwargs)
-    controller_side = dataclasses.replace(
-        trained, **{name: getattr(EnvConfig, name) for name in TRAINING_PERTURBATIONS}
+    trained = EnvConfig.from_kwargs(env_kwargs)
+    defaults = EnvConfig().keywords()
+    controller_side = apply_overrides(
+        trained, {name: defaults[name] for name in TRAINING_PERTURBATIONS}
     )
+    recorded = trained.keywords()
     source = {
         **source,
-        "training_perturbations": {name: getattr(trained, name) for name in TRAINING_PERTURBATIONS},
+        "training_perturbations": {
+            name: _json_value(recorded[name]) for name in TRAINING_PERTURBATIONS
+        },
     }
     return {
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "env_id": env_id,
-        "env_kwargs": dataclasses.asdict(controller_side),
+        "env_kwargs": {k: _json_value(v) for k, v in controller_side.keywords().items()},
         **layout_facts(env),
         "command": "clip(nominal_command + residual, ctrl_low, ctrl_high) every tick; the "
         "residual is recomputed from the observation every ticks_per_policy_step ticks",

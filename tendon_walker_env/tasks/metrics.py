@@ -235,7 +235,7 @@ class EpisodeMetricsWrapper(gymnasium.Wrapper):
         self.metrics = EpisodeMetrics(
             dt_s=inner.dt,
             nominal_command=inner.observation_structure["nominal_command"],
-            residual_scale=inner.config.residual_scale,
+            residual_scale=inner.config.controller.residual_scale,
         )
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:

@@ -1,12 +1,14 @@
 """The reward of ``TendonWalker-v0`` and the state it keeps over an episode.
 
-:class:`WalkReward` computes the five terms that the env's docstring ("Rewards") specifies:
-joint tracking, speed, cost of transport (eq. 5) over the step's work and the averaged
-distance, the recovery ratio (eqs. 1-4, generalised, and Cavagna's) of the last completed
-cycle, each efficiency term behind a gate that closes when the walker does not keep up
-with the commanded speed, and the alive bonus.  The env feeds it what each step measured
-(the COM sample, the distance moved, the actuators' positive work, the tracking error);
-it holds the moving averages, the open cycle's samples and the last cycle's ratios.
+:class:`WalkReward` measures what the terms of ``tasks.reward_terms`` are functions of
+(:class:`~tendon_walker_env.tasks.reward_terms.RewardInputs`), as the env's docstring
+("Rewards") specifies: the joint tracking error, the windowed speed error and the gate it
+sets, the cost of transport (eq. 5) over the step's work and the averaged distance, and the
+recovery ratio (eqs. 1-4, generalised, and Cavagna's) of the last completed cycle with the
+gate of that cycle's speed error.  It then sums the registered terms, each with its weight
+and scale.  The env feeds it what each step measured (the COM sample, the distance moved,
+the actuators' positive work, the tracking error); it holds the moving averages, the open
+cycle's samples and the last cycle's ratios.
 """
 
 from __future__ import annotations
@@ -16,17 +18,18 @@ import math
 import numpy as np
 
 from tendon_walker_env.analysis import energetics
-from tendon_walker_env.config import EnvConfig
-
-REWARD_TERMS = (
-    "reward_tracking",
-    "reward_speed",
-    "reward_cost_of_transport",
-    "reward_recovery",
-    "reward_alive",
+from tendon_walker_env.config.env import RewardConfig
+from tendon_walker_env.tasks.reward_terms import (
+    SPEED_TERM,
+    RewardInputs,
+    RewardTerm,
+    reward_term,
+    reward_terms,
 )
-"""The reward's terms, in the order they are summed; each is in ``info`` under its name."""
-SPEED_WINDOW_LEG_TIMES = 2.0
+
+INFO_PREFIX = "reward_"
+"""Each term's reward is in ``info["reward_<name>"]``."""
+SPEED_WINDOW_TS = 2.0
 """Default time constant of the reward's moving averages [sqrt(L/g)]: about one walking step
 (0.55 s at 30 kg, where a step takes about 0.5 s)."""
 COST_OF_TRANSPORT_FLOOR = 0.25
@@ -41,7 +44,8 @@ class WalkReward:
     """The reward terms of one env, step by step (see the module docstring).
 
     Args:
-        config: the env's keywords (weights, scales, windows).
+        config: the env's reward section (weights and scales by term, windows); a term it
+            names must be registered (``ValueError`` listing the registered ones).
         dt_s: the env step [s].
         mass_kg, gravity_mps2, leg_length_m: the walker's, for the weight, the speed unit
             sqrt(g L) and the default window.
@@ -49,7 +53,7 @@ class WalkReward:
 
     def __init__(
         self,
-        config: EnvConfig,
+        config: RewardConfig,
         *,
         dt_s: float,
         mass_kg: float,
@@ -61,10 +65,21 @@ class WalkReward:
         self.mass_kg = mass_kg
         self.gravity_mps2 = gravity_mps2
         self.weight_n = mass_kg * gravity_mps2
+        for name in (*config.weights, *config.scales):
+            reward_term(name)  # refuses an unregistered name
+        self.terms: tuple[RewardTerm, ...] = reward_terms()
+        """The registered terms, in the order they are summed."""
+        self.weights = tuple(config.weights.get(t.name, t.weight) for t in self.terms)
+        """Each term's weight [-]."""
+        self.scales = tuple(config.scales.get(t.name, t.scale) for t in self.terms)
+        """Each term's scale, in its unit."""
+        self.info_keys = tuple(f"{INFO_PREFIX}{t.name}" for t in self.terms)
+        """``info`` key of each term."""
+        speed_scale = config.scales.get(SPEED_TERM, reward_term(SPEED_TERM).scale)
         self.speed_unit_mps = math.sqrt(gravity_mps2 * leg_length_m)
-        self.speed_scale_mps = config.speed_scale * self.speed_unit_mps
+        self.speed_scale_mps = speed_scale * self.speed_unit_mps
         self.speed_window_s = (
-            SPEED_WINDOW_LEG_TIMES * math.sqrt(leg_length_m / gravity_mps2)
+            SPEED_WINDOW_TS * math.sqrt(leg_length_m / gravity_mps2)
             if config.speed_window_s is None
             else config.speed_window_s
         )
@@ -128,7 +143,8 @@ class WalkReward:
         self._recovery_gate = self._gate_of((distance_m - target_m) / duration_s)
 
     def _gate_of(self, speed_error_mps: float) -> float:
-        """The efficiency gate exp(-(e / (speed_scale sqrt(g L)))^2) of a speed error [m/s]."""
+        """The efficiency gate exp(-(e / sigma)^2) of a speed error [m/s], sigma the speed
+        term's scale times sqrt(g L)."""
         return math.exp(-((speed_error_mps / self.speed_scale_mps) ** 2))
 
     def update_averages(self, moved_m: float, target_mps: float, positive_j: float) -> None:
@@ -143,26 +159,42 @@ class WalkReward:
         self.speed_error_mps = float(self._averages[0])
         self.gate = self._gate_of(self.speed_error_mps)
 
-    def terms(self, healthy: bool, tracking_rms_rad: float) -> dict[str, float]:
-        """The reward terms after :meth:`update_averages`; all 0 once the walker has fallen."""
+    def zero_terms(self) -> dict[str, float]:
+        """Every term's info key with 0 (a fallen or diverged step, the reset info)."""
+        return dict.fromkeys(self.info_keys, 0.0)
+
+    def step_terms(
+        self,
+        healthy: bool,
+        tracking_rms_rad: float,
+        trunk_pitch_rad: float = 0.0,
+        forward_speed_mps: float = 0.0,
+        target_speed_mps: float = 0.0,
+    ) -> dict[str, float]:
+        """The reward terms after :meth:`update_averages`, by info key; all 0 once the
+        walker has fallen."""
         if not healthy:
-            return dict.fromkeys(REWARD_TERMS, 0.0)
-        c = self.config
+            return self.zero_terms()
         assert self._averages is not None
         work_j, moved_m = float(self._averages[1]), float(self._averages[2])
         distance_m = max(moved_m, COST_OF_TRANSPORT_FLOOR * self._target_step_m)
-        cost = work_j / (self.weight_n * distance_m)
-        error = self.speed_error_mps / self.speed_scale_mps
         recovery = 0.0
         if self.recovery_ratio is not None and self.recovery_ratio_cavagna is not None:
             recovery = min(max(min(self.recovery_ratio, self.recovery_ratio_cavagna), 0.0), 1.0)
+        inputs = RewardInputs(
+            tracking_rms_rad=tracking_rms_rad,
+            speed_error_ratio=self.speed_error_mps / self.speed_scale_mps,
+            gate=self.gate,
+            cost_of_transport=work_j / (self.weight_n * distance_m),
+            recovery=recovery,
+            recovery_gate=self._recovery_gate,
+            trunk_pitch_rad=trunk_pitch_rad,
+            forward_speed_mps=forward_speed_mps,
+            target_speed_mps=target_speed_mps,
+        )
         return {
-            "reward_tracking": c.tracking_reward_weight
-            * math.exp(-((tracking_rms_rad / c.tracking_scale_rad) ** 2)),
-            "reward_speed": c.speed_reward_weight / (1.0 + error * error),
-            "reward_cost_of_transport": c.cost_of_transport_reward_weight
-            * self.gate
-            * math.exp(-cost / c.cost_of_transport_scale),
-            "reward_recovery": c.recovery_reward_weight * self._recovery_gate * recovery,
-            "reward_alive": c.healthy_reward,
+            key: term.value(inputs, weight, scale)
+            for key, term, weight, scale in zip(
+                self.info_keys, self.terms, self.weights, self.scales, strict=True
+            )
         }

@@ -114,7 +114,7 @@ class WalkerVecEnv(VecEnv):
             EpisodeMetrics(
                 dt_s=inner.dt,
                 nominal_command=inner.observation_structure["nominal_command"],
-                residual_scale=inner.config.residual_scale,
+                residual_scale=inner.config.controller.residual_scale,
             )
             for _ in self.envs
         ]
