@@ -10,8 +10,9 @@ from its start to its exit:
    (one env, rollouts of 2,048 steps, minibatches of 64, 10 epochs), one torch thread,
    ``--steps`` env steps (default 450,000: the main job's);
 2. the main job, ``python train/ppo.py --accel 0.7`` (into a temporary run directory);
-3. with ``--previous``, the same command on the previous default configuration
-   (``bench_train.PREVIOUS_DEFAULT`` over the benchmark's hyperparameter file).
+3. with ``--previous``, the same command on the baseline configuration that the current
+   training defaults replaced (``bench_train.PREVIOUS_DEFAULT`` over the benchmark's
+   hyperparameter file).
 
 This machine's speed drifts 3-7x from day to day, so a wall time means something only next
 to the reference's from the same sitting: the ratio main job / reference is the figure
@@ -59,7 +60,7 @@ def timed(command: list[str], label: str) -> float:
 
 
 def previous_file(directory: Path) -> Path:
-    """The previous default configuration as a hyperparameter file over the benchmark's."""
+    """``bench_train.PREVIOUS_DEFAULT`` as a hyperparameter file over the benchmark's."""
     ppo, policy = PREVIOUS_DEFAULT["ppo"], PREVIOUS_DEFAULT["policy_kwargs"]
     path = directory / "previous_default.yml"
     path.write_text(

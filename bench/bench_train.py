@@ -15,11 +15,11 @@ Reported: the median round's ratio with the middle half of the rounds' ratios, a
 ratio of the summed timings.
 
 - ``--baseline previous`` (default): the hyperparameter file's configuration (default: the
-  benchmark's, ``ppo``) against the configuration that was the default before it,
-  :data:`PREVIOUS_DEFAULT` (2 envs in this process, rollouts of 2 x 1,024 steps, minibatches
-  of 64, 10 epochs, step size 3e-4, torch's unfused Adam and its distribution checks, the
-  evaluations in the training process), both on TendonWalker-v0 through the training
-  suite's env stack and per-episode metrics callback
+  benchmark's, ``ppo``) against the baseline :data:`PREVIOUS_DEFAULT`, the configuration
+  the current training defaults replaced (2 envs in this process, rollouts of 2 x 1,024
+  steps, minibatches of 64, 10 epochs, step size 3e-4, torch's unfused Adam and its
+  distribution checks, the evaluations in the training process), both on TendonWalker-v0
+  through the training suite's env stack and per-episode metrics callback
   (``tendon_walker_env.training.trainer``), as ``train/ppo.py`` does, without the periodic
   evaluations and checkpoints (timed separately: one evaluation's wall time).  Target: 5x.
 - ``--baseline walker2d``: the configuration on TendonWalker-v0 against the same PPO
@@ -91,9 +91,9 @@ PREVIOUS_DEFAULT = {
     "check_distributions": True,
     "eval_background": False,
 }
-"""The training configuration that was the default before the current one (over the same
-hyperparameter file): its env count, env stack, rollout, minibatch, epochs, step size,
-optimiser kernel, distribution checks and evaluations in place."""
+"""The baseline of ``--baseline previous``, over the same hyperparameter file: the training
+configuration the current defaults replaced, its env count, env stack, rollout, minibatch,
+epochs, step size, optimiser kernel, distribution checks and evaluations in place."""
 
 ROUNDS = cli.bounded_int(3, 1000)
 SWAPS = cli.bounded_int(2, 100)

@@ -1,7 +1,8 @@
 """CMA-ES search of the nominal controller's gains over the compiled controller.
 
-Reproduces the committed ``ControllerConfig`` / ``GaitConfig`` defaults: the search starts
-from the previous defaults, walks every candidate on the TRAINING cases (fixed seeds) and
+Reproduces the committed ``ControllerConfig`` / ``GaitConfig`` defaults in stages: the first
+starts from ``PREVIOUS_DEFAULTS`` (hand-tuned gains), walks every candidate on the TRAINING
+cases (fixed seeds) and
 minimises a cost made of falls, steady-speed error, ramp-acceleration error (cycle-averaged
 speeds, ``rollout.ramps``), flight (steps with no foot contact) and cost of transport.
 The held-out check is ``eval/speed_tracking.py`` (other seeds, speeds and
@@ -98,7 +99,7 @@ SEARCHED_RAMPS = {
     "swing_foot_pitch_rad": ("gait", -0.2, -0.02),
 }
 """``--objective ramps``: the same box with the acceleration placement gain and the swing
-foot's pitch added, and ``placement_cv`` around its default of 0.6."""
+foot's pitch added, and ``placement_cv`` in [0.2, 1.0]."""
 
 SEARCHED_GAINS = {
     **SEARCHED_RAMPS,
@@ -160,7 +161,7 @@ TRAINING_CASES = (
     (80.0, 0.6, 1.0, 0.6, 1.5, 10.0),
     (30.0, 0.5, 1.2, 0.5, 1.3, 10.0),
 )
-"""Training walks (alternating profile, hold 2 cycles; seed 100).  The first stage used
+"""Training walks (alternating profile, hold 2 cycles; seed 100).  The first stage walks
 the first 10 (``--cases 10``); the second, started from the first's result, all 13."""
 TRAINING_SEED = 100
 
@@ -363,7 +364,8 @@ PREVIOUS_DEFAULTS = {
     "stance_knee_flexion_rad": 0.15,
     "trunk_lean_rad": 0.05,
 }
-"""The hand-tuned defaults before the search: the first stage's start."""
+"""Hand-tuned gains, the first stage's start (no ``--start``): the defaults the search
+replaced."""
 
 
 HAND_SET_PUSH_OFF = {

@@ -2,14 +2,14 @@
 
     python train/convert_run.py RUN_DIR --trust-pickles
 
-Checkpoints used to keep their VecNormalize statistics as ``vecnormalize.pkl``, a pickle,
-which runs whatever code it carries when loaded; this version keeps them as
-``statistics.npz`` (plain arrays) and refuses the old files.  This command UNPICKLES every
-``vecnormalize.pkl`` of RUN_DIR (``best/``, ``final/``, ``checkpoints/step_*``), writes
-``statistics.npz`` with the same numbers bit for bit, updates each ``checkpoint.json``'s
-hashes and keeps ``model.zip`` as it is.  Convert only a run you trust: without
-``--trust-pickles`` it exits 2 and changes nothing.  Exit 2 also for a path that is not a
-run directory or a checkpoint whose files do not match its manifest.
+A checkpoint of the old format keeps its VecNormalize statistics as ``vecnormalize.pkl``, a
+pickle, which runs whatever code it carries when loaded; this format keeps them as
+``statistics.npz`` (plain arrays), and every loader refuses the old files.  This command
+UNPICKLES every ``vecnormalize.pkl`` of RUN_DIR (``best/``, ``final/``,
+``checkpoints/step_*``), writes ``statistics.npz`` with the same numbers bit for bit,
+updates each ``checkpoint.json``'s hashes and keeps ``model.zip`` as it is.  Convert only a
+run you trust: without ``--trust-pickles`` it exits 2 and changes nothing.  Exit 2 also for
+a path that is not a run directory or a checkpoint whose files do not match its manifest.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Mechanical energetics of walking: COM energies, recovery ratio, cost of transport.
 
 The recovery ratio is the paper's eqs. (1)-(4), generalised to accelerating and
-decelerating walks, in the reading of ``DESIGN.md``.  Over one analysis window
+decelerating walks, as this package reads them (below).  Over one analysis window
 (one walking cycle, sampled at ``n + 1`` uniformly spaced instants) with COM
 height ``z``, forward velocity ``vx``, vertical velocity ``vz``, mass ``m`` and
 gravity ``g``::

@@ -47,8 +47,9 @@ SETTINGS_ADDED = {
     ("controller", "brake_guard"): False,
     ("controller", "speed_max_froude"): None,
 }
-"""(group, field) -> the value the walk had before the field was a setting: a record made
-before then, which lacks the field, agrees with a current value equal to this one."""
+"""(group, field) -> the value a record without the field stands for (a record written by a
+version that did not record it walks with this value): such a record agrees with a current
+value equal to this one."""
 
 
 def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> list[str]:
@@ -64,7 +65,7 @@ def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> l
         for key, value in values.items():
             if key not in stored:
                 if (group, key) in SETTINGS_ADDED and SETTINGS_ADDED[group, key] == value:
-                    continue  # recorded before the field existed, and the same walk
+                    continue  # a record without the field: the walk of the listed value
                 differences.append(f"{group}.{key}: not recorded, this version {value!r}")
             elif stored[key] != value:
                 differences.append(

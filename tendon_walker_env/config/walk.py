@@ -204,7 +204,7 @@ class GaitConfig:
         swing_foot_pitch_rad: World pitch the swing foot is held at, toe up negative [rad],
             in [-0.3, 0.1], for toe clearance and a heel-first strike; default -0.02
             (searched, at the search box's edge: a nearly flat foot lands without the
-            rebound that launched the flight phases; with the other searched defaults and
+            rebound that launches flight phases; with the other searched defaults and
             this pitch at -0.1 mean steady flight at 30 kg is 4.7 % instead of 1.7 %).
     """
 
@@ -456,8 +456,11 @@ class ControllerConfig:
             [rad per L]; default 0 (SIMBICON's c_d; applied continuously during swing a
             positive c_d lengthens a late step further, which stalls the walk).
         placement_cv: Foot-placement gain on the forward-speed error [rad per sqrt(g L)];
-            default 0.74 (SIMBICON's c_v, here on v - v*; 0 loses balance; 0.3 fell in 57 of
-            the acceptance table's 120 ramp walks, 0.6 in 5).
+            default 0.74 (SIMBICON's c_v, here on v - v*).  Of the acceptance table's 120
+            ramp walks (``eval/speed_tracking.py --params`` of ``{"controller":
+            {"placement_cv": c}}``, 5 seeds x 20 s) 92 fall at c = 0, 20 at 0.3 and none at
+            0.6 (which loses 1 of the 15 top-speed walks); at 0.74 none of the table's 205
+            walks falls.
         placement_ca: Foot-placement gain on the target acceleration [rad per g], in [-5, 5]:
             the swing thigh's touchdown angle moves back by ``placement_ca a* / g``, so a
             walker told to speed up lands closer under its centre of mass and tips forward,
@@ -476,7 +479,7 @@ class ControllerConfig:
         max_lean_rad: Largest trunk lean the speed regulator may ask for [rad], in [0, 1];
             default 0.25.
         speed_push_gain: Extra stance-ankle push-off per unit of the same speed error [rad];
-            default 0 (larger values made the 1 m/s walks fall).
+            default 0 (with larger values the 1 m/s walks fall).
         cop_speed_gain: Horizontal acceleration asked of the stance foot's centre of
             pressure per unit of speed error, a = a* + c (v* - v_mean) / sqrt(L/g)
             [1 / sqrt(L/g)]; default 2.66.  The feedforward shifts the centre of pressure by
@@ -527,9 +530,10 @@ class ControllerConfig:
         brake_guard: Whether the centre-of-pressure speed feedback is kept from braking a
             walker whose measured forward speed is below its target: while it is, the
             acceleration demand is at least the target speed's own acceleration (the
-            feedback acts on a step-long mean that lags the walk; at the end of a steep
-            down-ramp it went on braking a walker already slowed to a stop over its stance
-            foot, which then tipped backwards); default False (the feedback as is).
+            feedback acts on a step-long mean that lags the walk: without the guard, at the
+            end of a steep down-ramp it goes on braking a walker already slowed to a stop
+            over its stance foot, which then tips backwards); default False (the feedback
+            as is).
         speed_max_froude: The speed governor: the most Froude number v^2 / (g L) the
             controller walks at, in (0, 2]; a target speed above sqrt(speed_max_froude g L)
             is walked at that speed, with no target acceleration (the speed profile runs on
@@ -666,7 +670,7 @@ governor at Froude 0.35, set by hand with the trunk lean of :data:`PRE_PUSH_OFF_
 
 PRE_PUSH_OFF_GAIT: Mapping[str, Any] = MappingProxyType({"trunk_lean_rad": 0.4})
 """The pre-emptive push-off walk's ``GaitConfig`` settings, read-only: the trunk's target
-lean, four times the default's, set by hand above the search's bound of 0.3 rad (where the
-search took it): 0.4 rad is faster at 30 and 80 kg, and with the speed governor of
+lean, four times the default's, set by hand above the search's bound of 0.3 rad (the
+search's best lies on that bound): 0.4 rad is faster at 30 and 80 kg, and with the speed governor of
 :data:`PRE_PUSH_OFF_GAINS` the 0.5 kg walker told to walk beyond its walking range walks
 at the cap instead of hopping."""

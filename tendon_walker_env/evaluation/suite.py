@@ -5,7 +5,7 @@ A *case* is one (mass, initial speed, commanded acceleration) of the run's task;
 env keyword is the run's own (``config.yaml``).  For each case, one deterministic episode
 per held-out seed (from ``evaluation.HELD_OUT_FIRST_SEED``) runs under the policy and under
 the nominal controller (zero residual) in lockstep (``evaluation.Evaluator``), recording
-every episode's metrics (``metrics.METRIC_GOALS``) and every walking cycle's
+every episode's metrics (``config.train.METRIC_GOALS``) and every walking cycle's
 (``evaluation.CYCLE_METRICS``).  The analytic walker then walks one cycle at each MuJoCo
 cycle's mass, start speed and achieved acceleration (binned: :data:`SPEED_STEP_MPS`,
 :data:`ACCEL_STEP_MPS2`), so each controller's cycles are compared with the model at the
@@ -13,8 +13,8 @@ same point of the (speed, a_aver) plane.
 
 The matching to the analytic walker is :mod:`.matching`; the CSV, table and figure are
 :mod:`.report`.  :func:`walk` runs jobs over processes (``workers``, default
-:data:`DEFAULT_WORKERS`: on 2 cores two workers ran ``eval/evaluate.py``'s defaults faster
-than one; the results page has the timings).
+:data:`DEFAULT_WORKERS`: on 2 cores two workers run ``eval/evaluate.py``'s defaults faster
+than one; ``docs/results.md`` has the timings).
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ if TYPE_CHECKING:
     from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
 
 DEFAULT_WORKERS = 2
-"""Processes for :func:`walk` (two ran faster than one on a 2-core machine: the results page)."""
+"""Processes for :func:`walk`: on a 2-core machine two run ``eval/evaluate.py``'s defaults
+faster than one (``--workers 1`` / ``--workers 2``, timings in ``docs/results.md``)."""
 SPEED_STEP_MPS = 0.05
 """Bin of the start speed at which the analytic walker matches a MuJoCo cycle [m/s]."""
 ACCEL_STEP_MPS2 = 0.1
@@ -79,7 +80,7 @@ and per controller x case x seed x cycle (``level`` cycle):
   ramp acceleration): the case; ``seed``: the reset seed; ``cycle``: the cycle's index.
 - Episode rows: ``recovery_ratio``, ``recovery_ratio_cavagna``, ``cost_of_transport``,
   ``tracking_rms_rad``, ``distance_m``, ``fell``, ``flight_fraction``, ``return`` as
-  ``metrics.METRIC_GOALS``;
+  ``config.train.METRIC_GOALS``;
   ``speed_error_mps`` is the episode's RMS speed error; ``achieved_accel_mps2`` and
   ``target_accel_mps2`` are ``ramp_accel_mps2`` and ``ramp_target_accel_mps2`` (mean
   acceleration over the complete ramps from cycle-averaged speeds, of the walker and of the
@@ -360,8 +361,8 @@ def nominal_curve_jobs(
 ) -> list[Job]:
     """The nominal controller's Fig. 5 walks: per mass, one steady walk per speed and one
     ``"alternating"`` ramp walk per acceleration between :func:`curve_speed_bounds`,
-    starting at the lower bound (a start in the band's middle made the 0.5 kg walker fall
-    within a few cycles); the env keywords ``env_kwargs`` (e.g. ``pre_push_off=True``)
+    starting at the lower bound (from the band's middle the 0.5 kg walker falls within a
+    few cycles); the env keywords ``env_kwargs`` (e.g. ``pre_push_off=True``)
     over the defaults otherwise (sensors, noise, episode).
 
     Raises:

@@ -16,9 +16,9 @@ raises before any state changes.
   (:func:`sensor_bounds`: angles within a turn, the boom's x within a day's walk at the
   forward-speed bound, its z within the hip-height bounds, gyro rates within the
   pitch-rate bound, touch forces finite and not negative), with a ``ValueError`` naming the
-  sensor.  A finite but absurd reading (a boom x of 1e200 m) used to reach the nominal
-  controller's inverse dynamics (``mj_inverse`` on the measured state) and make the
-  command NaN; within these bounds every command is finite.
+  sensor.  The bounds keep a finite but absurd reading (a boom x of 1e200 m) from the
+  nominal controller's inverse dynamics (``mj_inverse`` on the measured state), where it
+  would make the command NaN; within them every command is finite.
 """
 
 from __future__ import annotations
@@ -319,7 +319,7 @@ class ControllerRuntime:
             measurement pipeline (quantisation, latency, velocity filter) is the env's.
 
     Raises:
-        ExportError: for a bad export, a layout this package no longer builds, walker, gait,
+        ExportError: for a bad export, a layout this package does not build, walker, gait,
             sensor or controller settings other than the manifest's (the residual would
             correct another nominal walk; the sensors are not compared when overridden),
             ideal sensors (they read the true state), an unknown backend or override,

@@ -1,15 +1,15 @@
 """``WalkerVecNormalize``: SB3's ``VecNormalize`` with its training step in compiled code.
 
 ``VecNormalize.step_wait`` spends about 120 us of Python and NumPy call overhead on each
-vector step of this suite's two envs, on arrays of a few dozen numbers: two
-``RunningMeanStd`` updates (a dozen NumPy calls each), the observation and reward
-normalisation, and a deep copy of the observations.  Next to the envs' ~330 us that is a
-quarter of a rollout's env-side time (measured inside a training; the README's "Training
-throughput").  ``WalkerVecNormalize`` does the same arithmetic in one call into
-``_vec_normalize.c`` and gives the same numbers bit for bit: observations, rewards, the
-discounted returns and both statistics, step after step (``tests/test_vec_normalize.py``
-runs both side by side).  Everything else is ``VecNormalize``'s own: reset, the terminal
-observations' normalisation, ``normalize_obs`` for inference, saving and loading.
+vector step of two envs, on arrays of a few dozen numbers: two ``RunningMeanStd`` updates (a
+dozen NumPy calls each), the observation and reward normalisation, and a deep copy of the
+observations.  Next to the two envs' ~330 us that is a quarter of a rollout's env-side time
+(measured inside a training; ``docs/performance.md``, "Training throughput").
+``WalkerVecNormalize`` does the same arithmetic in one call into ``_vec_normalize.c`` and
+gives the same numbers bit for bit: observations, rewards, the discounted returns and both
+statistics, step after step (``tests/test_vec_normalize.py`` runs both side by side).
+Everything else is ``VecNormalize``'s own: reset, the terminal observations' normalisation,
+``normalize_obs`` for inference, saving and loading.
 
 The compiled step is used when all of these hold, and ``VecNormalize.step_wait`` otherwise:
 
@@ -25,7 +25,7 @@ A checkpoint keeps the statistics as data, never as a pickle: :func:`save_statis
 settings clip_obs, clip_reward, gamma, epsilon, norm_obs, norm_reward, training, the spaces'
 bounds and the last raw observations and rewards) and :func:`load_statistics` reads it with
 ``np.load(allow_pickle=False)`` into a ``WalkerVecNormalize`` whose numbers are bit for bit
-the ones saved.  ``save`` still pickles a ``VecNormalize`` (SB3's own file, which loads
+the ones saved.  ``save`` pickles a ``VecNormalize`` (SB3's own file, which loads
 without this package); :func:`compiled` turns such a ``VecNormalize`` into one of these.
 """
 

@@ -58,7 +58,7 @@ steps; the command is held in between) and returns the actuator command:
    the one cable of its antagonistic pair that pulls the right way (tension = |tau| / r,
    the other cable 0); in direct actuation to the joint motor.
 
-The returned command is already clipped to ``model.actuator_ctrlrange``; adding a zero
+The returned command is already clipped to the model's ``actuator_ctrlrange``; adding a zero
 residual and clipping again gives the same command.
 
 This module is the reference implementation.  ``native.NativeController`` runs the same
@@ -613,8 +613,8 @@ class NominalController:
     # ----------------------------------------------------------------- per tick
     # The per-tick code works on Python floats (lists from ``tolist``): on arrays of six
     # joints, numpy's per-call overhead costs more than the arithmetic.  Every expression
-    # keeps the operation order of the earlier numpy code, so results are bit-identical
-    # (tests/test_controller.py replays a recorded reference).
+    # keeps the operation order of the recorded reference that tests/test_controller.py
+    # replays, so results are bit-identical to it.
     def _read_measurement(self) -> None:
         s = self.sensors
         self.q_meas[:] = self._sensor_leg_q

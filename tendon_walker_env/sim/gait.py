@@ -46,7 +46,7 @@ STANCE_KNEE_SETTLE_TAU = 0.15
 """Normalised step time by which the stance knee has moved from its touchdown flexion to
 the stance flexion [-].  Settling within the loading response keeps the leg from
 rebounding off the ground in mid-stance: with 0.3 (the knee still moving at tau 0.2-0.6)
-no foot touched the floor in 16 % of the physics steps (30 kg 0.8 and 1.0 m/s, 80 kg 0.6
+no foot touches the floor in 16 % of the physics steps (30 kg 0.8 and 1.0 m/s, 80 kg 0.6
 and 0.8 m/s, 0.5 kg 0.5 m/s; zero residual, 10 s, 12 seeds), with 0.15 in 8 % (one of the 60
 walks, 30 kg at 1 m/s, falls either way); 0.1 and 0.05 bounce more again (the knee's fast
 acceleration through the feedforward)."""

@@ -26,7 +26,7 @@ from tendon_walker_env.sim.gait import NominalGait
 
 @runtime_checkable
 class SensorOutputs(Protocol):
-    """The measurement system's outputs the controller ticks on (``sensors.q`` ...)."""
+    """The measurement system's outputs the controller ticks on (its ``sensors``: ``q`` ...)."""
 
     @property
     def q(self) -> np.ndarray:

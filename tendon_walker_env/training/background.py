@@ -114,9 +114,9 @@ def _lowest_priority() -> None:
     """Run only on a core that nothing else wants: Linux's ``SCHED_IDLE`` policy, or
     ``nice`` :data:`NICE` where it is missing.  (Niceness alone is not enough beside
     ``ParallelWalkerVecEnv``: its processes yield their core while they poll, and the kernel
-    hands it to a niced process for a whole time slice; a niced busy process halved the
-    parallel envs' steps per second on the reference machine, a ``SCHED_IDLE`` one cost
-    0-15 %, within the machine's noise.)"""
+    hands it to a niced process for a whole time slice: on the reference machine a niced busy
+    process halves the parallel envs' steps per second, a ``SCHED_IDLE`` one costs 0-15 %,
+    within the machine's noise.)"""
     if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
         try:
             os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))

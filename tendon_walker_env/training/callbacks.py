@@ -4,7 +4,7 @@ evaluations (policy and nominal on the same seeds, ``best/``), and a stop on req
 TensorBoard tags, beside SB3's own (``rollout/``, ``train/``, ``time/``):
 
 - ``episode/<metric>``: mean over the training episodes that ended in the rollout of each
-  :data:`metrics.METRIC_GOALS` metric and each ``reward_*`` term's episode sum;
+  :data:`config.train.METRIC_GOALS` metric and each ``reward_*`` term's episode sum;
 - ``eval/<metric>``: the periodic deterministic evaluation's means, the policy's in the
   run's own event files (``RUN_DIR/tb``) and the nominal controller's, on the same seeds,
   under the same tag in a second TensorBoard run, ``RUN_DIR/tb/nominal``: TensorBoard

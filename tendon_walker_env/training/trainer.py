@@ -452,7 +452,7 @@ def _evaluations_until(run_dir: Path, steps: int) -> list[dict[str, Any]]:
 
 
 def _number(text: str | None) -> float:
-    """A CSV cell as a float; empty (a metric an older session did not have) is NaN."""
+    """A CSV cell as a float; empty (a metric the row's training did not record) is NaN."""
     return float(text) if text else math.nan
 
 

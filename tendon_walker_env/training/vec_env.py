@@ -244,9 +244,9 @@ class WalkerVecEnv(VecEnv):
 # --------------------------------------------------------------------------- worker processes
 SPIN_S = 0.005
 """How long a process polls its pipe before it blocks on it [s].  On a virtual machine a
-blocked process's core sleeps, and waking it costs 100-400 us a vector step (measured on the
-reference machine: a worker's slice took 1.4 ms a step blocking and 1.0 ms polling, and the
-training process waited 0.4 ms instead of 0.1-0.2 ms for it); a worker polls through the
+blocked process's core sleeps, and waking it costs 100-400 us a vector step (on the
+reference machine a worker's slice takes 1.4 ms a step blocking and 1.0 ms polling, and the
+training process waits 0.4 ms instead of 0.1-0.2 ms for it); a worker polls through the
 training process's work between two steps (the policy's forward pass, about 0.5 ms) and blocks
 only during the update."""
 
@@ -467,8 +467,9 @@ class ParallelWalkerVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def _gather(self, name: str, indices: VecEnvIndices, *args: Any, **kwargs: Any) -> list[Any]:
-        """``WalkerVecEnv.name(*args, indices=..., **kwargs)`` on every slice that holds one of
-        ``indices`` (all envs for None), results in the order of ``indices``."""
+        """The ``WalkerVecEnv`` method ``name``, called with ``(*args, indices=..., **kwargs)``
+        on every slice that holds one of ``indices`` (all envs for None), results in the order
+        of ``indices``."""
         wanted = list(self._get_indices(indices))
         out: dict[int, Any] = {}
         for slice_index, (lo, hi) in enumerate(self._slices):
