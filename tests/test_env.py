@@ -312,7 +312,7 @@ def test_pickles_and_domain_randomization_changes_the_robot():
     assert not np.array_equal(stiffness, env.model.tendon_stiffness)
     plain = gymnasium.make(ENV_ID).unwrapped
     plain.reset(seed=5)
-    np.testing.assert_array_equal(plain.model.tendon_stiffness, plain._nominal_model_values[1])
+    np.testing.assert_array_equal(plain.model.tendon_stiffness, plain._nominal_model["tendon_stiffness"])
 
 
 def test_rgb_array_renders_headless():

@@ -350,9 +350,9 @@ class TrainConfig:
             return among the evaluations in which the policy is no worse than the nominal
             controller on the same seeds (no more falls, no shorter distance, no higher cost
             of transport, no larger speed or joint tracking error, neither recovery ratio
-            lower; ``metrics.TASK_CRITERIA``), so that ``best/`` is never a slower or
+            lower; ``TASK_CRITERIA``), so that ``best/`` is never a slower or
             costlier walk than the nominal's when any evaluation qualifies.  Or any key of
-            ``metrics.METRIC_GOALS`` with a goal (``"return"``: the objective PPO
+            ``METRIC_GOALS`` with a goal (``"return"``: the objective PPO
             maximises).
         ppo: PPO hyperparameters.
         policy_kwargs: Policy network.

@@ -157,7 +157,7 @@ class SweepSpec:
             period.
         trials: Search budget: trials sampled (grid: unused, 1).
         metric: Evaluation metric Tune ranks and ASHA stops by (a key of
-            ``metrics.METRIC_GOALS`` with a goal), reported as ``policy_<metric>``.
+            ``config.train.METRIC_GOALS`` with a goal), reported as ``policy_<metric>``.
         grace_steps: ASHA: steps before a trial can be stopped (None: 1/9 of the budget, at
             least one evaluation period).
         reduction_factor: ASHA: 1/reduction_factor of the trials go on at each rung.
