@@ -325,12 +325,12 @@ def test_from_strings_round_trips_every_field(cfg):
     keywords = cfg.keywords()
     defaults = EnvConfig().keywords()
     if cfg is NON_DEFAULT_ENV:  # the two cover every keyword with a value of its own
-        assert [k for k, v in defaults.items() if keywords[k] == v] == ["delay_compensation"]
-        assert set(keywords) - set(defaults) == {
-            f"{term}_reward_{kind}"
-            for term in ("tracking", "speed", "cost_of_transport", "recovery", "alive")
-            for kind in ("weight", "scale")
-        } - {"recovery_reward_scale", "alive_reward_scale"}
+        assert set(keywords) == set(defaults)
+        assert [k for k, v in defaults.items() if keywords[k] == v] == [
+            "delay_compensation",
+            "recovery_reward_scale",  # unused: these terms have no scale
+            "alive_reward_scale",
+        ]
         assert DELAY_COMPENSATED_ENV.controller.delay_compensation
     pairs = {k: _text(v) for k, v in keywords.items()}
     assert EnvConfig.from_strings(pairs) == cfg

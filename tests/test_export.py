@@ -500,10 +500,11 @@ def test_training_perturbations_stay_out_of_the_controller_side(source_run, tmp_
     export = ex.load_export(ex.export_run(run, tmp_path / "out", "best"))
     manifest = export.manifest
     assert manifest["env_kwargs"]["domain_randomization"] == 0.0
-    assert manifest["env_kwargs"]["push_impulse"] == 0.0
+    assert manifest["env_kwargs"]["push_impulse_msqrtgl"] == 0.0
     assert manifest["source"]["training_perturbations"] == {
         "domain_randomization": 0.3,
-        "push_impulse": 0.5,
+        "push_impulse_msqrtgl": 0.5,
+        "perturbations": [],
     }
     runtime = ex.ControllerRuntime(export, backend="onnx")
     walk = ex.run_closed_loop(runtime, SEEDS[0], 500)  # the nominal robot: allowed

@@ -92,7 +92,7 @@ def test_a_registered_reward_term_is_summed_with_its_weight_and_scale(upright_te
         assert [i[key] for i in infos] == [i[key] for i in doubled_infos]
     env = gymnasium.make(ENV_ID).unwrapped
     assert env.reward_terms[-1] == "reward_upright"
-    assert env.config.reward.weights == {}
+    assert env.config.reward.weights["upright"] == 0.5
 
 
 def test_without_the_term_the_reward_is_the_built_in_sum(upright_term):

@@ -117,6 +117,19 @@ def _with_speed_of_the_shipped_runs(config: dict) -> dict:
     return config
 
 
+NEW_SPELLINGS = {
+    "strings",
+    "string_stiffness_scale",
+    "policy_period_s",
+    "push_impulse_msqrtgl",
+    "perturbations",
+    "alive_reward_weight",
+    *(f"{t}_reward_scale" for t in ("tracking", "speed", "cost_of_transport", "recovery", "alive")),
+}
+"""Keywords a run directory written before they had their current spelling (or existed)
+lacks; its config reads the old spellings as them."""
+
+
 def test_robust_file_resolves_to_the_shipped_robust_run():
     """``--hyperparams robust --accel 0.7`` is docs/runs/robust_accel0.7_seed0's configuration:
     the benchmark's with latency, delay compensation and randomisation."""
@@ -127,8 +140,7 @@ def test_robust_file_resolves_to_the_shipped_robust_run():
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
         "compensated_latency_s",
         "pre_push_off",
-        "push_impulse",
-    }
+    } | NEW_SPELLINGS
     assert _with_speed_of_the_shipped_runs(config) == shipped
     benchmark = resolve_train_config(
         DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7}
@@ -154,8 +166,7 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
         "delay_compensation",
         "compensated_latency_s",
         "pre_push_off",
-        "push_impulse",
-    }
+    } | NEW_SPELLINGS
     assert _with_speed_of_the_shipped_runs(config) == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
     differs = {k for k in config if config[k] != benchmark[k]}
@@ -181,7 +192,7 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
         ({"ppo": {"learning_rate": "3e-4"}}, "write 3.0e-4"),
         ({"n_envs": 2.5}, "n_envs=2.5 has type float; expected an integer"),
         ({"policy_kwargs": {"net_arch": {"pi": [64, "x"]}}}, "net_arch.pi[1]='x'"),
-        ({"env_kwargs": {"nope": 1}}, "unknown keyword(s) 'nope'"),
+        ({"env_kwargs": {"nope": 1}}, "unknown keyword argument(s) nope"),
         ({"env_kwargs": {"tendons": "yes"}}, "env_kwargs.tendons='yes'"),
         ({"ppo": {"batch_size": 8192}}, "ppo.batch_size=8192 is larger than a rollout"),
         ({"total_timesteps": -5}, "total_timesteps=-5 is outside"),
@@ -702,7 +713,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
     ("argv", "message"),
     [
         (["--total-timesteps", "-5"], "--total-timesteps: -5 is not allowed"),
-        (["--env-kwargs", "no_such_keyword=1"], "unknown keyword(s) no_such_keyword"),
+        (["--env-kwargs", "no_such_keyword=1"], "unknown keyword argument(s) no_such_keyword"),
         (["--env-kwargs", "tendons"], "expected KEY=VALUE"),
         (["--accel", "0.5", "--env-kwargs", "accel_mps2=0.5"], "both set"),
         (["--accel", "5"], "accel"),

@@ -82,6 +82,12 @@ _RENDER_MODE_DOC = (
     f"{', '.join(repr(m) for m in RENDER_MODES)} or None; 'rgb_array' renders headless with "
     "MUJOCO_GL=egl"
 )
+REWARD_TERM_DEFAULTS: dict[str, tuple[float, float]] = {}
+"""Registered reward term -> its default (weight, scale), in registration order; filled by
+``tasks.reward_terms.register_reward_term`` (importing ``tendon_walker_env.tasks``
+registers the built-in terms).  :class:`RewardConfig` fills every term it does not name
+from here, so that two configs of the same reward compare equal and a run directory records
+every weight."""
 REWARD_WEIGHT_MAX = 1e3
 """Largest reward weight a term accepts."""
 _PITCH_LIMIT_RAD = math.pi / 2
@@ -360,6 +366,9 @@ class RewardConfig:
             "weights", self.weights, lambda n, v: check_range(n, v, 0.0, REWARD_WEIGHT_MAX)
         )
         scales = _check_term_values("scales", self.scales, check_positive)
+        defaults = REWARD_TERM_DEFAULTS
+        weights = {**{t: w for t, (w, _) in defaults.items()}, **weights}
+        scales = {**{t: s for t, (_, s) in defaults.items()}, **scales}
         object.__setattr__(self, "weights", weights)
         object.__setattr__(self, "scales", scales)
         if self.speed_window_s is not None:

@@ -25,7 +25,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from tendon_walker_env.config.env import REWARD_WEIGHT_MAX
+from tendon_walker_env.config.env import REWARD_TERM_DEFAULTS, REWARD_WEIGHT_MAX
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,7 @@ def register_reward_term(term: RewardTerm) -> RewardTerm:
     if term.name in _TERMS:
         raise ValueError(f"a reward term named {term.name!r} is registered already")
     _TERMS[term.name] = term
+    REWARD_TERM_DEFAULTS[term.name] = (term.weight, term.scale)
     return term
 
 
@@ -108,6 +109,7 @@ def unregister_reward_term(name: str) -> None:
     if name in BUILTIN_TERMS:
         raise ValueError(f"{name!r} is a built-in reward term; set its weight to 0 instead")
     _TERMS.pop(name)
+    REWARD_TERM_DEFAULTS.pop(name, None)
 
 
 def reward_terms() -> tuple[RewardTerm, ...]:
