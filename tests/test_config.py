@@ -9,6 +9,7 @@ import pytest
 
 from tendon_walker_env.analysis import scaling
 from tendon_walker_env.analysis.scaling import STANDARD_GRAVITY_MPS2, WALK_FROUDE_MAX, froude_number
+import tendon_walker_env.tasks  # noqa: F401  (registers the built-in reward terms)
 from tendon_walker_env.config.env import (
     KEYWORD_ALIASES,
     SECTIONS,
