@@ -7,7 +7,8 @@ each perturbation family, on the same held-out seeds.
 Loads the checkpoint (its model and statistics, checked as ``eval/evaluate.py`` does) and
 the run's env keywords, then for each family of ``--families`` (default all:
 the families of ``tendon_walker_env.tasks.perturbations`` that have a sweep,
-``tasks.families`` for the built-in ones) and each magnitude of its sweep runs one deterministic episode per held-out seed
+``tasks.families`` for the built-in ones) and each magnitude of its sweep runs one
+deterministic episode per held-out seed
 (2,000,000, 2,000,001, ...) under the policy and under the nominal controller alone, the
 same perturbation for both (the controller's internal model is never changed).  Writes
 ``DIR/robustness.md`` (the largest magnitude each controller survives on every seed per

@@ -258,8 +258,6 @@ WALK_SPEED_PROFILE = "single"
 ``--accel`` to the bound it points at, then that bound held to the end."""
 
 
-
-
 def _shown(path: Path | str) -> str:
     return bounded_text(repr(str(path)), 300)
 

@@ -7,16 +7,9 @@ import re
 import numpy as np
 import pytest
 
+import tendon_walker_env.tasks  # noqa: F401  (registers the built-in reward terms)
 from tendon_walker_env.analysis import scaling
 from tendon_walker_env.analysis.scaling import STANDARD_GRAVITY_MPS2, WALK_FROUDE_MAX, froude_number
-import tendon_walker_env.tasks  # noqa: F401  (registers the built-in reward terms)
-from tendon_walker_env.config.env import (
-    KEYWORD_ALIASES,
-    SECTIONS,
-    TaskConfig,
-    apply_overrides,
-    keyword_fields,
-)
 from tendon_walker_env.config import (
     ControllerConfig,
     EnvConfig,
@@ -26,6 +19,13 @@ from tendon_walker_env.config import (
     env_arguments_table,
     settings_differences,
     settings_record,
+)
+from tendon_walker_env.config.env import (
+    KEYWORD_ALIASES,
+    SECTIONS,
+    TaskConfig,
+    apply_overrides,
+    keyword_fields,
 )
 from tendon_walker_env.sim.controller import NominalController
 from tendon_walker_env.sim.model import build_model

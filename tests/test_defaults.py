@@ -282,7 +282,8 @@ def test_the_renamed_mirrors_are_the_ones_the_env_config_passes_on():
 
 def test_the_env_signature_shows_the_sections_defaults():
     shown = {
-        name: p.default for name, p in inspect.signature(env_module.TendonWalkerEnv).parameters.items()
+        name: p.default
+        for name, p in inspect.signature(env_module.TendonWalkerEnv).parameters.items()
     }
     for keyword, value in EnvConfig().keywords().items():
         assert shown[keyword] == value, keyword

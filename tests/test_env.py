@@ -312,7 +312,9 @@ def test_pickles_and_domain_randomization_changes_the_robot():
     assert not np.array_equal(stiffness, env.model.tendon_stiffness)
     plain = gymnasium.make(ENV_ID).unwrapped
     plain.reset(seed=5)
-    np.testing.assert_array_equal(plain.model.tendon_stiffness, plain._nominal_model["tendon_stiffness"])
+    np.testing.assert_array_equal(
+        plain.model.tendon_stiffness, plain._nominal_model["tendon_stiffness"]
+    )
 
 
 def test_rgb_array_renders_headless():
@@ -443,7 +445,6 @@ def test_each_reward_weight_scales_its_own_term_of_the_envs_return():
     """Driven through the env on the same seeded steps: tripling a weight changes the return
     by twice that term's sum and nothing else; zeroing it removes exactly that term from
     ``info`` and from the reward (the walk itself does not depend on the weights)."""
-    import dataclasses
 
     from tendon_walker_env.tasks.reward_terms import reward_term, reward_terms
 

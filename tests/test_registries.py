@@ -53,9 +53,14 @@ def upright_term():
 def heavy_foot():
     register_perturbation(
         Perturbation(
-            "heavy_foot", "heavy feet", "x foot mass", (1.0, 2.0, 4.0), 1.0, (0.5, 10.0),
+            "heavy_foot",
+            "heavy feet",
+            "x foot mass",
+            (1.0, 2.0, 4.0),
+            1.0,
+            (0.5, 10.0),
             bind=HeavyFoot,
-        )  # fmt: skip
+        )
     )
     yield
     unregister_perturbation("heavy_foot")
@@ -101,9 +106,7 @@ def test_without_the_term_the_reward_is_the_built_in_sum(upright_term):
     try:
         without, _ = _rollout(steps=20)
     finally:
-        register_reward_term(
-            RewardTerm("upright", upright, 0.5, 0.2, "rad", "trunk pitch at 1/e")
-        )
+        register_reward_term(RewardTerm("upright", upright, 0.5, 0.2, "rad", "trunk pitch at 1/e"))
     np.testing.assert_allclose(
         with_term - without, [i["reward_upright"] for i in infos], rtol=0, atol=1e-12
     )

@@ -137,10 +137,14 @@ def test_robust_file_resolves_to_the_shipped_robust_run():
     path = ROOT / "docs" / "runs" / "robust_accel0.7_seed0" / "config.yaml"
     recorded = yaml.safe_load(path.open())
     shipped = rd.load_config(path.parent).to_dict()  # later keywords take their defaults
-    assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
-        "compensated_latency_s",
-        "pre_push_off",
-    } | NEW_SPELLINGS
+    assert (
+        set(shipped["env_kwargs"]) - set(recorded["env_kwargs"])
+        == {
+            "compensated_latency_s",
+            "pre_push_off",
+        }
+        | NEW_SPELLINGS
+    )
     assert _with_speed_of_the_shipped_runs(config) == shipped
     benchmark = resolve_train_config(
         DEFAULT_HYPERPARAMETERS, env_kwargs={"accel_mps2": 0.7}
@@ -162,11 +166,15 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     recorded = yaml.safe_load((run / "config.yaml").open())
     # As this version reads the record: env keywords added since take their defaults.
     shipped = rd.load_config(run).to_dict()
-    assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
-        "delay_compensation",
-        "compensated_latency_s",
-        "pre_push_off",
-    } | NEW_SPELLINGS
+    assert (
+        set(shipped["env_kwargs"]) - set(recorded["env_kwargs"])
+        == {
+            "delay_compensation",
+            "compensated_latency_s",
+            "pre_push_off",
+        }
+        | NEW_SPELLINGS
+    )
     assert _with_speed_of_the_shipped_runs(config) == shipped
     benchmark = resolve_train_config(DEFAULT_HYPERPARAMETERS, env_kwargs={MASS: mass}).to_dict()
     differs = {k for k in config if config[k] != benchmark[k]}

@@ -387,9 +387,7 @@ def _check_perturbations(value: object) -> tuple[tuple[str, float], ...]:
     pairs = []
     for item in value:
         if isinstance(item, str | bytes) or not isinstance(item, Sequence) or len(item) != 2:
-            raise ValueError(
-                f"perturbations: {short_repr(item)} is not a (name, magnitude) pair"
-            )
+            raise ValueError(f"perturbations: {short_repr(item)} is not a (name, magnitude) pair")
         name, magnitude = item
         if not isinstance(name, str):
             raise ValueError(f"perturbations: {name!r} is not a perturbation name")
@@ -640,8 +638,8 @@ def canonical_keyword(keyword: str) -> str:
 
 
 def _is_keyword(keyword: str) -> bool:
-    return keyword in _KEYWORD_FIELDS or keyword in SECTIONS or bool(
-        _TERM_KEYWORD.fullmatch(keyword)
+    return (
+        keyword in _KEYWORD_FIELDS or keyword in SECTIONS or bool(_TERM_KEYWORD.fullmatch(keyword))
     )
 
 

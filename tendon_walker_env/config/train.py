@@ -35,9 +35,9 @@ task) and ``"robust"`` (the benchmark with sensing latency, delay compensation a
 randomisation: the policy for a robot); :func:`hyperparameter_file` turns a name or a path
 into the file.
 
-The command-line flags that set env keywords are the env config's :data:`~tendon_walker_env.config.env.WALK_FLAGS`
-(:data:`ENV_FLAG_KEYWORDS` is its view by argparse destination); ``key=value`` strings are
-parsed in one function, :func:`env_kwargs_from_strings`.
+The command-line flags that set env keywords are the env config's ``WALK_FLAGS``
+(``config.env``; :data:`ENV_FLAG_KEYWORDS` is its view by argparse destination);
+``key=value`` strings are parsed in one function, :func:`env_kwargs_from_strings`.
 """
 
 from __future__ import annotations

@@ -28,7 +28,9 @@ def keyword_signature() -> inspect.Signature:
         params.append(inspect.Parameter(keyword, kw, default=field.default, annotation=annotation))
     for term in reward_terms():
         params.append(
-            inspect.Parameter(f"{term.name}_reward_weight", kw, default=term.weight, annotation=float)
+            inspect.Parameter(
+                f"{term.name}_reward_weight", kw, default=term.weight, annotation=float
+            )
         )
         params.append(
             inspect.Parameter(f"{term.name}_reward_scale", kw, default=term.scale, annotation=float)

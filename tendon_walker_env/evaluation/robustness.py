@@ -52,9 +52,7 @@ def check_family(name: str, magnitude: float) -> Perturbation:
     """The family ``name``; ``ValueError`` unless it has a sweep and ``magnitude`` is finite."""
     family = perturbation(name)
     if not family.magnitudes:
-        raise ValueError(
-            f"{name!r} is not swept; expected one of {', '.join(families())}"
-        )
+        raise ValueError(f"{name!r} is not swept; expected one of {', '.join(families())}")
     if not math.isfinite(magnitude):
         raise ValueError(f"{name}: magnitude {magnitude} is not finite")
     return family

@@ -510,7 +510,9 @@ def run_closed_loop(
     model = walker_model.build_model(env.walker_config)
     data = mujoco.MjData(model)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))  # gymnasium's
-    initial_state(model, data, env.walker_config, env.gait_config, rng, config.randomization.reset_noise_scale)
+    initial_state(
+        model, data, env.walker_config, env.gait_config, rng, config.randomization.reset_noise_scale
+    )
     root = {name: int(model.joint(name).qposadr[0]) for name in walker_model.ROOT_JOINTS}
     hip_offset_m = float(model.body_pos[model.body("trunk").id, 2])
     low_m = config.termination.healthy_height_fraction * env.walker_config.leg_length_m

@@ -4,7 +4,6 @@ written into a temporary directory and moved into place, the manifest last.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import shutil

@@ -2,4 +2,4 @@
 layout, metadata, checkpoints; :mod:`.vec_normalize`: the observation statistics, with a
 compiled training step).  Imports neither the trainer nor the evaluation."""
 
-import tendon_walker_env.tasks  # noqa: E402, F401  (the reward terms a config.yaml's env config fills in)
+import tendon_walker_env.tasks  # noqa: F401  (the reward terms a config.yaml's env config fills in)
