@@ -43,7 +43,7 @@ from tendon_walker_env.export import (
     load_export,
     run_closed_loop,
 )
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, layout
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_POLICY = ROOT / "policies" / "accel0.7_30kg"
@@ -202,8 +202,8 @@ def main(argv: list[str] | None = None) -> int:
         import torch
 
         torch.set_num_threads(1)
-        checkpoint = rd.checkpoint_path(run_dir, export.manifest["source"]["checkpoint"])
-        loaded = rd.load_checkpoint(checkpoint)
+        checkpoint = checkpoints.checkpoint_path(run_dir, export.manifest["source"]["checkpoint"])
+        loaded = checkpoints.load_checkpoint(checkpoint)
         policy, statistics = loaded.model.policy, loaded.statistics
 
         def sb3(o):
@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(
             ("torch actor (float32, normalised input)", *median_us(actor, tensors, args.calls), "")
         )
-    except (ImportError, rd.RunDirError) as err:
+    except (ImportError, layout.RunDirError) as err:
         rows.append((f"SB3 and torch: skipped ({err})", math.nan, math.nan, ""))
     rows.append(
         ("onnxruntime, policy.onnx", *median_us(OnnxResidual(export), obs, args.calls), "<= 10")

@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 from tendon_walker_env import cli
-from tendon_walker_env.training.sweep import TELEMETRY_ENV
+from tendon_walker_env.training.sweep_ray import TELEMETRY_ENV
 
 ROOT = Path(__file__).resolve().parents[1]
 PPO, SWEEP = ROOT / "train" / "ppo.py", ROOT / "train" / "sweep.py"

@@ -25,7 +25,7 @@ import time
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import matching, report, suite
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout
 
 SEEDS = cli.bounded_int(1, 100)
 WORKERS = cli.bounded_int(1, 8)
@@ -103,9 +103,9 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        rd.check_run_dir(args.run_dir)  # names what is missing (config.yaml, metadata.json)
+        layout.check_run_dir(args.run_dir)  # names what is missing (config.yaml, metadata.json)
         config, checkpoint = evaluation.load_run(args.run_dir, args.checkpoint)
-    except (rd.RunDirError, ValueError) as error:
+    except (layout.RunDirError, ValueError) as error:
         parser.error(str(error))
     base = dict(config.env_kwargs)
     accels = args.accels or sorted({float(base["accel_mps2"]), *OTHER_ACCELS_MPS2})

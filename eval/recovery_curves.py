@@ -19,11 +19,19 @@ import time
 import numpy as np
 
 from tendon_walker_env import cli
-from tendon_walker_env.analysis import curves
+from tendon_walker_env.analysis import (
+    curve_bins,
+    curve_claims,
+    curve_comparison,
+    curve_coverage,
+    curve_csv,
+    curve_plots,
+    curves,
+)
 from tendon_walker_env.config.train import env_kwargs_from_strings
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import suite
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout
 
 MAX_MASSES = 6
 MAX_SPEEDS = 20
@@ -35,7 +43,7 @@ MIN_CYCLES = cli.bounded_int(1, 10_000)
 WORKERS = cli.bounded_int(1, 8)
 STEPS = cli.bounded_int(10, 100_000)
 MAX_RUNS = 20
-SOURCE_CHOICES = (*sorted(curves.SOURCES), *curves.MUJOCO_SOURCES, "combined")
+SOURCE_CHOICES = (*sorted(curves.SOURCES), *curve_bins.MUJOCO_SOURCES, "combined")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -94,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--min-cycles",
         type=MIN_CYCLES,
-        default=curves.MIN_CYCLES,
+        default=curve_bins.MIN_CYCLES,
         help=f"fewest cycles of a drawn bin, {MIN_CYCLES.allowed} (default %(default)s)",
     )
     parser.add_argument(
@@ -134,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help=f"accelerations per curve (MuJoCo: bin centres), evenly over [-1.2, 1.2] m/s^2, "
         f"{ACCEL_COUNT.allowed}; masses x speeds x accelerations at most {MAX_WALKS} walks "
-        f"(default {curves.FIG5_ACCEL_COUNT}; MuJoCo {curves.MUJOCO_ACCEL_COUNT})",
+        f"(default {curves.FIG5_ACCEL_COUNT}; MuJoCo {curve_bins.MUJOCO_ACCEL_COUNT})",
     )
     return parser
 
@@ -144,9 +152,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    mujoco = args.source in (*curves.MUJOCO_SOURCES, "combined")
+    mujoco = args.source in (*curve_bins.MUJOCO_SOURCES, "combined")
     if args.accel_count is None:
-        args.accel_count = curves.MUJOCO_ACCEL_COUNT if mujoco else curves.FIG5_ACCEL_COUNT
+        args.accel_count = curve_bins.MUJOCO_ACCEL_COUNT if mujoco else curves.FIG5_ACCEL_COUNT
     if args.run_dir and args.source != "policy":
         parser.error("--run-dir is for --source policy")
     if args.source == "policy":
@@ -164,7 +172,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                 speeds_mps=args.speeds,
                 ramp_accels_mps2=args.ramp_accels,
             )
-        except (rd.RunDirError, ValueError) as error:
+        except (layout.RunDirError, ValueError) as error:
             parser.error(str(error))
         if "--masses" not in args.argv:
             args.masses = sorted({job.case.mass_kg for job in args.jobs})
@@ -180,7 +188,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     flags = {"masses_kg": "--masses", "mass_kg": "--masses", "speed_mps": "--speeds"}
     with cli.flag_errors(parser, {**flags, "accel_count": "--accel-count"}):
         args.grid = curves.Grid.with_accel_count(args.masses, args.speeds, args.accel_count)
-        args.bins = curves.Bins(args.grid.speeds_mps, args.grid.accels_mps2, args.min_cycles)
+        args.bins = curve_bins.Bins(args.grid.speeds_mps, args.grid.accels_mps2, args.min_cycles)
     if args.env_kwargs and args.source != "nominal":
         parser.error("--env-kwargs is for --source nominal (a policy walks its run's task)")
     if args.task is not None and args.source != "nominal":
@@ -221,7 +229,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def claims_markdown(rows, column: str) -> str:
     lines = [f"Claims about Fig. 5 on `{column}`:", ""]
-    for check in curves.check_claims(rows, column):
+    for check in curve_claims.check_claims(rows, column):
         lines.append(
             f"- {check.claim}: **{'holds' if check.holds else 'does not hold'}**. {check.evidence}"
         )
@@ -238,7 +246,7 @@ def mujoco_notes(args, cycle_rows, binned) -> dict[float, str]:
             notes[mass] = f"no policy run at {mass:g} kg among the --run-dir given: not drawn"
         elif not mine:
             notes[mass] = f"no valid cycles at {mass:g} kg"
-        elif curves.reached_range(binned, mass) is None:
+        elif curve_coverage.reached_range(binned, mass) is None:
             low, high = np.percentile([r["speed_mps"] for r in mine], [5, 95])
             notes[mass] = (
                 f"no bin with {args.min_cycles} cycles: {len(mine)} valid cycles, start "
@@ -276,7 +284,7 @@ def mujoco_claims(args, binned, notes, cycle_rows, rows=()) -> str:
         "",
     ]
     for mass in args.grid.masses_kg:
-        span = curves.reached_range(binned, mass)
+        span = curve_coverage.reached_range(binned, mass)
         reach = f"bins drawn from {span[0]:+.1f} to {span[1]:+.1f} m/s^2" if span else ""
         health = walk_health(rows, args.source, mass)
         lines.append(f"- {mass:g} kg: {notes.get(mass, reach)}{health}")
@@ -286,7 +294,7 @@ def mujoco_claims(args, binned, notes, cycle_rows, rows=()) -> str:
         "[m/s^2] (`curves.panel_coverage`; `+`: more drawn bins beyond a gap):"
     )
     lines.append("")
-    lines.append(curves.coverage_markdown(binned, args.grid.masses_kg))
+    lines.append(curve_coverage.coverage_markdown(binned, args.grid.masses_kg))
     lines.append(
         "Reach of one cycle from each panel's speed: the accelerations [m/s^2] that would "
         "take a cycle of the panel's median duration (in brackets) to the slowest and the "
@@ -295,11 +303,11 @@ def mujoco_claims(args, binned, notes, cycle_rows, rows=()) -> str:
     )
     lines.append("")
     lines.append(
-        curves.reach_markdown(
+        curve_coverage.reach_markdown(
             cycle_rows, args.grid.masses_kg, args.grid.speeds_mps, args.bins.speed_half_width
         )
     )
-    masses = [m for m in args.grid.masses_kg if curves.reached_range(binned, m) is not None]
+    masses = [m for m in args.grid.masses_kg if curve_coverage.reached_range(binned, m) is not None]
     pairs = [(a, b) for i, a in enumerate(masses) for b in masses[i + 1 :]]
     first = tuple(sorted(args.grid.masses_kg[:2]))
     if len(first) < 2:
@@ -329,9 +337,11 @@ def main_mujoco(args) -> int:
     start = time.perf_counter()
     rows = suite.walk(args.jobs, workers=args.workers, progress=not args.no_progress)
     elapsed = time.perf_counter() - start
-    cycle_rows = curves.cycle_curve_rows(rows, source)
+    cycle_rows = curve_bins.cycle_curve_rows(rows, source)
     binned = [
-        r for r in curves.bin_cycles(cycle_rows, args.bins) if r["mass_kg"] in args.grid.masses_kg
+        r
+        for r in curve_bins.bin_cycles(cycle_rows, args.bins)
+        if r["mass_kg"] in args.grid.masses_kg
     ]
     notes = mujoco_notes(args, cycle_rows, binned)
     valid = sum(r["valid"] for r in cycle_rows)
@@ -341,9 +351,9 @@ def main_mujoco(args) -> int:
         + mujoco_claims(args, binned, notes, cycle_rows, rows)
     )
     with cli.output_directory(args.out) as out:
-        curves.write_mujoco_csv(cycle_rows, out / f"recovery_curves_mujoco_{source}.csv")
+        curve_csv.write_mujoco_csv(cycle_rows, out / f"recovery_curves_mujoco_{source}.csv")
         for column, suffix in (("recovery_ratio", ""), ("recovery_ratio_cavagna", "_cavagna")):
-            curves.plot_binned_curves(
+            curve_plots.plot_binned_curves(
                 binned,
                 out / f"recovery_curves_mujoco_{source}{suffix}.png",
                 column=column,
@@ -360,17 +370,17 @@ def main_mujoco(args) -> int:
 
 
 def main_combined(args) -> int:
-    analytic_rows = curves.read_csv(args.out / "recovery_curves.csv")
-    cycle_rows = curves.read_mujoco_csv(args.out / "recovery_curves_mujoco_nominal.csv")
+    analytic_rows = curve_csv.read_csv(args.out / "recovery_curves.csv")
+    cycle_rows = curve_csv.read_mujoco_csv(args.out / "recovery_curves_mujoco_nominal.csv")
     policy = args.out / "recovery_curves_mujoco_policy.csv"
     notes = {}
     if policy.is_file():
-        cycle_rows += curves.read_mujoco_csv(policy)
+        cycle_rows += curve_csv.read_mujoco_csv(policy)
     masses = set(args.grid.masses_kg)
-    binned = [r for r in curves.bin_cycles(cycle_rows, args.bins) if r["mass_kg"] in masses]
+    binned = [r for r in curve_bins.bin_cycles(cycle_rows, args.bins) if r["mass_kg"] in masses]
     for mass in args.grid.masses_kg:
         parts = []
-        for source in curves.MUJOCO_SOURCES:
+        for source in curve_bins.MUJOCO_SOURCES:
             mine = [r for r in cycle_rows if r["source"] == source and r["mass_kg"] == mass]
             drawn = [r for r in binned if r["source"] == source and r["mass_kg"] == mass]
             valid = [r["speed_mps"] for r in mine if r["valid"]]
@@ -392,11 +402,11 @@ def main_combined(args) -> int:
     reach = {}
     for mass in args.grid.masses_kg:
         for speed in args.grid.speeds_mps:
-            found = curves.panel_reach(cycle_rows, mass, speed, args.bins.speed_half_width)
+            found = curve_coverage.panel_reach(cycle_rows, mass, speed, args.bins.speed_half_width)
             if found is not None:
                 reach[mass, speed] = found[:2]
     for column, suffix in (("recovery_ratio", ""), ("recovery_ratio_cavagna", "_cavagna")):
-        curves.plot_combined(
+        curve_plots.plot_combined(
             analytic_rows,
             binned,
             args.out / f"recovery_curves_combined{suffix}.png",
@@ -413,9 +423,9 @@ def main_combined(args) -> int:
         "",
     ]
     for column in ("recovery_ratio", "recovery_ratio_cavagna"):
-        comparisons = curves.compare_to_analytic(analytic_rows, binned, column)
-        text.append(curves.comparison_markdown(comparisons))
-        for source in curves.MUJOCO_SOURCES:
+        comparisons = curve_comparison.compare_to_analytic(analytic_rows, binned, column)
+        text.append(curve_comparison.comparison_markdown(comparisons))
+        for source in curve_bins.MUJOCO_SOURCES:
             mine = [c for c in comparisons if c["source"] == source]
             if not mine:
                 continue
@@ -439,7 +449,7 @@ def main_combined(args) -> int:
             text[-1] += "."
             text.append("")
     for column in ("recovery_ratio", "recovery_ratio_cavagna", "cost_of_transport"):
-        diff = curves.bin_differences(binned, "policy", "nominal", column)
+        diff = curve_comparison.bin_differences(binned, "policy", "nominal", column)
         if diff.size:
             text.append(
                 f"policy - nominal, {column}, over the {diff.size} bins both drew: mean "
@@ -455,7 +465,7 @@ def main_combined(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.source in curves.MUJOCO_SOURCES:
+    if args.source in curve_bins.MUJOCO_SOURCES:
         return main_mujoco(args)
     if args.source == "combined":
         return main_combined(args)
@@ -476,9 +486,9 @@ def main(argv: list[str] | None = None) -> int:
             + claims_markdown(rows, "recovery_ratio_cavagna")
         )
     with cli.output_directory(args.out) as out:
-        curves.write_csv(rows, out / "recovery_curves.csv")
-        curves.plot_recovery_curves(rows, out / "recovery_curves.png")
-        curves.plot_recovery_curves(
+        curve_csv.write_csv(rows, out / "recovery_curves.csv")
+        curve_plots.plot_recovery_curves(rows, out / "recovery_curves.png")
+        curve_plots.plot_recovery_curves(
             rows, out / "recovery_curves_cavagna.png", column="recovery_ratio_cavagna"
         )
         if claims is not None:

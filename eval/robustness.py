@@ -31,7 +31,7 @@ import gymnasium
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import robustness
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout
 
 SEEDS = cli.bounded_int(1, 100)
 WORKERS = cli.bounded_int(1, 8)
@@ -98,9 +98,9 @@ def parse_args(argv: list[str] | None = None):
         cli.check_list(parser, "--magnitudes", args.magnitudes, MAX_MAGNITUDES)
         magnitudes = {args.families[0]: sorted(args.magnitudes)}
     try:
-        rd.check_run_dir(args.run_dir)
+        layout.check_run_dir(args.run_dir)
         config, checkpoint = evaluation.load_run(args.run_dir, args.checkpoint)
-    except (rd.RunDirError, ValueError) as error:
+    except (layout.RunDirError, ValueError) as error:
         parser.error(str(error))
     jobs = robustness.make_jobs(
         args.families,

@@ -28,7 +28,7 @@ from tendon_walker_env.evaluation import (
     evaluator,
     video,
 )
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout
 
 SECONDS = cli.finite_float(0.1, 120.0)
 GIF_SECONDS = cli.finite_float(0.1, 30.0)
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         try:
             config, checkpoint = evaluator.load_run(args.run_dir, args.checkpoint)
-        except (rd.RunDirError, ValueError) as error:
+        except (layout.RunDirError, ValueError) as error:
             parser.error(str(error))
         steps = int(checkpoint.manifest["steps"])
         controllers = {

@@ -21,7 +21,7 @@ import torch
 
 from tendon_walker_env import cli
 from tendon_walker_env.export import ExportError, export_run, load_export
-from tendon_walker_env.runs.run_dir import RunDirError
+from tendon_walker_env.runs.layout import RunDirError
 
 
 def build_parser() -> argparse.ArgumentParser:

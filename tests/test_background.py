@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout
 from tendon_walker_env.training import background as bg
 
 pytestmark = pytest.mark.skipif(not bg.AVAILABLE, reason="needs os.fork")
@@ -46,10 +46,10 @@ def test_a_result_larger_than_a_pipe_buffer_arrives_whole():
 
 def test_an_error_in_the_child_is_raised_in_the_parent_with_its_traceback():
     def fails():
-        raise rd.RunDirWriteError("runs/x/best/model.zip: No space left on device")
+        raise layout.RunDirWriteError("runs/x/best/model.zip: No space left on device")
 
     forked = bg.start(fails, "the evaluation at 128 steps")
-    with pytest.raises(rd.RunDirWriteError, match="No space left") as raised:
+    with pytest.raises(layout.RunDirWriteError, match="No space left") as raised:
         forked.result()
     (note,) = raised.value.__notes__
     assert "the evaluation at 128 steps" in note and "in fails" in note

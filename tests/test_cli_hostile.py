@@ -406,10 +406,10 @@ def test_plot_refuses_a_bad_out_before_reading_anything(tmp_path, capsys):
 
 def test_a_rejected_sweep_writes_nothing(tmp_path, capsys):
     pytest.importorskip("ray")
-    from tendon_walker_env.training import sweep
+    from tendon_walker_env.training import sweep, sweep_spec
 
     out = tmp_path / "sweep"
-    spec = sweep.SweepSpec(
+    spec = sweep_spec.SweepSpec(
         mode="grid",
         accels_mps2=(0.7,),
         hyperparams=str(config_train.hyperparameter_file("ppo")),

@@ -16,10 +16,10 @@ import gymnasium
 import numpy as np
 import pytest
 
-from tendon_walker_env.analysis import curves
+from tendon_walker_env.analysis import curve_bins, curve_coverage, curve_csv, curves
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import suite
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
@@ -304,7 +304,7 @@ def test_recovery_curves_nominal_writes_the_analytic_columns_and_more(tmp_path):
     assert recovery_curves.main([*argv, "--workers", "1", "--no-progress"]) == 0
     header, rows = _read(out / "recovery_curves_mujoco_nominal.csv")
     assert tuple(header[: len(curves.CSV_COLUMNS)]) == curves.CSV_COLUMNS
-    assert tuple(header) == curves.MUJOCO_COLUMNS
+    assert tuple(header) == curve_bins.MUJOCO_COLUMNS
     assert {"seed", "cycle"} <= set(header)
     assert rows and {r["source"] for r in rows} == {"nominal"}
     # One steady walk and one ramp walk, one seed each.
@@ -345,7 +345,7 @@ def test_recovery_curves_policy_says_when_a_mass_has_no_run(tmp_path):
     argv = ["--source", "policy", "--run-dir", str(RUN), "--out", str(out)]
     argv += ["--masses", "0.5", "30", "--seeds", "1", "--max-episode-steps", STEPS]
     assert recovery_curves.main([*argv, "--workers", "1", "--no-progress"]) == 0
-    rows = curves.read_mujoco_csv(out / "recovery_curves_mujoco_policy.csv")
+    rows = curve_csv.read_mujoco_csv(out / "recovery_curves_mujoco_policy.csv")
     assert rows and {r["mass_kg"] for r in rows} == {30.0}
     assert {r["run"] for r in rows} == {str(RUN)}
     claims = (out / "claims_mujoco_policy.md").read_text()
@@ -372,8 +372,8 @@ def test_binning_never_reports_a_bin_without_enough_cycles():
         for a, s in zip(rng.normal(0, 0.4, 300), rng.uniform(0.55, 1.0, 300), strict=True)
     ]
     rows += [{**_cycle(0.0), "valid": False, "recovery_ratio": float("nan")}] * 50
-    bins = curves.Bins((0.6, 0.7, 0.8, 0.9), tuple(np.linspace(-1.2, 1.2, 13)), min_cycles=8)
-    binned = curves.bin_cycles(rows, bins)
+    bins = curve_bins.Bins((0.6, 0.7, 0.8, 0.9), tuple(np.linspace(-1.2, 1.2, 13)), min_cycles=8)
+    binned = curve_bins.bin_cycles(rows, bins)
     assert len(binned) == 4 * 13
     assert any(r["valid"] for r in binned) and any(not r["valid"] for r in binned)
     for r in binned:
@@ -389,7 +389,7 @@ def test_binning_never_reports_a_bin_without_enough_cycles():
         if not r["valid"]:
             assert math.isnan(r["recovery_ratio"]) and math.isnan(r["recovery_ratio_sd"])
     # Only drawn bins reach the claims: a curve of too-few-cycle bins has no slope.
-    span = curves.reached_range(binned, 30.0)
+    span = curve_coverage.reached_range(binned, 30.0)
     assert span is not None and -1.2 < span[0] and span[1] < 1.2
 
 
@@ -404,12 +404,12 @@ def test_panel_coverage_is_the_longest_gap_free_span():
     binned += [row(0.7, a, a in {-0.8, -0.6, 0.4, 0.6}) for a in accels]  # two equal runs
     binned += [row(0.8, a, True) for a in accels]
     binned += [row(0.9, a, False) for a in accels]
-    assert curves.panel_coverage(binned, 30.0, 0.6) == (-0.4, 0.6, True)
-    assert curves.panel_coverage(binned, 30.0, 0.7) == (0.4, 0.6, True)  # the nearer 0
-    assert curves.panel_coverage(binned, 30.0, 0.8) == (-1.2, 1.2, False)
-    assert curves.panel_coverage(binned, 30.0, 0.9) is None
-    assert curves.panel_coverage(binned, 80.0, 0.8) is None
-    table = curves.coverage_markdown(binned, [30.0, 80.0])
+    assert curve_coverage.panel_coverage(binned, 30.0, 0.6) == (-0.4, 0.6, True)
+    assert curve_coverage.panel_coverage(binned, 30.0, 0.7) == (0.4, 0.6, True)  # the nearer 0
+    assert curve_coverage.panel_coverage(binned, 30.0, 0.8) == (-1.2, 1.2, False)
+    assert curve_coverage.panel_coverage(binned, 30.0, 0.9) is None
+    assert curve_coverage.panel_coverage(binned, 80.0, 0.8) is None
+    table = curve_coverage.coverage_markdown(binned, [30.0, 80.0])
     assert "| 30 kg | -0.4..+0.6 + | +0.4..+0.6 + | -1.2..+1.2 | none |" in table
     assert "| 80 kg | none | none | none | none |" in table
 
@@ -420,14 +420,14 @@ def test_panel_reach_is_the_walks_speed_range_over_one_cycle():
 
     rows = [cycle(0.6, 0.8), cycle(0.62, 1.0), cycle(0.58, 0.9), cycle(0.3, 1.2), cycle(1.1, 0.7)]
     rows += [cycle(2.0, 0.5, valid=False), cycle(1.5, 0.5, mass=80.0)]  # neither counts
-    low, high, duration = curves.panel_reach(rows, 30.0, 0.6, 0.05)
+    low, high, duration = curve_coverage.panel_reach(rows, 30.0, 0.6, 0.05)
     assert duration == pytest.approx(0.9)  # the median of the panel's three cycles
     assert low == pytest.approx((0.3 - 0.6) / 0.9) and high == pytest.approx((1.1 - 0.6) / 0.9)
     # A walker that never leaves the panel's speed cannot reach any acceleration.
     steady = [cycle(0.6, 1.0), cycle(0.6, 1.0)]
-    assert curves.panel_reach(steady, 30.0, 0.6, 0.05) == (0.0, 0.0, 1.0)
-    assert curves.panel_reach(rows, 30.0, 0.8, 0.05) is None
-    table = curves.reach_markdown(rows, [30.0, 80.0], [0.6, 0.8], 0.05)
+    assert curve_coverage.panel_reach(steady, 30.0, 0.6, 0.05) == (0.0, 0.0, 1.0)
+    assert curve_coverage.panel_reach(rows, 30.0, 0.8, 0.05) is None
+    table = curve_coverage.reach_markdown(rows, [30.0, 80.0], [0.6, 0.8], 0.05)
     assert "| 30 kg | -0.33..+0.56 (0.90 s) | none |" in table
     assert "| 80 kg | none | none |" in table
 
@@ -450,9 +450,9 @@ def test_cases_and_jobs_reject_bad_values(make, message):
 
 def test_bins_reject_bad_settings():
     with pytest.raises(ValueError, match="min_cycles"):
-        curves.Bins((0.8,), (-1.0, 0.0, 1.0), min_cycles=0)
+        curve_bins.Bins((0.8,), (-1.0, 0.0, 1.0), min_cycles=0)
     with pytest.raises(ValueError, match="accels_mps2"):
-        curves.Bins((0.8,), (0.0,))
+        curve_bins.Bins((0.8,), (0.0,))
 
 
 @pytest.mark.slow
@@ -472,7 +472,7 @@ def test_two_workers_give_the_same_rows_as_one(tmp_path):
 
 def test_checkpoint_layout_matches_the_committed_run():
     config, checkpoint = evaluation.load_run(RUN, "final")
-    assert rd.load_metadata(RUN)["env"]["observation_shape"] == [47]
+    assert metadata.load_metadata(RUN)["env"]["observation_shape"] == [47]
     assert checkpoint.manifest["reason"] == "final" and config.env_kwargs["accel_mps2"] == 0.7
 
 

@@ -25,7 +25,7 @@ from tendon_walker_env import export as ex
 from tendon_walker_env.config import EnvConfig
 from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
 from tendon_walker_env.evaluation.evaluator import checkpoint_act, make_env
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, config_file, files, layout
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARK_RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
@@ -49,13 +49,13 @@ def _load_script(name: str):
 
 @pytest.fixture(scope="module")
 def source_run() -> Path:
-    assert (BENCHMARK_RUN / rd.BEST_DIR / rd.MANIFEST_FILE).is_file(), BENCHMARK_RUN
+    assert (BENCHMARK_RUN / layout.BEST_DIR / layout.MANIFEST_FILE).is_file(), BENCHMARK_RUN
     return BENCHMARK_RUN
 
 
 @pytest.fixture(scope="module")
 def checkpoint(source_run):
-    return rd.load_checkpoint(rd.checkpoint_path(source_run, "best"))
+    return checkpoints.load_checkpoint(checkpoints.checkpoint_path(source_run, "best"))
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def _rollout(config, act, seed: int, steps: int = 1000) -> tuple[np.ndarray, np.
 @pytest.fixture(scope="module")
 def recorded(source_run, checkpoint) -> list[tuple[np.ndarray, np.ndarray]]:
     """SB3's deterministic evaluation rollouts on ``SEEDS``, as ``evaluation`` runs them."""
-    config = rd.load_config(source_run)
+    config = config_file.load_config(source_run)
     return [_rollout(config, checkpoint_act(checkpoint), seed) for seed in SEEDS]
 
 
@@ -151,7 +151,7 @@ def test_the_manifest_round_trips_and_describes_the_env(exported, source_run, ch
     ex.validate_manifest(json.loads(json.dumps(manifest)))
     again = ex.load_export(exported.path)
     assert again.manifest == manifest
-    config = rd.load_config(source_run)
+    config = config_file.load_config(source_run)
     env = TendonWalkerEnv(**config.env_kwargs)
     assert (
         EnvConfig(
@@ -207,7 +207,7 @@ def _edit_manifest(directory: Path, change) -> None:
 
 
 def _rehash(directory: Path, name: str) -> None:
-    digest = rd.file_sha256(directory / name)
+    digest = files.file_sha256(directory / name)
     _edit_manifest(directory, lambda m: m["sha256"].__setitem__(name, digest))
 
 
@@ -361,7 +361,7 @@ def test_the_export_command_writes_refuses_and_overwrites(source_run, tmp_path, 
 def test_the_runtime_reproduces_the_env_driven_by_the_export_bit_for_bit(source_run, exported):
     """The runtime composes nominal controller and residual exactly as the env's step does:
     a whole episode, every observation and action equal."""
-    config = rd.load_config(source_run)
+    config = config_file.load_config(source_run)
     session = ex.OnnxResidual(exported)
     observations, actions = _rollout(config, lambda obs: session.run(obs)[1], SEEDS[0])
     runtime = ex.ControllerRuntime(exported, backend="onnx")
@@ -465,7 +465,7 @@ def test_the_shipped_policy_loads_and_walks(backend):
 
 def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
     shipped = ex.load_export(SHIPPED)
-    checkpoint = rd.read_manifest(BENCHMARK_RUN / rd.BEST_DIR)
+    checkpoint = checkpoints.read_manifest(BENCHMARK_RUN / layout.BEST_DIR)
     assert shipped.manifest["source"]["checkpoint_sha256"] == checkpoint["sha256"]
     again = ex.export_run(BENCHMARK_RUN, tmp_path / "again", "best")
     for name in (*ex.EXPORT_FILES, ex.HELDOUT_FILE):
@@ -475,16 +475,16 @@ def test_the_shipped_policy_is_the_export_of_its_run(tmp_path):
 def _set_env_kwargs(run: Path, **changes) -> None:
     """Rewrite the run's ``config.yaml`` with these env keywords changed (the run trained
     without them: what the exporter must read from the record alone)."""
-    data = yaml.safe_load((run / rd.CONFIG_FILE).read_text())
+    data = yaml.safe_load((run / layout.CONFIG_FILE).read_text())
     data["env_kwargs"].update(changes)
-    (run / rd.CONFIG_FILE).write_text(yaml.safe_dump(data, sort_keys=False))
+    (run / layout.CONFIG_FILE).write_text(yaml.safe_dump(data, sort_keys=False))
 
 
 def test_a_run_with_gait_actions_is_refused_by_name(source_run, tmp_path):
     run = tmp_path / "gait_run"
     shutil.copytree(source_run, run)
     _set_env_kwargs(run, gait_actions=True)
-    assert "gait_actions: true" in (run / rd.CONFIG_FILE).read_text()
+    assert "gait_actions: true" in (run / layout.CONFIG_FILE).read_text()
     with pytest.raises(ex.ExportError, match=r"gait_actions=True; the export .* residuals only"):
         ex.export_run(run, tmp_path / "out", "best")
     assert not (tmp_path / "out").exists()
@@ -496,7 +496,7 @@ def test_training_perturbations_stay_out_of_the_controller_side(source_run, tmp_
     run = tmp_path / "perturbed_run"
     shutil.copytree(source_run, run)
     _set_env_kwargs(run, domain_randomization=0.3, push_impulse=0.5)
-    assert "domain_randomization: 0.3" in (run / rd.CONFIG_FILE).read_text()
+    assert "domain_randomization: 0.3" in (run / layout.CONFIG_FILE).read_text()
     export = ex.load_export(ex.export_run(run, tmp_path / "out", "best"))
     manifest = export.manifest
     assert manifest["env_kwargs"]["domain_randomization"] == 0.0

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tendon_walker_env.analysis import curves, energetics
+from tendon_walker_env.analysis import curve_csv, energetics
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,7 +44,7 @@ def test_recovery_curves_writes_the_table_and_figures(tmp_path):
         "valid",
     ):
         assert column in header
-    rows = curves.read_csv(out / "recovery_curves.csv")
+    rows = curve_csv.read_csv(out / "recovery_curves.csv")
     assert len(rows) == 2 * 2 * 7
     assert {r["mass_kg"] for r in rows} == {0.5, 30.0}
     valid = [r for r in rows if r["valid"]]

@@ -141,6 +141,10 @@ def test_no_import_cycle():
     "statement",
     [
         "import tendon_walker_env.runs.run_dir",
+        "import tendon_walker_env.runs.config_file",
+        "import tendon_walker_env.runs.metadata",
+        "import tendon_walker_env.runs.results",
+        "import tendon_walker_env.runs.checkpoints",
         "import tendon_walker_env.export",
         "import tendon_walker_env.evaluation.evaluator",
     ],

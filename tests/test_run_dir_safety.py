@@ -8,6 +8,7 @@ import errno
 import importlib.util
 import io
 import json
+import os
 import pickle
 import re
 import shutil
@@ -20,8 +21,9 @@ import pytest
 from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS, TrainConfig
 from tendon_walker_env.evaluation.evaluator import load_run
 from tendon_walker_env.export import export_run
+from tendon_walker_env.runs import checkpoints, config_file, files, layout, locking, results
 from tendon_walker_env.runs import run_dir as rd
-from tendon_walker_env.training import sweep
+from tendon_walker_env.training import sweep_dir, sweep_tune_state
 from tendon_walker_env.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,16 +90,16 @@ def _payload(marker: Path) -> bytes:
 
 def _rehash(checkpoint: Path) -> None:
     """Make the manifest match the (planted) files, as a hostile sender would."""
-    path = checkpoint / rd.MANIFEST_FILE
+    path = checkpoint / layout.MANIFEST_FILE
     manifest = json.loads(path.read_text())
     manifest["sha256"] = {
-        name: rd.file_sha256(checkpoint / name)
+        name: files.file_sha256(checkpoint / name)
         for name in manifest["sha256"]
         if (checkpoint / name).exists()
     }
-    for name in (rd.MODEL_FILE, rd.STATISTICS_FILE, rd.LEGACY_STATISTICS_FILE):
+    for name in (layout.MODEL_FILE, layout.STATISTICS_FILE, layout.LEGACY_STATISTICS_FILE):
         if (checkpoint / name).exists():
-            manifest["sha256"][name] = rd.file_sha256(checkpoint / name)
+            manifest["sha256"][name] = files.file_sha256(checkpoint / name)
     path.write_text(json.dumps(manifest))
 
 
@@ -120,33 +122,39 @@ def _torch_payload(marker: Path) -> bytes:
 
 
 def _plant(run: Path, target: str, marker: Path) -> None:
-    checkpoints = [run / rd.BEST_DIR, run / rd.FINAL_DIR, *(run / rd.CHECKPOINTS_DIR).iterdir()]
+    checkpoints = [
+        run / layout.BEST_DIR,
+        run / layout.FINAL_DIR,
+        *(run / layout.CHECKPOINTS_DIR).iterdir(),
+    ]
     for checkpoint in checkpoints:
-        model = checkpoint / rd.MODEL_FILE
+        model = checkpoint / layout.MODEL_FILE
         if target == "statistics":
-            (checkpoint / rd.STATISTICS_FILE).write_bytes(_payload(marker))
+            (checkpoint / layout.STATISTICS_FILE).write_bytes(_payload(marker))
         elif target in ("data", "pytorch_variables.pth"):
             _replace_zip_entry(model, target, _payload(marker))
         elif target in ("policy.pth", "policy.optimizer.pth"):
             _replace_zip_entry(model, target, _torch_payload(marker))
         elif target == "checkpoint.json":
-            (checkpoint / rd.MANIFEST_FILE).write_bytes(_payload(marker))
+            (checkpoint / layout.MANIFEST_FILE).write_bytes(_payload(marker))
             continue
         elif target == "old pickle":
-            (checkpoint / rd.STATISTICS_FILE).unlink()
-            (checkpoint / rd.LEGACY_STATISTICS_FILE).write_bytes(_payload(marker))
-            manifest = json.loads((checkpoint / rd.MANIFEST_FILE).read_text())
+            (checkpoint / layout.STATISTICS_FILE).unlink()
+            (checkpoint / layout.LEGACY_STATISTICS_FILE).write_bytes(_payload(marker))
+            manifest = json.loads((checkpoint / layout.MANIFEST_FILE).read_text())
             manifest["format_version"] = 1
-            manifest["sha256"].pop(rd.STATISTICS_FILE)
-            (checkpoint / rd.MANIFEST_FILE).write_text(json.dumps(manifest))
+            manifest["sha256"].pop(layout.STATISTICS_FILE)
+            (checkpoint / layout.MANIFEST_FILE).write_text(json.dumps(manifest))
         if target not in ("config.yaml", "metadata.json", "config tag"):
             _rehash(checkpoint)
     if target == "config.yaml":
-        (run / rd.CONFIG_FILE).write_bytes(_payload(marker))
+        (run / layout.CONFIG_FILE).write_bytes(_payload(marker))
     elif target == "config tag":
-        (run / rd.CONFIG_FILE).write_text(f"!!python/object/apply:builtins.open ['{marker}', w]\n")
+        (run / layout.CONFIG_FILE).write_text(
+            f"!!python/object/apply:builtins.open ['{marker}', w]\n"
+        )
     elif target == "metadata.json":
-        (run / rd.METADATA_FILE).write_bytes(_payload(marker))
+        (run / layout.METADATA_FILE).write_bytes(_payload(marker))
 
 
 TARGETS = [
@@ -166,7 +174,7 @@ TARGETS = [
 def _attempt(action, marker: Path) -> str:
     try:
         action()
-    except (rd.RunDirError, ValueError) as err:
+    except (layout.RunDirError, ValueError) as err:
         outcome = f"refused: {err}"
     except SystemExit as err:
         outcome = f"exit {err.code}"
@@ -188,7 +196,7 @@ def test_a_payload_in_any_file_a_loader_reads_never_runs(run, tmp_path, target, 
             lambda: _script("train", "heldout").main([str(run), "--seeds", "1"]), marker
         ),
     }
-    shutil.rmtree(run / rd.FINAL_DIR, ignore_errors=True)
+    shutil.rmtree(run / layout.FINAL_DIR, ignore_errors=True)
     outcomes["resume"] = _attempt(
         lambda: train(tiny(total_timesteps=320), run, resume=True, verbose=0), marker
     )
@@ -212,23 +220,23 @@ def test_a_payload_in_any_file_a_loader_reads_never_runs(run, tmp_path, target, 
 
 def test_a_payload_in_the_sweep_state_is_refused_before_ray_reads_it(tmp_path):
     marker = tmp_path / "marker"
-    experiment = tmp_path / sweep.TUNE_DIR
+    experiment = tmp_path / sweep_dir.TUNE_DIR
     experiment.mkdir()
     (experiment / "tuner.pkl").write_bytes(b"state")
     (experiment / "experiment_state-1.json").write_text("{}")
     with pytest.raises(ValueError, match=r"tune_state\.json is missing"):
-        sweep.check_tune_state(tmp_path)  # a sweep killed hard: no record
-    sweep.record_tune_state(tmp_path)
-    sweep.check_tune_state(tmp_path)  # as this code left it
+        sweep_tune_state.check_tune_state(tmp_path)  # a sweep killed hard: no record
+    sweep_tune_state.record_tune_state(tmp_path)
+    sweep_tune_state.check_tune_state(tmp_path)  # as this code left it
     (experiment / "tuner.pkl").write_bytes(_payload(marker))
     with pytest.raises(
         ValueError, match=r"differs from .*tune_state\.json \(1 files: tuner\.pkl\)"
     ):
-        sweep.check_tune_state(tmp_path)
+        sweep_tune_state.check_tune_state(tmp_path)
     (experiment / "trial").mkdir()
     (experiment / "trial" / "params.pkl").write_bytes(_payload(marker))
     with pytest.raises(ValueError, match=r"2 files"):
-        sweep.check_tune_state(tmp_path)
+        sweep_tune_state.check_tune_state(tmp_path)
     assert not marker.exists()
 
 
@@ -237,27 +245,27 @@ def test_a_payload_in_the_sweep_state_is_refused_before_ray_reads_it(tmp_path):
     ("damage", "message"),
     [
         (
-            lambda r: (r / rd.METADATA_FILE).write_bytes(b"\xff\xfe{}"),
+            lambda r: (r / layout.METADATA_FILE).write_bytes(b"\xff\xfe{}"),
             r"metadata\.json is corrupt: not UTF-8",
         ),
         (
-            lambda r: (r / rd.METADATA_FILE).write_text("[1, 2]"),
+            lambda r: (r / layout.METADATA_FILE).write_text("[1, 2]"),
             r"metadata\.json is corrupt: a JSON list",
         ),
         (
-            lambda r: (r / rd.METADATA_FILE).write_text("{"),
+            lambda r: (r / layout.METADATA_FILE).write_text("{"),
             r"metadata\.json is corrupt \(not valid JSON",
         ),
         (lambda r: _drop_env_key(r, "observation_shape"), r"metadata\.json: 'env' has no 'obs"),
-        (lambda r: (r / rd.METADATA_FILE).unlink(), r"metadata\.json is missing"),
-        (lambda r: (r / rd.CONFIG_FILE).write_bytes(b"\xff"), r"config\.yaml is not UTF-8"),
-        (lambda r: (r / rd.CONFIG_FILE).write_text("- 1\n"), r"config\.yaml is not a valid"),
+        (lambda r: (r / layout.METADATA_FILE).unlink(), r"metadata\.json is missing"),
+        (lambda r: (r / layout.CONFIG_FILE).write_bytes(b"\xff"), r"config\.yaml is not UTF-8"),
+        (lambda r: (r / layout.CONFIG_FILE).write_text("- 1\n"), r"config\.yaml is not a valid"),
         (
-            lambda r: (r / rd.BEST_DIR / rd.MANIFEST_FILE).write_bytes(b"\x80"),
+            lambda r: (r / layout.BEST_DIR / layout.MANIFEST_FILE).write_bytes(b"\x80"),
             r"best/checkpoint\.json is corrupt: not UTF-8",
         ),
         (
-            lambda r: (r / rd.BEST_DIR / rd.MANIFEST_FILE).write_text("[]"),
+            lambda r: (r / layout.BEST_DIR / layout.MANIFEST_FILE).write_text("[]"),
             r"best/checkpoint\.json is corrupt: a JSON list",
         ),
         (
@@ -269,7 +277,7 @@ def test_a_payload_in_the_sweep_state_is_refused_before_ray_reads_it(tmp_path):
 )
 def test_a_damaged_file_is_one_error_naming_it(run, damage, message, capsys):
     damage(run)
-    with pytest.raises(rd.RunDirError, match=message):
+    with pytest.raises(layout.RunDirError, match=message):
         load_run(run, "best")
     assert _script("train", "heldout").main is not None
     with pytest.raises(SystemExit) as done:
@@ -281,13 +289,13 @@ def test_a_damaged_file_is_one_error_naming_it(run, damage, message, capsys):
 
 
 def _drop_env_key(run: Path, key: str) -> None:
-    info = json.loads((run / rd.METADATA_FILE).read_text())
+    info = json.loads((run / layout.METADATA_FILE).read_text())
     del info["env"][key]
-    (run / rd.METADATA_FILE).write_text(json.dumps(info))
+    (run / layout.METADATA_FILE).write_text(json.dumps(info))
 
 
 def _drop_manifest_key(run: Path, key: str) -> None:
-    path = run / rd.BEST_DIR / rd.MANIFEST_FILE
+    path = run / layout.BEST_DIR / layout.MANIFEST_FILE
     manifest = json.loads(path.read_text())
     del manifest[key]
     path.write_text(json.dumps(manifest))
@@ -297,14 +305,15 @@ def _drop_manifest_key(run: Path, key: str) -> None:
 def test_a_half_created_run_directory_is_recognised_and_overwrite_replaces_it(tmp_path):
     run = tmp_path / "half"
     run.mkdir()
-    (run / rd.CONFIG_FILE).write_text(rd.dump_config(tiny()))  # an older version's Ctrl-C
-    assert rd.is_incomplete_run_dir(run)
-    with pytest.raises(rd.RunDirError, match=r"incomplete run directory .* --overwrite"):
+    # an older version's Ctrl-C
+    (run / layout.CONFIG_FILE).write_text(config_file.dump_config(tiny()))
+    assert layout.is_incomplete_run_dir(run)
+    with pytest.raises(layout.RunDirError, match=r"incomplete run directory .* --overwrite"):
         train(tiny(total_timesteps=128), run, verbose=0)
-    with pytest.raises(rd.RunDirError, match=r"metadata\.json is missing"):
+    with pytest.raises(layout.RunDirError, match=r"metadata\.json is missing"):
         load_run(run)
     summary = train(tiny(total_timesteps=128), run, overwrite=True, verbose=0)
-    assert summary.status == "finished" and rd.is_run_dir(run)
+    assert summary.status == "finished" and layout.is_run_dir(run)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
@@ -321,9 +330,9 @@ def test_creation_is_atomic_a_failure_leaves_no_directory(tmp_path, monkeypatch)
 
 
 def test_a_kill_between_the_two_renames_of_best_keeps_a_loadable_best(run, monkeypatch):
-    before = rd.read_manifest(run / rd.BEST_DIR)
-    monkeypatch.setattr(rd, "_exchange", lambda a, b: False)  # a file system without it
-    real = rd.os.replace
+    before = checkpoints.read_manifest(run / layout.BEST_DIR)
+    monkeypatch.setattr(files, "_exchange", lambda a, b: False)  # a file system without it
+    real = os.replace
     calls = []
 
     def replace(src, dst):
@@ -332,35 +341,39 @@ def test_a_kill_between_the_two_renames_of_best_keeps_a_loadable_best(run, monke
             raise SystemExit("killed")  # between the two renames
         return real(src, dst)
 
-    monkeypatch.setattr(rd.os, "replace", replace)
-    loaded = rd.load_checkpoint(run / rd.FINAL_DIR)
+    monkeypatch.setattr(os, "replace", replace)
+    loaded = checkpoints.load_checkpoint(run / layout.FINAL_DIR)
     with pytest.raises(SystemExit):
-        rd.save_checkpoint(run / rd.BEST_DIR, loaded.model, loaded.statistics, reason="best")
-    monkeypatch.setattr(rd.os, "replace", real)
-    assert not (run / rd.BEST_DIR).exists()
-    previous = rd.checkpoint_path(run, "best")
+        checkpoints.save_checkpoint(
+            run / layout.BEST_DIR, loaded.model, loaded.statistics, reason="best"
+        )
+    monkeypatch.setattr(os, "replace", real)
+    assert not (run / layout.BEST_DIR).exists()
+    previous = checkpoints.checkpoint_path(run, "best")
     assert previous.name.startswith(".old-best")
     _, checkpoint = load_run(run, "best")
     assert checkpoint.manifest["steps"] == before["steps"]
     # The next resume restores it rather than deleting both copies.
     train(tiny(total_timesteps=320), run, resume=True, verbose=0)
-    assert rd.read_manifest(run / rd.BEST_DIR)["steps"] >= before["steps"]
+    assert checkpoints.read_manifest(run / layout.BEST_DIR)["steps"] >= before["steps"]
     assert not [p for p in run.iterdir() if p.name.startswith(".")]
 
 
 def test_replacing_a_checkpoint_exchanges_it_atomically(run):
-    loaded = rd.load_checkpoint(run / rd.FINAL_DIR)
-    rd.save_checkpoint(run / rd.BEST_DIR, loaded.model, loaded.statistics, reason="best")
-    assert rd.read_manifest(run / rd.BEST_DIR)["reason"] == "best"
+    loaded = checkpoints.load_checkpoint(run / layout.FINAL_DIR)
+    checkpoints.save_checkpoint(
+        run / layout.BEST_DIR, loaded.model, loaded.statistics, reason="best"
+    )
+    assert checkpoints.read_manifest(run / layout.BEST_DIR)["reason"] == "best"
     assert not [p for p in run.iterdir() if p.name.startswith(".")]
 
 
 def test_a_second_writer_is_refused_naming_the_run(run, capsys):
-    held = rd.lock(run)
+    held = locking.lock(run)
     try:
-        with pytest.raises(rd.RunDirError, match=f"run directory {run} is in use"):
+        with pytest.raises(layout.RunDirError, match=f"run directory {run} is in use"):
             train(tiny(total_timesteps=320), run, resume=True, verbose=0)
-        with pytest.raises(rd.RunDirError, match="in use"):
+        with pytest.raises(layout.RunDirError, match="in use"):
             train(tiny(), run, overwrite=True, verbose=0)
         ppo = _script("train", "ppo")
         code = ppo.main(["--resume", str(run), "--total-timesteps", "320"])
@@ -369,7 +382,7 @@ def test_a_second_writer_is_refused_naming_the_run(run, capsys):
         assert len(err) == 1 and str(run) in err[0] and "in use" in err[0]
     finally:
         held.release()
-    assert not (run / rd.LOCK_FILE).exists()
+    assert not (run / layout.LOCK_FILE).exists()
     train(tiny(total_timesteps=320), run, resume=True, verbose=0)
 
 
@@ -377,8 +390,8 @@ def test_a_second_writer_is_refused_naming_the_run(run, capsys):
 def test_a_full_disk_is_one_line_and_the_last_checkpoint_survives(run, where, monkeypatch, capsys):
     from tendon_walker_env.runs import vec_normalize
 
-    shutil.rmtree(run / rd.FINAL_DIR)
-    last = rd.list_checkpoints(run)[-1]
+    shutil.rmtree(run / layout.FINAL_DIR)
+    last = checkpoints.list_checkpoints(run)[-1]
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", str(run / "somefile"))
@@ -386,25 +399,28 @@ def test_a_full_disk_is_one_line_and_the_last_checkpoint_survives(run, where, mo
     if where == "checkpoint":
         monkeypatch.setattr(vec_normalize, "save_statistics", full)
     else:
-        monkeypatch.setattr(rd, "write_evaluations", full)
+        monkeypatch.setattr(results, "write_evaluations", full)
     ppo = _script("train", "ppo")
     code = ppo.main(["--resume", str(run), "--total-timesteps", "512"])
     assert code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no space left on device" in err[0], err
-    assert f"keeps its last complete checkpoint {rd.list_checkpoints(run)[-1].path} " in err[0]
+    assert (
+        f"keeps its last complete checkpoint {checkpoints.list_checkpoints(run)[-1].path} "
+        in err[0]
+    )
     monkeypatch.undo()
-    rd.load_checkpoint(last.path)
-    assert rd.list_checkpoints(run)[-1].steps >= last.steps
+    checkpoints.load_checkpoint(last.path)
+    assert checkpoints.list_checkpoints(run)[-1].steps >= last.steps
     assert not [p for p in run.rglob(".tmp-*")]
 
 
 def test_resume_refuses_a_run_of_other_settings_as_evaluation_does(run):
-    info = json.loads((run / rd.METADATA_FILE).read_text())
+    info = json.loads((run / layout.METADATA_FILE).read_text())
     info["env"]["settings"]["controller"]["hip_kp"] += 1.0  # another version's gain
-    (run / rd.METADATA_FILE).write_text(json.dumps(info))
-    with pytest.raises(rd.RunDirError, match="settings differ") as evaluation:
+    (run / layout.METADATA_FILE).write_text(json.dumps(info))
+    with pytest.raises(layout.RunDirError, match="settings differ") as evaluation:
         load_run(run, "best")
-    with pytest.raises(rd.RunDirError, match="settings differ") as resume:
+    with pytest.raises(layout.RunDirError, match="settings differ") as resume:
         train(tiny(total_timesteps=320), run, resume=True, verbose=0)
     assert str(evaluation.value) == str(resume.value)

@@ -19,7 +19,7 @@ import pytest
 
 from tendon_walker_env import export as ex
 from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, config_file
 from tendon_walker_env.sim import model as walker_model
 from tendon_walker_env.sim.simulation import initial_state
 
@@ -54,8 +54,8 @@ def _bounds(export: ex.Export) -> tuple[np.ndarray, np.ndarray]:
 @pytest.fixture(scope="module")
 def bounded_sources(shipped, tmp_path_factory) -> Path:
     """policy.c / policy.h of the shipped checkpoint generated with the observation bounds."""
-    checkpoint = rd.load_checkpoint(rd.checkpoint_path(BENCHMARK_RUN, "best"))
-    env = TendonWalkerEnv(**rd.load_config(BENCHMARK_RUN).env_kwargs)
+    checkpoint = checkpoints.load_checkpoint(checkpoints.checkpoint_path(BENCHMARK_RUN, "best"))
+    env = TendonWalkerEnv(**config_file.load_config(BENCHMARK_RUN).env_kwargs)
     arrays = ex.policy_arrays(
         checkpoint.model.policy, checkpoint.statistics, env.residual_per_action
     )

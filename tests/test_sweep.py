@@ -24,8 +24,8 @@ import pytest
 import yaml
 
 from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS
-from tendon_walker_env.runs import run_dir as rd
-from tendon_walker_env.training import sweep
+from tendon_walker_env.runs import checkpoints, config_file, layout, metadata
+from tendon_walker_env.training import sweep_dir, sweep_ray, sweep_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP_CLI = ROOT / "train" / "sweep.py"
@@ -125,7 +125,7 @@ def ray_env(tmp_path):
     temp = Path(tempfile.mkdtemp(prefix="twray", dir="/tmp"))  # short: socket paths
     env = {
         **os.environ,
-        **sweep.TELEMETRY_ENV,
+        **sweep_ray.TELEMETRY_ENV,
         MARKER: marker,
         "RAY_TMPDIR": str(temp),
         "RAY_AUTH_MODE": "token",
@@ -163,25 +163,25 @@ def _start_cli(args: list[str], env: dict, log: Path) -> subprocess.Popen:
     )
 
 
-def _rows(sweep_dir: Path) -> dict[str, dict[str, str]]:
-    with open(sweep_dir / sweep.CSV_FILE, newline="") as handle:
+def _rows(out: Path) -> dict[str, dict[str, str]]:
+    with open(out / sweep_dir.CSV_FILE, newline="") as handle:
         return {row["trial"]: row for row in csv.DictReader(handle)}
 
 
-def _reports(sweep_dir: Path, trial: str) -> list[dict]:
+def _reports(out: Path, trial: str) -> list[dict]:
     """Everything ``trial`` reported to Tune so far (its ``result.json`` lines)."""
-    path = sweep_dir / sweep.TUNE_DIR / trial / "result.json"
+    path = out / sweep_dir.TUNE_DIR / trial / "result.json"
     if not path.exists():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 def _sessions(run: Path) -> list[dict]:
-    return rd.load_metadata(run)["sessions"]
+    return metadata.load_metadata(run)["sessions"]
 
 
 def _assert_loadable(run: Path, steps: int) -> None:
-    loaded = rd.load_checkpoint(rd.checkpoint_path(run, "latest"))
+    loaded = checkpoints.load_checkpoint(checkpoints.checkpoint_path(run, "latest"))
     assert loaded.manifest["steps"] >= steps
     obs = loaded.statistics.normalize_obs(
         loaded.model.observation_space.sample()[None].astype("float32")
@@ -234,19 +234,19 @@ def test_importing_the_module_turns_ray_telemetry_off():
 )
 def test_a_bad_sweep_is_an_error_naming_it(changes, message, tiny_hyperparams):
     with pytest.raises(ValueError) as error:
-        sweep.SweepSpec(**{"hyperparams": str(tiny_hyperparams), **changes})
+        sweep_spec.SweepSpec(**{"hyperparams": str(tiny_hyperparams), **changes})
     assert message in str(error.value)
 
 
 def test_grid_trials_are_train_ppo_configs_one_per_combination(tiny_hyperparams):
-    spec = sweep.SweepSpec(
+    spec = sweep_spec.SweepSpec(
         accels_mps2=(-0.6, 0.6),
         masses_kg=(0.5, 30),
         seeds=2,
         hyperparams=str(tiny_hyperparams),
         overrides={"total_timesteps": 512},
     )
-    configs = sweep.trial_configs(spec)
+    configs = sweep_spec.trial_configs(spec)
     assert len(configs) == 8
     assert "accel-0.6_mass0.5kg_seed1" in configs
     flags = ["--accel", "-0.6", "--mass", "0.5", "--seed", "1", "--total-timesteps", "512"]
@@ -255,32 +255,34 @@ def test_grid_trials_are_train_ppo_configs_one_per_combination(tiny_hyperparams)
     assert configs["accel-0.6_mass0.5kg_seed1"] == ppo_cli.resolve(args)[0]
     # A bad value fails before Ray starts, naming it.
     with pytest.raises(ValueError, match="accel_mps2"):
-        sweep.trial_configs(sweep.SweepSpec(accels_mps2=(99.0,), hyperparams=spec.hyperparams))
+        sweep_spec.trial_configs(
+            sweep_spec.SweepSpec(accels_mps2=(99.0,), hyperparams=spec.hyperparams)
+        )
 
 
 def test_every_corner_of_the_search_space_is_a_valid_config(tiny_hyperparams):
-    spec = sweep.SweepSpec(mode="search", hyperparams=str(tiny_hyperparams))
-    base = sweep.trial_configs(spec)["base"].replace(n_envs=1)
+    spec = sweep_spec.SweepSpec(mode="search", hyperparams=str(tiny_hyperparams))
+    base = sweep_spec.trial_configs(spec)["base"].replace(n_envs=1)
     for pick in (min, max):
         params = {"name": None, "ppo": {}, "policy_kwargs": {}}
-        for dotted, (_, values) in sweep.SEARCH_SPACE.items():
+        for dotted, (_, values) in sweep_spec.SEARCH_SPACE.items():
             section, key = dotted.split(".")
             params[section][key] = pick(values)
-        config = sweep.trial_config(params, {"base": base.to_dict()})
+        config = sweep_spec.trial_config(params, {"base": base.to_dict()})
         assert config.ppo.batch_size <= config.ppo.n_steps * config.n_envs
 
 
 def test_a_sweep_directory_of_another_sweep_or_of_anything_else_is_refused(tmp_path):
-    spec = sweep.SweepSpec(accels_mps2=(0.3,), hyperparams="x.yml")
-    assert sweep.prepare_sweep_dir(tmp_path / "s", spec) is False
-    assert sweep.prepare_sweep_dir(tmp_path / "s", spec) is True  # the same sweep: resume
+    spec = sweep_spec.SweepSpec(accels_mps2=(0.3,), hyperparams="x.yml")
+    assert sweep_dir.prepare_sweep_dir(tmp_path / "s", spec) is False
+    assert sweep_dir.prepare_sweep_dir(tmp_path / "s", spec) is True  # the same sweep: resume
     other = dataclasses.replace(spec, accels_mps2=(0.3, 0.7))
     with pytest.raises(ValueError, match=r"holds another sweep .*accels_mps2"):
-        sweep.prepare_sweep_dir(tmp_path / "s", other)
+        sweep_dir.prepare_sweep_dir(tmp_path / "s", other)
     (tmp_path / "busy").mkdir()
     (tmp_path / "busy" / "notes.txt").write_text("mine")
     with pytest.raises(ValueError, match="not a sweep directory"):
-        sweep.prepare_sweep_dir(tmp_path / "busy", spec)
+        sweep_dir.prepare_sweep_dir(tmp_path / "busy", spec)
 
 
 def test_bad_flags_exit_2_before_anything_is_written(tmp_path, capsys):
@@ -311,7 +313,7 @@ def test_a_search_writes_a_yaml_that_train_ppo_reads(tmp_path, ray_env, tiny_hyp
     assert all(row["status"] in ("finished", "stopped early") for row in rows.values())
     rates = {float(row["ppo.learning_rate"]) for row in rows.values()}
     assert len(rates) == 2  # sampled, not the file's
-    best_file = out / sweep.BEST_HYPERPARAMS_FILE
+    best_file = out / sweep_dir.BEST_HYPERPARAMS_FILE
     best = max(rows.values(), key=lambda r: float(r["best_return"]))
     args = ppo_cli.build_parser().parse_args(["--hyperparams", str(best_file)])
     config, _, _ = ppo_cli.resolve(args)
@@ -403,11 +405,11 @@ def test_killed_trial_workers_are_retried_then_reported(tmp_path, ray_env, tiny_
             assert driver.poll() is None, f"the sweep exited ({driver.returncode}) before {plan}"
             assert time.monotonic() < deadline, f"timed out waiting to kill {plan}"
             for name, thresholds in plan.items():
-                checkpoints = rd.list_checkpoints(out / sweep.RUNS_DIR / name)
+                entries = checkpoints.list_checkpoints(out / sweep_dir.RUNS_DIR / name)
                 workers = _trial_workers(name, ray_env)
                 workers = [pid for pid in workers if pid not in killed[name]]
-                if thresholds and workers and checkpoints:
-                    if checkpoints[-1].steps <= thresholds[0]:
+                if thresholds and workers and entries:
+                    if entries[-1].steps <= thresholds[0]:
                         os.kill(workers[0], signal.SIGKILL)
                         killed[name].append(workers[0])
                         thresholds.pop(0)
@@ -439,14 +441,18 @@ def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_director
     args = ["--accel", "0.3", "0.7", "--total-timesteps", "1024", "--max-concurrent", "1"]
     args += ["--hyperparams", str(tiny_hyperparams), "--out", str(out), "--verbose", "0"]
     args += ["--node-ip-address", LOOPBACK]
-    a, b = (out / sweep.RUNS_DIR / f"accel{x}_mass30kg_seed0" for x in ("0.3", "0.7"))
+    a, b = (out / sweep_dir.RUNS_DIR / f"accel{x}_mass30kg_seed0" for x in ("0.3", "0.7"))
     driver = _start_cli(args, ray_env, tmp_path / "log1")
     try:
 
         def one_finished_one_checkpointed():
-            runs = [r for r in (a, b) if (r / rd.FINAL_DIR / rd.MANIFEST_FILE).exists()]
+            runs = [r for r in (a, b) if (r / layout.FINAL_DIR / layout.MANIFEST_FILE).exists()]
             others = [r for r in (a, b) if r not in runs]
-            if len(runs) == 1 and rd.is_run_dir(others[0]) and rd.list_checkpoints(others[0]):
+            if (
+                len(runs) == 1
+                and layout.is_run_dir(others[0])
+                and checkpoints.list_checkpoints(others[0])
+            ):
                 return runs[0], others[0]
             return None
 
@@ -457,7 +463,7 @@ def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_director
         if driver.poll() is None:
             driver.kill()
     assert driver.returncode != 0, (tmp_path / "log1").read_text()
-    assert not (running / rd.FINAL_DIR).exists()
+    assert not (running / layout.FINAL_DIR).exists()
     done = _run_cli(args, ray_env)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "sweep resumed" in done.stdout
@@ -473,9 +479,12 @@ def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_director
         # The config train/ppo.py resolves from the same flags: the same training.
         flags = ["--accel", row["accel_mps2"], "--total-timesteps", "1024"]
         flags += ["--hyperparams", str(tiny_hyperparams), "--checkpoint-every-steps", "256"]
-        assert rd.load_config(run) == ppo_cli.resolve(ppo_cli.build_parser().parse_args(flags))[0]
+        assert (
+            config_file.load_config(run)
+            == ppo_cli.resolve(ppo_cli.build_parser().parse_args(flags))[0]
+        )
         for which in ("final", "best", "latest"):
-            rd.load_checkpoint(rd.checkpoint_path(run, which))
+            checkpoints.load_checkpoint(checkpoints.checkpoint_path(run, which))
         _assert_loadable(run, 1024)
         reports = _reports(out, name)
         steps = [r["steps"] for r in reports]
@@ -484,4 +493,4 @@ def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_director
         assert steps == expected and steps[-1] == 1024, steps
         assert {r["node_ip"] for r in reports} == {LOOPBACK}
         assert reports[-1]["policy_return"] == pytest.approx(float(row["final_return"]))
-    assert "2 finished" in (out / sweep.MD_FILE).read_text()
+    assert "2 finished" in (out / sweep_dir.MD_FILE).read_text()

@@ -29,6 +29,7 @@ from tendon_walker_env.config.train import (
     resolve_train_config,
 )
 from tendon_walker_env.evaluation.evaluator import Evaluator
+from tendon_walker_env.runs import checkpoints, config_file, layout, metadata, results
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.tasks.metrics import EpisodeMetrics
 from tendon_walker_env.training import callbacks
@@ -61,7 +62,7 @@ def tiny(**changes) -> TrainConfig:
 
 def scalars(run: Path, tb_run: str = "") -> dict[str, list[tuple[int, float]]]:
     accumulator = event_accumulator.EventAccumulator(
-        str(run / rd.TB_DIR / tb_run), size_guidance={event_accumulator.SCALARS: 0}
+        str(run / layout.TB_DIR / tb_run), size_guidance={event_accumulator.SCALARS: 0}
     )
     accumulator.Reload()
     return {
@@ -71,7 +72,7 @@ def scalars(run: Path, tb_run: str = "") -> dict[str, list[tuple[int, float]]]:
 
 
 def policy_parameters(checkpoint: Path) -> list[torch.Tensor]:
-    model = rd.load_checkpoint(checkpoint).model
+    model = checkpoints.load_checkpoint(checkpoint).model
     return [p.detach().clone() for p in model.policy.parameters()]
 
 
@@ -123,7 +124,7 @@ def test_robust_file_resolves_to_the_shipped_robust_run():
     config = resolve_train_config("robust", env_kwargs={"accel_mps2": 0.7}).to_dict()
     path = ROOT / "docs" / "runs" / "robust_accel0.7_seed0" / "config.yaml"
     recorded = yaml.safe_load(path.open())
-    shipped = rd.load_config(path.parent).to_dict()  # later keywords take their defaults
+    shipped = config_file.load_config(path.parent).to_dict()  # later keywords take their defaults
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
         "compensated_latency_s",
         "pre_push_off",
@@ -149,7 +150,7 @@ def test_fig5_file_resolves_to_the_shipped_fig5_runs(mass):
     run = ROOT / "docs" / "runs" / f"fig5_{mass:g}kg"
     recorded = yaml.safe_load((run / "config.yaml").open())
     # As this version reads the record: env keywords added since take their defaults.
-    shipped = rd.load_config(run).to_dict()
+    shipped = config_file.load_config(run).to_dict()
     assert set(shipped["env_kwargs"]) - set(recorded["env_kwargs"]) == {
         "delay_compensation",
         "compensated_latency_s",
@@ -404,32 +405,32 @@ def smoke_run(tmp_path_factory):
 def test_smoke_run_leaves_every_file_of_the_run_directory(smoke_run):
     run, summary = smoke_run
     assert summary.status == "finished" and summary.steps == 512
-    assert rd.load_config(run) == tiny()
-    info = rd.load_metadata(run)
-    assert info["format_version"] == rd.FORMAT_VERSION and info["env_id"] == "TendonWalker-v0"
+    assert config_file.load_config(run) == tiny()
+    info = metadata.load_metadata(run)
+    assert info["format_version"] == layout.FORMAT_VERSION and info["env_id"] == "TendonWalker-v0"
     assert info["env"]["observation_shape"] == [47] and info["env"]["action_shape"] == [10]
     assert info["env"]["observation_structure"]["nominal_command"] == [37, 47]
-    assert set(info["packages"]) == set(rd.PACKAGES) and info["packages"]["torch"]
+    assert set(info["packages"]) == set(metadata.PACKAGES) and info["packages"]["torch"]
     assert "commit" in info["git"] and len(info["sessions"]) == 1
-    assert "train/ppo.py --test" in (run / rd.COMMAND_FILE).read_text()
-    checkpoints = sorted(p.name for p in (run / rd.CHECKPOINTS_DIR).iterdir())
-    assert checkpoints == ["step_000000256"]
+    assert "train/ppo.py --test" in (run / layout.COMMAND_FILE).read_text()
+    names = sorted(p.name for p in (run / layout.CHECKPOINTS_DIR).iterdir())
+    assert names == ["step_000000256"]
     for checkpoint in (
-        run / rd.CHECKPOINTS_DIR / "step_000000256",
-        run / rd.BEST_DIR,
-        run / rd.FINAL_DIR,
+        run / layout.CHECKPOINTS_DIR / "step_000000256",
+        run / layout.BEST_DIR,
+        run / layout.FINAL_DIR,
     ):
         assert sorted(p.name for p in checkpoint.iterdir()) == sorted(
-            [rd.MODEL_FILE, rd.STATISTICS_FILE, rd.MANIFEST_FILE]
+            [layout.MODEL_FILE, layout.STATISTICS_FILE, layout.MANIFEST_FILE]
         )
-        loaded = rd.load_checkpoint(checkpoint)
+        loaded = checkpoints.load_checkpoint(checkpoint)
         assert loaded.manifest["steps"] == loaded.model.num_timesteps
-    assert rd.read_manifest(run / rd.FINAL_DIR)["steps"] == 512
-    assert "evaluation" in rd.read_manifest(run / rd.BEST_DIR)
-    rows = rd.read_evaluations(run)
+    assert checkpoints.read_manifest(run / layout.FINAL_DIR)["steps"] == 512
+    assert "evaluation" in checkpoints.read_manifest(run / layout.BEST_DIR)
+    rows = results.read_evaluations(run)
     assert [int(r["steps"]) for r in rows] == [0, 256, 512]
     assert float(rows[0]["nominal_return"]) == float(rows[-1]["nominal_return"])
-    written = json.loads((run / rd.SUMMARY_FILE).read_text())
+    written = json.loads((run / layout.SUMMARY_FILE).read_text())
     assert written["steps"] == 512 and written["status"] == "finished"
     tags = scalars(run)
     for tag in (
@@ -450,13 +451,13 @@ def test_smoke_run_leaves_every_file_of_the_run_directory(smoke_run):
 def test_a_checkpoint_with_statistics_of_another_is_refused(smoke_run, tmp_path):
     run, _ = smoke_run
     mixed = tmp_path / "mixed"
-    shutil.copytree(run / rd.FINAL_DIR, mixed)
-    shutil.copy(run / rd.CHECKPOINTS_DIR / "step_000000256" / rd.STATISTICS_FILE, mixed)
-    with pytest.raises(rd.RunDirError, match=r"statistics\.npz does not match"):
-        rd.load_checkpoint(mixed)
-    (mixed / rd.MANIFEST_FILE).unlink()
-    with pytest.raises(rd.RunDirError, match="not a complete checkpoint"):
-        rd.load_checkpoint(mixed)
+    shutil.copytree(run / layout.FINAL_DIR, mixed)
+    shutil.copy(run / layout.CHECKPOINTS_DIR / "step_000000256" / layout.STATISTICS_FILE, mixed)
+    with pytest.raises(layout.RunDirError, match=r"statistics\.npz does not match"):
+        checkpoints.load_checkpoint(mixed)
+    (mixed / layout.MANIFEST_FILE).unlink()
+    with pytest.raises(layout.RunDirError, match="not a complete checkpoint"):
+        checkpoints.load_checkpoint(mixed)
 
 
 def test_a_resumed_run_continues_the_same_way_every_time(tmp_path):
@@ -469,10 +470,12 @@ def test_a_resumed_run_continues_the_same_way_every_time(tmp_path):
     shutil.copytree(first, copy)
     for run in (first, copy):
         train(tiny(total_timesteps=512), run, resume=True, verbose=0)
-    ours = policy_parameters(first / rd.FINAL_DIR)
-    theirs = policy_parameters(copy / rd.FINAL_DIR)
+    ours = policy_parameters(first / layout.FINAL_DIR)
+    theirs = policy_parameters(copy / layout.FINAL_DIR)
     assert all(torch.equal(x, y) for x, y in zip(ours, theirs, strict=True))
-    assert _without_time(rd.read_evaluations(first)) == _without_time(rd.read_evaluations(copy))
+    assert _without_time(results.read_evaluations(first)) == _without_time(
+        results.read_evaluations(copy)
+    )
 
 
 def test_resume_continues_the_step_counter_and_the_tensorboard_step(tmp_path):
@@ -487,21 +490,21 @@ def test_resume_continues_the_step_counter_and_the_tensorboard_step(tmp_path):
         train(tiny(total_timesteps=512, env_kwargs=short, seed=1), run, resume=True, verbose=0)
     second = train(tiny(total_timesteps=512, env_kwargs=short), run, resume=True, verbose=0)
     assert second.steps == 512 and second.session_steps == 256
-    assert rd.load_config(run).total_timesteps == 512
-    assert len(rd.load_metadata(run)["sessions"]) == 2
+    assert config_file.load_config(run).total_timesteps == 512
+    assert len(metadata.load_metadata(run)["sessions"]) == 2
     after = scalars(run)
     for tag in ("time/fps", "eval/return", "episode/fell"):
         steps = [s for s, _ in after[tag]]
         assert steps == sorted(steps) and len(set(steps)) == len(steps), tag
         assert steps[-1] > 256 and steps[: len(before[tag])] == [s for s, _ in before[tag]]
-    assert rd.read_manifest(run / rd.FINAL_DIR)["steps"] == 512
+    assert checkpoints.read_manifest(run / layout.FINAL_DIR)["steps"] == 512
 
 
 def test_subprocess_envs_train_too(tmp_path):
     config = tiny(vec_env="subproc", total_timesteps=128, eval_every_steps=10_000)
     summary = train(config, tmp_path / "run", verbose=0)
     assert summary.status == "finished" and summary.steps == 128
-    rd.load_checkpoint(tmp_path / "run" / rd.FINAL_DIR)
+    checkpoints.load_checkpoint(tmp_path / "run" / layout.FINAL_DIR)
 
 
 def test_same_seed_gives_the_same_first_update(tmp_path):
@@ -521,15 +524,17 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
     e = train(tiny(**one_update, vec_env="inline"), tmp_path / "e", verbose=0)
     assert tiny().vec_env == "parallel"
     assert a.steps == b.steps == c.steps == d.steps == e.steps == 128
-    same = policy_parameters(tmp_path / "a" / rd.FINAL_DIR)
+    same = policy_parameters(tmp_path / "a" / layout.FINAL_DIR)
     for other in ("b", "d", "e"):
         assert all(
             torch.equal(x, y)
-            for x, y in zip(same, policy_parameters(tmp_path / other / rd.FINAL_DIR), strict=True)
+            for x, y in zip(
+                same, policy_parameters(tmp_path / other / layout.FINAL_DIR), strict=True
+            )
         )
     assert not all(
         torch.equal(x, y)
-        for x, y in zip(same, policy_parameters(tmp_path / "c" / rd.FINAL_DIR), strict=True)
+        for x, y in zip(same, policy_parameters(tmp_path / "c" / layout.FINAL_DIR), strict=True)
     )
     initial = make_ppo(tiny(), normalize(make_training_env(tiny(), seed=0), tiny()))
     assert not all(
@@ -552,7 +557,7 @@ def test_a_decaying_step_size_falls_linearly_over_the_run_and_resumes_on_its_lin
 
     def step_size(run: Path, which: str) -> float:
         """Adam's step size as the checkpoint's optimizer state holds it."""
-        with zipfile.ZipFile(run / which / rd.MODEL_FILE) as archive:
+        with zipfile.ZipFile(run / which / layout.MODEL_FILE) as archive:
             entry = io.BytesIO(archive.read("policy.optimizer.pth"))
         return torch.load(entry, weights_only=True)["param_groups"][0]["lr"]
 
@@ -560,10 +565,10 @@ def test_a_decaying_step_size_falls_linearly_over_the_run_and_resumes_on_its_lin
     # a quarter of the way from the end value, on the resumed run as on the straight one,
     # and the last update at the end value.
     for run in (straight, resumed):
-        assert step_size(run, f"{rd.CHECKPOINTS_DIR}/{rd.checkpoint_name(384)}") == pytest.approx(
-            1e-4 + 0.25 * 9e-4
-        )
-        assert step_size(run, rd.FINAL_DIR) == pytest.approx(1e-4)
+        assert step_size(
+            run, f"{layout.CHECKPOINTS_DIR}/{checkpoints.checkpoint_name(384)}"
+        ) == pytest.approx(1e-4 + 0.25 * 9e-4)
+        assert step_size(run, layout.FINAL_DIR) == pytest.approx(1e-4)
     with pytest.raises(ValueError, match="learning_rate_end"):
         PPOConfig(learning_rate_end=-0.1)
 
@@ -578,15 +583,17 @@ def test_training_is_deterministic_for_a_seed_and_env_count_across_vec_envs(tmp_
         train(config.replace(vec_env=kind), run, verbose=0)
     again = tmp_path / "again"
     train(config, again, verbose=0)
-    reference = policy_parameters(runs["parallel"] / rd.FINAL_DIR)
+    reference = policy_parameters(runs["parallel"] / layout.FINAL_DIR)
     for run in (runs["inline"], again):
-        params = policy_parameters(run / rd.FINAL_DIR)
+        params = policy_parameters(run / layout.FINAL_DIR)
         assert all(torch.equal(x, y) for x, y in zip(reference, params, strict=True))
-        assert _without_time(rd.read_evaluations(run)) == _without_time(
-            rd.read_evaluations(runs["parallel"])
+        assert _without_time(results.read_evaluations(run)) == _without_time(
+            results.read_evaluations(runs["parallel"])
         )
-        best = rd.read_manifest(run / rd.BEST_DIR)
-        assert best["steps"] == rd.read_manifest(runs["parallel"] / rd.BEST_DIR)["steps"]
+        best = checkpoints.read_manifest(run / layout.BEST_DIR)
+        assert (
+            best["steps"] == checkpoints.read_manifest(runs["parallel"] / layout.BEST_DIR)["steps"]
+        )
 
 
 def test_background_evaluations_record_what_evaluations_in_place_record(tmp_path):
@@ -599,13 +606,15 @@ def test_background_evaluations_record_what_evaluations_in_place_record(tmp_path
         summary = train(config.replace(eval_background=flag), run, verbose=0)
         assert summary.status == "finished" and summary.last.steps == 768
     here, there = runs[False], runs[True]
-    rows = _without_time(rd.read_evaluations(here))
+    rows = _without_time(results.read_evaluations(here))
     assert [int(row["steps"]) for row in rows] == list(range(0, 769, 128))
-    assert _without_time(rd.read_evaluations(there)) == rows
-    best_here, best_there = (rd.read_manifest(run / rd.BEST_DIR) for run in (here, there))
+    assert _without_time(results.read_evaluations(there)) == rows
+    best_here, best_there = (
+        checkpoints.read_manifest(run / layout.BEST_DIR) for run in (here, there)
+    )
     assert best_there["evaluation"] == best_here["evaluation"]
     assert best_there["steps"] == best_here["steps"]
-    for which in (rd.BEST_DIR, rd.FINAL_DIR):
+    for which in (layout.BEST_DIR, layout.FINAL_DIR):
         ours, theirs = (policy_parameters(run / which) for run in (here, there))
         assert all(torch.equal(x, y) for x, y in zip(ours, theirs, strict=True))
     for tb_run in ("", callbacks.NOMINAL_RUN):
@@ -649,7 +658,7 @@ def _start_cli(run: Path, *extra: str) -> subprocess.Popen:
 
 def _wait_for_checkpoint(process: subprocess.Popen, run: Path, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
-    while not list((run / rd.CHECKPOINTS_DIR).glob(f"step_*/{rd.MANIFEST_FILE}")):
+    while not list((run / layout.CHECKPOINTS_DIR).glob(f"step_*/{layout.MANIFEST_FILE}")):
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "no checkpoint in time"
         time.sleep(0.1)
@@ -664,15 +673,15 @@ def test_sigint_mid_run_saves_a_checkpoint_and_statistics_that_load_and_predict(
     out, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     assert "SIGINT: stopping" in err and "interrupted:" in out
-    latest = rd.checkpoint_path(run, "latest")
-    manifest = rd.read_manifest(latest)
+    latest = checkpoints.checkpoint_path(run, "latest")
+    manifest = checkpoints.read_manifest(latest)
     assert manifest["reason"] == "interrupt" and manifest["steps"] % 2048 == 0
-    loaded = rd.load_checkpoint(latest)
-    env = Evaluator("TendonWalker-v0", rd.load_config(run).env_kwargs, [0]).envs[0]
+    loaded = checkpoints.load_checkpoint(latest)
+    env = Evaluator("TendonWalker-v0", config_file.load_config(run).env_kwargs, [0]).envs[0]
     obs, _ = env.reset(seed=0)
     action, _ = loaded.model.predict(loaded.statistics.normalize_obs(obs), deterministic=True)
     assert action.shape == (10,) and np.all(np.abs(action) <= 1.0)
-    assert json.loads((run / rd.SUMMARY_FILE).read_text())["status"] == "interrupted"
+    assert json.loads((run / layout.SUMMARY_FILE).read_text())["status"] == "interrupted"
 
 
 def test_a_second_sigint_still_leaves_a_loadable_run(tmp_path):
@@ -685,10 +694,10 @@ def test_a_second_sigint_still_leaves_a_loadable_run(tmp_path):
     process.communicate(timeout=60)
     # 130 from the script; killed by the signal only if it lands in interpreter shutdown.
     assert process.returncode in (130, -signal.SIGINT)
-    assert rd.is_run_dir(run)
-    for entry in rd.list_checkpoints(run):
-        rd.load_checkpoint(entry.path)
-    rd.load_checkpoint(rd.checkpoint_path(run, "latest"))
+    assert layout.is_run_dir(run)
+    for entry in checkpoints.list_checkpoints(run):
+        checkpoints.load_checkpoint(entry.path)
+    checkpoints.load_checkpoint(checkpoints.checkpoint_path(run, "latest"))
 
 
 # --------------------------------------------------------------------------- command line

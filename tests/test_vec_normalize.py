@@ -15,7 +15,7 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from tendon_walker_env.config.train import TrainConfig
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, layout
 from tendon_walker_env.runs.vec_normalize import (
     COMPILED_STEP_AVAILABLE,
     WalkerVecNormalize,
@@ -215,7 +215,7 @@ def test_statistics_as_data_load_back_bit_for_bit_and_go_on_as_before(tmp_path):
     save_statistics(ours, tmp_path / "ours.npz")
     with np.load(tmp_path / "ours.npz", allow_pickle=False) as data:
         assert all(data[name].dtype != object for name in data.files)
-    loaded = rd.load_statistics(tmp_path / "ours.npz")
+    loaded = checkpoints.load_statistics(tmp_path / "ours.npz")
     assert type(loaded) is WalkerVecNormalize
     theirs.save(str(tmp_path / "theirs.pkl"))
     stock = VecNormalize.load(str(tmp_path / "theirs.pkl"), _noise_venv(2, 4))
@@ -245,11 +245,11 @@ def test_the_shipped_statistics_equal_the_pickles_they_were_converted_from(tmp_p
     if not blob:
         pytest.skip("no git history of the old statistics here")
     old = git("show", f"{blob}^:{best}/vecnormalize.pkl", check=True)  # the commit deleted it
-    for name in (rd.MANIFEST_FILE, rd.STATISTICS_FILE):
+    for name in (layout.MANIFEST_FILE, layout.STATISTICS_FILE):
         (tmp_path / name).write_bytes(git("show", f"{blob}:{best}/{name}", check=True).stdout)
-    manifest = json.loads((tmp_path / rd.MANIFEST_FILE).read_text())
-    assert manifest["converted"]["from"] == rd.LEGACY_STATISTICS_FILE
-    loaded = rd.load_statistics(tmp_path / rd.STATISTICS_FILE)
+    manifest = json.loads((tmp_path / layout.MANIFEST_FILE).read_text())
+    assert manifest["converted"]["from"] == layout.LEGACY_STATISTICS_FILE
+    loaded = checkpoints.load_statistics(tmp_path / layout.STATISTICS_FILE)
     assert hashlib.sha256(old.stdout).hexdigest() == manifest["converted"]["from_sha256"]
     stock = pickle.loads(old.stdout)  # our own shipped file, from our own history
     for a, b in ((loaded.obs_rms, stock.obs_rms), (loaded.ret_rms, stock.ret_rms)):

@@ -18,7 +18,7 @@ import argparse
 import sys
 
 from tendon_walker_env import cli
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout
 from tendon_walker_env.runs.convert import convert_run, legacy_checkpoints
 
 
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        rd.check_run_dir(args.run_dir)
+        layout.check_run_dir(args.run_dir)
         old = legacy_checkpoints(args.run_dir)
         if not old:
             print(f"{args.run_dir}: no checkpoint of the old format; nothing to convert")
@@ -48,13 +48,13 @@ def main(argv: list[str] | None = None) -> int:
         if not args.trust_pickles:
             print(
                 f"convert_run.py: error: converting {args.run_dir} unpickles {len(old)} "
-                f"{rd.LEGACY_STATISTICS_FILE} file(s), which runs any code they carry; pass "
+                f"{layout.LEGACY_STATISTICS_FILE} file(s), which runs any code they carry; pass "
                 "--trust-pickles if you trust where the run came from",
                 file=sys.stderr,
             )
             return 2
         done = convert_run(args.run_dir)
-    except rd.RunDirError as err:
+    except layout.RunDirError as err:
         print(f"convert_run.py: error: {err}", file=sys.stderr)
         return 2
     except OSError as err:

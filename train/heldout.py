@@ -33,7 +33,7 @@ from pathlib import Path
 from tendon_walker_env import cli
 from tendon_walker_env.config.train import env_kwargs_from_strings
 from tendon_walker_env.evaluation.evaluator import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, layout
 
 SEEDS = cli.bounded_int(1, 100)
 ROWS = (
@@ -99,8 +99,8 @@ def best_criterion(run_dir: Path) -> str | None:
     """The criterion that picked ``run_dir``'s ``best/`` (its manifest's ``best_metric``), or
     None where the manifest does not say."""
     try:
-        manifest = rd.read_manifest(Path(run_dir) / rd.BEST_DIR)
-    except rd.RunDirError:
+        manifest = checkpoints.read_manifest(Path(run_dir) / layout.BEST_DIR)
+    except layout.RunDirError:
         return None
     criterion = manifest.get("best_metric")
     return criterion if isinstance(criterion, str) else None
@@ -160,8 +160,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     for run_dir in args.run_dirs:
         try:
-            rd.check_run_dir(run_dir)  # names what is missing (config.yaml, metadata.json)
-        except rd.RunDirError as error:
+            layout.check_run_dir(run_dir)  # names what is missing (config.yaml, metadata.json)
+        except layout.RunDirError as error:
             parser.error(str(error))
     seeds = held_out_seeds(args.seeds)
     evaluations = []
@@ -169,11 +169,11 @@ def main(argv: list[str] | None = None) -> int:
         overrides = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
         for run_dir in args.run_dirs:
             evaluations.append(evaluate_run(run_dir, args.checkpoint, seeds, overrides))
-    except (rd.RunDirError, ValueError) as error:
+    except (layout.RunDirError, ValueError) as error:
         parser.error(str(error))
     texts = []
     for run_dir, evaluation in zip(args.run_dirs, evaluations, strict=True):
-        criterion = best_criterion(run_dir) if args.checkpoint == rd.BEST_DIR else None
+        criterion = best_criterion(run_dir) if args.checkpoint == layout.BEST_DIR else None
         text = table(evaluation, overrides, criterion)
         texts.append(text if len(evaluations) == 1 else f"{run_dir}: {text}")
     if len(evaluations) > 1:

@@ -25,7 +25,7 @@ from tensorboard.backend.event_processing import event_accumulator
 
 from tendon_walker_env import cli
 from tendon_walker_env.config.train import TrainConfig
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import config_file, layout
 from tendon_walker_env.training.callbacks import EPISODE, EVAL, NOMINAL_RUN
 
 POLICY, NOMINAL = "policy", "nominal"
@@ -174,26 +174,28 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        config = rd.load_config(args.run_dir)
-    except (rd.RunDirError, ValueError, OSError) as error:
+        config = config_file.load_config(args.run_dir)
+    except (layout.RunDirError, ValueError, OSError) as error:
         parser.error(str(error))
     out = args.out or args.run_dir / "learning_curves.png"
     problem = cli.output_file_problem(out, (".png",))
     if problem is not None:
         parser.error(f"{'argument --out: ' if args.out else ''}{problem}")
-    if not (args.run_dir / rd.TB_DIR).is_dir():
-        parser.error(f"{args.run_dir / rd.TB_DIR} does not exist: the run has no evaluation yet")
+    if not (args.run_dir / layout.TB_DIR).is_dir():
+        parser.error(
+            f"{args.run_dir / layout.TB_DIR} does not exist: the run has no evaluation yet"
+        )
     try:
-        nominal_dir = args.run_dir / rd.TB_DIR / NOMINAL_RUN
+        nominal_dir = args.run_dir / layout.TB_DIR / NOMINAL_RUN
         scalars = evaluation_series(
-            read_scalars(args.run_dir / rd.TB_DIR),
+            read_scalars(args.run_dir / layout.TB_DIR),
             read_scalars(nominal_dir) if nominal_dir.is_dir() else {},
         )
     except Exception as error:  # TensorBoard's reader on damaged event files
-        parser.error(f"{args.run_dir / rd.TB_DIR}: the event files cannot be read ({error})")
+        parser.error(f"{args.run_dir / layout.TB_DIR}: the event files cannot be read ({error})")
     known = sorted({tag.split("/", 1)[1] for tag in scalars if tag.startswith(POLICY + "/")})
     if not known:
-        parser.error(f"{args.run_dir / rd.TB_DIR} has no evaluation yet")
+        parser.error(f"{args.run_dir / layout.TB_DIR} has no evaluation yet")
     unknown = [m for m in args.metrics if m not in known]
     if unknown:
         parser.error(f"--metrics {' '.join(unknown)}: not in the run; known: {', '.join(known)}")

@@ -11,7 +11,7 @@ Hyperparameters come from --hyperparams (a shipped file by name: ppo, the defaul
 robust; or a YAML path; keyed by env id; the mass picks a variant), then these flags.  The run
 directory gets the resolved config, the command, the git commit, package versions,
 TensorBoard logs, checkpoints with their VecNormalize statistics, best/ and final/ (layout:
-tendon_walker_env/runs/run_dir.py).  Ctrl-C saves a checkpoint and exits (status 130); a
+tendon_walker_env/runs/layout.py).  Ctrl-C saves a checkpoint and exits (status 130); a
 second Ctrl-C quits at once and the run stays loadable.  A bad flag
 exits with status 2 before anything is written.
 """
@@ -36,7 +36,7 @@ from tendon_walker_env.config.train import (
     resolve_train_config,
     shipped_hyperparameters,
 )
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import config_file
 from tendon_walker_env.training.trainer import train
 
 TASK_FLAGS = {
@@ -226,7 +226,7 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
             raise ValueError(
                 f"--resume continues the run with its own config; {flags} cannot be given"
             )
-        config = rd.load_config(args.resume)
+        config = config_file.load_config(args.resume)
         if args.total_timesteps is not None:
             config = config.replace(total_timesteps=args.total_timesteps)
         return config, args.resume, True
@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ppo.py: interrupted; {run_dir} keeps its last complete checkpoint", file=sys.stderr)
         return 130
-    except OSError as err:  # e.g. a full disk: rd.RunDirWriteError, one line
+    except OSError as err:  # e.g. a full disk: layout.RunDirWriteError, one line
         line = str(err).splitlines()[0] if str(err) else repr(err)
         print(f"ppo.py: error: {line}", file=sys.stderr)
         return 1

@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     from tendon_walker_env.config.train import env_kwargs_from_strings, hyperparameter_file
-    from tendon_walker_env.training import sweep
+    from tendon_walker_env.training import sweep, sweep_dir, sweep_spec
 
     try:
         overrides = {
@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
             for name in SWEEP_TRAIN_FLAGS
             if getattr(args, name) is not None
         }
-        spec = sweep.SweepSpec(
+        spec = sweep_spec.SweepSpec(
             mode="search" if args.search else "grid",
             accels_mps2=tuple(args.accel or ()),
             masses_kg=tuple(args.mass or ()),
@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"sweep {'resumed' if outcome.restored else 'ran'}: {len(rows)} trials, {done} finished, "
         f"{len(outcome.failed)} failed, in {outcome.wall_time_s:.0f} s; "
-        f"{Path(args.out) / sweep.CSV_FILE}, {Path(args.out) / sweep.MD_FILE}"
+        f"{Path(args.out) / sweep_dir.CSV_FILE}, {Path(args.out) / sweep_dir.MD_FILE}"
     )
     for row in outcome.failed:
         print(f"  {row['trial']}: {row['error']}", file=sys.stderr)

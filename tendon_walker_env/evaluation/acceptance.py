@@ -38,7 +38,7 @@ import numpy as np
 
 from tendon_walker_env.analysis import scaling
 from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
-from tendon_walker_env.runs.run_dir import space_shape
+from tendon_walker_env.runs.layout import space_shape
 from tendon_walker_env.sim.rollout import ramp_windows, ramps, run_nominal_walk, speed_tracking
 
 if TYPE_CHECKING:

@@ -24,7 +24,10 @@ from tendon_walker_env.config.train import (
     TASK_RETURN,
     UNQUALIFIED_OFFSET,
 )
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout as rd
+from tendon_walker_env.runs.checkpoints import checkpoint_path, load_checkpoint
+from tendon_walker_env.runs.config_file import load_config
+from tendon_walker_env.runs.metadata import env_layout, load_metadata
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetricsWrapper
 
 if TYPE_CHECKING:
@@ -438,13 +441,13 @@ def check_recorded_layout(
     ``run_dir.RunDirError`` naming the file and what differs otherwise.  Evaluation, export
     and ``--resume`` refuse the same runs."""
     metadata_path = Path(run_dir) / rd.METADATA_FILE
-    recorded = rd.load_metadata(run_dir).get("env")
+    recorded = load_metadata(run_dir).get("env")
     if not isinstance(recorded, Mapping):
         raise rd.RunDirError(f"{metadata_path} has no env layout (key 'env')")
     if layout is None:
         env = gymnasium.make(config.env_id, **config.env_kwargs)
         try:
-            layout = rd.env_layout(env)
+            layout = env_layout(env)
         finally:
             env.close()
     layout = dict(layout)
@@ -473,9 +476,9 @@ def load_run(run_dir: Any, which: str | int = "best") -> tuple[Any, Any]:
     """``(config, checkpoint)`` of the checkpoint ``which`` (best, final, latest or a step
     count) of ``run_dir``: files present, hashes matching their manifest, layout matching
     the env (:func:`check_layout`).  Raises ``run_dir.RunDirError`` naming the file."""
-    config = rd.load_config(run_dir)
-    rd.load_metadata(run_dir)  # a damaged metadata.json is named before the checkpoint loads
-    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which), config=config)
+    config = load_config(run_dir)
+    load_metadata(run_dir)  # a damaged metadata.json is named before the checkpoint loads
+    checkpoint = load_checkpoint(checkpoint_path(run_dir, which), config=config)
     check_layout(run_dir, config, checkpoint)
     return config, checkpoint
 

@@ -461,7 +461,7 @@ def policy_curve_jobs(
     acceleration from a sweep, or one trained on random accelerations); ``"nominal"``, the
     nominal controller's walks at ``speeds_mps`` and ``ramp_accels_mps2`` at its mass, its
     other env keywords kept (a policy outside the accelerations it was trained on).
-    ``run_dir.RunDirError`` naming the file of a bad run (checked here, before any walk)."""
+    ``layout.RunDirError`` naming the file of a bad run (checked here, before any walk)."""
     if tasks not in POLICY_TASKS:
         raise ValueError(f"tasks={tasks!r}; expected one of {POLICY_TASKS}")
     jobs = []

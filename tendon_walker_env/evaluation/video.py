@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from tendon_walker_env.runs.run_dir import space_shape
+from tendon_walker_env.runs.layout import space_shape
 
 if TYPE_CHECKING:
     from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv

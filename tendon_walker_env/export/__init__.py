@@ -1,6 +1,6 @@
 """Export of a trained residual policy to the hardware controller, and the controller side.
 
-``export_run`` turns a checkpoint of a run directory (``runs.run_dir``) into an export
+``export_run`` turns a checkpoint of a run directory (``runs.checkpoints``) into an export
 directory holding what the robot's controller needs and nothing it would have to rebuild:
 
 ``policy.onnx``

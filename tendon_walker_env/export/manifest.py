@@ -14,7 +14,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tendon_walker_env.runs.run_dir import CORE_PACKAGES, file_sha256
+from tendon_walker_env.runs.files import file_sha256
+from tendon_walker_env.runs.metadata import CORE_PACKAGES
 
 SCHEMA = "tendon_walker_env.export"
 SCHEMA_VERSION = 1

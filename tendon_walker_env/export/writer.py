@@ -36,7 +36,8 @@ from tendon_walker_env.export.manifest import (
     layout_facts,
 )
 from tendon_walker_env.export.onnx_graph import onnx_model
-from tendon_walker_env.runs.run_dir import file_sha256, space_shape
+from tendon_walker_env.runs.files import file_sha256
+from tendon_walker_env.runs.layout import space_shape
 
 
 def build_manifest(
@@ -54,7 +55,7 @@ def build_manifest(
     side is built for is the nominal one); ``source["training_perturbations"]`` records the
     run's values."""
     from tendon_walker_env.config import EnvConfig
-    from tendon_walker_env.runs.run_dir import git_state, package_versions
+    from tendon_walker_env.runs.metadata import git_state, package_versions
 
     trained = EnvConfig(**env_kwargs)
     controller_side = dataclasses.replace(
@@ -120,13 +121,15 @@ def export_run(
 
     Raises:
         ExportError: for an ``out`` that cannot be written, a policy the exporter cannot
-            express; ``run_dir.RunDirError`` for a missing or corrupt run or checkpoint.
+            express; ``layout.RunDirError`` for a missing or corrupt run or checkpoint.
     """
     import onnx
 
     from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
     from tendon_walker_env.evaluation.evaluator import check_layout
-    from tendon_walker_env.runs import run_dir as rd
+    from tendon_walker_env.runs.checkpoints import checkpoint_path, load_checkpoint
+    from tendon_walker_env.runs.config_file import load_config
+    from tendon_walker_env.runs.metadata import load_metadata
 
     run_dir, out = Path(run_dir), Path(out)
     if out.exists():
@@ -138,16 +141,16 @@ def export_run(
             )
         if (out / MANIFEST_FILE).is_file() and not overwrite:
             raise ExportError(f"--out {out} holds an export; pass --overwrite to replace it")
-    config = rd.load_config(run_dir)
+    config = load_config(run_dir)
     if config.env_kwargs.get("gait_actions"):
         raise ExportError(
             f"{run_dir} was trained with gait_actions=True; the export and its runtime "
             "carry actuator residuals only (train without gait actions to export)"
         )
-    path = rd.checkpoint_path(run_dir, checkpoint)
-    loaded = rd.load_checkpoint(path, config=config)
+    path = checkpoint_path(run_dir, checkpoint)
+    loaded = load_checkpoint(path, config=config)
     check_layout(run_dir, config, loaded)
-    metadata = rd.load_metadata(run_dir)
+    metadata = load_metadata(run_dir)
     env = TendonWalkerEnv(**config.env_kwargs)
     try:
         if space_shape(env.observation_space) != space_shape(

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, files, layout, locking
 
 
 def _n_updates(model_file: Path) -> int:
@@ -32,19 +32,21 @@ def _n_updates(model_file: Path) -> int:
         with zipfile.ZipFile(model_file) as archive:
             data = json.loads(archive.read("data").decode("utf-8"))
     except (OSError, KeyError, zipfile.BadZipFile, UnicodeDecodeError, ValueError) as err:
-        raise rd.RunDirError(f"{model_file}: its data entry is not SB3's JSON ({err})") from None
+        raise layout.RunDirError(
+            f"{model_file}: its data entry is not SB3's JSON ({err})"
+        ) from None
     value = data.get("_n_updates", 0) if isinstance(data, dict) else None
     if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-        raise rd.RunDirError(f"{model_file}: its data entry's _n_updates is {value!r}")
+        raise layout.RunDirError(f"{model_file}: its data entry's _n_updates is {value!r}")
     return value
 
 
 def legacy_checkpoints(run_dir: Path) -> list[Path]:
     """The checkpoints of ``run_dir`` in the old format."""
     run_dir = Path(run_dir)
-    candidates = [run_dir / rd.BEST_DIR, run_dir / rd.FINAL_DIR]
-    candidates += sorted((run_dir / rd.CHECKPOINTS_DIR).glob("step_*"))
-    return [c for c in candidates if c.is_dir() and rd.is_legacy_checkpoint(c)]
+    candidates = [run_dir / layout.BEST_DIR, run_dir / layout.FINAL_DIR]
+    candidates += sorted((run_dir / layout.CHECKPOINTS_DIR).glob("step_*"))
+    return [c for c in candidates if c.is_dir() and checkpoints.is_legacy_checkpoint(c)]
 
 
 def _same_numbers(a: Any, b: Any) -> bool:
@@ -80,49 +82,51 @@ def convert_checkpoint(checkpoint: Path) -> Path:
     )
 
     checkpoint = Path(checkpoint)
-    manifest_path = checkpoint / rd.MANIFEST_FILE
-    manifest = rd.read_json_object(manifest_path, "the checkpoint's manifest")
+    manifest_path = checkpoint / layout.MANIFEST_FILE
+    manifest = files.read_json_object(manifest_path, "the checkpoint's manifest")
     hashes = manifest.get("sha256")
     if not isinstance(hashes, dict):
-        raise rd.RunDirError(f"{manifest_path}: 'sha256' is missing or not an object")
-    for name in (rd.MODEL_FILE, rd.LEGACY_STATISTICS_FILE):
+        raise layout.RunDirError(f"{manifest_path}: 'sha256' is missing or not an object")
+    for name in (layout.MODEL_FILE, layout.LEGACY_STATISTICS_FILE):
         file = checkpoint / name
         if not file.is_file():
-            raise rd.RunDirError(f"{file} is missing")
-        if rd.file_sha256(file) != hashes.get(name):
-            raise rd.RunDirError(
+            raise layout.RunDirError(f"{file} is missing")
+        if files.file_sha256(file) != hashes.get(name):
+            raise layout.RunDirError(
                 f"{file} does not match {manifest_path} (SHA-256 differs); not converted"
             )
     steps = manifest.get("steps")
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
-        raise rd.RunDirError(f"{manifest_path}: 'steps' is {steps!r}, not a step count")
-    old = unpickle_statistics(checkpoint / rd.LEGACY_STATISTICS_FILE)
+        raise layout.RunDirError(f"{manifest_path}: 'steps' is {steps!r}, not a step count")
+    old = unpickle_statistics(checkpoint / layout.LEGACY_STATISTICS_FILE)
     temp = checkpoint.with_name(f".tmp-{checkpoint.name}.{os.getpid()}")
     shutil.rmtree(temp, ignore_errors=True)
     try:
         temp.mkdir()
-        shutil.copy2(checkpoint / rd.MODEL_FILE, temp / rd.MODEL_FILE)
-        save_statistics(old, temp / rd.STATISTICS_FILE)
-        if not _same_numbers(old, load_statistics(temp / rd.STATISTICS_FILE)):
-            raise rd.RunDirError(f"{checkpoint}: the converted statistics differ; not converted")
+        shutil.copy2(checkpoint / layout.MODEL_FILE, temp / layout.MODEL_FILE)
+        save_statistics(old, temp / layout.STATISTICS_FILE)
+        if not _same_numbers(old, load_statistics(temp / layout.STATISTICS_FILE)):
+            raise layout.RunDirError(
+                f"{checkpoint}: the converted statistics differ; not converted"
+            )
         new = dict(manifest)
-        new["format_version"] = rd.CHECKPOINT_FORMAT_VERSION
-        new["n_updates"] = _n_updates(checkpoint / rd.MODEL_FILE)
+        new["format_version"] = layout.CHECKPOINT_FORMAT_VERSION
+        new["n_updates"] = _n_updates(checkpoint / layout.MODEL_FILE)
         new["sha256"] = {
-            rd.MODEL_FILE: hashes[rd.MODEL_FILE],
-            rd.STATISTICS_FILE: rd.file_sha256(temp / rd.STATISTICS_FILE),
+            layout.MODEL_FILE: hashes[layout.MODEL_FILE],
+            layout.STATISTICS_FILE: files.file_sha256(temp / layout.STATISTICS_FILE),
         }
         new["converted"] = {
-            "from": rd.LEGACY_STATISTICS_FILE,
-            "from_sha256": hashes[rd.LEGACY_STATISTICS_FILE],
+            "from": layout.LEGACY_STATISTICS_FILE,
+            "from_sha256": hashes[layout.LEGACY_STATISTICS_FILE],
             "at": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         }
-        (temp / rd.MANIFEST_FILE).write_text(json.dumps(new, indent=2) + "\n")
-        rd._replace_dir(temp, checkpoint)
+        (temp / layout.MANIFEST_FILE).write_text(json.dumps(new, indent=2) + "\n")
+        files._replace_dir(temp, checkpoint)
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
         raise
-    rd.read_manifest(checkpoint)
+    checkpoints.read_manifest(checkpoint)
     return checkpoint
 
 
@@ -130,8 +134,8 @@ def convert_run(run_dir: Path) -> list[Path]:
     """Convert every old-format checkpoint of ``run_dir`` (UNPICKLING their statistics: a
     trusted run only), holding the run's lock; return the checkpoints converted."""
     run_dir = Path(run_dir)
-    rd.check_run_dir(run_dir)
-    held = rd.lock(run_dir)
+    layout.check_run_dir(run_dir)
+    held = locking.lock(run_dir)
     try:
         return [convert_checkpoint(c) for c in legacy_checkpoints(run_dir)]
     finally:

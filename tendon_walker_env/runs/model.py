@@ -12,7 +12,7 @@ weights_only=True)``, which accepts tensors and plain containers only.  The step
 the number of gradient updates come from the checkpoint's manifest.
 
 Torch and SB3 are imported here at module level: import this module only to load or build a
-model (``run_dir.load_checkpoint`` does, inside the function).
+model (``checkpoints.load_checkpoint`` does, inside the function).
 """
 
 from __future__ import annotations

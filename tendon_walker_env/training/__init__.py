@@ -6,7 +6,12 @@
 - :mod:`.background`: a call in a forked, lowest-priority child (the periodic evaluations);
 - :mod:`.trainer`: :func:`train`, one run into a run directory (what ``train/ppo.py`` and a
   Ray Tune trial call);
-- :mod:`.sweep`: hyperparameter sweeps on Ray Tune (what ``train/sweep.py`` calls).
+- :mod:`.sweep`: hyperparameter sweeps on Ray Tune (what ``train/sweep.py`` calls), in
+  parts: :mod:`.sweep_spec` (what a sweep runs), :mod:`.sweep_ray` (Ray, its usage report
+  off), :mod:`.sweep_dir` (the sweep directory), :mod:`.sweep_tune_state` (the record a
+  restore of Tune's state must match), :mod:`.sweep_trial` (one trial),
+  :mod:`.sweep_tables` (``sweep.csv``, ``sweep.md``) and :mod:`.sweep_best` (the search's
+  best hyperparameters).
 
 Its frozen config is :class:`tendon_walker_env.config.train.TrainConfig`; the run directory
 it writes is :mod:`tendon_walker_env.runs`; the evaluation it runs is

@@ -41,7 +41,7 @@ from stable_baselines3.common.logger import TensorBoardOutputFormat
 
 from tendon_walker_env.config.train import METRIC_GOALS
 from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, policy_act
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import checkpoints, layout, results
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY
 from tendon_walker_env.training import background as bg
 
@@ -147,7 +147,9 @@ class PeriodicTasks(BaseCallback):
         self.rollout_start_steps = steps
         checkpoint = None
         if steps >= self._next_checkpoint:
-            checkpoint = self.save(rd.CHECKPOINTS_DIR + "/" + rd.checkpoint_name(steps), "periodic")
+            checkpoint = self.save(
+                layout.CHECKPOINTS_DIR + "/" + checkpoints.checkpoint_name(steps), "periodic"
+            )
             self._next_checkpoint = _next_multiple(steps, self.checkpoint_every_steps)
         if steps >= self._next_eval:
             self.evaluate(checkpoint, background=self.background)
@@ -158,7 +160,7 @@ class PeriodicTasks(BaseCallback):
 
     def save(self, name: str, reason: str, extra: dict[str, Any] | None = None) -> Path:
         """Checkpoint the model and its statistics as ``run_dir/name``."""
-        return rd.save_checkpoint(
+        return checkpoints.save_checkpoint(
             self.run_dir / name,
             self.model,
             self.model.get_vec_normalize_env(),
@@ -210,7 +212,7 @@ class PeriodicTasks(BaseCallback):
         better = math.isfinite(score) and score > self.best_score
         if better:
             self.save(
-                rd.BEST_DIR,
+                layout.BEST_DIR,
                 "best",
                 {"evaluation": result.to_dict(), "best_metric": self.best_metric},
             )
@@ -240,7 +242,7 @@ class PeriodicTasks(BaseCallback):
         row.update({f"policy_{k}": v for k, v in result.policy.items()})
         row.update({f"nominal_{k}": v for k, v in result.nominal.items()})
         self.evaluations.append(row)
-        rd.write_evaluations(self.run_dir, self.evaluations)
+        results.write_evaluations(self.run_dir, self.evaluations)
         if self.verbose:
             print(result.line(), flush=True)
         if self.on_evaluation is not None:

@@ -45,6 +45,15 @@ from tendon_walker_env.evaluation.evaluator import (
     check_recorded_layout,
     make_env,
 )
+from tendon_walker_env.runs import (
+    checkpoints,
+    config_file,
+    files,
+    layout,
+    locking,
+    metadata,
+    results,
+)
 from tendon_walker_env.runs import run_dir as rd
 from tendon_walker_env.runs.model import (  # noqa: F401 - policy_kwargs re-exported
     distribution_checks,
@@ -184,7 +193,7 @@ def train(
     verbose: int = 1,
     on_evaluation: Callable[[Evaluation, Path | None], None] | None = None,
 ) -> TrainSummary:
-    """Train ``config`` into ``run_dir`` (layout: :mod:`run_dir`) and return what was done.
+    """Train ``config`` into ``run_dir`` (layout: :mod:`runs.layout`) and return what was done.
 
     Args:
         config: The run.  On resume it must equal the stored ``config.yaml`` except for
@@ -205,10 +214,10 @@ def train(
     The first SIGINT or SIGTERM (in the main thread) stops training at the next env step and
     writes a checkpoint with its statistics; a second one raises ``KeyboardInterrupt`` at
     once, leaving the run as its last complete checkpoint.  Raises ``ValueError`` (or
-    ``run_dir.RunDirError``) before writing anything for a bad config or run directory, for
+    ``layout.RunDirError``) before writing anything for a bad config or run directory, for
     a run whose recorded env layout or nominal settings differ from this version's, and for a
     run another training holds (its ``.lock``, held for the whole call).  A write that fails
-    (``OSError``, e.g. a full disk) raises ``run_dir.RunDirWriteError``, one line naming the
+    (``OSError``, e.g. a full disk) raises ``layout.RunDirWriteError``, one line naming the
     file; the run keeps its last complete checkpoint.
     """
     run_dir = Path(run_dir)
@@ -223,9 +232,9 @@ def train(
                 config, run_dir, start, command, progress_bar, verbose, on_evaluation
             )
     except OSError as err:
-        if isinstance(err, rd.RunDirWriteError):
+        if isinstance(err, layout.RunDirWriteError):
             raise
-        raise rd.RunDirWriteError(_write_error_line(run_dir, err)) from None
+        raise layout.RunDirWriteError(_write_error_line(run_dir, err)) from None
     finally:
         held.release()
 
@@ -237,7 +246,7 @@ def _write_error_line(run_dir: Path, err: OSError) -> str:
     if err.errno == errno.ENOSPC:
         reason = "no space left on device"
     try:
-        entries = rd.list_checkpoints(run_dir)
+        entries = checkpoints.list_checkpoints(run_dir)
     except OSError:
         entries = []
     keeps = (
@@ -258,19 +267,19 @@ def _train_locked(
     verbose: int,
     on_evaluation: Callable[[Evaluation, Path | None], None] | None,
 ) -> TrainSummary:
-    start_steps = 0 if start is None else rd.read_manifest(start)["steps"]
-    rd.record_session(run_dir, command, start_steps)
+    start_steps = 0 if start is None else checkpoints.read_manifest(start)["steps"]
+    metadata.record_session(run_dir, command, start_steps)
     venv = make_training_env(config, seed=config.seed + start_steps)
     if start is None:
         statistics = normalize(venv, config)
         model = make_ppo(config, statistics)
     else:
-        loaded = rd.load_checkpoint(start, env=venv, device=config.device, config=config)
+        loaded = checkpoints.load_checkpoint(start, env=venv, device=config.device, config=config)
         model, statistics = loaded.model, loaded.statistics
         statistics.training = True
         model.set_random_seed(config.seed + start_steps)
-    _wait_past_event_files(run_dir / rd.TB_DIR)
-    logger = configure(str(run_dir / rd.TB_DIR), ["tensorboard"])
+    _wait_past_event_files(run_dir / layout.TB_DIR)
+    logger = configure(str(run_dir / layout.TB_DIR), ["tensorboard"])
     model.set_logger(logger)
     evaluator = make_evaluator(config)
     best = _stored_best(run_dir)
@@ -305,13 +314,15 @@ def _train_locked(
             if stop:
                 # The rollout in progress is dropped: count only the steps trained on.
                 model.num_timesteps = tasks.rollout_start_steps
-                name = f"{rd.CHECKPOINTS_DIR}/{rd.checkpoint_name(model.num_timesteps)}"
+                name = (
+                    f"{layout.CHECKPOINTS_DIR}/{checkpoints.checkpoint_name(model.num_timesteps)}"
+                )
                 tasks.save(name, "interrupt", {"signal": stop.reason})
                 status = "interrupted"
             else:
                 if tasks.last is None or tasks.last.steps != model.num_timesteps:
                     tasks.evaluate()
-                tasks.save(rd.FINAL_DIR, "final")
+                tasks.save(layout.FINAL_DIR, "final")
                 status = "finished"
     finally:
         venv.close()
@@ -330,7 +341,7 @@ def _train_locked(
         best=tasks.best or best,
         last=tasks.last,
     )
-    rd.write_summary(run_dir, summary.to_dict())
+    results.write_summary(run_dir, summary.to_dict())
     return summary
 
 
@@ -353,61 +364,63 @@ def _wait_past_event_files(tb_dir: Path) -> None:
 
 def _prepare(
     config: TrainConfig, run_dir: Path, *, resume: bool, overwrite: bool
-) -> tuple[TrainConfig, Path | None, rd.RunLock]:
+) -> tuple[TrainConfig, Path | None, locking.RunLock]:
     """Check everything, then create or reopen ``run_dir``: (the config, the checkpoint to
     start from or None, the run's lock, held).  Nothing is written before every check has
     passed (and the lock is taken)."""
-    layout = _probe_env(config)
-    if resume and rd.is_run_dir(run_dir):
-        stored = rd.load_config(run_dir)
+    env_layout = _probe_env(config)
+    if resume and layout.is_run_dir(run_dir):
+        stored = config_file.load_config(run_dir)
         mine = config.replace(total_timesteps=stored.total_timesteps).to_dict()
         theirs = stored.to_dict()
         differ = sorted(k for k in mine if mine[k] != theirs[k])
         if differ:
             raise ValueError(
-                f"the config to resume differs from {run_dir / rd.CONFIG_FILE} in: "
+                f"the config to resume differs from {run_dir / layout.CONFIG_FILE} in: "
                 f"{', '.join(differ)} (only total_timesteps may change on resume)"
             )
-        check_recorded_layout(run_dir, stored, layout)
-        held = rd.lock(run_dir)
+        check_recorded_layout(run_dir, stored, env_layout)
+        held = locking.lock(run_dir)
         try:
-            rd.remove_leftovers(run_dir)
-            entries = rd.list_checkpoints(run_dir)
+            files.remove_leftovers(run_dir)
+            entries = checkpoints.list_checkpoints(run_dir)
             start = entries[-1].path if entries else None
             if start is None:  # a damaged manifest is an error, not a fresh start
-                steps = sorted((run_dir / rd.CHECKPOINTS_DIR).glob("step_*"))
-                for path in [*steps, run_dir / rd.FINAL_DIR]:
-                    if (path / rd.MANIFEST_FILE).exists():
-                        rd.read_manifest(path)
+                steps = sorted((run_dir / layout.CHECKPOINTS_DIR).glob("step_*"))
+                for path in [*steps, run_dir / layout.FINAL_DIR]:
+                    if (path / layout.MANIFEST_FILE).exists():
+                        checkpoints.read_manifest(path)
             if start is not None:
                 # a corrupt checkpoint is an error before any write
-                rd.load_checkpoint(start, config=stored)
+                checkpoints.load_checkpoint(start, config=stored)
             if config.total_timesteps != stored.total_timesteps:
-                rd.atomic_write_text(run_dir / rd.CONFIG_FILE, rd.dump_config(config))
+                files.atomic_write_text(
+                    run_dir / layout.CONFIG_FILE, config_file.dump_config(config)
+                )
         except BaseException:
             held.release()
             raise
         return config, start, held
-    incomplete = rd.is_incomplete_run_dir(run_dir)
+    incomplete = layout.is_incomplete_run_dir(run_dir)
     if (
         resume
         and not incomplete
         and run_dir.exists()
         and (not run_dir.is_dir() or any(run_dir.iterdir()))
     ):
-        rd.check_run_dir(run_dir)  # names what is missing
-    held = rd.create(run_dir, config, layout, overwrite=overwrite or resume)
+        layout.check_run_dir(run_dir)  # names what is missing
+    held = rd.create(run_dir, config, env_layout, overwrite=overwrite or resume)
     return config, None, held
 
 
 def _completed(config: TrainConfig, run_dir: Path) -> TrainSummary | None:
     """The summary of a run in ``run_dir`` that already has ``config.total_timesteps`` steps
     in ``final/`` (nothing to do, nothing written: a restarted Tune trial may ask), else None."""
-    if not rd.is_run_dir(run_dir):
+    if not layout.is_run_dir(run_dir):
         return None
     try:
-        steps = int(rd.read_manifest(run_dir / rd.FINAL_DIR)["steps"])
-    except rd.RunDirError:
+        steps = int(checkpoints.read_manifest(run_dir / layout.FINAL_DIR)["steps"])
+    except layout.RunDirError:
         return None
     if steps < config.total_timesteps:
         return None
@@ -428,15 +441,15 @@ def _probe_env(config: TrainConfig) -> dict[str, Any]:
     layout for the metadata."""
     env = make_env(config.env_id, config.env_kwargs)
     try:
-        return rd.env_layout(env)
+        return metadata.env_layout(env)
     finally:
         env.close()
 
 
 def _stored_best(run_dir: Path) -> Evaluation | None:
     try:
-        manifest = rd.read_manifest(run_dir / rd.BEST_DIR)
-    except rd.RunDirError:
+        manifest = checkpoints.read_manifest(run_dir / layout.BEST_DIR)
+    except layout.RunDirError:
         return None
     return Evaluation.from_dict(manifest["evaluation"]) if "evaluation" in manifest else None
 
@@ -445,7 +458,7 @@ def _evaluations_until(run_dir: Path, steps: int) -> list[dict[str, Any]]:
     """Rows of ``evaluations.csv`` up to ``steps`` (later ones belong to a session whose
     checkpoint was lost, and are dropped with it)."""
     rows = []
-    for row in rd.read_evaluations(run_dir):
+    for row in results.read_evaluations(run_dir):
         if int(row["steps"]) <= steps:
             rows.append({k: int(v) if k == "steps" else _number(v) for k, v in row.items()})
     return rows

@@ -54,7 +54,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
-from tendon_walker_env.runs.run_dir import space_shape
+from tendon_walker_env.runs.layout import space_shape
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetrics
 
 TRUNCATED, TERMINAL_OBSERVATION, EPISODE = "TimeLimit.truncated", "terminal_observation", "episode"
