@@ -412,7 +412,7 @@ def _existing_dir_problem(path: Path, what: str, marker: str) -> str | None:
 
 
 RUN_DIR_MARKER = "config.yaml"
-"""The file every run directory of ``train/ppo.py`` has (``runs.run_dir.CONFIG_FILE``)."""
+"""The file every run directory of ``train/ppo.py`` has (``runs.layout.CONFIG_FILE``)."""
 EXPORT_MARKER = "manifest.json"
 """The file every export directory has (``export.manifest``)."""
 

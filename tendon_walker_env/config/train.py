@@ -218,7 +218,7 @@ class PolicyConfig:
             update rule in one kernel per parameter tensor instead of a dozen small
             operations each, about a tenth of a minibatch's time at this network's size on
             the CPU.  Default True (a run directory written before this setting existed
-            reads as False: ``run_dir.load_config``).
+            reads as False: ``runs.config_file.load_config``).
     """
 
     log_std_init: float = -2.0

@@ -24,7 +24,10 @@ from tendon_walker_env.config.train import (
     TASK_RETURN,
     UNQUALIFIED_OFFSET,
 )
-from tendon_walker_env.runs import run_dir as rd
+from tendon_walker_env.runs import layout as rd
+from tendon_walker_env.runs.checkpoints import checkpoint_path, load_checkpoint
+from tendon_walker_env.runs.config_file import load_config
+from tendon_walker_env.runs.metadata import env_layout, load_metadata
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY, EpisodeMetricsWrapper
 
 if TYPE_CHECKING:
@@ -404,7 +407,7 @@ def policy_act(policy: Any, statistics: Any) -> Act:
 
 
 def checkpoint_act(checkpoint: Any) -> Act:
-    """The deterministic policy of a loaded checkpoint (``run_dir.load_checkpoint``), with
+    """The deterministic policy of a loaded checkpoint (``runs.checkpoints.load_checkpoint``), with
     the checkpoint's own statistics."""
     return policy_act(checkpoint.model.policy, checkpoint.statistics)
 
@@ -414,7 +417,7 @@ LAYOUT_KEYS = ("observation_shape", "action_shape", "observation_structure", "ac
 
 
 def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
-    """Raise ``run_dir.RunDirError`` naming the file unless the env that ``config`` builds
+    """Raise ``runs.layout.RunDirError`` naming the file unless the env that ``config`` builds
     has the observation and action layout and the nominal controller's settings recorded in
     the run's ``metadata.json`` (:func:`check_recorded_layout`) and the shapes
     ``checkpoint``'s model takes and returns: a checkpoint of another env version (a block
@@ -434,19 +437,19 @@ def check_layout(run_dir: Any, config: Any, checkpoint: Any) -> None:
 def check_recorded_layout(
     run_dir: Any, config: Any, layout: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The env layout (``run_dir.env_layout``) that ``config`` builds in this version (or
+    """The env layout (``runs.metadata.env_layout``) that ``config`` builds in this version (or
     ``layout``, one already built), after checking that it has the observation and action
     layout and the nominal controller's settings recorded in the run's ``metadata.json``;
-    ``run_dir.RunDirError`` naming the file and what differs otherwise.  Evaluation, export
+    ``runs.layout.RunDirError`` naming the file and what differs otherwise.  Evaluation, export
     and ``--resume`` refuse the same runs."""
     metadata_path = Path(run_dir) / rd.METADATA_FILE
-    recorded = rd.load_metadata(run_dir).get("env")
+    recorded = load_metadata(run_dir).get("env")
     if not isinstance(recorded, Mapping):
         raise rd.RunDirError(f"{metadata_path} has no env layout (key 'env')")
     if layout is None:
         env = gymnasium.make(config.env_id, **config.env_kwargs)
         try:
-            layout = rd.env_layout(env)
+            layout = env_layout(env)
         finally:
             env.close()
     layout = dict(layout)
@@ -474,10 +477,10 @@ def check_recorded_layout(
 def load_run(run_dir: Any, which: str | int = "best") -> tuple[Any, Any]:
     """``(config, checkpoint)`` of the checkpoint ``which`` (best, final, latest or a step
     count) of ``run_dir``: files present, hashes matching their manifest, layout matching
-    the env (:func:`check_layout`).  Raises ``run_dir.RunDirError`` naming the file."""
-    config = rd.load_config(run_dir)
-    rd.load_metadata(run_dir)  # a damaged metadata.json is named before the checkpoint loads
-    checkpoint = rd.load_checkpoint(rd.checkpoint_path(run_dir, which), config=config)
+    the env (:func:`check_layout`).  Raises ``runs.layout.RunDirError`` naming the file."""
+    config = load_config(run_dir)
+    load_metadata(run_dir)  # a damaged metadata.json is named before the checkpoint loads
+    checkpoint = load_checkpoint(checkpoint_path(run_dir, which), config=config)
     check_layout(run_dir, config, checkpoint)
     return config, checkpoint
 
@@ -497,7 +500,7 @@ def evaluate_run(
     the nominal controller, on ``seeds`` (default: 10 held-out seeds from
     ``HELD_OUT_FIRST_SEED``), with the run's own env keywords updated by ``env_overrides``
     (a variant of the task, e.g. ``{"hold_cycles": 3}``; both controllers walk it).  Raises
-    ``run_dir.RunDirError`` naming a missing, corrupt or mismatched file (:func:`load_run`)
+    ``runs.layout.RunDirError`` naming a missing, corrupt or mismatched file (:func:`load_run`)
     and ``ValueError`` naming a bad override (the env's own check)."""
     config, checkpoint = load_run(run_dir, which)
     seeds = held_out_seeds(10) if seeds is None else seeds
