@@ -106,7 +106,7 @@ SEARCHED_GAINS = {
     "hip_kp": ("controller", 0.8, 2.5),
     "knee_kp": ("controller", 0.4, 2.0),
     "ankle_kp": ("controller", 0.2, 1.5),
-    "joint_td": ("controller", 0.06, 0.2),
+    "joint_damping_ts": ("controller", 0.06, 0.2),
 }
 """``--objective gains``: the ramps box with the swing gains added, which the other
 objectives leave at their defaults (a swing ankle at 1.5 chatters: ``eval/chatter_table.py``)."""

@@ -387,7 +387,7 @@ def test_every_name_a_docstring_cites_resolves():
 PLANTED = '''"""Cites :func:`missing_function`, ``metrics.METRIC_GOALS``,
 ``config.train.METRIC_GOALS``, :data:`tendon_walker_env.ENV_ID`,
 :mod:`tendon_walker_env.sim.controller`, ``data.ctrl``, ``np.zeros``, ``config.yaml`` and
-``controller.governor_speed_mps``."""
+``controller.SpeedGovernor``."""
 
 LIMIT = 1
 """An attribute docstring citing :data:`LIMIT` and :data:`NO_LIMIT`."""

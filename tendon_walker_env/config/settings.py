@@ -52,16 +52,29 @@ version that did not record it walks with this value): such a record agrees with
 value equal to this one."""
 
 
+SETTINGS_RENAMED = {
+    ("controller", "joint_td"): "joint_damping_ts",
+    ("controller", "trunk_td"): "trunk_damping_ts",
+}
+"""(group, old field) -> the field's current name: a record made under the old name agrees
+with the current one when their values do."""
+
+
+def _current_names(group: str, stored: dict[str, Any]) -> dict[str, Any]:
+    return {SETTINGS_RENAMED.get((group, key), key): value for key, value in stored.items()}
+
+
 def settings_differences(recorded: Any, current: dict[str, dict[str, Any]]) -> list[str]:
     """``"group.field: recorded R, this version C"`` for every setting of ``current``
     (:func:`settings_record`) that ``recorded`` lacks or holds with another value; empty
     when they agree.  A field ``recorded`` lacks that :data:`SETTINGS_ADDED` lists agrees
-    when its current value is the one listed there."""
+    when its current value is the one listed there; a field recorded under an old name
+    (:data:`SETTINGS_RENAMED`) is compared under its current one."""
     differences = []
     recorded = recorded if isinstance(recorded, dict) else {}
     for group, values in current.items():
         stored = recorded.get(group)
-        stored = stored if isinstance(stored, dict) else {}
+        stored = _current_names(group, stored) if isinstance(stored, dict) else {}
         for key, value in values.items():
             if key not in stored:
                 if (group, key) in SETTINGS_ADDED and SETTINGS_ADDED[group, key] == value:

@@ -444,10 +444,10 @@ class ControllerConfig:
         ankle_kp: Swing-ankle stiffness [m g L / rad]; default 0.5 (at 1.5 the light foot
             chatters through the sensing delay: a cost of transport of 1.06-1.09 at Froude
             0.2 against 0.44, 0.60 with 1.5 and no latency; 0.4 and 0.6 walk as 0.5 does).
-        joint_td: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
+        joint_damping_ts: Joint damping time [sqrt(L/g)], kd = kp td sqrt(L/g); default 0.12.
         trunk_kp: Trunk-pitch stiffness applied by the stance hip [m g L / rad]; default
             2.31.
-        trunk_td: Trunk-pitch damping time [sqrt(L/g)]; default 0.12.
+        trunk_damping_ts: Trunk-pitch damping time [sqrt(L/g)]; default 0.12.
         stance_knee_kp: Stance-knee stiffness [m g L / rad]; default 1.33 (3.0 chatters
             through the sensing delay and doubles the cost of transport).
         stance_ankle_kp: Stance-ankle stiffness [m g L / rad]; default 0.38 (a softer ankle
@@ -565,9 +565,9 @@ class ControllerConfig:
     hip_kp: float = 1.5
     knee_kp: float = 1.5
     ankle_kp: float = 0.5
-    joint_td: float = 0.12
+    joint_damping_ts: float = 0.12
     trunk_kp: float = 2.31
-    trunk_td: float = 0.12
+    trunk_damping_ts: float = 0.12
     stance_knee_kp: float = 1.33
     stance_ankle_kp: float = 0.38
     placement_cd: float = 0.0
@@ -603,9 +603,9 @@ class ControllerConfig:
         check_range("hip_kp", self.hip_kp, 0.0, 100.0)
         check_range("knee_kp", self.knee_kp, 0.0, 100.0)
         check_range("ankle_kp", self.ankle_kp, 0.0, 100.0)
-        check_range("joint_td", self.joint_td, 0.0, 10.0)
+        check_range("joint_damping_ts", self.joint_damping_ts, 0.0, 10.0)
         check_range("trunk_kp", self.trunk_kp, 0.0, 100.0)
-        check_range("trunk_td", self.trunk_td, 0.0, 10.0)
+        check_range("trunk_damping_ts", self.trunk_damping_ts, 0.0, 10.0)
         check_range("stance_knee_kp", self.stance_knee_kp, 0.0, 100.0)
         check_range("stance_ankle_kp", self.stance_ankle_kp, 0.0, 100.0)
         check_range("placement_cd", self.placement_cd, -5.0, 5.0)

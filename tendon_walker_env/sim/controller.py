@@ -92,6 +92,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -197,20 +198,26 @@ def check_same_model(model: mujoco.MjModel, data: mujoco.MjData) -> None:
         )
 
 
-def governor_speed_mps(cfg: ControllerConfig, leg_length_m: float, gravity_mps2: float) -> float:
-    """The speed governor's cap [m/s]: sqrt(``cfg.speed_max_froude`` g L), 0 for none.
+@dataclass(frozen=True)
+class SpeedGovernor:
+    """The speed governor: a target speed above ``cap_mps`` is walked at it
+    (``NominalController.update``), and the walker starts at most at it
+    (``simulation.initial_state``); ``cap_mps`` 0: no cap."""
 
-    A target speed above it is walked at it (``NominalController.update``), and the walker
-    starts at most at it (``simulation.initial_state``)."""
-    if cfg.speed_max_froude is None:
-        return 0.0
-    return math.sqrt(cfg.speed_max_froude * gravity_mps2 * leg_length_m)
+    cap_mps: float
 
+    @classmethod
+    def of(cls, cfg: ControllerConfig, leg_length_m: float, gravity_mps2: float) -> SpeedGovernor:
+        """The governor of ``cfg``: a cap of sqrt(``cfg.speed_max_froude`` g L) [m/s], none
+        when that is None."""
+        if cfg.speed_max_froude is None:
+            return cls(0.0)
+        return cls(math.sqrt(cfg.speed_max_froude * gravity_mps2 * leg_length_m))
 
-def governed_speed_mps(speed_mps: float, cap_mps: float) -> float:
-    """``speed_mps`` under the governor's cap ``cap_mps`` (:func:`governor_speed_mps`; 0:
-    none)."""
-    return cap_mps if 0.0 < cap_mps < speed_mps else speed_mps
+    def __call__(self, speed_mps: float) -> float:
+        """``speed_mps`` under the cap [m/s]."""
+        cap_mps = self.cap_mps
+        return cap_mps if 0.0 < cap_mps < speed_mps else speed_mps
 
 
 class NominalController:
@@ -375,11 +382,11 @@ class NominalController:
         c = self.cfg
         mgl = self.mass_kg * self.gravity_mps2 * self.leg_length_m
         self.kp = np.tile([c.hip_kp, c.knee_kp, c.ankle_kp], len(SIDES)) * mgl
-        self.kd = self.kp * c.joint_td * self.time_scale_s
+        self.kd = self.kp * c.joint_damping_ts * self.time_scale_s
         self.kp_stance_knee = c.stance_knee_kp * mgl
-        self.kd_stance_knee = self.kp_stance_knee * c.joint_td * self.time_scale_s
+        self.kd_stance_knee = self.kp_stance_knee * c.joint_damping_ts * self.time_scale_s
         self.stance_ankle_kp = c.stance_ankle_kp * mgl
-        self.stance_ankle_kd = self.stance_ankle_kp * c.joint_td * self.time_scale_s
+        self.stance_ankle_kd = self.stance_ankle_kp * c.joint_damping_ts * self.time_scale_s
         # Per stance side: every joint's (kp, kd), the stance knee's and ankle's their own.
         self._joint_gains = []
         for stance in range(len(SIDES)):
@@ -389,7 +396,7 @@ class NominalController:
             kd[3 * stance + ANKLE] = self.stance_ankle_kd
             self._joint_gains.append((kp, kd))
         self.trunk_kp = c.trunk_kp * mgl
-        self.trunk_kd = self.trunk_kp * c.trunk_td * self.time_scale_s
+        self.trunk_kd = self.trunk_kp * c.trunk_damping_ts * self.time_scale_s
         self.placement_cd_per_m = c.placement_cd / self.leg_length_m
         speed_unit = math.sqrt(self.gravity_mps2 * self.leg_length_m)
         self.lean_per_mps = c.speed_lean_gain / speed_unit
@@ -398,7 +405,8 @@ class NominalController:
         self.cop_gain_per_s = c.cop_speed_gain / self.time_scale_s
         self.pre_push_accel_mps2 = c.pre_push_accel_g * self.gravity_mps2
         self.pre_push_lead_s = c.pre_push_lead_ts * self.time_scale_s
-        self.governor_speed_mps = governor_speed_mps(c, self.leg_length_m, self.gravity_mps2)
+        self.governor = SpeedGovernor.of(c, self.leg_length_m, self.gravity_mps2)
+        self.governor_speed_mps = self.governor.cap_mps
         self.speed_ki_per_s = c.speed_ki / self.time_scale_s
         self.speed_integral_max_mps2 = c.speed_integral_max_g * self.gravity_mps2
         self.placement_ca_per_mps2 = c.placement_ca / self.gravity_mps2
@@ -548,7 +556,7 @@ class NominalController:
         self.time_s = 0.0
         self._ticks_since_feedforward = self.cfg.feedforward_substeps
         self.stance_side = 1
-        start_mps = governed_speed_mps(self.gait_cfg.speed_mps, self.governor_speed_mps)
+        start_mps = self.governor(self.gait_cfg.speed_mps)
         self.step_duration_s = self.gait.step_duration_s(start_mps)
         self.step_time_s = 0.5 * self.step_duration_s
         self.swing_clock_s = self.step_time_s
@@ -942,7 +950,7 @@ class NominalController:
         self._read_measurement()
         self._advance_phase()
         target_mps, accel_mps2 = self.profile.target(self.time_s)
-        governed_mps = governed_speed_mps(target_mps, self.governor_speed_mps)
+        governed_mps = self.governor(target_mps)
         if governed_mps != target_mps:  # capped: walked at the cap, no acceleration
             target_mps, accel_mps2 = governed_mps, 0.0
         self.target_speed_mps, self.target_accel_mps2 = target_mps, accel_mps2

@@ -52,8 +52,7 @@ from tendon_walker_env.sim import model as walker_model
 from tendon_walker_env.sim.controller import (
     LEG_JOINT_NAMES,
     NominalController,
-    governed_speed_mps,
-    governor_speed_mps,
+    SpeedGovernor,
 )
 from tendon_walker_env.sim.gait import SWING_ANKLE_MAX_RAD
 from tendon_walker_env.sim.model import INSTABILITY_WARNINGS
@@ -160,7 +159,7 @@ def initial_state(
     """Put ``data`` at mid-stance on the right foot, moving at ``gait_cfg.speed_mps``
     (resolved for this walker, see ``GaitConfig.resolved``), or at ``speed_max_mps`` if
     that is positive and lower (the controller's speed governor,
-    ``controller.governor_speed_mps``).
+    ``controller.SpeedGovernor``).
 
     The right leg stands with the nominal stance-knee flexion and a flat foot under the
     hip; the left leg is in mid-swing.  With ``noise_scale`` > 0, every joint angle gets
@@ -171,7 +170,7 @@ def initial_state(
     leg = walker_cfg.leg_length_m
     g = -float(model.opt.gravity[2])
     gait_cfg = gait_cfg.resolved(leg, g)  # speeds left None follow the walker's size
-    speed = governed_speed_mps(gait_cfg.speed_mps, speed_max_mps)
+    speed = SpeedGovernor(speed_max_mps)(gait_cfg.speed_mps)
     lean = gait_cfg.trunk_lean_rad
     knee = gait_cfg.stance_knee_flexion_rad
     thigh_m = walker_model.THIGH_LENGTH * leg
@@ -310,7 +309,7 @@ class Simulation:
     def reset(self, rng: np.random.Generator, noise_scale: float) -> None:
         """Starting pose (``initial_state``) with ``noise_scale``, the controller reset, and
         ``mj_subtreeVel`` (so the COM samples are current); all noise drawn from ``rng``."""
-        cap = governor_speed_mps(self.controller.cfg, self.leg_length_m, self.gravity_mps2)
+        cap = SpeedGovernor.of(self.controller.cfg, self.leg_length_m, self.gravity_mps2).cap_mps
         initial_state(self.model, self.data, self.walker_cfg, self.gait_cfg, rng, noise_scale, cap)
         self.controller.reset(self.data, rng)
         mujoco.mj_subtreeVel(self.model, self.data)
