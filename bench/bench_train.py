@@ -60,11 +60,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from tendon_walker_env import cli
-from tendon_walker_env.config.train import (
-    DEFAULT_HYPERPARAMETERS,
-    VEC_ENVS,
-    resolve_train_config,
-)
+from tendon_walker_env.config.hyperparameters import DEFAULT_HYPERPARAMETERS, resolve_train_config
+from tendon_walker_env.config.train import VEC_ENVS
 from tendon_walker_env.runs.model import distribution_checks
 from tendon_walker_env.training.callbacks import EpisodeMetricsCallback
 from tendon_walker_env.training.trainer import (

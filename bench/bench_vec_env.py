@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from tendon_walker_env import cli
-from tendon_walker_env.config.train import resolve_train_config
+from tendon_walker_env.config.hyperparameters import resolve_train_config
 from tendon_walker_env.training.trainer import make_training_env
 from tendon_walker_env.training.vec_env import ParallelWalkerVecEnv, WalkerVecEnv
 

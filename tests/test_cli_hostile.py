@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from tendon_walker_env import cli
-from tendon_walker_env.config import train as config_train
+from tendon_walker_env.config import hyperparameters as config_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "docs" / "runs" / "bench_accel0.7_seed0"
@@ -271,7 +271,7 @@ def test_yaml_anchors_and_aliases_are_refused(text, tmp_path):
     path = tmp_path / "h.yml"
     path.write_text(text)
     with pytest.raises(ValueError, match="") as refused:
-        config_train.load_hyperparameters(path, "TendonWalker-v0", 30.0)
+        config_hyperparams.load_hyperparameters(path, "TendonWalker-v0", 30.0)
     message = str(refused.value)
     assert str(path) in message and len(message) < MAX_MESSAGE_BYTES
     assert "\n" not in message
@@ -294,9 +294,11 @@ def test_a_yaml_bomb_as_hyperparams_is_one_short_line(script, tmp_path, capsys):
 
 def test_a_huge_hyperparameter_file_is_refused_by_size(tmp_path):
     path = tmp_path / "huge.yml"
-    path.write_text("TendonWalker-v0:\n  n_envs: 2\n" + "#" * (config_train.MAX_YAML_BYTES + 1))
+    path.write_text(
+        "TendonWalker-v0:\n  n_envs: 2\n" + "#" * (config_hyperparams.MAX_YAML_BYTES + 1)
+    )
     with pytest.raises(ValueError, match="larger than"):
-        config_train.load_hyperparameters(path, "TendonWalker-v0", 30.0)
+        config_hyperparams.load_hyperparameters(path, "TendonWalker-v0", 30.0)
 
 
 @pytest.mark.parametrize(
@@ -315,7 +317,7 @@ def test_hyperparameter_errors_are_bounded(text, tmp_path):
     path = tmp_path / "h.yml"
     path.write_bytes(text.encode("latin-1") if "\xff" in text else text.encode())
     with pytest.raises(ValueError) as refused:
-        config_train.resolve_train_config(path)
+        config_hyperparams.resolve_train_config(path)
     assert len(str(refused.value)) < MAX_MESSAGE_BYTES and "\n" not in str(refused.value)
 
 
@@ -412,7 +414,7 @@ def test_a_rejected_sweep_writes_nothing(tmp_path, capsys):
     spec = sweep_spec.SweepSpec(
         mode="grid",
         accels_mps2=(0.7,),
-        hyperparams=str(config_train.hyperparameter_file("ppo")),
+        hyperparams=str(config_hyperparams.hyperparameter_file("ppo")),
         overrides={"total_timesteps": 2048},
     )
     for address, ip in (("auto", "127.0.0.2"), ("not an address", None), ("local", "nope")):

@@ -27,16 +27,10 @@ import pytest
 import yaml
 
 from tendon_walker_env.config import env as env_config_module
-from tendon_walker_env.config import train as train_config
+from tendon_walker_env.config import hyperparameters as config_hyperparams
 from tendon_walker_env.config.env import SECTIONS, EnvConfig, EnvWalkerConfig
-from tendon_walker_env.config.train import (
-    NetArch,
-    PolicyConfig,
-    PPOConfig,
-    TrainConfig,
-    hyperparameter_file,
-    shipped_hyperparameters,
-)
+from tendon_walker_env.config.hyperparameters import hyperparameter_file, shipped_hyperparameters
+from tendon_walker_env.config.train import NetArch, PolicyConfig, PPOConfig, TrainConfig
 from tendon_walker_env.config.walk import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
 from tendon_walker_env.envs import tendon_walker as env_module
 from tendon_walker_env.tasks.reward_terms import reward_terms
@@ -125,7 +119,7 @@ def base_entry_of(text: str) -> dict[str, Any] | None:
     base = yaml.safe_load(text)[ENV_ID].get("base")
     if base is None:
         return None
-    return train_config.load_hyperparameters(hyperparameter_file(base), ENV_ID, math.inf)
+    return config_hyperparams.load_hyperparameters(hyperparameter_file(base), ENV_ID, math.inf)
 
 
 def own_literal_defaults(source: str, class_name: str = "EnvConfig") -> list[str]:
@@ -256,7 +250,7 @@ def test_a_shipped_hyperparameter_file_repeats_no_default(name):
 
 def test_the_shipped_files_are_the_benchmark_the_fig5_task_and_the_robot_policy():
     assert set(shipped_hyperparameters()) == {"ppo", "fig5", "robust"}
-    assert train_config.DEFAULT_HYPERPARAMETERS in shipped_hyperparameters()
+    assert config_hyperparams.DEFAULT_HYPERPARAMETERS in shipped_hyperparameters()
 
 
 @pytest.mark.parametrize("section", list(SECTIONS))
@@ -335,7 +329,7 @@ def test_a_yaml_that_repeats_a_default_fails():
 
 
 def test_a_yaml_that_repeats_its_base_fails():
-    base = train_config.load_hyperparameters("ppo", ENV_ID, math.inf)
+    base = config_hyperparams.load_hyperparameters("ppo", ENV_ID, math.inf)
     text = yaml.safe_dump(
         {ENV_ID: {"base": "ppo", "env_kwargs": {"residual_scale": 0.4, "speed_mps": 0.6}}}
     )

@@ -385,7 +385,7 @@ def test_every_name_a_docstring_cites_resolves():
 
 
 PLANTED = '''"""Cites :func:`missing_function`, ``metrics.METRIC_GOALS``,
-``config.train.METRIC_GOALS``, :data:`tendon_walker_env.ENV_ID`,
+``config.goals.METRIC_GOALS``, :data:`tendon_walker_env.ENV_ID`,
 :mod:`tendon_walker_env.sim.controller`, ``data.ctrl``, ``np.zeros``, ``config.yaml`` and
 ``controller.SpeedGovernor``."""
 

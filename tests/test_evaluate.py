@@ -535,7 +535,7 @@ def test_recovery_curves_env_kwargs_is_typed_by_the_env_and_only_for_nominal(tmp
 def test_nominal_on_a_training_task_walks_the_runs_env_keywords_at_each_mass():
     """``--task fig5``: the nominal walks what ``train/ppo.py --hyperparams fig5`` trains
     on, the file's mass overrides applied per mass, ``--env-kwargs`` over them."""
-    from tendon_walker_env.config.train import resolve_train_config
+    from tendon_walker_env.config.hyperparameters import resolve_train_config
 
     seeds = evaluation.held_out_seeds(2)
     jobs = suite.nominal_task_jobs([0.5, 30.0], seeds, "fig5", 200, {"pre_push_off": True})

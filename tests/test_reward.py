@@ -17,7 +17,7 @@ import pytest
 
 import tendon_walker_env
 from tendon_walker_env.config import EnvConfig
-from tendon_walker_env.config.train import DEFAULT_HYPERPARAMETERS, resolve_train_config
+from tendon_walker_env.config.hyperparameters import DEFAULT_HYPERPARAMETERS, resolve_train_config
 
 ENV_ID = tendon_walker_env.ENV_ID
 SEEDS = (1_000_000, 1_000_001)
@@ -165,7 +165,8 @@ def test_the_best_checkpoint_criterion_never_prefers_a_slower_costlier_walk():
     slower or costlier than the nominal below every one that is no worse, whatever its
     return: here the metrics of real episodes (the nominal commanded 0.75x the task's speeds
     as the "policy", its return raised above the nominal's)."""
-    from tendon_walker_env.config.train import TASK_RETURN, TrainConfig
+    from tendon_walker_env.config.goals import TASK_RETURN
+    from tendon_walker_env.config.train import TrainConfig
     from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, mean_metrics
 
     assert TrainConfig().best_metric == TASK_RETURN

@@ -18,15 +18,17 @@ import torch
 import yaml
 from tensorboard.backend.event_processing import event_accumulator
 
-from tendon_walker_env.config.train import (
+from tendon_walker_env.config.goals import METRIC_GOALS
+from tendon_walker_env.config.hyperparameters import (
     DEFAULT_HYPERPARAMETERS,
+    hyperparameter_file,
+    resolve_train_config,
+)
+from tendon_walker_env.config.train import (
     ENV_FLAG_KEYWORDS,
-    METRIC_GOALS,
     PPOConfig,
     TrainConfig,
     env_kwargs_from_strings,
-    hyperparameter_file,
-    resolve_train_config,
 )
 from tendon_walker_env.evaluation.evaluator import Evaluator
 from tendon_walker_env.runs import checkpoints, config_file, layout, metadata, results

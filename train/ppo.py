@@ -24,17 +24,19 @@ import sys
 from pathlib import Path
 
 from tendon_walker_env import ENV_ID, cli
-from tendon_walker_env.config.train import (
+from tendon_walker_env.config.hyperparameters import (
     DEFAULT_HYPERPARAMETERS,
+    load_hyperparameters,
+    resolve_train_config,
+    shipped_hyperparameters,
+)
+from tendon_walker_env.config.train import (
     ENV_FLAG_KEYWORDS,
     MASS_KEYWORD,
     VEC_ENVS,
     EnvConfig,
     TrainConfig,
     env_kwargs_from_strings,
-    load_hyperparameters,
-    resolve_train_config,
-    shipped_hyperparameters,
 )
 from tendon_walker_env.runs import config_file
 from tendon_walker_env.training.trainer import train

@@ -28,7 +28,9 @@ import sys
 from pathlib import Path
 
 from tendon_walker_env import cli
-from tendon_walker_env.config.train import DEFAULT_HYPERPARAMETERS, METRIC_GOALS, EnvConfig
+from tendon_walker_env.config.goals import METRIC_GOALS
+from tendon_walker_env.config.hyperparameters import DEFAULT_HYPERPARAMETERS
+from tendon_walker_env.config.train import EnvConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ppo import non_negative_int, positive_int
@@ -191,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
 
-    from tendon_walker_env.config.train import env_kwargs_from_strings, hyperparameter_file
+    from tendon_walker_env.config.hyperparameters import hyperparameter_file
+    from tendon_walker_env.config.train import env_kwargs_from_strings
     from tendon_walker_env.training import sweep, sweep_dir, sweep_spec
 
     try:

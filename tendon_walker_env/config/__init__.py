@@ -1,6 +1,8 @@
 """Frozen, typed configuration, the one source of every default: the walker and its
 controller (:mod:`.walk`), the env's keywords (:mod:`.env`), the settings a run records
-(:mod:`.settings`) and a training's (:mod:`.train`).  The names below are the public ones.
+(:mod:`.settings`), a training's (:mod:`.train`), the hyperparameter files it comes from
+(:mod:`.hyperparameters`), the metrics a policy is judged by (:mod:`.goals`) and the typed loading
+of YAML values (:mod:`.typed`).  The names below are the public ones.
 """
 
 from tendon_walker_env.config.env import RENDER_MODES, EnvConfig, env_arguments_table

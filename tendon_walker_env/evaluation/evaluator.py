@@ -18,7 +18,7 @@ import gymnasium
 import numpy as np
 
 from tendon_walker_env.config import settings_differences
-from tendon_walker_env.config.train import (
+from tendon_walker_env.config.goals import (
     METRIC_GOALS,
     TASK_CRITERIA,
     TASK_RETURN,
@@ -221,7 +221,7 @@ class Evaluation:
 
     def qualifies(self) -> bool:
         """Whether the policy is no worse than the nominal controller on these seeds in every
-        way the task asks (``config.train.TASK_CRITERIA``): it falls no more often, walks at least
+        way the task asks (``config.goals.TASK_CRITERIA``): it falls no more often, walks at least
         as far, at no higher cost of transport, with no larger speed or joint tracking error
         and neither recovery ratio lower.  A metric the nominal has no value of (NaN) is not
         compared; one only the policy lacks disqualifies it."""

@@ -5,7 +5,7 @@ A *case* is one (mass, initial speed, commanded acceleration) of the run's task;
 env keyword is the run's own (``config.yaml``).  For each case, one deterministic episode
 per held-out seed (from ``evaluation.HELD_OUT_FIRST_SEED``) runs under the policy and under
 the nominal controller (zero residual) in lockstep (``evaluation.Evaluator``), recording
-every episode's metrics (``config.train.METRIC_GOALS``) and every walking cycle's
+every episode's metrics (``config.goals.METRIC_GOALS``) and every walking cycle's
 (``evaluation.CYCLE_METRICS``).  The analytic walker then walks one cycle at each MuJoCo
 cycle's mass, start speed and achieved acceleration (binned: :data:`SPEED_STEP_MPS`,
 :data:`ACCEL_STEP_MPS2`), so each controller's cycles are compared with the model at the
@@ -80,7 +80,7 @@ and per controller x case x seed x cycle (``level`` cycle):
   ramp acceleration): the case; ``seed``: the reset seed; ``cycle``: the cycle's index.
 - Episode rows: ``recovery_ratio``, ``recovery_ratio_cavagna``, ``cost_of_transport``,
   ``tracking_rms_rad``, ``distance_m``, ``fell``, ``flight_fraction``, ``return`` as
-  ``config.train.METRIC_GOALS``;
+  ``config.goals.METRIC_GOALS``;
   ``speed_error_mps`` is the episode's RMS speed error; ``achieved_accel_mps2`` and
   ``target_accel_mps2`` are ``ramp_accel_mps2`` and ``ramp_target_accel_mps2`` (mean
   acceleration over the complete ramps from cycle-averaged speeds, of the walker and of the
@@ -421,7 +421,7 @@ def nominal_task_jobs(
         ValueError: naming the file or keyword of a bad hyperparameter file or
             ``env_kwargs`` (``env_kwargs`` may not set ``mass_kg``: ``masses_kg`` does).
     """
-    from tendon_walker_env.config.train import resolve_train_config
+    from tendon_walker_env.config.hyperparameters import resolve_train_config
 
     extra = dict(env_kwargs or {})
     if "mass_kg" in extra:

@@ -11,7 +11,8 @@ from typing import Any
 
 import yaml
 
-from tendon_walker_env.config.train import NoAliasLoader, TrainConfig
+from tendon_walker_env.config.hyperparameters import NoAliasLoader
+from tendon_walker_env.config.train import TrainConfig
 from tendon_walker_env.runs.files import MAX_JSON_BYTES
 from tendon_walker_env.runs.layout import CONFIG_FILE, RunDirError, check_run_dir
 

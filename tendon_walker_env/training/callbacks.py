@@ -4,7 +4,7 @@ evaluations (policy and nominal on the same seeds, ``best/``), and a stop on req
 TensorBoard tags, beside SB3's own (``rollout/``, ``train/``, ``time/``):
 
 - ``episode/<metric>``: mean over the training episodes that ended in the rollout of each
-  :data:`config.train.METRIC_GOALS` metric and each ``reward_*`` term's episode sum;
+  :data:`config.goals.METRIC_GOALS` metric and each ``reward_*`` term's episode sum;
 - ``eval/<metric>``: the periodic deterministic evaluation's means, the policy's in the
   run's own event files (``RUN_DIR/tb``) and the nominal controller's, on the same seeds,
   under the same tag in a second TensorBoard run, ``RUN_DIR/tb/nominal``: TensorBoard
@@ -39,7 +39,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import TensorBoardOutputFormat
 
-from tendon_walker_env.config.train import METRIC_GOALS
+from tendon_walker_env.config.goals import METRIC_GOALS
 from tendon_walker_env.evaluation.evaluator import Evaluation, Evaluator, policy_act
 from tendon_walker_env.runs import checkpoints, layout, results
 from tendon_walker_env.tasks.metrics import EPISODE_METRICS_KEY

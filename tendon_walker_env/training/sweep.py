@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from tendon_walker_env._validate import check_int_range
-from tendon_walker_env.config.train import METRIC_GOALS, TrainConfig
+from tendon_walker_env.config.goals import METRIC_GOALS
+from tendon_walker_env.config.train import TrainConfig
 from tendon_walker_env.training.sweep_best import _write_best
 from tendon_walker_env.training.sweep_dir import (
     BEST_HYPERPARAMS_FILE,

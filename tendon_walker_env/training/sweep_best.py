@@ -12,12 +12,8 @@ from typing import Any
 
 import yaml
 
-from tendon_walker_env.config.train import (
-    ENV_FLAG_KEYWORDS,
-    MASS_KEYWORD,
-    TrainConfig,
-    load_hyperparameters,
-)
+from tendon_walker_env.config.hyperparameters import load_hyperparameters
+from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS, MASS_KEYWORD, TrainConfig
 from tendon_walker_env.runs import files
 from tendon_walker_env.training.sweep_spec import SEARCH_SPACE, SweepSpec
 from tendon_walker_env.training.sweep_tables import _best_row

@@ -16,13 +16,9 @@ from typing import Any
 
 from tendon_walker_env import ENV_ID
 from tendon_walker_env._validate import check_choice, check_int_range
-from tendon_walker_env.config.train import (
-    ENV_FLAG_KEYWORDS,
-    MASS_KEYWORD,
-    METRIC_GOALS,
-    TrainConfig,
-    resolve_train_config,
-)
+from tendon_walker_env.config.goals import METRIC_GOALS
+from tendon_walker_env.config.hyperparameters import resolve_train_config
+from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS, MASS_KEYWORD, TrainConfig
 from tendon_walker_env.training.sweep_ray import import_ray
 
 MODES = ("grid", "search")
@@ -53,14 +49,14 @@ class SweepSpec:
         masses_kg: Walker masses [kg] (search: exactly one).
         seeds: Seeds per combination, the file's seed + 0 ... seeds - 1 (search: exactly 1).
         hyperparams: The hyperparameters: a shipped file's name (``"ppo"``) or a YAML path
-            (``config.train.hyperparameter_file``).
+            (``config.hyperparameters.hyperparameter_file``).
         env_kwargs: Other env keywords, typed, for every trial.
         overrides: TrainConfig fields over the file's for every trial (``total_timesteps``,
             ``eval_every_steps``, ...); ``checkpoint_every_steps`` is set to the evaluation
             period.
         trials: Search budget: trials sampled (grid: unused, 1).
         metric: Evaluation metric Tune ranks and ASHA stops by (a key of
-            ``config.train.METRIC_GOALS`` with a goal), reported as ``policy_<metric>``.
+            ``config.goals.METRIC_GOALS`` with a goal), reported as ``policy_<metric>``.
         grace_steps: ASHA: steps before a trial can be stopped (None: 1/9 of the budget, at
             least one evaluation period).
         reduction_factor: ASHA: 1/reduction_factor of the trials go on at each rung.

@@ -13,7 +13,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS, METRIC_GOALS, TrainConfig
+from tendon_walker_env.config.goals import METRIC_GOALS
+from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS, TrainConfig
 from tendon_walker_env.runs import checkpoints, files, layout, metadata, results
 from tendon_walker_env.training.sweep_dir import CSV_FILE, MD_FILE, RUNS_DIR
 from tendon_walker_env.training.sweep_spec import (

@@ -35,10 +35,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-from tendon_walker_env.config.train import (
-    ENV_FLAG_KEYWORDS,
-    TrainConfig,
-)
+from tendon_walker_env.config.train import ENV_FLAG_KEYWORDS, TrainConfig
 from tendon_walker_env.evaluation.evaluator import (
     Evaluation,
     Evaluator,
