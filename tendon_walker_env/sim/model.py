@@ -409,10 +409,19 @@ def build_model(cfg: WalkerConfig | None = None) -> mujoco.MjModel:
 
 
 def string_energy_j(model: mujoco.MjModel, data: mujoco.MjData, tendon_ids: np.ndarray) -> float:
-    """Elastic energy [J] stored in the strings ``tendon_ids`` (only stretch beyond slack)."""
-    stretch = data.ten_length[tendon_ids] - model.tendon_lengthspring[tendon_ids, 1]
-    stretch = np.maximum(stretch, 0.0)
-    return float(0.5 * np.dot(model.tendon_stiffness[tendon_ids], stretch * stretch))
+    """Elastic energy [J] stored in the strings ``tendon_ids`` (only stretch beyond slack).
+
+    Summed string by string in ``tendon_ids`` order, each term ``k * stretch * stretch``, as
+    the compiled env step (``_native.c``) sums it: both backends give the same bits (a
+    BLAS dot product adds in an order of its own)."""
+    length, stiffness = data.ten_length.tolist(), model.tendon_stiffness.tolist()
+    slack = model.tendon_lengthspring[:, 1].tolist()
+    energy = 0.0
+    for t in np.asarray(tendon_ids).tolist():
+        stretch = length[t] - slack[t]
+        if stretch > 0.0:
+            energy += stiffness[t] * stretch * stretch
+    return 0.5 * energy
 
 
 def string_ids(model: mujoco.MjModel) -> np.ndarray:
