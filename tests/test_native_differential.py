@@ -52,7 +52,7 @@ from tendon_walker_env.config import (
     WalkerConfig,
 )
 from tendon_walker_env.sim import native, simulation
-from tendon_walker_env.sim.controller import NominalController, governor_speed_mps
+from tendon_walker_env.sim.controller import NominalController, SpeedGovernor
 from tendon_walker_env.sim.model import build_model
 
 pytestmark = pytest.mark.skipif(
@@ -395,7 +395,7 @@ def walk_ticks(draw: Draw) -> WalkRecord:
     compiled = native.NativeController(model, walker, gait, sensors, cfg)
     low, high = model.actuator_ctrlrange[:, 0].copy(), model.actuator_ctrlrange[:, 1].copy()
     inputs = _Inputs(draw, reference, model.nu, np.maximum(np.abs(low), np.abs(high)))
-    cap_mps = governor_speed_mps(cfg, walker.leg_length_m, reference.gravity_mps2)
+    cap_mps = SpeedGovernor.of(cfg, walker.leg_length_m, reference.gravity_mps2).cap_mps
     trunk = model.body("trunk").id
     root_z, root_pitch = (int(model.joint(j).qposadr[0]) for j in ("root_z", "root_pitch"))
     hip_offset_m = float(model.body_pos[trunk, 2])
@@ -484,7 +484,9 @@ def walk_env_steps(draw: Draw) -> WalkRecord:
     assert isinstance(compiled, native.NativeController)
     model = sims[0].model
     inputs = _Inputs(draw, reference, model.nu, sims[0].actuator_limit)
-    cap_mps = governor_speed_mps(draw.controller, reference.leg_length_m, reference.gravity_mps2)
+    cap_mps = SpeedGovernor.of(
+        draw.controller, reference.leg_length_m, reference.gravity_mps2
+    ).cap_mps
     trunk = sims[0].trunk_body
     record = WalkRecord()
     fallen_steps = 0
