@@ -58,6 +58,7 @@ def env_spec() -> str:
 
     import tendon_walker_env  # noqa: F401  (registers TendonWalker-v0)
     from tendon_walker_env.config import env_arguments_table
+    from tendon_walker_env.tasks.reward_terms import term_table
 
     env = gymnasium.make("TendonWalker-v0")
     try:
@@ -84,10 +85,11 @@ def env_spec() -> str:
         "## Arguments\n\n"
         '`gymnasium.make("TendonWalker-v0", **kwargs)`; every keyword is checked at '
         "construction (`ValueError` naming it, its value and what is allowed; an unknown "
-        "keyword is an error). The keywords are the fields of the frozen "
-        "`tendon_walker_env.config.EnvConfig` (kept as `env.unwrapped.config`), plus "
-        "`render_mode`; this table is `tendon_walker_env.config.env_arguments_table()`:\n\n"
-        + _markdown(env_arguments_table())
+        "keyword is an error). The keywords are the fields of the sections of the frozen "
+        "`tendon_walker_env.config.EnvConfig` (kept as `env.unwrapped.config`), flat, plus "
+        "`render_mode`; this table is `tendon_walker_env.config.env_arguments_table()` with "
+        "the registered reward terms (`tendon_walker_env.tasks.reward_terms.term_table()`):\n\n"
+        + _markdown(env_arguments_table(term_table()))
     )
     out.append("## Version History\n\n- v0: first release (see the [changelog](changelog.md)).")
     return "\n\n".join(out)

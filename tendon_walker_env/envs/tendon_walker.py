@@ -148,15 +148,15 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     are multiplied by a gate that closes when the walker does not keep up with the
     commanded speed profile, so no term can be raised by walking slower than the target,
     standing or shuffling.  With e the speed error averaged over about one step (below) and
-    sigma = ``speed_scale`` sqrt(g L) (0.27 m/s at 30 kg):
+    sigma = ``speed_reward_scale`` sqrt(g L) (0.27 m/s at 30 kg):
 
-    - ``reward_tracking = tracking_reward_weight * exp(-(rms(q_ref - q) / tracking_scale_rad)^2)``
+    - ``reward_tracking = tracking_reward_weight * exp(-(rms(q_ref - q) / tracking_reward_scale)^2)``
       at the end of the step (the controller's measured joint tracking error);
     - ``reward_speed = speed_reward_weight / (1 + (e / sigma)^2)``: half the weight at
       e = sigma, and a long tail (0.23 of it at 0.5 m/s, 0.07 at 1 m/s), so a walker far
       from the target is still pulled back to it;
     - ``reward_cost_of_transport = cost_of_transport_reward_weight * g * exp(-c /
-      cost_of_transport_scale)`` with the gate g = exp(-(e / sigma)^2) and c = W / (m g
+      cost_of_transport_reward_scale)`` with the gate g = exp(-(e / sigma)^2) and c = W / (m g
       max(d, f d*)) the step's cost of transport (eq. 5) over the distance walked: W the
       actuators' positive work in the step (or, with ``cost_of_transport_window_s`` = tau
       > 0, its moving average with time constant tau), d and d* the moving averages (time
@@ -173,7 +173,11 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
       of the two forms, so that neither can be inflated while the other collapses (a walk
       at 0.58 and 0.18 scores 0.18, below the nominal's 0.48 and 0.32 at 0.32); 0 until the
       first complete cycle (the partial cycle that the episode starts in is not credited);
-    - ``reward_alive = healthy_reward``.
+    - ``reward_alive = alive_reward_weight``.
+
+    The terms are those registered in ``tasks.reward_terms`` (the five above are built in;
+    a registered term is summed after them, ``info["reward_<name>"]``, weight and scale
+    ``<name>_reward_weight`` and ``<name>_reward_scale``).
 
     e is the moving average, time constant ``speed_window_s`` (2 sqrt(L/g), 0.55 s at
     30 kg, by default), of the step's speed (root displacement over ``dt``) minus the
@@ -184,7 +188,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     Exchange rates at the default weights (all 1), per step: on the task (g = 1) a unit of
     recovery ratio is worth as much as lowering the cost of transport from c by ``s
-    exp(c / s)`` (s = ``cost_of_transport_scale``, default 1): 1.5 units at c = 0.4, 2.5 at
+    exp(c / s)`` (s = ``cost_of_transport_reward_scale``, default 1): 1.5 units at c = 0.4, 2.5 at
     c = 0.9 (the nominal controller's).  An averaged speed error of sigma costs half the
     speed term and 63 % of both efficiency terms; 2 sigma (0.54 m/s at 30 kg) costs 80 %
     and 98 %.  The nominal controller at ``accel_mps2=0.7`` earns per step about 0.74 for
@@ -218,8 +222,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     velocities).  With ``domain_randomization = f > 0``, each reset also scales the floor
     friction, the strings' stiffness and the trunk's mass by factors uniform in [1-f, 1+f]
     (the controller's internal model keeps the nominal values, as on hardware).  With
-    ``push_impulse = p > 0`` the trunk is pushed during the episode, about every 4 s, forward
-    or backward for 20 ms with an impulse uniform in [0, p] m sqrt(g L) (``envs/pushes.py``).
+    ``push_impulse_msqrtgl = p > 0`` the trunk is pushed during the episode, about every 4 s,
+    forward or backward for 20 ms with an impulse uniform in [0, p] m sqrt(g L).  Each entry
+    of ``perturbations`` applies one more family of ``tasks.perturbations`` after every reset
+    (a payload, a slope, scheduled pushes, ...).
 
     ## Episode End
 
@@ -247,7 +253,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     - not a ``MujocoEnv`` subclass (no ``frame_skip`` keyword, no ``set_state``): the step
       runs the nominal controller at every controller tick and the policy every
-      ``control_period_s``, which replaces ``frame_skip`` and scales with the walker's mass;
+      ``policy_period_s``, which replaces ``frame_skip`` and scales with the walker's mass;
       ``env.unwrapped.model`` and ``data`` are the MuJoCo model and data as in ``MujocoEnv``;
     - the observation is what the robot's sensors and controller know (encoders with noise
       and latency, no true state), so there is no
@@ -258,10 +264,13 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
 
     ## Arguments
 
-    ``gymnasium.make("TendonWalker-v0", **kwargs)`` or ``TendonWalkerEnv(**kwargs)``; every
-    keyword is checked at construction (``ValueError`` naming it, its value and what is
-    allowed; unknown keywords are an error).  The keywords are ``config.EnvConfig``'s fields
-    (the env keeps the frozen config as ``env.unwrapped.config``), plus ``render_mode``:
+    ``gymnasium.make("TendonWalker-v0", **kwargs)`` or ``TendonWalkerEnv(config, **kwargs)``:
+    ``config`` an ``config.EnvConfig`` (None: the defaults) and the keywords applied over it
+    (``config.env.apply_overrides``).  Every keyword is checked at construction (``ValueError``
+    naming it, its value and what is allowed; unknown keywords are an error).  The keywords
+    are the fields of ``EnvConfig``'s sections, flat (the section in the table below), each
+    section whole (``reward={"speed_window_s": 1.0}``), and ``render_mode``; the env keeps
+    the frozen config as ``env.unwrapped.config``:
 
     {arguments}
 
