@@ -65,6 +65,7 @@ from tendon_walker_env.config.train import (
     VEC_ENVS,
     resolve_train_config,
 )
+from tendon_walker_env.evaluation.evaluator import policy_act
 from tendon_walker_env.runs.model import distribution_checks
 from tendon_walker_env.training.callbacks import EpisodeMetricsCallback
 from tendon_walker_env.training.trainer import (
@@ -381,11 +382,7 @@ def main(argv: list[str] | None = None) -> int:
 
     evaluator = make_evaluator(config)
     model = ours.model
-    statistics_env = model.get_vec_normalize_env()
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        return model.policy.predict(statistics_env.normalize_obs(obs), deterministic=True)[0]
-
+    act = policy_act(model.policy, model.get_vec_normalize_env())  # as the callback's
     evaluator.nominal()
     start = time.perf_counter()
     evaluator.evaluate(act, 0)

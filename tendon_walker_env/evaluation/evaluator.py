@@ -1,9 +1,10 @@
 """Deterministic evaluation: a policy and the nominal controller alone on the same seeds.
 
-The nominal controller alone is the zero residual.  Episodes run in lockstep (one batched
-policy call per step for all seeds), each in its own env reset with its own seed, so an
-evaluation is reproducible and the policy and the nominal meet exactly the same initial
-states and sensor noise.
+The nominal controller alone is the zero residual.  Episodes run in lockstep, each in its
+own env reset with its own seed, so an evaluation is reproducible and the policy and the
+nominal meet exactly the same initial states and sensor noise.  The policy sees one
+observation at a time (:func:`policy_act`), so a seed's episode is the same whether it runs
+alone or beside others, in one process or in several.
 """
 
 from __future__ import annotations
@@ -392,11 +393,34 @@ the periodic evaluation's (``TrainConfig.eval_seed``, 1,000,000 by default)."""
 
 def policy_act(policy: Any, statistics: Any) -> Act:
     """An SB3 policy's deterministic actions as an ``Act``: raw observations, normalised by
-    ``statistics`` (a ``VecNormalize``) as in training."""
+    ``statistics`` (a ``VecNormalize``) as in training, then the float32 network run on one
+    observation at a time, so that each row's action is the one ``policy.predict`` gives
+    that observation alone, bit for bit, whatever else is in the batch.
+
+    A batched call is not: the BLAS kernels torch picks, and the order they sum in, depend on
+    the batch's shape, and a last-bit change of an action grows into a different walk within
+    a few dozen steps, so an episode's metrics would depend on the seeds evaluated beside
+    it (and a float64 copy of the network is no cure: it differs at 1e-16 with the shape).
+    The normalisation, the cast to float32 and ``predict``'s clipping to the action space are
+    elementwise and run on the whole batch.
+    """
+    import torch
 
     def act(obs: np.ndarray) -> np.ndarray:
-        actions, _ = policy.predict(statistics.normalize_obs(obs), deterministic=True)
-        return actions
+        policy.set_training_mode(False)
+        observations, _ = policy.obs_to_tensor(statistics.normalize_obs(obs))
+        with torch.no_grad():
+            rows = [
+                policy._predict(observations[i : i + 1], deterministic=True)
+                for i in range(observations.shape[0])
+            ]
+        shape = policy.action_space.shape
+        actions = torch.cat(rows).cpu().numpy().reshape((-1, *shape))
+        if isinstance(policy.action_space, gymnasium.spaces.Box):
+            if policy.squash_output:
+                return cast(np.ndarray, policy.unscale_action(actions))
+            return np.clip(actions, policy.action_space.low, policy.action_space.high)
+        return cast(np.ndarray, actions)
 
     return act
 
