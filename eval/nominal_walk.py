@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"initial-state noise, see simulation.initial_state, {NOISE_SCALE.allowed}",
     )
     parser.add_argument("--ideal-sensors", action="store_true", help="controller sees truth")
-    parser.add_argument("--no-tendons", action="store_true", help="remove the elastic strings")
+    parser.add_argument("--no-strings", action="store_true", help="remove the elastic strings")
     parser.add_argument("--actuation", choices=ACTUATIONS, default=WalkerConfig.actuation)
     parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
     return parser
@@ -58,7 +58,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.walker, args.gait = cli.walk_configs(
-        parser, args, tendons=not args.no_tendons, actuation=args.actuation
+        parser, args, strings=not args.no_strings, actuation=args.actuation
     )
     args.sensors = SensorConfig(ideal=args.ideal_sensors)
     return args

@@ -53,7 +53,7 @@ def table_rows(mass_kg: float, gait: GaitConfig, seconds: float, seed: int) -> l
     rows = []
     for actuation in ("proximal", "direct"):
         for tendons in (True, False):
-            walker = WalkerConfig(mass_kg=mass_kg, tendons=tendons, actuation=actuation)
+            walker = WalkerConfig(mass_kg=mass_kg, strings=tendons, actuation=actuation)
             result = run_nominal_walk(walker, gait, SensorConfig(), seconds=seconds, seed=seed)
             stats = tendon_cycle_stats(result)
             summary = result.summary()

@@ -35,7 +35,7 @@ from tendon_walker_env.sim.model import build_model
     ("factory", "field", "value", "allowed"),
     [
         (WalkerConfig, "mass_kg", -1.0, "[0.1, 500.0]"),
-        (WalkerConfig, "tendon_stiffness_scale", -0.5, "[0.0, 10.0]"),
+        (WalkerConfig, "string_stiffness_scale", -0.5, "[0.0, 10.0]"),
         (WalkerConfig, "actuation", "hydraulic", "'proximal', 'direct'"),
         (GaitConfig, "accel_mps2", 1.5, "[-1.2, 1.2]"),
         (GaitConfig, "accel_mps2", -1.3, "[-1.2, 1.2]"),
@@ -86,7 +86,7 @@ def test_defaults_follow_the_walker_scale():
     ratio = (large.leg_length_m / small.leg_length_m) ** 0.5
     assert large.resolved_timestep_s() / small.resolved_timestep_s() == pytest.approx(ratio)
     assert WalkerConfig().resolved_timestep_s() == pytest.approx(0.002)
-    assert WalkerConfig(tendons=False).string_stiffness_factor == 0.0
+    assert WalkerConfig(strings=False).string_stiffness_factor == 0.0
 
 
 # ----------------------------------------------------------------- types of values
@@ -244,7 +244,7 @@ def test_env_config_builds_the_other_configs():
         controller_backend="python",
     )
     assert cfg.walker_config() == WalkerConfig(
-        mass_kg=80.0, tendons=False, tendon_stiffness_scale=2.0, actuation="direct"
+        mass_kg=80.0, strings=False, string_stiffness_scale=2.0, actuation="direct"
     )
     assert cfg.gait_config() == GaitConfig(
         speed_mps=0.7, accel_mps2=0.5, steady_cycles=1, speed_profile="random", hold_cycles=3

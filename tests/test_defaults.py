@@ -28,7 +28,7 @@ import yaml
 
 from tendon_walker_env.config import env as env_config_module
 from tendon_walker_env.config import hyperparameters as config_hyperparams
-from tendon_walker_env.config.env import SECTIONS, EnvConfig, EnvWalkerConfig
+from tendon_walker_env.config.env import SECTIONS, EnvConfig
 from tendon_walker_env.config.hyperparameters import hyperparameter_file, shipped_hyperparameters
 from tendon_walker_env.config.train import NetArch, PolicyConfig, PPOConfig, TrainConfig
 from tendon_walker_env.config.walk import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
@@ -37,12 +37,6 @@ from tendon_walker_env.tasks.reward_terms import reward_terms
 
 ENV_ID = "TendonWalker-v0"
 MIRRORED_CONFIGS = (GaitConfig, SensorConfig, WalkerConfig, ControllerConfig)
-RENAMED_MIRRORS = {
-    "strings": (WalkerConfig, "tendons"),
-    "string_stiffness_scale": (WalkerConfig, "tendon_stiffness_scale"),
-}
-"""Env config fields that mirror a field of another name (``EnvWalkerConfig.walker_config``
-passes them on)."""
 
 
 # --------------------------------------------------------------------------- the checks
@@ -124,12 +118,11 @@ def base_entry_of(text: str) -> dict[str, Any] | None:
 
 def own_literal_defaults(source: str, class_name: str = "EnvConfig") -> list[str]:
     """Fields of ``class_name`` in ``source`` (``name: type = _field(default, doc)``) that
-    mirror a field of a config in :data:`MIRRORED_CONFIGS` (same name, or
-    :data:`RENAMED_MIRRORS`) but do not take their default as ``ThatConfig.that_field``."""
+    mirror a field of a config in :data:`MIRRORED_CONFIGS` (same name) but do not take
+    their default as ``ThatConfig.that_field``."""
     mirrors = {
         f.name: (cls.__name__, f.name) for cls in MIRRORED_CONFIGS for f in dataclasses.fields(cls)
     }
-    mirrors.update({k: (cls.__name__, name) for k, (cls, name) in RENAMED_MIRRORS.items()})
     (node,) = (
         n
         for n in ast.walk(ast.parse(source))
@@ -258,20 +251,11 @@ def test_env_config_takes_every_mirrored_default_from_its_config(section):
     cls = SECTIONS[section]
     source = inspect.getsource(env_config_module)
     assert own_literal_defaults(source, cls.__name__) == []
-    # And the values agree (a mirror of a renamed field included).
+    # And the values agree.
     for f in dataclasses.fields(cls):
         for mirrored in MIRRORED_CONFIGS:
             if f.name in {g.name for g in dataclasses.fields(mirrored)}:
                 assert f.default == getattr(mirrored, f.name), f.name
-        if f.name in RENAMED_MIRRORS:
-            mirrored, name = RENAMED_MIRRORS[f.name]
-            assert f.default == getattr(mirrored, name), f.name
-
-
-def test_the_renamed_mirrors_are_the_ones_the_env_config_passes_on():
-    source = inspect.getsource(EnvWalkerConfig.walker_config)
-    for env_name, (_, name) in RENAMED_MIRRORS.items():
-        assert f"{name}=self.{env_name}" in source, env_name
 
 
 def test_the_env_signature_shows_the_sections_defaults():
@@ -346,7 +330,7 @@ def test_a_mirrored_field_with_a_literal_default_fails():
             mass_kg: float = _field(WalkerConfig.mass_kg, "mass")
             speed_profile: str = _field("alternating", "the profile")
             hold_cycles: int = _field(GaitConfig.speed_levels, "the wrong field")
-            strings: bool = _field(False, "renamed mirror")
+            strings: bool = _field(False, "a mirror")
             residual_scale: float = _field(0.2, "the env's own")
         """
     )
@@ -355,7 +339,7 @@ def test_a_mirrored_field_with_a_literal_default_fails():
         "GaitConfig.speed_profile",
         "EnvConfig.hold_cycles: default GaitConfig.speed_levels is written here; take it from "
         "GaitConfig.hold_cycles",
-        "EnvConfig.strings: default False is written here; take it from WalkerConfig.tendons",
+        "EnvConfig.strings: default False is written here; take it from WalkerConfig.strings",
     ]
 
 

@@ -108,7 +108,7 @@ def test_strings_pull_only_when_stretched():
 
 
 @pytest.mark.parametrize(
-    "cfg", [WalkerConfig(tendons=False), WalkerConfig(tendon_stiffness_scale=0)]
+    "cfg", [WalkerConfig(strings=False), WalkerConfig(string_stiffness_scale=0)]
 )
 def test_without_tendons_it_is_the_same_robot_with_no_string_force(cfg):
     with_strings, without = build_model(WalkerConfig()), build_model(cfg)

@@ -8,7 +8,7 @@ script with importlib), the switches that open the controller's other branches (
 pre-emptive push-off, the brake guard, the speed governor, inverse dynamics off, zero
 gains, a steep cadence law, slow ticks, a feedforward every few ticks), a speed profile
 with random speeds (as Froude numbers, so every one is a walk for the drawn mass) and
-accelerations, a log-uniform mass of 0.5-80 kg, tendons, actuation, torque limits and
+accelerations, a log-uniform mass of 0.5-80 kg, strings, actuation, torque limits and
 friction, ideal or non-ideal sensors with 0-20 ms of latency, with or without delay
 compensation.  The walk is driven as the env drives it and harder: residuals added to the
 command, gait commands (``set_gait_command``, a few beyond the env's bounds), pushes on
@@ -154,11 +154,11 @@ def draw_settings(seed: int) -> Draw:
     mass_kg = _log_uniform(rng, *MASS_RANGE_KG)
     walker_kw: dict[str, Any] = {
         "mass_kg": mass_kg,
-        "tendons": bool(rng.random() < 0.8),
+        "strings": bool(rng.random() < 0.8),
         "actuation": "direct" if rng.random() < 0.3 else "proximal",
     }
     if rng.random() < 0.3:
-        walker_kw["tendon_stiffness_scale"] = float(rng.uniform(0.0, 2.0))
+        walker_kw["string_stiffness_scale"] = float(rng.uniform(0.0, 2.0))
     if rng.random() < 0.3:
         walker_kw["friction"] = float(rng.uniform(0.3, 1.5))
     if rng.random() < 0.3:  # limits that clip more of the torques
@@ -596,7 +596,7 @@ def test_the_fast_draws_open_every_branch_of_the_settings():
         "latency of one tick": lambda d: d.sensors.latency_s is None,
         "speeds derived": lambda d: d.gait.speed_mps is None,
         "direct actuation": lambda d: d.walker.actuation == "direct",
-        "strings": lambda d: d.walker.tendons,
+        "strings": lambda d: d.walker.strings,
         "torque limits": lambda d: d.walker.hip_torque_limit_nm is not None,
         "ramp up first": lambda d: d.gait.accel_mps2 > 0.0,
         "ramp down first": lambda d: d.gait.accel_mps2 < 0.0,

@@ -29,7 +29,7 @@ def test_short_walk_under_default_sensors_moves_forward_without_a_fall():
 
 
 def test_without_tendons_the_strings_hold_no_energy():
-    result = run_nominal_walk(WalkerConfig(tendons=False), GaitConfig(), seconds=1.0, seed=0)
+    result = run_nominal_walk(WalkerConfig(strings=False), GaitConfig(), seconds=1.0, seed=0)
     assert np.all(result.series["tendon_energy_j"] == 0.0)
 
 

@@ -186,9 +186,9 @@ class EnvWalkerConfig:
         WalkerConfig.mass_kg,
         "total mass [kg], in [0.1, 500]; the robot scales by dynamic similarity",
     )
-    strings: bool = _field(WalkerConfig.tendons, "elastic strings on (True) or off (False)")
+    strings: bool = _field(WalkerConfig.strings, "elastic strings on (True) or off (False)")
     string_stiffness_scale: float = _field(
-        WalkerConfig.tendon_stiffness_scale,
+        WalkerConfig.string_stiffness_scale,
         "multiplier on every string's stiffness [-], in [0, 10]",
     )
     actuation: str = _field(
@@ -206,8 +206,8 @@ class EnvWalkerConfig:
         """The robot as the simulation builds it."""
         return WalkerConfig(
             mass_kg=self.mass_kg,
-            tendons=self.strings,
-            tendon_stiffness_scale=self.string_stiffness_scale,
+            strings=self.strings,
+            string_stiffness_scale=self.string_stiffness_scale,
             actuation=self.actuation,
         )
 

@@ -53,6 +53,8 @@ value equal to this one."""
 
 
 SETTINGS_RENAMED = {
+    ("walker", "tendons"): "strings",
+    ("walker", "tendon_stiffness_scale"): "string_stiffness_scale",
     ("controller", "joint_td"): "joint_damping_ts",
     ("controller", "trunk_td"): "trunk_damping_ts",
 }

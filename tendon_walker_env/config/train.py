@@ -87,9 +87,9 @@ class PolicyConfig:
         log_std_init: Initial log standard deviation of the Gaussian action noise, in
             [-5, 1]; default -2 (std 0.135 of the [-1, 1] action, i.e. 5 % of an
             actuator's limit at ``residual_scale`` 0.4: exploration that keeps the nominal
-            walk's efficiency; with more, the first 150,000-300,000 steps of the benchmark
-            walked at a cost of transport of 1.2-1.7 and a Cavagna recovery ratio of 0.1-0.2
-            before learning back, on one seed of five too late for the run's end).
+            walk's efficiency; with more, the benchmark walks its first 150,000-300,000 steps
+            at a cost of transport of 1.2-1.7 and a Cavagna recovery ratio of 0.1-0.2 before
+            it learns back, on one seed of five too late for the run's end).
         net_arch: Hidden layers of the actor and of the critic.
         activation_fn: ``"tanh"`` (default), ``"relu"`` or ``"elu"``.
         ortho_init: Orthogonal initialisation (default True).  With it SB3 scales the
@@ -98,8 +98,8 @@ class PolicyConfig:
         fused_adam: Torch's fused Adam (``optimizer_kwargs={"fused": True}``): the same
             update rule in one kernel per parameter tensor instead of a dozen small
             operations each, about a tenth of a minibatch's time at this network's size on
-            the CPU.  Default True (a run directory written before this setting existed
-            reads as False: ``runs.config_file.load_config``).
+            the CPU.  Default True (a ``config.yaml`` without the setting reads as False:
+            ``runs.config_file.CONFIG_KEYS_ADDED``).
     """
 
     log_std_init: float = -2.0
@@ -117,23 +117,23 @@ class PolicyConfig:
 class PPOConfig:
     """Arguments of ``stable_baselines3.PPO`` (same names and meanings), typed and checked.
 
-    The defaults were chosen by the wall time to the benchmark's targets on this 2-core
-    machine (docs/performance.md): a minibatch costs about 3 ms of SB3 and torch overhead
-    whatever its size up to a few hundred samples, and the policy learned on this task in
-    proportion to the number of minibatches far more than to their size (at 450,000 steps,
-    seed 0: 14,000 minibatches of 256 reached a cost of transport of 0.35, 8,800 of 512 at
-    three to seven times the step size 0.42-0.45, 2,200 of 1,024 0.58).
+    The defaults minimise the wall time to the benchmark's targets on a 2-core machine
+    (docs/performance.md): a minibatch costs about 3 ms of SB3 and torch overhead whatever
+    its size up to a few hundred samples, and the policy learns on this task in proportion
+    to the number of minibatches far more than to their size (at 450,000 steps, seed 0:
+    14,000 minibatches of 256 reach a cost of transport of 0.35, 8,800 of 512 at three to
+    seven times the step size 0.42-0.45, 2,200 of 1,024 0.58).
 
     Attributes:
         learning_rate: Adam step size at step 0, in (0, 1); default 1e-3.
         learning_rate_end: The step size at ``total_timesteps``, in [0, 1]: it falls
             linearly from ``learning_rate`` over the run (SB3's ``LinearSchedule`` of the
             run's progress, so a resumed run continues on the same line); default 0.  None
-            keeps ``learning_rate`` constant (a run directory written before this setting
-            existed reads as None).  With the benchmark's 450,000 steps the decay from 1e-3
-            learned faster and further than a constant 6e-4 (twice SB3's 3e-4 for
-            minibatches four times SB3's 64) on the two seeds of seven that the constant step
-            left short of the distance target (docs/performance.md).
+            keeps ``learning_rate`` constant (a ``config.yaml`` without the setting reads as
+            None).  With the benchmark's 450,000 steps the decay from 1e-3 learns faster and
+            further than a constant 6e-4 (twice SB3's 3e-4 for minibatches four times SB3's
+            64): seeds 4 and 6, short of the distance target with the constant step, reach it
+            (docs/performance.md).
         n_steps: Steps collected per env per update; default 128 (4,096 per update with the
             default 32 envs).
         batch_size: Minibatch size, at most ``n_steps * n_envs``; default 256.
@@ -204,7 +204,7 @@ class TrainConfig:
         device: Torch device, ``"cpu"`` (default; an MLP policy is faster there), ``"cuda"``,
             ``"cuda:N"`` or ``"auto"``.
         torch_threads: Torch intra-op threads in the training process, in [1, 64]; default 1
-            (with torch's default of two threads on this 2-core machine PPO ran 4-12x slower).
+            (with torch's default of two threads on a 2-core machine PPO runs 4-12x slower).
         check_distributions: Torch's argument checks of the policy's action distributions
             (its default: a Gaussian's mean and scale, and each value given a
             log-probability, checked on every policy call); default False: the same values,

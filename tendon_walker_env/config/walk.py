@@ -65,10 +65,10 @@ class WalkerConfig:
     Attributes:
         mass_kg: Total mass [kg], in [0.1, 500]; default 30 kg (the paper's large walker).
             All lengths scale as ``(m / 80 kg)^(1/3)`` from a 1.0 m leg.
-        tendons: Whether the elastic strings (Achilles, knee and hip springs) exist.
+        strings: Whether the elastic strings (Achilles, knee and hip springs) exist.
             ``False`` builds the same robot with zero string stiffness.
-        tendon_stiffness_scale: Multiplier [-] on every string's stiffness, in [0, 10];
-            0 is the same as ``tendons=False``.  Default 1.
+        string_stiffness_scale: Multiplier [-] on every string's stiffness, in [0, 10];
+            0 is the same as ``strings=False``.  Default 1.
         actuation: ``"proximal"`` (default; the paper's choice): all motors on the trunk, the
             knees and ankles driven by antagonistic cables that only pull.  ``"direct"``: a
             motor on each joint, its mass carried by the segment it sits on.
@@ -84,8 +84,8 @@ class WalkerConfig:
     """
 
     mass_kg: float = 30.0
-    tendons: bool = True
-    tendon_stiffness_scale: float = 1.0
+    strings: bool = True
+    string_stiffness_scale: float = 1.0
     actuation: str = "proximal"
     hip_torque_limit_nm: float | None = None
     knee_torque_limit_nm: float | None = None
@@ -96,9 +96,9 @@ class WalkerConfig:
 
     def __post_init__(self) -> None:
         check_range("mass_kg", self.mass_kg, *MASS_RANGE_KG)
-        if not isinstance(self.tendons, bool):
-            raise ValueError(f"tendons={self.tendons!r} is not allowed; expected True or False")
-        check_range("tendon_stiffness_scale", self.tendon_stiffness_scale, 0.0, 10.0)
+        if not isinstance(self.strings, bool):
+            raise ValueError(f"strings={self.strings!r} is not allowed; expected True or False")
+        check_range("string_stiffness_scale", self.string_stiffness_scale, 0.0, 10.0)
         check_choice("actuation", self.actuation, ACTUATIONS)
         for name in ("hip_torque_limit_nm", "knee_torque_limit_nm", "ankle_torque_limit_nm"):
             _optional_positive(name, getattr(self, name))
@@ -115,8 +115,8 @@ class WalkerConfig:
 
     @property
     def string_stiffness_factor(self) -> float:
-        """Factor [-] applied to every string's nominal stiffness (0 without tendons)."""
-        return self.tendon_stiffness_scale if self.tendons else 0.0
+        """Factor [-] applied to every string's nominal stiffness (0 without strings)."""
+        return self.string_stiffness_scale if self.strings else 0.0
 
     def torque_limit_nm(self, joint: str) -> float:
         """Torque limit [N m] of ``joint`` in {"hip", "knee", "ankle"}, defaults resolved."""

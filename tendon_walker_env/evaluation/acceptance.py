@@ -16,8 +16,8 @@ noise scale 1, seeds 0..N-1) at 0.5, 30 and 80 kg and marks each requirement met
 - flight (control ticks, i.e. physics steps, with no foot touch sensor reading a force)
   below 2 % on steady walks and 5 % on ramps;
 - cost of transport (positive actuator work / m g d) <= 0.5 at Froude 0.2 at 30 and 80 kg,
-  and the strings lowering it by >= 15 % against the same walks with ``tendons=False``
-  (both means over the seeds where neither walk fell);
+  and the strings lowering it by >= 15 % against the same walks with ``strings=False``
+  (the table's column ``tendons``; both means over the seeds where neither walk fell);
 - Cavagna's recovery ratio >= 0.55 at 80 kg at its best steady speed (the generalised
   ratio of eqs. 1-4 beside it);
 - the env's default episode (``TendonWalker-v0``, 30 kg, ``accel_mps2=0.7``, zero action):
@@ -109,7 +109,7 @@ def run_walk(job: tuple) -> dict:
         hold_cycles=2,
     )
     walk = run_nominal_walk(
-        WalkerConfig(mass_kg=mass, tendons=tendons),
+        WalkerConfig(mass_kg=mass, strings=tendons),
         gait,
         SensorConfig(ideal=ideal),
         ControllerConfig(**params.get("controller", {})),

@@ -484,7 +484,7 @@ def check_recorded_layout(
                 f"{config.env_id} (with {Path(run_dir) / rd.CONFIG_FILE}'s keywords) has "
                 f"{layout[key]}: the checkpoint was trained on another env layout"
             )
-    # Runs recorded before the settings were (format 1 without "settings") are not checked.
+    # A run whose metadata has no "settings" (format 1) is not checked.
     if "settings" in recorded:
         differences = settings_differences(recorded["settings"], layout["settings"])
         if differences:

@@ -27,8 +27,8 @@ CONFIG_KEYS_ADDED: dict[tuple[str, str], Any] = {
     ("policy_kwargs", "fused_adam"): False,
     ("ppo", "learning_rate_end"): None,
 }
-"""Config keys added after runs were written, with the value that such a run had (section,
-key): a ``config.yaml`` without one means that value, not today's default."""
+"""(section, key) -> the value a ``config.yaml`` without the key means (not the current
+default)."""
 
 
 def _with_added_keys(data: dict[str, Any]) -> dict[str, Any]:

@@ -21,8 +21,8 @@ Layout (names are the constants below)::
 A checkpoint directory holds ``model.zip``, ``statistics.npz`` and ``checkpoint.json``, its
 manifest (``vecnormalize.pkl`` in the old format).  A path is a run directory when it holds
 ``config.yaml`` and ``metadata.json`` (:func:`is_run_dir`; :func:`check_run_dir` names what
-is missing); ``config.yaml`` alone, with nothing else of a run, is a creation an older version
-left interrupted (:func:`is_incomplete_run_dir`).  Temporary files and directories start with
+is missing); ``config.yaml`` alone, with nothing else of a run, is a creation that was interrupted
+(:func:`is_incomplete_run_dir`).  Temporary files and directories start with
 ``.tmp-``, the previous copy of a directory whose replacement was cut with ``.old-``
 (:mod:`runs.files`).  Every ``metadata.json`` and ``checkpoint.json`` records observation and
 action shapes as lists of sizes.
@@ -95,8 +95,9 @@ def is_run_dir(path: Path) -> bool:
 
 def is_incomplete_run_dir(path: Path) -> bool:
     """Whether ``path`` is a run directory whose creation was interrupted: ``config.yaml``
-    without ``metadata.json`` and nothing else of a run (an older version created runs in
-    place; this one renames a complete directory into place)."""
+    without ``metadata.json`` and nothing else of a run (what a creation in place leaves
+    when interrupted; :func:`run_dir.create` renames a complete directory into place and
+    never leaves one)."""
     path = Path(path)
     if not path.is_dir() or not (path / CONFIG_FILE).is_file() or (path / METADATA_FILE).exists():
         return False

@@ -3,8 +3,8 @@
 
 A run directory is created in a temporary sibling and renamed into place once
 ``config.yaml`` and ``metadata.json`` are complete, so that a run directory is complete or
-absent.  ``--overwrite`` replaces only a run directory, one whose creation an older version
-left interrupted (``config.yaml`` alone: :func:`layout.is_incomplete_run_dir`) or an empty
+absent.  ``--overwrite`` replaces only a run directory whose creation was interrupted
+(``config.yaml`` alone: :func:`layout.is_incomplete_run_dir`) or an empty
 directory, never another; a run another process holds (:func:`locking.lock`) is refused.
 """
 

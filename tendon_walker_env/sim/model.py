@@ -97,7 +97,7 @@ class StringSpec:
 
     name: str
     dimensionless_stiffness: float
-    """k L / (m g) [-] at tendon_stiffness_scale = 1."""
+    """k L / (m g) [-] at string_stiffness_scale = 1."""
     slack_stretch: float
     """Slack length minus the length in the neutral pose, in leg lengths [-]."""
 

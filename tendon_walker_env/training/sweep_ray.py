@@ -20,7 +20,7 @@ TELEMETRY_ENV = {
     "RAY_USAGE_STATS_REPORT_URL": "http://127.0.0.1:1/",
 }
 """Set before Ray starts: usage stats off, and the report URL a closed loopback port, because
-``ray start --head`` sent a usage request even with ``--disable-usage-stats`` (Ray 2.60)."""
+``ray start --head`` sends a usage request even with ``--disable-usage-stats`` (Ray 2.60)."""
 
 os.environ.update(TELEMETRY_ENV)
 
@@ -71,7 +71,7 @@ def connect(address: str, *, node_ip_address: str | None = None) -> Any:
     or join a running cluster (``"auto"``, ``HOST:PORT`` or ``ray://HOST:PORT``); return the
     ``ray`` module.  ``node_ip_address`` (local only) is the address Ray's processes talk on
     (default Ray's choice, the machine's network address; ``127.0.0.2`` keeps it on loopback,
-    where ``127.0.0.1`` was replaced by the network address in Ray 2.60)."""
+    Ray 2.60 replaces ``127.0.0.1`` by the network address)."""
     check_address(address, node_ip_address)
     ray, _ = import_ray()
     if address == "local":
