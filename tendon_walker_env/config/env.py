@@ -338,8 +338,11 @@ def _check_term_values(
 
 @dataclass(frozen=True, kw_only=True)
 class RewardConfig:
-    """The reward's weights and scales, keyed by term name (a term missing here has its
-    registered default, ``tasks.reward_terms``), and the moving averages it sees."""
+    """The reward's weights and scales, keyed by term name, and the moving averages it sees.
+
+    Construction fills every registered term (:data:`REWARD_TERM_DEFAULTS`) that
+    ``weights`` or ``scales`` does not name with its default; a name that is not registered
+    is refused where the env builds its reward (``tasks.reward.WalkReward``)."""
 
     weights: Mapping[str, float] = _dict_field(
         "weight of each term by name, a reward in [0, weight] [-], each in [0, 1000]; a term "
@@ -546,9 +549,9 @@ class EnvConfig:
         return apply_overrides(None, parse_keyword_strings(pairs))
 
     def keywords(self) -> dict[str, Any]:
-        """Every flat keyword with its value (reward weights and scales: those set), in the
-        order of :func:`keyword_fields`; ``apply_overrides(None, config.keywords())``
-        gives ``config`` back."""
+        """Every flat keyword with its value, in the order of :func:`keyword_fields`, then
+        each term's ``<term>_reward_weight`` and ``<term>_reward_scale``;
+        ``apply_overrides(None, config.keywords())`` gives ``config`` back."""
         out: dict[str, Any] = {}
         for keyword, (section, field) in _KEYWORD_FIELDS.items():
             out[keyword] = getattr(getattr(self, section), field)
