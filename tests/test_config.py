@@ -310,6 +310,12 @@ NON_DEFAULT_ENV = ENV(
     height=32,
     controller_backend="python",
     perturbations=(("payload", 1.2), ("slope", 2.0)),
+    achilles_stiffness_mg_per_l=40.0,
+    knee_spring_stiffness_mg_per_l=30.0,
+    hip_spring_stiffness_mg_per_l=5.0,
+    achilles_slack_l=0.01,
+    knee_spring_slack_l=0.0,
+    hip_spring_slack_l=-0.01,
 )
 DELAY_COMPENSATED_ENV = apply_overrides(
     NON_DEFAULT_ENV, {"ideal_sensors": False, "delay_compensation": True}

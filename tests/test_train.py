@@ -30,6 +30,7 @@ from tendon_walker_env.config.train import (
     TrainConfig,
     env_kwargs_from_strings,
 )
+from tendon_walker_env.config.walk import STRING_NAMES
 from tendon_walker_env.evaluation.evaluator import Evaluator
 from tendon_walker_env.runs import checkpoints, config_file, layout, metadata, results
 from tendon_walker_env.runs import run_dir as rd
@@ -128,6 +129,7 @@ NEW_SPELLINGS = {
     "perturbations",
     "alive_reward_weight",
     *(f"{t}_reward_scale" for t in ("tracking", "speed", "cost_of_transport", "recovery", "alive")),
+    *(f"{s}_{p}" for s in STRING_NAMES for p in ("stiffness_mg_per_l", "slack_l")),
 }
 """Keywords a run directory written before they had their current spelling (or existed)
 lacks; its config reads the old spellings as them."""

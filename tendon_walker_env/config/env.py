@@ -54,9 +54,9 @@ from tendon_walker_env.config.walk import (
     CONTROLLER_BACKENDS,
     HEALTHY_HEIGHT_FRACTION,
     HEALTHY_PITCH_RANGE_RAD,
-    MASS_RANGE_KG,
     PRE_PUSH_OFF_GAINS,
     PRE_PUSH_OFF_GAIT,
+    STRING_NAMES,
     ControllerConfig,
     GaitConfig,
     ResolvedGait,
@@ -191,24 +191,56 @@ class EnvWalkerConfig:
         WalkerConfig.string_stiffness_scale,
         "multiplier on every string's stiffness [-], in [0, 10]",
     )
+    achilles_stiffness_mg_per_l: float | None = _field(
+        WalkerConfig.achilles_stiffness_mg_per_l,
+        "the Achilles string's stiffness [m g / L], in [0, 1000]; None: the nominal 60",
+    )
+    knee_spring_stiffness_mg_per_l: float | None = _field(
+        WalkerConfig.knee_spring_stiffness_mg_per_l,
+        "the knee string's stiffness [m g / L], in [0, 1000]; None: the nominal 25",
+    )
+    hip_spring_stiffness_mg_per_l: float | None = _field(
+        WalkerConfig.hip_spring_stiffness_mg_per_l,
+        "the hip string's stiffness [m g / L], in [0, 1000]; None: the nominal 10",
+    )
+    achilles_slack_l: float | None = _field(
+        WalkerConfig.achilles_slack_l,
+        "the Achilles string's slack length minus its length in the neutral pose [L], in "
+        "[-0.05, 0.2] (negative: pretensioned); None: the nominal 0",
+    )
+    knee_spring_slack_l: float | None = _field(
+        WalkerConfig.knee_spring_slack_l,
+        "the knee string's slack length minus its neutral length [L], in [-0.05, 0.2]; None: "
+        "the nominal 0.004",
+    )
+    hip_spring_slack_l: float | None = _field(
+        WalkerConfig.hip_spring_slack_l,
+        "the hip string's slack length minus its neutral length [L], in [-0.05, 0.2]; None: "
+        "the nominal 0",
+    )
     actuation: str = _field(
         WalkerConfig.actuation,
         "'proximal' (cables from motors on the trunk) or 'direct' (joint motors)",
     )
 
     def __post_init__(self) -> None:
-        check_range("mass_kg", self.mass_kg, *MASS_RANGE_KG)
-        _check_bool("strings", self.strings)
-        check_range("string_stiffness_scale", self.string_stiffness_scale, 0.0, 10.0)
         check_choice("actuation", self.actuation, ACTUATIONS)
+        _check_bool("strings", self.strings)
+        self.walker_config()  # WalkerConfig checks every other field, naming it
 
     def walker_config(self) -> WalkerConfig:
-        """The robot as the simulation builds it."""
+        """The robot as the simulation builds it (its strings' design included)."""
+        design = {
+            f"{string}_{part}": getattr(self, f"{string}_{part}")
+            for string in STRING_NAMES
+            for part in ("stiffness_mg_per_l", "slack_l")
+        }
         return WalkerConfig(
             mass_kg=self.mass_kg,
             strings=self.strings,
             string_stiffness_scale=self.string_stiffness_scale,
             actuation=self.actuation,
+            **design,
         )
 
 

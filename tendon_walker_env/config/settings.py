@@ -8,7 +8,13 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from tendon_walker_env.config.walk import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config.walk import (
+    STRING_NAMES,
+    ControllerConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+)
 
 IMPLEMENTATION_FIELDS = {"controller": ("backend",)}
 """Settings that choose how, not what, is computed (the compiled and the Python controller
@@ -36,6 +42,8 @@ def settings_record(
 
 
 SETTINGS_ADDED = {
+    **{("walker", f"{s}_stiffness_mg_per_l"): None for s in STRING_NAMES},
+    **{("walker", f"{s}_slack_l"): None for s in STRING_NAMES},
     ("gait", "swing_foot_pitch_rad"): -0.1,
     ("gait", "speed_levels"): 4,
     ("controller", "delay_compensation"): False,

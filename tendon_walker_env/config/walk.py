@@ -58,6 +58,10 @@ def _optional_positive(name: str, value: float | None) -> None:
         check_positive(name, value)
 
 
+STRING_NAMES = ("achilles", "knee_spring", "hip_spring")
+"""The elastic strings of each leg, as ``WalkerConfig`` names their design fields."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class WalkerConfig:
     """The robot: size, elastic strings and actuation.
@@ -69,6 +73,15 @@ class WalkerConfig:
             ``False`` builds the same robot with zero string stiffness.
         string_stiffness_scale: Multiplier [-] on every string's stiffness, in [0, 10];
             0 is the same as ``strings=False``.  Default 1.
+        achilles_stiffness_mg_per_l, knee_spring_stiffness_mg_per_l,
+        hip_spring_stiffness_mg_per_l: Each string's stiffness at
+            ``string_stiffness_scale`` 1, in units of m g / L (so that it scales with the
+            walker), in [0, 1000]; ``None`` gives the nominal design
+            (``model.STRINGS``: 60, 25 and 10).
+        achilles_slack_l, knee_spring_slack_l, hip_spring_slack_l: Each string's slack
+            length minus its length in the neutral pose, in leg lengths, in [-0.05, 0.2]
+            (negative: stretched, so pulling, in the neutral pose); ``None`` gives the
+            nominal design (0, 0.004 and 0).
         actuation: ``"proximal"`` (default; the paper's choice): all motors on the trunk, the
             knees and ankles driven by antagonistic cables that only pull.  ``"direct"``: a
             motor on each joint, its mass carried by the segment it sits on.
@@ -86,6 +99,12 @@ class WalkerConfig:
     mass_kg: float = 30.0
     strings: bool = True
     string_stiffness_scale: float = 1.0
+    achilles_stiffness_mg_per_l: float | None = None
+    knee_spring_stiffness_mg_per_l: float | None = None
+    hip_spring_stiffness_mg_per_l: float | None = None
+    achilles_slack_l: float | None = None
+    knee_spring_slack_l: float | None = None
+    hip_spring_slack_l: float | None = None
     actuation: str = "proximal"
     hip_torque_limit_nm: float | None = None
     knee_torque_limit_nm: float | None = None
@@ -99,6 +118,13 @@ class WalkerConfig:
         if not isinstance(self.strings, bool):
             raise ValueError(f"strings={self.strings!r} is not allowed; expected True or False")
         check_range("string_stiffness_scale", self.string_stiffness_scale, 0.0, 10.0)
+        for string in STRING_NAMES:
+            stiffness = getattr(self, f"{string}_stiffness_mg_per_l")
+            if stiffness is not None:
+                check_range(f"{string}_stiffness_mg_per_l", stiffness, 0.0, 1000.0)
+            slack = getattr(self, f"{string}_slack_l")
+            if slack is not None:
+                check_range(f"{string}_slack_l", slack, -0.05, 0.2)
         check_choice("actuation", self.actuation, ACTUATIONS)
         for name in ("hip_torque_limit_nm", "knee_torque_limit_nm", "ankle_torque_limit_nm"):
             _optional_positive(name, getattr(self, name))

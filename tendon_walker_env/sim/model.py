@@ -383,7 +383,9 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
 
 
 def _set_string_properties(model: mujoco.MjModel, cfg: WalkerConfig) -> None:
-    """Stiffness and slack length of each string, measured on the compiled neutral pose."""
+    """Stiffness and slack length of each string, measured on the compiled neutral pose: the
+    design of ``cfg`` (its ``<string>_stiffness_mg_per_l`` and ``<string>_slack_l``), or
+    :data:`STRINGS`' where it gives None."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
@@ -393,8 +395,12 @@ def _set_string_properties(model: mujoco.MjModel, cfg: WalkerConfig) -> None:
     for side in SIDES:
         for string in STRINGS:
             tid = model.tendon(f"{string.name}_{side}").id
-            slack = data.ten_length[tid] + string.slack_stretch * leg
-            stiffness = string.dimensionless_stiffness * weight_n / leg
+            slack_l = getattr(cfg, f"{string.name}_slack_l")
+            slack_l = string.slack_stretch if slack_l is None else slack_l
+            relative = getattr(cfg, f"{string.name}_stiffness_mg_per_l")
+            relative = string.dimensionless_stiffness if relative is None else relative
+            slack = data.ten_length[tid] + slack_l * leg
+            stiffness = relative * weight_n / leg
             model.tendon_stiffness[tid] = cfg.string_stiffness_factor * stiffness
             # springlength "0 L": a dead band from 0 to L, so the string only pulls beyond L.
             model.tendon_lengthspring[tid] = [0.0, slack]
