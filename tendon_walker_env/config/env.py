@@ -31,6 +31,7 @@ docstring; :func:`keyword_types` gives each keyword's annotated type.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import typing
@@ -760,6 +761,11 @@ def _section(name: str, current: Any, value: Any) -> Any:
 def keyword_types() -> dict[str, Any]:
     """Flat keyword -> its annotated type (the per-term reward keywords: ``float``; older
     spellings: their keyword's type)."""
+    return dict(_keyword_types())
+
+
+@functools.cache
+def _keyword_types() -> dict[str, Any]:
     hints = {name: typing.get_type_hints(cls) for name, cls in SECTIONS.items()}
     types_ = {k: hints[s][f] for k, (s, f) in _KEYWORD_FIELDS.items()}
     types_.update({old: types_.get(new, float) for old, new in KEYWORD_ALIASES.items()})
@@ -769,7 +775,7 @@ def keyword_types() -> dict[str, Any]:
 def keyword_type(keyword: str) -> Any:
     """The annotated type of one flat keyword (``ValueError`` if unknown)."""
     check_keywords([keyword])
-    return keyword_types().get(canonical_keyword(keyword), float)
+    return _keyword_types().get(canonical_keyword(keyword), float)
 
 
 # --------------------------------------------------------------------------- text parsing

@@ -75,6 +75,15 @@ class WalkReward:
         """Each term's scale, in its unit."""
         self.info_keys = tuple(f"{INFO_PREFIX}{t.name}" for t in self.terms)
         """``info`` key of each term."""
+        self._table = tuple(
+            zip(
+                self.info_keys,
+                [t.value for t in self.terms],
+                self.weights,
+                self.scales,
+                strict=True,
+            )
+        )  # (info key, function, weight, scale) of each term, in the order they are summed
         speed_scale = config.scales.get(SPEED_TERM, reward_term(SPEED_TERM).scale)
         self.speed_unit_mps = math.sqrt(gravity_mps2 * leg_length_m)
         self.speed_scale_mps = speed_scale * self.speed_unit_mps
@@ -192,9 +201,4 @@ class WalkReward:
             forward_speed_mps=forward_speed_mps,
             target_speed_mps=target_speed_mps,
         )
-        return {
-            key: term.value(inputs, weight, scale)
-            for key, term, weight, scale in zip(
-                self.info_keys, self.terms, self.weights, self.scales, strict=True
-            )
-        }
+        return {key: value(inputs, weight, scale) for key, value, weight, scale in self._table}

@@ -28,9 +28,11 @@ from dataclasses import dataclass
 from tendon_walker_env.config.env import REWARD_TERM_DEFAULTS, REWARD_WEIGHT_MAX
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class RewardInputs:
-    """What one env step measured, for the terms (``tasks.reward.WalkReward`` fills it).
+    """What one env step measured, for the terms (``tasks.reward.WalkReward`` fills it; a
+    new one every step, read-only for the terms; not frozen, because a frozen dataclass
+    costs a microsecond more to build on every env step).
 
     Attributes:
         tracking_rms_rad: RMS of the controller's joint tracking error at the end of the
