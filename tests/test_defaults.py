@@ -241,8 +241,8 @@ def test_a_shipped_hyperparameter_file_repeats_no_default(name):
     assert duplicated_in_file(text, name, base_entry_of(text)) == []
 
 
-def test_the_shipped_files_are_the_benchmark_the_fig5_task_and_the_robot_policy():
-    assert set(shipped_hyperparameters()) == {"ppo", "fig5", "robust"}
+def test_the_shipped_files_are_the_benchmark_the_fig5_task_the_robot_policy_and_strings():
+    assert set(shipped_hyperparameters()) == {"ppo", "fig5", "robust", "strings"}
     assert config_hyperparams.DEFAULT_HYPERPARAMETERS in shipped_hyperparameters()
 
 

@@ -8,7 +8,8 @@
     python train/plot.py runs/small                   # learning curves, policy vs nominal
 
 Hyperparameters come from --hyperparams (a shipped file by name: ppo, the default, fig5 or
-robust; or a YAML path; keyed by env id; the mass picks a variant), then these flags.  The run
+robust or strings; or a YAML path; keyed by env id; the mass picks a mass override and
+--variant one of the file's named variants), then these flags.  The run
 directory gets the resolved config, the command, the git commit, package versions,
 TensorBoard logs, checkpoints with their VecNormalize statistics, best/ and final/ (layout:
 tendon_walker_env/runs/layout.py).  Ctrl-C saves a checkpoint and exits (status 130); a
@@ -191,6 +192,11 @@ def build_parser() -> argparse.ArgumentParser:
         f"({', '.join(shipped_hyperparameters())}) or a YAML path (default "
         f"{DEFAULT_HYPERPARAMETERS})",
     )
+    run.add_argument(
+        "--variant",
+        metavar="NAME",
+        help="one of the --hyperparams file's named variants (strings: a string design)",
+    )
 
     out = parser.add_argument_group("run directory")
     out.add_argument(
@@ -223,6 +229,7 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
         extra += ["run_dir"] if args.run_dir is not None else []
         extra += ["overwrite"] if args.overwrite else []
         extra += ["hyperparams"] if args.hyperparams != DEFAULT_HYPERPARAMETERS else []
+        extra += ["variant"] if args.variant is not None else []
         if extra:
             flags = ", ".join("--" + name.replace("_", "-") for name in extra)
             raise ValueError(
@@ -247,7 +254,11 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
         name: getattr(args, name) for name in TRAIN_FLAGS if getattr(args, name) is not None
     }
     config = resolve_train_config(
-        args.hyperparams, env_id=ENV_ID, env_kwargs=env_kwargs, overrides=overrides
+        args.hyperparams,
+        env_id=ENV_ID,
+        env_kwargs=env_kwargs,
+        overrides=overrides,
+        variant=args.variant,
     )
     run_dir = args.run_dir if args.run_dir is not None else default_run_dir(config)
     return config, run_dir, False

@@ -7,9 +7,13 @@
     python train/sweep.py --search --trials 16 --accel 0.7 --total-timesteps 200000 \\
         --out runs/sweeps/search                             # PPO hyperparameters, ASHA
     python train/ppo.py --hyperparams runs/sweeps/search/best_hyperparams.yml --accel 0.7
+    python train/sweep.py --hyperparams strings --accel 0.7 --mass 30 80 --seeds 3 \\
+        --out runs/sweeps/strings                            # every string design (variant)
 
 Each trial is train/ppo.py's training (the same function, the same hyperparameter file and
-flags) into SWEEP_DIR/runs/<trial>, a normal run directory.  SWEEP_DIR/sweep.csv and
+flags) into SWEEP_DIR/runs/<trial>, a normal run directory.  A hyperparameter file with
+variants (strings: the string designs) trains each of them (--variants: some of them) as
+one more axis of the grid; eval/string_designs.py judges such a sweep on held-out seeds.  SWEEP_DIR/sweep.csv and
 sweep.md list every trial (configuration, final and best evaluation, wall time, status,
 error).  Run the same command again to resume an interrupted sweep: finished trials are
 kept, the others continue from their last checkpoint.  A failed trial is retried up to
@@ -68,6 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         metavar="N",
         help="seeds per combination: the file's seed + 0 ... N-1 (default 1)",
+    )
+    task.add_argument(
+        "--variants",
+        nargs="+",
+        metavar="NAME",
+        help="the --hyperparams file's variants to train, one trial each (default: all of "
+        "them in a grid, none in a search)",
     )
     task.add_argument(
         "--env-kwargs",
@@ -193,7 +204,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
 
-    from tendon_walker_env.config.hyperparameters import hyperparameter_file
+    from tendon_walker_env import ENV_ID
+    from tendon_walker_env.config.hyperparameters import (
+        hyperparameter_file,
+        hyperparameter_variants,
+    )
     from tendon_walker_env.config.train import env_kwargs_from_strings
     from tendon_walker_env.training import sweep, sweep_dir, sweep_spec
 
@@ -203,12 +218,24 @@ def main(argv: list[str] | None = None) -> int:
             for name in SWEEP_TRAIN_FLAGS
             if getattr(args, name) is not None
         }
+        hyperparams = str(hyperparameter_file(args.hyperparams).resolve())
+        variants = args.variants
+        if variants is None:
+            variants = [] if args.search else list(hyperparameter_variants(hyperparams, ENV_ID))
+        known = hyperparameter_variants(hyperparams, ENV_ID)
+        unknown = [name for name in variants if name not in known]
+        if unknown:
+            raise ValueError(
+                f"--variants {' '.join(unknown)}: not in {args.hyperparams} "
+                f"(its variants: {', '.join(known) or 'none'})"
+            )
         spec = sweep_spec.SweepSpec(
             mode="search" if args.search else "grid",
             accels_mps2=tuple(args.accel or ()),
             masses_kg=tuple(args.mass or ()),
             seeds=args.seeds,
-            hyperparams=str(hyperparameter_file(args.hyperparams).resolve()),
+            hyperparams=hyperparams,
+            variants=tuple(variants),
             env_kwargs=env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs)),
             overrides=overrides,
             trials=args.trials if args.search else 1,

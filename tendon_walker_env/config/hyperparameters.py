@@ -19,16 +19,22 @@ for a shipped file that repeats a default).  One entry::
       mass_overrides:                 # optional; the first entry whose max_mass_kg >= the
         - max_mass_kg: 2.0            # run's mass is merged over the entry above
           env_kwargs: {speed_min_mps: 0.2, speed_max_mps: 0.9}
+      variants:                       # optional; named alternatives, one of which a run
+        stiff_hip:                    # may pick (train/ppo.py --variant NAME); a sweep
+          env_kwargs: {hip_spring_stiffness_mg_per_l: 60.0}  # trains each of them
 
 Precedence, lowest first: the dataclass defaults, the ``base`` file's entry (with its own
-mass override), the file's entry, its mass override, the command line.  (PyYAML reads
-``3e-4`` as a string; write ``3.0e-4``.  The error says so.)
+mass override), the file's entry, its mass override, the chosen variant, the command line.
+A file's variants are its own (a ``base`` file's are not inherited); a variant holds entry
+data as a mass override does, without ``base``, ``mass_overrides`` or ``variants``.
+(PyYAML reads ``3e-4`` as a string; write ``3.0e-4``.  The error says so.)
 
 The files the package ships (package data, :data:`HYPERPARAMETERS_DIR`) are named by their
 stem: ``"ppo"`` (the benchmark, :data:`DEFAULT_HYPERPARAMETERS`), ``"fig5"`` (the Fig. 5
-task) and ``"robust"`` (the benchmark with sensing latency, delay compensation and domain
-randomisation: the policy for a robot); :func:`hyperparameter_file` turns a name or a path
-into the file.
+task), ``"robust"`` (the benchmark with sensing latency, delay compensation and domain
+randomisation: the policy for a robot) and ``"strings"`` (the benchmark with the string
+designs of the string study as variants); :func:`hyperparameter_file` turns a name or a
+path into the file.
 """
 
 from __future__ import annotations
@@ -126,21 +132,59 @@ def load_yaml(path: Path, what: str = "hyperparameter file") -> Any:
         raise ValueError(f"{what} {path}: nested too deeply") from None
 
 
+VARIANTS_KEY = "variants"
+"""The entry key of a file's named variants (see the module docstring)."""
+
+
 def load_hyperparameters(
-    source: HyperparameterSource, env_id: str, mass_kg: float
+    source: HyperparameterSource, env_id: str, mass_kg: float, variant: str | None = None
 ) -> dict[str, Any]:
     """The entry for ``env_id`` of the file ``source`` names (:func:`hyperparameter_file`),
-    over its ``base`` file's entry, with the mass overrides for ``mass_kg`` merged in.
+    over its ``base`` file's entry, with the mass overrides for ``mass_kg`` merged in, and
+    the file's variant ``variant`` over them (None: no variant).
 
     Returns partial :class:`TrainConfig` data (checked by :meth:`TrainConfig.from_dict`
     later, once the command line is merged in).  Raises ``ValueError`` naming the file for a
-    missing file, invalid YAML, a missing env id, a malformed ``mass_overrides`` or ``base``,
-    or a cycle of ``base`` files.
+    missing file, invalid YAML, a missing env id, a malformed ``mass_overrides``,
+    ``variants`` or ``base``, a cycle of ``base`` files, or a variant the file does not have
+    (listing the ones it has).
     """
-    return _load_entry(hyperparameter_file(source), env_id, mass_kg, ())
+    path = hyperparameter_file(source)
+    entry = _load_entry(path, env_id, mass_kg, ())
+    if variant is None:
+        return entry
+    variants = hyperparameter_variants(source, env_id)
+    if variant not in variants:
+        have = ", ".join(variants) if variants else "none"
+        raise ValueError(f"hyperparameter file {path}: no variant {variant!r} (variants: {have})")
+    return _merge(entry, variants[variant])
 
 
-def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...]) -> dict[str, Any]:
+def hyperparameter_variants(source: HyperparameterSource, env_id: str) -> dict[str, dict]:
+    """The named variants of the file ``source`` names, for ``env_id``, in file order (empty
+    if it has none).  Each is entry data merged over the entry and its mass override.
+    Raises ``ValueError`` naming the file and the variant for a malformed one."""
+    path = hyperparameter_file(source)
+    entry = _read_entry(path, env_id)
+    variants = entry.get(VARIANTS_KEY, {})
+    if not isinstance(variants, dict):
+        raise ValueError(f"{path}: {env_id}.{VARIANTS_KEY} must be a mapping of name: entry data")
+    out = {}
+    for name, data in variants.items():
+        where = f"{path}: {env_id}.{VARIANTS_KEY}.{name}"
+        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"{where}: a variant's name is letters, digits, '_' and '-'")
+        if not isinstance(data, dict):
+            raise ValueError(f"{where} must be a mapping (entry data, as a mass override)")
+        for key in ("mass_overrides", "base", VARIANTS_KEY):
+            if key in data:
+                raise ValueError(f"{where}: {key} cannot be given in a variant")
+        out[name] = dict(data)
+    return out
+
+
+def _read_entry(path: Path, env_id: str) -> dict[str, Any]:
+    """The raw entry for ``env_id`` of the file ``path`` (a copy), checked to be one."""
     if not path.exists():
         hint = ""
         if path.stem in shipped_hyperparameters():
@@ -155,7 +199,12 @@ def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...])
     entry = data[env_id]
     if not isinstance(entry, dict):
         raise ValueError(f"hyperparameter file {path}: {env_id} must be a mapping")
-    entry = dict(entry)
+    return dict(entry)
+
+
+def _load_entry(path: Path, env_id: str, mass_kg: float, seen: tuple[Path, ...]) -> dict[str, Any]:
+    entry = _read_entry(path, env_id)
+    entry.pop(VARIANTS_KEY, None)  # a file's own, merged by load_hyperparameters
     base = entry.pop("base", None)
     entry = _mass_override(path, env_id, entry, mass_kg)
     if base is None:
@@ -197,11 +246,12 @@ def resolve_train_config(
     env_id: str = ENV_ID,
     env_kwargs: Mapping[str, Any] | None = None,
     overrides: Mapping[str, Any] | None = None,
+    variant: str | None = None,
 ) -> TrainConfig:
     """The run's config: the entry of the hyperparameter file ``hyperparameters`` names (a
     shipped name or a path, :func:`hyperparameter_file`; default the benchmark's) for the
-    run's mass, then ``env_kwargs`` over its ``env_kwargs`` and ``overrides`` (TrainConfig
-    fields) over the rest.
+    run's mass, with its variant ``variant`` (None: none), then ``env_kwargs`` over its
+    ``env_kwargs`` and ``overrides`` (TrainConfig fields) over the rest.
 
     The mass that selects the file's mass override is ``env_kwargs``'s, else the entry's, else
     the env's default.  Raises ``ValueError`` naming the file and key of any bad value.
@@ -212,9 +262,10 @@ def resolve_train_config(
     if mass is None:
         mass = EnvConfig().walker.mass_kg
     mass = check_type(MASS_KEYWORD, mass, float)
-    data = load_hyperparameters(hyperparameters, env_id, mass)
+    data = load_hyperparameters(hyperparameters, env_id, mass, variant)
     data = _merge(data, {"env_id": env_id, "env_kwargs": env_kwargs, **(overrides or {})})
-    return TrainConfig.from_dict(data, where=f"{hyperparameters}: {env_id}")
+    where = f"{hyperparameters}: {env_id}" + (f" variant {variant}" if variant else "")
+    return TrainConfig.from_dict(data, where=where)
 
 
 def _base_env_kwargs(source: HyperparameterSource, env_id: str) -> dict[str, Any]:

@@ -43,13 +43,17 @@ class SweepSpec:
     """What a sweep runs; stored as ``sweep.json`` and compared on a rerun to resume.
 
     Attributes:
-        mode: ``"grid"``: one trial per (acceleration, mass, seed); ``"search"``: ``trials``
-            trials sampled from :data:`SEARCH_SPACE` on one task, ASHA stopping the poor ones.
+        mode: ``"grid"``: one trial per (variant, acceleration, mass, seed); ``"search"``:
+            ``trials`` trials sampled from :data:`SEARCH_SPACE` on one task, ASHA stopping
+            the poor ones.
         accels_mps2: Ramp accelerations [m/s^2] (search: exactly one).
         masses_kg: Walker masses [kg] (search: exactly one).
         seeds: Seeds per combination, the file's seed + 0 ... seeds - 1 (search: exactly 1).
         hyperparams: The hyperparameters: a shipped file's name (``"ppo"``) or a YAML path
             (``config.hyperparameters.hyperparameter_file``).
+        variants: The file's variants to train (grid), each a grid axis value
+            (``config.hyperparameters.hyperparameter_variants``); empty: the file's entry
+            itself (search: at most one).
         env_kwargs: Other env keywords, typed, for every trial.
         overrides: TrainConfig fields over the file's for every trial (``total_timesteps``,
             ``eval_every_steps``, ...); ``checkpoint_every_steps`` is set to the evaluation
@@ -70,6 +74,7 @@ class SweepSpec:
     masses_kg: tuple[float, ...] = ()
     seeds: int = 1
     hyperparams: str = ""
+    variants: tuple[str, ...] = ()
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     overrides: dict[str, Any] = field(default_factory=dict)
     trials: int = 1
@@ -83,6 +88,7 @@ class SweepSpec:
         check_choice("mode", self.mode, MODES)
         object.__setattr__(self, "accels_mps2", tuple(float(a) for a in self.accels_mps2))
         object.__setattr__(self, "masses_kg", tuple(float(m) for m in self.masses_kg))
+        object.__setattr__(self, "variants", tuple(str(v) for v in self.variants))
         check_int_range("seeds", self.seeds, 1, 10_000)
         check_int_range("trials", self.trials, 1, 100_000)
         ranked = [name for name, goal in METRIC_GOALS.items() if goal is not None]
@@ -95,8 +101,14 @@ class SweepSpec:
         for name, values in (("--accel", self.accels_mps2), ("--mass", self.masses_kg)):
             if len(set(values)) != len(values):
                 raise ValueError(f"{name} {' '.join(f'{v:g}' for v in values)} repeats a value")
+        if len(set(self.variants)) != len(self.variants):
+            raise ValueError(f"--variants {' '.join(self.variants)} repeats a name")
         if self.mode == "search":
-            one = {"--accel": len(self.accels_mps2), "--mass": len(self.masses_kg)}
+            one = {
+                "--accel": len(self.accels_mps2),
+                "--mass": len(self.masses_kg),
+                "--variants": len(self.variants),
+            }
             many = [f"{flag} has {n} values" for flag, n in one.items() if n > 1]
             if self.seeds != 1:
                 many.append(f"--seeds is {self.seeds}")
@@ -104,7 +116,7 @@ class SweepSpec:
                 raise ValueError(
                     "a search tunes hyperparameters on one task and seed; "
                     + ", ".join(many)
-                    + " (allowed: one --accel, one --mass, --seeds 1)"
+                    + " (allowed: one --accel, one --mass, one variant, --seeds 1)"
                 )
         reserved = {ENV_FLAG_KEYWORDS["accel"], MASS_KEYWORD} & set(self.env_kwargs)
         if reserved:
@@ -118,6 +130,7 @@ class SweepSpec:
         """JSON-safe data (what ``sweep.json`` holds)."""
         data = dataclasses.asdict(self)
         data["accels_mps2"], data["masses_kg"] = list(self.accels_mps2), list(self.masses_kg)
+        data["variants"] = list(self.variants)
         return json.loads(json.dumps(data))
 
     @classmethod
@@ -132,18 +145,28 @@ class SweepSpec:
 def trial_configs(spec: SweepSpec) -> dict[str, TrainConfig]:
     """Every trial's config by trial name (grid), or ``{"base": config}`` (search, whose
     trials change its :data:`SEARCH_SPACE` entries).  Each is resolved and checked as
-    ``train/ppo.py`` resolves its flags, so a bad value fails here, before Ray starts."""
+    ``train/ppo.py`` resolves its flags, so a bad value fails here, before Ray starts.
+
+    A grid's trials come seed by seed (every variant, acceleration and mass of the first
+    seed, then of the next), so a sweep stopped part way has whole seeds of every arm."""
     accel_key, mass_key = ENV_FLAG_KEYWORDS["accel"], ENV_FLAG_KEYWORDS["mass"]
     hyperparams = spec.hyperparams
+    variants: tuple[str | None, ...] = spec.variants or (None,)
 
-    def resolve(accel: float | None, mass: float | None, seed_offset: int) -> TrainConfig:
+    def resolve(
+        variant: str | None, accel: float | None, mass: float | None, seed_offset: int
+    ) -> TrainConfig:
         env_kwargs = dict(spec.env_kwargs)
         if accel is not None:
             env_kwargs[accel_key] = accel
         if mass is not None:
             env_kwargs[mass_key] = mass
         base = resolve_train_config(
-            hyperparams, env_id=ENV_ID, env_kwargs=env_kwargs, overrides=spec.overrides
+            hyperparams,
+            env_id=ENV_ID,
+            env_kwargs=env_kwargs,
+            overrides=spec.overrides,
+            variant=variant,
         )
         return base.replace(
             seed=base.seed + seed_offset, checkpoint_every_steps=base.eval_every_steps
@@ -152,27 +175,34 @@ def trial_configs(spec: SweepSpec) -> dict[str, TrainConfig]:
     if spec.mode == "search":
         accel = spec.accels_mps2[0] if spec.accels_mps2 else None
         mass = spec.masses_kg[0] if spec.masses_kg else None
-        return {"base": resolve(accel, mass, 0)}
+        return {"base": resolve(variants[0], accel, mass, 0)}
     configs = {}
-    for accel in spec.accels_mps2 or (None,):
-        for mass in spec.masses_kg or (None,):
-            for offset in range(spec.seeds):
-                config = resolve(accel, mass, offset)
-                name = grid_trial_name(config)
-                if name in configs:
-                    raise ValueError(
-                        f"two trials would share the name {name}: --accel or "
-                        "--mass values differ below 6 significant digits"
-                    )
-                configs[name] = config
+    for offset in range(spec.seeds):
+        for variant in variants:
+            for accel in spec.accels_mps2 or (None,):
+                for mass in spec.masses_kg or (None,):
+                    config = resolve(variant, accel, mass, offset)
+                    name = grid_trial_name(config, variant)
+                    if name in configs:
+                        raise ValueError(
+                            f"two trials would share the name {name}: --accel or "
+                            "--mass values differ below 6 significant digits"
+                        )
+                    configs[name] = config
     return configs
 
 
-def grid_trial_name(config: TrainConfig) -> str:
-    """``accel<a>_mass<m>kg_seed<s>``: a grid trial's run directory name."""
+def grid_trial_name(config: TrainConfig, variant: str | None = None) -> str:
+    """``[<variant>_]accel<a>_mass<m>kg_seed<s>``: a grid trial's run directory name."""
     env = config.env_kwargs
     accel, mass = env[ENV_FLAG_KEYWORDS["accel"]], env[MASS_KEYWORD]
-    return f"accel{accel:g}_mass{mass:g}kg_seed{config.seed}"
+    prefix = f"{variant}_" if variant else ""
+    return f"{prefix}accel{accel:g}_mass{mass:g}kg_seed{config.seed}"
+
+
+def trial_variant(spec: SweepSpec, name: str) -> str:
+    """The variant of the grid trial ``name`` (``""`` for a sweep without variants)."""
+    return next((v for v in spec.variants if name.startswith(f"{v}_accel")), "")
 
 
 def trial_name(params: Mapping[str, Any], trial_id: str) -> str:

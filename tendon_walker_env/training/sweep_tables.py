@@ -22,6 +22,7 @@ from tendon_walker_env.training.sweep_spec import (
     SweepSpec,
     sampled_values,
     trial_config,
+    trial_variant,
 )
 from tendon_walker_env.training.sweep_trial import report_metrics
 
@@ -50,6 +51,8 @@ def sweep_rows(
         row: dict[str, Any] = {"trial": name}
         if spec.mode == "grid":
             config = configs[name]
+            if spec.variants:
+                row["variant"] = trial_variant(spec, name)
             row["accel_mps2"] = config.env_kwargs[ENV_FLAG_KEYWORDS["accel"]]
             row["mass_kg"] = config.mass_kg
             row["seed"] = config.seed
@@ -135,6 +138,8 @@ def sweep_markdown(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> str:
         "",
     ]
     keys = ["accel_mps2", "mass_kg", "seed"] if spec.mode == "grid" else list(SEARCH_SPACE)
+    if spec.variants:
+        keys.insert(0, "variant")
     head = ["trial", *keys, "status", "steps", "sessions", "wall_time_s"]
     head += [f"final_{m}" for m in CSV_METRICS] + [f"best_{spec.metric}", "nominal_return"]
     lines.append(
