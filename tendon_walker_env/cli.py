@@ -217,14 +217,16 @@ def checkpoint_choice(names: tuple[str, ...] = ("best", "final", "latest")):
     return parse
 
 
-def add_checkpoint_flag(parser: argparse.ArgumentParser, what: str = "") -> None:
-    """``--checkpoint``: best (the default), final, latest or a step count; ``what`` says
-    whose (e.g. "of every run")."""
+def add_checkpoint_flag(
+    parser: argparse.ArgumentParser, what: str = "", default: str = "best"
+) -> None:
+    """``--checkpoint``: best, final, latest or a step count (default ``default``);
+    ``what`` says whose (e.g. "of every run")."""
     whose = f" {what}" if what else ""
     parser.add_argument(
         "--checkpoint",
         type=checkpoint_choice(),
-        default="best",
+        default=default,
         help=f"checkpoint{whose}: best, final, latest or a step count (default %(default)s)",
     )
 
@@ -422,6 +424,20 @@ def run_dir_in(text: str) -> Path:
     with a ``config.yaml`` (what is in it is checked by its loader)."""
     path = _text(text)
     problem = _existing_dir_problem(path, "a run directory of train/ppo.py", RUN_DIR_MARKER)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return path
+
+
+SWEEP_DIR_MARKER = "sweep.json"
+"""The file every sweep directory of ``train/sweep.py`` has (``training.sweep_dir.SWEEP_FILE``)."""
+
+
+def sweep_dir_in(text: str) -> Path:
+    """argparse type of a sweep directory to read: an existing directory with a
+    ``sweep.json`` (what is in it is checked by its loader)."""
+    path = _text(text)
+    problem = _existing_dir_problem(path, "a sweep directory of train/sweep.py", SWEEP_DIR_MARKER)
     if problem is not None:
         raise argparse.ArgumentTypeError(problem)
     return path

@@ -494,3 +494,46 @@ def test_a_local_two_trial_sweep_interrupted_and_resumed_leaves_two_run_director
         assert {r["node_ip"] for r in reports} == {LOOPBACK}
         assert reports[-1]["policy_return"] == pytest.approx(float(row["final_return"]))
     assert "2 finished" in (out / sweep_dir.MD_FILE).read_text()
+
+
+@needs_ray
+@pytest.mark.slow
+def test_a_sweep_over_variants_trains_each_and_string_designs_judges_them(tmp_path, ray_env):
+    """Two string designs (no strings, the default) in one grid; the judge reads the sweep,
+    evaluates each trial's final checkpoint and its walker's nominal, and writes its tables."""
+    entry = dict(TINY["TendonWalker-v0"])
+    entry["variants"] = {"none": {"env_kwargs": {"strings": False}}, "today": {}}
+    hyperparams = tmp_path / "variants.yml"
+    hyperparams.write_text(yaml.safe_dump({"TendonWalker-v0": entry}))
+    out = tmp_path / "designs"
+    args = ["--accel", "0.7", "--total-timesteps", "512", "--hyperparams", str(hyperparams)]
+    args += ["--out", str(out), "--verbose", "0", "--node-ip-address", LOOPBACK]
+    done = _run_cli(args, ray_env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    rows = _rows(out)
+    assert sorted(rows) == ["none_accel0.7_mass30kg_seed0", "today_accel0.7_mass30kg_seed0"]
+    assert {row["variant"] for row in rows.values()} == {"none", "today"}
+    assert (
+        config_file.load_config(out / rows["none_accel0.7_mass30kg_seed0"]["run_dir"]).env_kwargs[
+            "strings"
+        ]
+        is False
+    )
+    judged = tmp_path / "judged"
+    script = Path(__file__).resolve().parents[1] / "eval" / "string_designs.py"
+    flags = ["--speeds", "--workers", "1"]
+    result = subprocess.run(
+        [sys.executable, str(script), str(out), "--out", str(judged), *["--seeds", "2"], *flags],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    text = (judged / "string_designs.md").read_text()
+    assert "| none | 0 · 0 · 0 |" in text and "| today | 60 · 25/+0.004 · 10 |" in text
+    assert "| today | 30 | 0 |" in text  # judged against no strings, seed 0 with seed 0
+    with open(judged / "string_designs_episodes.csv") as handle:
+        episodes = list(csv.DictReader(handle))
+    assert len(episodes) == 2 * 2 * 2  # trials x controllers x held-out seeds
+    for name in ("string_stiffness.png", "string_work.png"):
+        assert (judged / name).stat().st_size > 10_000

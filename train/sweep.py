@@ -11,17 +11,17 @@
         --out runs/sweeps/strings                            # every string design (variant)
 
 Each trial is train/ppo.py's training (the same function, the same hyperparameter file and
-flags) into SWEEP_DIR/runs/<trial>, a normal run directory.  A hyperparameter file with
+flags) into SWEEP_DIR/runs/<trial>, a normal run directory. A hyperparameter file with
 variants (strings: the string designs) trains each of them (--variants: some of them) as
-one more axis of the grid; eval/string_designs.py judges such a sweep on held-out seeds.  SWEEP_DIR/sweep.csv and
-sweep.md list every trial (configuration, final and best evaluation, wall time, status,
-error).  Run the same command again to resume an interrupted sweep: finished trials are
-kept, the others continue from their last checkpoint.  A failed trial is retried up to
---max-failures times and then reported with its error; the others go on.  Ctrl-C: Tune
-stops the trials, saves its state and the tables list them as unfinished.  Exit status: 0
-when every trial finished (or was stopped early by the search), 1 when some failed or are
-unfinished, 2 for a bad flag or without Ray (install it with pip install -e ".[sweep]"),
-130 if a second Ctrl-C quits before Tune has saved.
+one more axis of the grid; eval/string_designs.py judges such a sweep on held-out seeds.
+SWEEP_DIR/sweep.csv and sweep.md list every trial (configuration, final and best
+evaluation, wall time, status, error). Run the same command again to resume an interrupted
+sweep: finished trials are kept, the others continue from their last checkpoint. A failed
+trial is retried up to --max-failures times and then reported with its error; the others
+go on. Ctrl-C: Tune stops the trials, saves its state and the tables list them as
+unfinished. Exit status: 0 when every trial finished (or was stopped early by the search),
+1 when some failed or are unfinished, 2 for a bad flag or without Ray (install it with pip
+install -e ".[sweep]"), 130 if a second Ctrl-C quits before Tune has saved.
 """
 
 from __future__ import annotations

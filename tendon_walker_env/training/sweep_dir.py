@@ -4,7 +4,8 @@ whether a directory holds the sweep to resume or can take a new one.
 ::
 
     SWEEP_DIR/sweep.json     the sweep's specification; rerunning with the same one resumes
-             runs/<trial>/   one run directory per trial (grid: accel<a>_mass<m>kg_seed<s>;
+             runs/<trial>/   one run directory per trial (grid:
+                             [<variant>_]accel<a>_mass<m>kg_seed<s>;
                              search: search_<Tune trial id>)
              tune/           Tune's experiment: its state, each trial's results, checkpoints
              tune_state.json the SHA-256 of every file of tune/ when this code ended

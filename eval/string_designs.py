@@ -1,0 +1,124 @@
+"""Judge the string designs of a sweep by their trained policies, on held-out seeds.
+
+    python train/sweep.py --hyperparams strings --accel 0.7 --mass 30 80 --seeds 3 \\
+        --out runs/sweeps/strings
+    python eval/string_designs.py runs/sweeps/strings --out DIR [--seeds 10] [--workers 2]
+
+Every finished trial of the sweep (a run directory with ``final/``; a sweep still running
+is judged on the trials it has finished) walks its own task on the held-out seeds
+(2,000,000, ...) with its checkpoint (``--checkpoint``, default final: every design after
+the same training budget; ``best/`` is picked by the task's criteria against the nominal
+controller of the same walker, a bar that moves with the design, and a policy that never
+passes it keeps an early checkpoint), and the nominal controller of the same walker walks
+the same seeds
+(``tendon_walker_env.evaluation.designs``).  Writes ``DIR/string_designs.md`` (per mass,
+each design's cost of transport, both recovery ratios, speed error, falls and distance,
+policy and nominal, with the range over training seeds; the cost of transport by joint
+and the energy each string stores and returns per cycle; the goal against the walker
+without strings, seed by seed), ``DIR/string_designs.csv`` (the summary),
+``DIR/string_designs_episodes.csv`` (every episode), ``DIR/string_stiffness.png`` (the
+metrics against each string's stiffness) and ``DIR/string_work.png`` (the positive work
+by joint for no strings, the default strings and the best design); with ``--speeds``, the
+nominal controller's steady walks on every design (``DIR/string_designs_steady.csv`` and a
+table).  A directory that is
+not a sweep's, or one without a finished trial, exits 2 before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from tendon_walker_env import cli
+from tendon_walker_env.evaluation import designs
+from tendon_walker_env.evaluation.evaluator import HELD_OUT_FIRST_SEED, held_out_seeds
+
+SEEDS = cli.bounded_int(1, 100)
+WORKERS = cli.bounded_int(1, 8)
+REDUCTION = cli.finite_float(0.0, 1.0)
+SPEED = cli.finite_float(0.1, 1.5)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = cli.ArgumentParser(prog="string_designs.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "sweep_dir", type=cli.sweep_dir_in, metavar="SWEEP_DIR", help="a sweep's directory"
+    )
+    cli.add_checkpoint_flag(parser, "of every trial", default="final")
+    parser.add_argument("--out", type=cli.output_dir, required=True, help="output directory")
+    parser.add_argument(
+        "--seeds",
+        type=SEEDS,
+        default=10,
+        help=f"held-out episodes per trial, {SEEDS.allowed}, seeds {HELD_OUT_FIRST_SEED}.. "
+        "(default %(default)s)",
+    )
+    parser.add_argument(
+        "--reduction",
+        type=REDUCTION,
+        default=0.2,
+        help="the goal: cost of transport this share below the walker without strings, "
+        f"{REDUCTION.allowed} (default %(default)s)",
+    )
+    parser.add_argument(
+        "--speeds",
+        type=SPEED,
+        nargs="*",
+        default=[0.6, 0.8, 1.0],
+        help="steady walks of the nominal controller on every design, at these speeds of the "
+        "30 kg walker moved to each mass at the same Froude number [m/s] (none: skip; "
+        "default 0.6 0.8 1.0)",
+    )
+    parser.add_argument(
+        "--workers", type=WORKERS, default=2, help=f"processes, {WORKERS.allowed} (default 2)"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        trials, unfinished = designs.sweep_trials(args.sweep_dir)
+    except ValueError as err:
+        parser.error(str(err))
+    if not trials:
+        parser.error(f"{args.sweep_dir}: no finished trial to judge")
+    started = time.monotonic()
+    rows = designs.judge(trials, args.checkpoint, held_out_seeds(args.seeds), args.workers)
+    summary = designs.summarise(rows)
+    verdicts = designs.verdicts(rows, args.reduction)
+    best = designs.best_variant(rows)
+    args.out.mkdir(parents=True, exist_ok=True)
+    designs.write_csv(rows, args.out / "string_designs_episodes.csv")
+    designs.write_csv(summary, args.out / "string_designs.csv")
+    header = (
+        f"# String designs judged by trained policies\n\n"
+        f"`python eval/string_designs.py {args.sweep_dir} --seeds {args.seeds}`: "
+        f"{len(trials)} finished trials"
+        + (f" ({len(unfinished)} not finished: {', '.join(unfinished)})" if unfinished else "")
+        + f", checkpoint `{args.checkpoint}`, {args.seeds} held-out seeds each; "
+        "design = the string stiffnesses k L / (m g) as built. "
+        + (f"Best design at equal task performance: `{best}`." if best else "")
+    )
+    text = designs.markdown(summary, verdicts, header, args.reduction)
+    if args.speeds:
+        steady = designs.steady_rows(trials, args.speeds, held_out_seeds(args.seeds), args.workers)
+        designs.write_csv(steady, args.out / "string_designs_steady.csv")
+        text += "\n" + designs.steady_markdown(steady, args.seeds)
+    (args.out / "string_designs.md").write_text(text)
+    designs.plot_stiffness(summary, args.out / "string_stiffness.png")
+    shown = [v for v in (designs.BASELINE, "today", best) if v]
+    designs.plot_work(summary, list(dict.fromkeys(shown)), args.out / "string_work.png")
+    met = [v for v in verdicts if v["meets_goal"]]
+    print(
+        f"{len(trials)} trials judged in {time.monotonic() - started:.0f} s; best design: "
+        f"{best or 'no design at equal task performance'}; goal met on {len(met)} of "
+        f"{len(verdicts)} (design, mass, seed) pairs; {args.out / 'string_designs.md'}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
