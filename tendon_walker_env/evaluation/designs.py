@@ -546,7 +546,8 @@ def plot_work(summary: Sequence[Mapping[str, Any]], variants: Sequence[str], pat
     fig, axes = plt.subplots(1, len(masses), figsize=(5.5 * len(masses), 4.2), squeeze=False)
     colors = {"hip": "tab:blue", "knee": "tab:orange", "ankle": "tab:green"}
     for ax, mass in zip(axes[0], masses, strict=True):
-        labels, x = [], 0.0
+        labels: list[tuple[float, str]] = []
+        x = 0.0
         for variant in variants:
             for controller in CONTROLLERS:
                 rows = [
