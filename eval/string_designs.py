@@ -33,6 +33,7 @@ import time
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import designs
 from tendon_walker_env.evaluation.evaluator import HELD_OUT_FIRST_SEED, held_out_seeds
+from tendon_walker_env.training.sweep_dir import finished_trials
 
 SEEDS = cli.bounded_int(1, 100)
 WORKERS = cli.bounded_int(1, 8)
@@ -80,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        trials, unfinished = designs.sweep_trials(args.sweep_dir)
+        finished, unfinished = finished_trials(args.sweep_dir)
+        trials = [designs.trial_of_run(n, v or "default", run) for n, v, run in finished]
     except ValueError as err:
         parser.error(str(err))
     if not trials:

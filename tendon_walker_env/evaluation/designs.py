@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from tendon_walker_env.config.walk import STRING_NAMES
-from tendon_walker_env.runs import config_file, layout
+from tendon_walker_env.runs import config_file
 
 JOINTS = ("hip", "knee", "ankle")
 """The joints whose actuators' positive work is split out (both sides summed)."""
@@ -54,7 +54,8 @@ BASELINE = "none"
 
 @dataclass(frozen=True)
 class Trial:
-    """One finished trial of a sweep: its name, variant, mass [kg], training seed, run."""
+    """One finished trial of a sweep (``training.sweep_dir.finished_trials``): its name,
+    variant, mass [kg], training seed and run directory."""
 
     name: str
     variant: str
@@ -63,29 +64,10 @@ class Trial:
     run_dir: Path
 
 
-def sweep_trials(sweep_dir: Path | str) -> tuple[list[Trial], list[str]]:
-    """The finished trials of the sweep in ``sweep_dir`` (a ``final/`` checkpoint in their run
-    directory), in name order, and the names of the others (still running or failed).
-    Raises ``ValueError`` if ``sweep_dir`` is not a sweep's directory."""
-    from tendon_walker_env.training.sweep_dir import RUNS_DIR, SWEEP_FILE
-    from tendon_walker_env.training.sweep_spec import SweepSpec, trial_variant
-
-    sweep_dir = Path(sweep_dir)
-    try:
-        import json
-
-        spec = SweepSpec.from_dict(json.loads((sweep_dir / SWEEP_FILE).read_text()))
-    except (OSError, ValueError, TypeError) as err:
-        raise ValueError(f"{sweep_dir}: not a sweep directory ({SWEEP_FILE}: {err})") from None
-    finished, other = [], []
-    for run in sorted((sweep_dir / RUNS_DIR).glob("*")):
-        if not (run / layout.FINAL_DIR).is_dir():
-            other.append(run.name)
-            continue
-        config = config_file.load_config(run)
-        variant = trial_variant(spec, run.name) or "default"
-        finished.append(Trial(run.name, variant, config.mass_kg, config.seed, run))
-    return finished, other
+def trial_of_run(name: str, variant: str, run_dir: Path) -> Trial:
+    """The trial whose run directory is ``run_dir`` (its mass and seed from its config)."""
+    config = config_file.load_config(run_dir)
+    return Trial(name, variant, config.mass_kg, config.seed, Path(run_dir))
 
 
 def string_design(env_kwargs: Mapping[str, Any]) -> dict[str, float]:

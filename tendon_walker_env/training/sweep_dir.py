@@ -23,8 +23,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tendon_walker_env.runs import files
-from tendon_walker_env.training.sweep_spec import SweepSpec
+from tendon_walker_env.runs import files, layout
+from tendon_walker_env.training.sweep_spec import SweepSpec, trial_variant
 
 SWEEP_FILE, CSV_FILE, MD_FILE = "sweep.json", "sweep.csv", "sweep.md"
 BEST_HYPERPARAMS_FILE = "best_hyperparams.yml"
@@ -65,3 +65,22 @@ def prepare_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> bool:
     sweep_dir.mkdir(parents=True, exist_ok=True)
     files.atomic_write_text(sweep_dir / SWEEP_FILE, json.dumps(spec.to_dict(), indent=2) + "\n")
     return False
+
+
+def finished_trials(sweep_dir: Path | str) -> tuple[list[tuple[str, str, Path]], list[str]]:
+    """The finished trials of the sweep in ``sweep_dir`` (a ``final/`` checkpoint in their run
+    directory) as (name, variant, run directory), in name order, and the names of the others
+    (still running, failed or never started).  The variant is ``""`` in a sweep without
+    variants.  Raises ``ValueError`` if ``sweep_dir`` holds no sweep specification."""
+    sweep_dir = Path(sweep_dir)
+    try:
+        spec = SweepSpec.from_dict(json.loads((sweep_dir / SWEEP_FILE).read_text()))
+    except (OSError, ValueError, TypeError) as err:
+        raise ValueError(f"{sweep_dir}: not a sweep directory ({SWEEP_FILE}: {err})") from None
+    finished, other = [], []
+    for run in sorted((sweep_dir / RUNS_DIR).glob("*")):
+        if (run / layout.FINAL_DIR).is_dir():
+            finished.append((run.name, trial_variant(spec, run.name), run))
+        else:
+            other.append(run.name)
+    return finished, other
