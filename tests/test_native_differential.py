@@ -458,7 +458,9 @@ def walk_ticks(draw: Draw) -> WalkRecord:
 
 
 WORK_RESULTS = ("positive_work_j", "absolute_work_j", "net_work_j")
-"""The step results whose sums the backends add in different orders (about 1e-15 apart)."""
+"""The step results whose sums the backends add in different orders (about 1e-15 apart);
+every other result, the energy flow's sums (per joint, per string) among them, is compared
+bit for bit."""
 
 
 def walk_env_steps(draw: Draw) -> WalkRecord:

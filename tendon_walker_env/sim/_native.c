@@ -39,6 +39,8 @@
 #define TW_MAX_NU 16
 #define TW_MAX_NV 64
 #define TW_MAX_STRINGS 16
+#define TW_JOINT_KINDS 3  /* model.LEG_JOINTS: hip, knee, ankle (HIP, KNEE, ANKLE below) */
+#define TW_STRING_KINDS 3 /* model.STRINGS: achilles, knee_spring, hip_spring */
 #define TW_PROFILE_DRAWS 32 /* gait.PROFILE_DRAWS: the random and levels profiles' draws */
 #define PROFILE_SINGLE 0    /* gait.PROFILE_MODES indices */
 #define PROFILE_RANDOM 2
@@ -149,7 +151,9 @@
     X(instability_warnings, TW_WARNINGS)                                                   \
     X(warning_stride, 1)                                                                   \
     X(string_count, 1)                                                                     \
-    X(string_tendons, TW_MAX_STRINGS)
+    X(string_tendons, TW_MAX_STRINGS)                                                      \
+    X(actuator_joint, TW_MAX_NU)   /* model.actuator_joints: HIP, KNEE or ANKLE */         \
+    X(string_kind, TW_MAX_STRINGS) /* model.string_kinds: index in TW_STRING_KINDS */
 
 /* State: X(name, size, kind).  The kind says how NativeController exposes the field, as
  * NominalController does: F a float, I an int, B a bool, A an array of the field's size,
@@ -272,7 +276,10 @@
  * holds the same names in the same order; the Python side checks it at load).  Sums run
  * over every physics step of the env step and every actuator; positions are of the floating
  * base's root coordinates; COM values are the trunk subtree's (the whole walker) after
- * mj_subtreeVel.  The last six are 0 when the step diverged. */
+ * mj_subtreeVel.  com_z_m to x_velocity_mps are 0 when the step diverged.  A string's
+ * energy is sampled after every physics step (and once before the first); its increments
+ * between samples add to <string>_stored_j, its decreases to <string>_returned_j (both
+ * sides of the walker together; a non-finite change is skipped). */
 #define TW_RESULT(X)                                                                       \
     X(positive_work_j)   /* sum of max(force x velocity, 0) x timestep [J] */              \
     X(absolute_work_j)   /* sum of |force x velocity| x timestep [J] */                    \
@@ -288,7 +295,16 @@
     X(com_vz_mps)        /* COM vertical velocity [m/s] */                                 \
     X(string_energy_j)   /* elastic energy of the strings (model.string_energy_j) [J] */   \
     X(com_x_m)           /* COM forward position [m] */                                    \
-    X(x_velocity_mps)    /* root x velocity [m/s] */
+    X(x_velocity_mps)    /* root x velocity [m/s] */                                       \
+    X(hip_positive_work_j)    /* positive_work_j of the hip actuators alone [J] */         \
+    X(knee_positive_work_j)   /* of the knee actuators [J] */                              \
+    X(ankle_positive_work_j)  /* of the ankle actuators [J] */                             \
+    X(achilles_stored_j)      /* the achilles strings' energy increments [J] */            \
+    X(achilles_returned_j)    /* their decreases, a positive number [J] */                 \
+    X(knee_spring_stored_j)   /* the knee springs' increments [J] */                       \
+    X(knee_spring_returned_j) /* their decreases [J] */                                    \
+    X(hip_spring_stored_j)    /* the hip springs' increments [J] */                        \
+    X(hip_spring_returned_j)  /* their decreases [J] */
 
 enum {
 #define X(name, size) P_##name, P_##name##_last = P_##name + (size)-1,
@@ -954,6 +970,24 @@ int tw_set_action(const tw_context *c, const double *action) {
     return 0;
 }
 
+/* The elastic energy of string i alone, as model.string_energy_j computes it for one
+ * tendon: 0.5 x stiffness x stretch^2 beyond the slack length [J]. */
+static double string_energy(const tw_context *c, int i) {
+    const double *p = c->params;
+    const double *length = c->ten_length, *stiffness = c->tendon_stiffness;
+    const double *spring = c->tendon_lengthspring;
+    int t = (int)p[P_string_tendons + i];
+    double stretch = length[t] - spring[2 * t + 1];
+    return stretch > 0.0 ? 0.5 * (stiffness[t] * stretch * stretch) : 0.0;
+}
+
+static const int joint_results[TW_JOINT_KINDS] = {
+    R_hip_positive_work_j, R_knee_positive_work_j, R_ankle_positive_work_j};
+static const int stored_results[TW_STRING_KINDS] = {
+    R_achilles_stored_j, R_knee_spring_stored_j, R_hip_spring_stored_j};
+static const int returned_results[TW_STRING_KINDS] = {
+    R_achilles_returned_j, R_knee_spring_returned_j, R_hip_spring_returned_j};
+
 /* One env step of simulation.Simulation.step, with the residual of tw_set_action:
  * `ticks` control ticks, each followed by `substeps` mj_step calls with
  * ctrl = clip(command + residual, ctrlrange) (tick k uses noise row k); then the divergence
@@ -972,6 +1006,15 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
     double warnings_before = instability_count(c);
     out[R_x_before_m] = qpos[root_x];
     int cycle_done = 0;
+    /* The energy flow: positive work per joint kind, string energy per string kind. */
+    int joint[TW_MAX_NU], kind[TW_MAX_STRINGS], strings = (int)p[P_string_count];
+    double joint_positive[TW_JOINT_KINDS] = {0.0}, string_before[TW_MAX_STRINGS];
+    double stored[TW_STRING_KINDS] = {0.0}, returned[TW_STRING_KINDS] = {0.0};
+    for (int a = 0; a < nu; a++) joint[a] = (int)p[P_actuator_joint + a];
+    for (int i = 0; i < strings; i++) {
+        kind[i] = (int)p[P_string_kind + i];
+        string_before[i] = string_energy(c, i);
+    }
     mj_step_fn step = (mj_step_fn)c->mj_step;
     for (int k = 0; k < ticks; k++) {
         tick(c, (const double *)c->noise + k * TW_NOISE);
@@ -985,9 +1028,23 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
             for (int a = 0; a < nu; a++) {
                 double power = force[a] * velocity[a];
                 if (!isfinite(power)) continue; /* a diverged step counts finite powers */
-                if (power > 0.0) positive += power;
+                if (power > 0.0) {
+                    positive += power;
+                    joint_positive[joint[a]] += power;
+                }
                 absolute += fabs(power);
                 net += power;
+            }
+            for (int i = 0; i < strings; i++) {
+                double energy = string_energy(c, i);
+                double change = energy - string_before[i];
+                string_before[i] = energy;
+                if (!isfinite(change)) continue;
+                if (change > 0.0) {
+                    stored[kind[i]] += change;
+                } else if (change < 0.0) {
+                    returned[kind[i]] -= change;
+                }
             }
         }
         cycle_done |= s[S_cycle_completed] != 0.0;
@@ -1002,7 +1059,13 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
     out[R_diverged] = diverged;
     out[R_x_after_m] = qpos[root_x], out[R_root_z_m] = qpos[root_z];
     out[R_root_pitch_rad] = qpos[root_pitch];
-    for (int i = R_com_z_m; i < R_COUNT; i++) out[i] = 0.0;
+    for (int j = 0; j < TW_JOINT_KINDS; j++)
+        out[joint_results[j]] = joint_positive[j] * timestep;
+    for (int k = 0; k < TW_STRING_KINDS; k++) {
+        out[stored_results[k]] = stored[k];
+        out[returned_results[k]] = returned[k];
+    }
+    for (int i = R_com_z_m; i <= R_x_velocity_mps; i++) out[i] = 0.0;
     if (!diverged) {
         ((mj_step_fn)c->mj_subtreeVel)(c->model, c->data);
         int trunk = (int)p[P_trunk_body];

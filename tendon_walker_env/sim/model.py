@@ -129,6 +129,11 @@ def string_names() -> tuple[str, ...]:
     return tuple(f"{spec.name}_{side}" for side in SIDES for spec in STRINGS)
 
 
+def string_kinds() -> tuple[int, ...]:
+    """Index in :data:`STRINGS` of each string of ``string_names()``, in that order."""
+    return tuple(kind for _ in SIDES for kind in range(len(STRINGS)))
+
+
 def _add_capsule(body, name, start, end, radius, mass, rgba):
     body.add_geom(
         name=name,
@@ -435,6 +440,36 @@ def string_ids(model: mujoco.MjModel) -> np.ndarray:
     return np.array([model.tendon(name).id for name in string_names()])
 
 
+def actuator_joints(model: mujoco.MjModel) -> np.ndarray:
+    """Index in :data:`LEG_JOINTS` of the leg joint each actuator moves, in actuator order:
+    a motor's joint, or the one joint that a cable's fixed tendon wraps (either side).
+
+    Raises:
+        ValueError: if an actuator moves something else, or a cable wraps several joints.
+    """
+    kinds = []
+    for a in range(model.nu):
+        target = int(model.actuator_trnid[a, 0])
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+            joints = [target]
+        elif model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON:
+            start = int(model.tendon_adr[target])
+            wraps = range(start, start + int(model.tendon_num[target]))
+            joints = [int(model.wrap_objid[w]) for w in wraps]
+            if any(model.wrap_type[w] != mujoco.mjtWrap.mjWRAP_JOINT for w in wraps):
+                joints = []
+        else:
+            joints = []
+        names = [model.joint(j).name.rsplit("_", 1)[0] for j in joints]
+        if len(names) != 1 or names[0] not in LEG_JOINTS:
+            raise ValueError(
+                f"actuator {model.actuator(a).name!r} does not move exactly one leg joint "
+                f"({', '.join(LEG_JOINTS)}): it moves {names or 'no joint'}"
+            )
+        kinds.append(LEG_JOINTS.index(names[0]))
+    return np.array(kinds, dtype=int)
+
+
 def contiguous_index(indices) -> slice | np.ndarray:
     """``indices`` as a slice when they are consecutive (cheaper to index with), else an array."""
     array = np.asarray(indices, dtype=int)
@@ -458,6 +493,7 @@ __all__ = [
     "ROOT_JOINTS",
     "SIDES",
     "STRINGS",
+    "actuator_joints",
     "actuator_names",
     "build_model",
     "contiguous_index",
@@ -465,5 +501,6 @@ __all__ = [
     "standing_height_m",
     "string_energy_j",
     "string_ids",
+    "string_kinds",
     "string_names",
 ]

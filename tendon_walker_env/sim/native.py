@@ -13,7 +13,8 @@ results) is read from the compiled core's ``tw_layout()``; a reference whose exp
 match it is refused with an error naming the fields.
 
 ``step_env`` runs one step of ``simulation.Simulation`` (residual, control ticks, physics
-steps, actuator work, divergence check, COM velocity, string energy) in one call.
+steps, actuator work in all and per joint, the strings' stored and returned energy,
+divergence check, COM velocity, string energy) in one call.
 
 The compiled core calls six MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac``,
 ``mj_subtreeVel``, and (for the pre-emptive push-off only) ``mj_kinematics`` and
@@ -454,6 +455,8 @@ class NativeController:
             "warning_stride": 0,  # set by _bind
             "string_count": len(strings),
             "string_tendons": strings,
+            "actuator_joint": walker_model.actuator_joints(model),
+            "string_kind": walker_model.string_kinds(),
         }
 
     def _pack_params(self, values: dict[str, object]) -> None:

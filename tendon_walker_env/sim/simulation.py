@@ -21,6 +21,18 @@ state bit for bit; its work sums add in another order (one by one rather than nu
 pairwise sums), so they agree to about 1e-15 relative, not bit for bit.  A diverged step's
 work counts only its finite powers (both backends).
 
+The step's energy flow: the positive work of each leg joint's actuators
+(``model.actuator_joints``; the three add up to ``positive_work_j`` to rounding) and, for
+each kind of string (``model.STRINGS``, both sides together), the increments of each
+string's elastic energy (stored) and its decreases (returned, a positive number), the
+energy (``model.string_energy_j`` of that string alone) sampled before the first physics
+step and after every one; a non-finite change is skipped.  Over consecutive steps stored
+minus returned is the change of the strings' energy.  Both backends add these one by one
+in the same order (physics step, then actuator or string in model order), so they agree
+bit for bit.  MuJoCo computes ``ten_length`` at the start of ``mj_step``, so a sample after
+a physics step is the strings' energy before that step's integration, as
+``StepResult.string_energy_j`` is.
+
 A walker has fallen (``Simulation.healthy`` is False) when its hip joints drop below
 ``healthy_height_fraction`` leg lengths or its trunk pitch leaves ``healthy_pitch_range_rad``
 (defaults ``config.HEALTHY_HEIGHT_FRACTION`` and ``config.HEALTHY_PITCH_RANGE_RAD``), or
@@ -82,7 +94,8 @@ class StepResult(NamedTuple):
 
     Work sums run over every physics step of the step and every actuator; root values are
     the floating base's coordinates; COM values are the trunk subtree's (the whole walker).
-    The last six are 0.0 when the step diverged.
+    ``com_z_m`` to ``x_velocity_mps`` are 0.0 when the step diverged.  The energy flow
+    (``hip_positive_work_j`` on) is the module docstring's.
     """
 
     positive_work_j: float
@@ -115,6 +128,24 @@ class StepResult(NamedTuple):
     """COM forward position [m]."""
     x_velocity_mps: float
     """Root x velocity [m/s]."""
+    hip_positive_work_j: float
+    """Positive work of the hip actuators (both sides) [J]."""
+    knee_positive_work_j: float
+    """Positive work of the knee actuators (both sides) [J]."""
+    ankle_positive_work_j: float
+    """Positive work of the ankle actuators (both sides) [J]."""
+    achilles_stored_j: float
+    """Energy stored in the Achilles strings (both sides): their energy's increments [J]."""
+    achilles_returned_j: float
+    """Energy the Achilles strings returned: their energy's decreases, >= 0 [J]."""
+    knee_spring_stored_j: float
+    """Energy stored in the knee springs (both sides) [J]."""
+    knee_spring_returned_j: float
+    """Energy the knee springs returned, >= 0 [J]."""
+    hip_spring_stored_j: float
+    """Energy stored in the hip springs (both sides) [J]."""
+    hip_spring_returned_j: float
+    """Energy the hip springs returned, >= 0 [J]."""
 
 
 def make_controller(
@@ -284,6 +315,14 @@ class Simulation:
         # root_z measures the trunk's displacement from its body position; hip height adds it.
         self.root_z_offset_m = float(m.body_pos[self.trunk_body, 2])
         self.string_ids = walker_model.string_ids(m)
+        joints = walker_model.actuator_joints(m)
+        self._joint_actuators = tuple(
+            np.flatnonzero(joints == j) for j in range(len(walker_model.LEG_JOINTS))
+        )
+        kinds = np.array(walker_model.string_kinds())
+        self._kind_strings = tuple(
+            np.flatnonzero(kinds == k) for k in range(len(walker_model.STRINGS))
+        )
         self.ctrl_low = m.actuator_ctrlrange[:, 0].copy()
         self.ctrl_high = m.actuator_ctrlrange[:, 1].copy()
         self.actuator_limit = np.maximum(np.abs(self.ctrl_low), np.abs(self.ctrl_high))
@@ -304,6 +343,11 @@ class Simulation:
         self._data_ctrl = self.data.ctrl
         self._actuator_force = self.data.actuator_force
         self._actuator_velocity = self.data.actuator_velocity
+        self._ten_length = self.data.ten_length
+        self._string_index = walker_model.contiguous_index(self.string_ids)
+        self._string_lengths = np.zeros(
+            (ticks_per_step * self.physics_substeps + 1, self.string_ids.size)
+        )
 
     # ----------------------------------------------------------------- episode
     def reset(self, rng: np.random.Generator, noise_scale: float) -> None:
@@ -391,6 +435,8 @@ class Simulation:
         warnings_before = self._instability_warnings()
         power, buffer, low, high = self._power_w, self._ctrl, self.ctrl_low, self.ctrl_high
         ctrl_out, force, velocity = self._data_ctrl, self._actuator_force, self._actuator_velocity
+        ten_length, strings, lengths = self._ten_length, self._string_index, self._string_lengths
+        lengths[0] = ten_length[strings]
         cycle_done = False
         row = 0
         for _ in range(self.ticks_per_step):
@@ -402,6 +448,7 @@ class Simulation:
                 mujoco.mj_step(m, d)
                 np.multiply(force, velocity, out=power[row])
                 row += 1
+                lengths[row] = ten_length[strings]
             cycle_done |= ctrl.cycle_completed
         diverged = self._instability_warnings() > warnings_before or not (
             np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
@@ -429,11 +476,41 @@ class Simulation:
             x_before_m,
             *root,
             *after,
+            *self._energy_flow(finite_power, lengths),
         )
+
+    def _energy_flow(self, power: np.ndarray, lengths: np.ndarray) -> list[float]:
+        """The step's energy flow (the module docstring), from its finite actuator powers
+        [W] (one row per physics step) and its strings' lengths [m] (a row before the first
+        physics step, then one after each): ``StepResult``'s fields from
+        ``hip_positive_work_j`` on, added as the compiled core adds them."""
+        positive = np.maximum(power, 0.0)
+        flow = [_sum_in_order(positive[:, a]) * self.timestep_s for a in self._joint_actuators]
+        m, ids = self.model, self.string_ids
+        stretch = lengths - m.tendon_lengthspring[ids, 1]
+        with np.errstate(invalid="ignore", over="ignore"):  # a diverged step's lengths
+            energy = np.where(
+                stretch > 0.0, 0.5 * (m.tendon_stiffness[ids] * stretch * stretch), 0.0
+            )
+            change = np.diff(energy, axis=0)
+        if not np.isfinite(change).all():
+            change[~np.isfinite(change)] = 0.0
+        stored, returned = np.maximum(change, 0.0), np.maximum(-change, 0.0)
+        for strings in self._kind_strings:
+            flow += [_sum_in_order(stored[:, strings]), _sum_in_order(returned[:, strings])]
+        return flow
 
     def _instability_warnings(self) -> int:
         """MuJoCo's count of bad qpos/qvel/qacc events (it resets the state when it sees one)."""
         return int(self.data.warning.number[_INSTABILITY_WARNINGS].sum())
+
+
+def _sum_in_order(values: np.ndarray) -> float:
+    """The sum of ``values`` one by one in row-major order, starting from 0.0, as the
+    compiled core adds (``np.sum`` adds pairwise, in an order of its own)."""
+    if values.size == 0:
+        return 0.0
+    return float(np.add.accumulate(values.ravel())[-1]) + 0.0  # + 0.0: a sum of -0.0 is 0.0
 
 
 def _finite_action(action: np.ndarray) -> np.ndarray:
