@@ -25,6 +25,15 @@ METRIC_GOALS: dict[str, str | None] = {
     "ramp_time_fraction": None,
     "residual_ratio": None,
     "flight_fraction": None,
+    "cost_of_transport_hip": "min",
+    "cost_of_transport_knee": "min",
+    "cost_of_transport_ankle": "min",
+    "achilles_stored_j_per_cycle": None,
+    "achilles_returned_j_per_cycle": None,
+    "knee_spring_stored_j_per_cycle": None,
+    "knee_spring_returned_j_per_cycle": None,
+    "hip_spring_stored_j_per_cycle": None,
+    "hip_spring_returned_j_per_cycle": None,
 }
 """Every metric of an episode (besides one ``reward_*`` sum per reward term) and whether
 smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
@@ -57,6 +66,16 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
   limit (the observation's ``nominal_command`` block, before the action).
 - ``flight_fraction``: the fraction of the episode's steps after which no foot touched the
   ground (``info["foot_contact"]`` False) [-]: a walk has none, a run or a hop does.
+- ``cost_of_transport_hip``, ``cost_of_transport_knee``, ``cost_of_transport_ankle``: the
+  env's ``hip_positive_work``, ``knee_positive_work`` and ``ankle_positive_work`` at the
+  end over the same weight and distance as ``cost_of_transport`` [-]: they add up to it
+  (NaN where it is).
+- ``<string>_stored_j_per_cycle`` and ``<string>_returned_j_per_cycle`` for ``achilles``,
+  ``knee_spring`` and ``hip_spring``: the env's ``<string>_stored_work`` and
+  ``<string>_returned_work`` at the end over the episode's completed cycles [J] (NaN
+  without a cycle).
+
+A metric whose ``info`` value is missing is NaN.
 """
 
 TASK_RETURN = "task_return"

@@ -42,6 +42,19 @@ DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
 """Default policy period in physics steps: 20 ms at 30 kg, scaled with sqrt(L/g) by the timestep."""
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in walker_model.SIDES for j in walker_model.LEG_JOINTS)
 """The six leg joints, left then right."""
+ENERGY_FLOW_INFO = {
+    **{f"{joint}_positive_work": f"{joint}_positive_work_j" for joint in walker_model.LEG_JOINTS},
+    **{
+        f"{string.name}_{flow}_work": f"{string.name}_{flow}_j"
+        for string in walker_model.STRINGS
+        for flow in ("stored", "returned")
+    },
+}
+"""The energy flow's ``info`` keys (episode sums [J]) and the ``StepResult`` field each sums."""
+
+_ENERGY_FLOW_INDEX = tuple(
+    (key, StepResult._fields.index(field)) for key, field in ENERGY_FLOW_INFO.items()
+)
 
 
 def _rms(values: np.ndarray) -> float:
@@ -205,7 +218,14 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     root joint's velocity), ``root_x_velocity`` [m/s] (the root joint's velocity at the end
     of the step, which the speed-error metric reads), ``target_velocity`` [m/s],
     ``target_accel`` [m/s^2], ``string_elastic_energy`` [J], ``actuator_positive_work`` and
-    ``actuator_absolute_work`` [J] (episode), ``cycle_count``, ``step_count`` (walking
+    ``actuator_absolute_work`` [J] (episode), ``hip_positive_work``, ``knee_positive_work``
+    and ``ankle_positive_work`` [J] (episode: ``actuator_positive_work`` of the actuators
+    that move that joint, both sides together; the three add up to it),
+    ``achilles_stored_work``, ``achilles_returned_work``, ``knee_spring_stored_work``,
+    ``knee_spring_returned_work``, ``hip_spring_stored_work`` and ``hip_spring_returned_work``
+    [J] (episode: the increments and the decreases of those strings' elastic energy, both
+    sides together, each string sampled after every physics step; stored minus returned is
+    the change of their energy over the episode's steps), ``cycle_count``, ``step_count`` (walking
     steps), ``speed_error_windowed`` [m/s] (e above), ``efficiency_gate`` [-] (g above),
     ``foot_contact`` (True when a heel or toe touch sensor of either foot reads a force
     after the step; False in flight), ``diverged``.  ``target_velocity`` and
@@ -467,6 +487,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     def _episode_reset(self) -> None:
         self._positive_work_j = 0.0
         self._absolute_work_j = 0.0
+        self._energy_flow_j = dict.fromkeys(ENERGY_FLOW_INFO, 0.0)
         self._x_start_m = float(self.data.subtree_com[self._trunk, 0])
         self._reward.reset(self._simulation.root_x_m(), self._simulation.com_sample())
         self._last_obs = np.zeros(self._obs_low.shape)  # the observation space's shape
@@ -545,6 +566,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         cycle_done = bool(result.cycle_completed)
         self._positive_work_j += result.positive_work_j
         self._absolute_work_j += result.absolute_work_j
+        flow = self._energy_flow_j
+        for key, index in _ENERGY_FLOW_INDEX:
+            flow[key] += result[index]
         ctrl = self.controller
         tracking_rms = _rms(ctrl.tracking_error_rad)
         terms: dict[str, float]
@@ -629,6 +653,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "string_elastic_energy": string_energy_j,
             "actuator_positive_work": self._positive_work_j,
             "actuator_absolute_work": self._absolute_work_j,
+            **self._energy_flow_j,
             "cycle_count": ctrl.cycle_count,
             "step_count": ctrl.step_count,
             "foot_contact": max(self.data.sensordata[self._touch].tolist()) > 0.0,

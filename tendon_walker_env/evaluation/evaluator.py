@@ -241,13 +241,17 @@ class Evaluation:
     def score(self, metric: str) -> float:
         """The policy's ``metric`` oriented so that larger is better (for picking ``best/``);
         ``"task_return"``: the return, less :data:`UNQUALIFIED_OFFSET` unless the policy
-        :meth:`qualifies` (so every qualifying evaluation ranks above every other)."""
+        :meth:`qualifies` (so every qualifying evaluation ranks above every other).  A
+        metric that this evaluation does not hold (one recorded with fewer metrics) scores
+        -inf, below every evaluation that holds it."""
         if metric == TASK_RETURN:
             penalty = 0.0 if self.qualifies() else UNQUALIFIED_OFFSET
             return self.policy["return"] - penalty
         goal = METRIC_GOALS[metric]
         if goal is None:
             raise ValueError(f"metric {metric!r} has no better direction")
+        if metric not in self.policy:
+            return -math.inf
         value = self.policy[metric]
         return value if goal == "max" else -value
 
