@@ -204,7 +204,10 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     envs define it: the root's displacement over the step divided by ``dt``; at reset, the
     root joint's velocity), ``root_x_velocity`` [m/s] (the root joint's velocity at the end
     of the step, which the speed-error metric reads), ``target_velocity`` [m/s],
-    ``target_accel`` [m/s^2], ``string_elastic_energy`` [J], ``actuator_positive_work`` and
+    ``target_accel`` [m/s^2], ``string_elastic_energy`` [J], ``com_height`` [m],
+    ``com_x_velocity`` and ``com_z_velocity`` [m/s] (the true COM after the step: the
+    samples the recovery ratios are computed from, one per env step, the cycle's boundary
+    sample shared by the two cycles it separates), ``actuator_positive_work`` and
     ``actuator_absolute_work`` [J] (episode), ``cycle_count``, ``step_count`` (walking
     steps), ``speed_error_windowed`` [m/s] (e above), ``efficiency_gate`` [-] (g above),
     ``foot_contact`` (True when a heel or toe touch sensor of either foot reads a force
@@ -503,6 +506,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             root_x_velocity_mps=sim.root_x_velocity_mps(),
             com_x_m=sim.com_x_m(),
             string_energy_j=sim.string_energy_j(),
+            com_sample=sim.com_sample(),
         )
         for active in self.perturbations:
             active.start(self.np_random, seed)
@@ -548,6 +552,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         ctrl = self.controller
         tracking_rms = _rms(ctrl.tracking_error_rad)
         terms: dict[str, float]
+        com_sample = (result.com_z_m, result.com_vx_mps, result.com_vz_mps)
         if diverged:
             obs = self._last_obs.copy()
             terms = self._reward.zero_terms()
@@ -557,7 +562,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             target_mps = self.target_speed_mps()
             reward_state = self._reward
             reward_state.record(
-                (result.com_z_m, result.com_vx_mps, result.com_vz_mps),
+                com_sample,
                 target_mps,
                 cycle_done,
                 result.x_after_m,
@@ -581,6 +586,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             root_x_velocity_mps=None if diverged else result.x_velocity_mps,
             com_x_m=result.com_x_m,
             string_energy_j=None if diverged else result.string_energy_j,
+            com_sample=None if diverged else com_sample,
         )
         if self.render_mode == "human":
             self.render()
@@ -602,6 +608,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         root_x_velocity_mps: float | None,
         com_x_m: float,
         string_energy_j: float | None,
+        com_sample: tuple[float, float, float] | None,
     ) -> dict[str, Any]:
         """The info dict (see the class docstring) from this step's measurements."""
         ctrl = self.controller
@@ -627,6 +634,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
             "speed_error_windowed": self._reward.speed_error_mps,
             "efficiency_gate": self._reward.gate,
             "string_elastic_energy": string_energy_j,
+            "com_height": None if com_sample is None else com_sample[0],
+            "com_x_velocity": None if com_sample is None else com_sample[1],
+            "com_z_velocity": None if com_sample is None else com_sample[2],
             "actuator_positive_work": self._positive_work_j,
             "actuator_absolute_work": self._absolute_work_j,
             "cycle_count": ctrl.cycle_count,
