@@ -75,7 +75,7 @@ nav:
   - The walker and its controller: controller.md
   - The analytic walker: analytic.md
   - Training: training.md
-  - Evaluation and Fig. 5: evaluation.md
+  - Evaluation, Fig. 5 and Fig. 4: evaluation.md
   - Export and the hardware runtime: export.md
   - Sweeps on Ray Tune: sweeps.md
   - Command-line tools: cli.md

@@ -216,6 +216,7 @@ READERS = [
     ("train/heldout.py", []),
     ("eval/evaluate.py", ["--out", "unused", "--run-dir"]),
     ("eval/recovery_curves.py", ["--out", "unused", "--source", "policy", "--run-dir"]),
+    ("eval/energy_cycle.py", ["--out", "unused", "--source", "policy", "--run-dir"]),
     ("policies/export.py", ["--out", "unused", "--run-dir"]),
     ("bench/bench_policy.py", ["--run-dir"]),
 ]
