@@ -9,6 +9,7 @@ import csv
 import importlib.util
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium
 import mujoco
@@ -20,9 +21,12 @@ from tendon_walker_env.analysis import energetics
 from tendon_walker_env.evaluation import energy_cycle
 from tendon_walker_env.evaluation import evaluator as evaluation
 
+if TYPE_CHECKING:
+    from tendon_walker_env.envs.tendon_walker import TendonWalkerEnv
+
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "docs" / "runs" / "mass80_accel0.7_seed0"
-WALKER = {"mass_kg": 80.0, "pre_push_off": True}
+WALKER: dict[str, Any] = {"mass_kg": 80.0, "pre_push_off": True}
 SEEDS = evaluation.held_out_seeds(2)
 
 
@@ -44,7 +48,7 @@ def _summary(path: Path) -> list[dict[str, str]]:
 def _walker() -> tuple[float, float]:
     """The walker's mass (the model's) and gravity [kg, m/s^2]."""
     env = gymnasium.make(tendon_walker_env.ENV_ID, **WALKER)
-    model = env.unwrapped.model
+    model = cast("TendonWalkerEnv", env.unwrapped).model
     env.close()
     return mujoco.mj_getTotalmass(model), -model.opt.gravity[2]
 
@@ -56,7 +60,7 @@ def drawn() -> tuple[energy_cycle.SteadyWalk, list[energy_cycle.DrawnCycle]]:
 
 def test_info_carries_the_com_sample_the_recovery_ratio_is_computed_from():
     env = gymnasium.make(tendon_walker_env.ENV_ID, **WALKER)
-    inner = env.unwrapped
+    inner = cast("TendonWalkerEnv", env.unwrapped)
     _, info = env.reset(seed=0)
     trunk = inner.model.body("trunk").id
     for _ in range(5):
