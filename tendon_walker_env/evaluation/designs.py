@@ -128,6 +128,132 @@ def judge(
         return [row for future in futures for row in future.result()]
 
 
+PHASES = ("stance", "swing")
+"""A string's phase: its own foot on the ground (a heel or toe touch sensor reads a force
+after the env step) or in the air."""
+
+
+def string_phases(trial: Trial, which: str | int, seeds: Sequence[int]) -> list[dict[str, Any]]:
+    """Where each string's energy goes under the trial's policy, one row per string kind
+    (both sides together) and phase of its own foot: the energy it stored and returned
+    per complete walking cycle [J] and its largest stretch beyond its slack [L], on the
+    held-out ``seeds``.  Sampled once per env step (the step result's flow is sampled
+    after every physics step, so these sums are a little smaller): what a string returns
+    in ``stance`` can drive the push-off, what it returns in ``swing`` moves a foot in
+    the air."""
+    import gymnasium
+
+    from tendon_walker_env.evaluation.evaluator import checkpoint_act, load_run
+    from tendon_walker_env.sim.model import SIDES
+
+    config, checkpoint = load_run(trial.run_dir, which)
+    act = checkpoint_act(checkpoint)
+    totals = {
+        (kind, phase): {"stored_j": 0.0, "returned_j": 0.0, "max_stretch_l": 0.0}
+        for kind in STRING_NAMES
+        for phase in PHASES
+    }
+    cycles = 0
+    for seed in seeds:
+        env = gymnasium.make(config.env_id, **config.env_kwargs)
+        try:
+            obs, info = env.reset(seed=int(seed))
+            inner: Any = env.unwrapped
+            model, data = inner.model, inner.data
+            leg_m = inner.walker_config.leg_length_m
+            touch = {
+                side: [model.sensor(f"{part}_{side}_touch").adr[0] for part in ("heel", "toe")]
+                for side in SIDES
+            }
+            tendons = {
+                (k, side): model.tendon(f"{k}_{side}").id for k in STRING_NAMES for side in SIDES
+            }
+            before = dict.fromkeys(tendons, 0.0)
+            first, last = int(info["cycle_count"]), None
+            done = False
+            while not done:
+                obs, _, terminated, truncated, info = env.step(act(obs[None])[0])
+                done = terminated or truncated
+                for (kind, side), tendon in tendons.items():
+                    phase = "stance" if max(data.sensordata[touch[side]]) > 0.0 else "swing"
+                    stretch = float(data.ten_length[tendon] - model.tendon_lengthspring[tendon, 1])
+                    stretch = max(stretch, 0.0)
+                    energy = 0.5 * float(model.tendon_stiffness[tendon]) * stretch * stretch
+                    change, before[kind, side] = energy - before[kind, side], energy
+                    total = totals[kind, phase]
+                    total["stored_j" if change > 0.0 else "returned_j"] += abs(change)
+                    total["max_stretch_l"] = max(total["max_stretch_l"], stretch / leg_m)
+                last = int(info["cycle_count"])
+            cycles += max((last or first) - first - 1, 0)  # the whole cycles
+        finally:
+            env.close()
+    rows = []
+    for (kind, phase), total in totals.items():
+        per_cycle = 1.0 / cycles if cycles else math.nan
+        rows.append(
+            {
+                "variant": trial.variant,
+                "mass_kg": trial.mass_kg,
+                "train_seed": trial.seed,
+                "string": kind,
+                "phase": phase,
+                "stored_j_per_cycle": total["stored_j"] * per_cycle,
+                "returned_j_per_cycle": total["returned_j"] * per_cycle,
+                "max_stretch_l": total["max_stretch_l"],
+            }
+        )
+    return rows
+
+
+def judge_phases(
+    trials: Sequence[Trial], which: str | int, seeds: Sequence[int], workers: int = 2
+) -> list[dict[str, Any]]:
+    """:func:`string_phases` of every trial, in trial order, on ``workers`` processes."""
+    if workers == 1 or len(trials) <= 1:
+        _init_worker()
+        return [row for trial in trials for row in string_phases(trial, which, seeds)]
+    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+        futures = [pool.submit(string_phases, trial, which, tuple(seeds)) for trial in trials]
+        return [row for future in futures for row in future.result()]
+
+
+def phases_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The strings' energy by phase as markdown: per mass and design (means over training
+    seeds), each string's energy stored and returned per cycle with its foot on the ground
+    and in the air, and its largest stretch in each."""
+    groups: dict[tuple[float, str, str], list[Mapping[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["mass_kg"], row["variant"], row["string"]), []).append(row)
+    lines = [
+        "## Where each string's energy goes: foot on the ground (stance) or in the air (swing)",
+        "",
+        "Per walking cycle, both sides together, the policy's walk (means over training seeds; "
+        "sampled once per env step): stored in stance / returned in stance (before the foot "
+        "leaves the ground) / stored in swing / returned in swing [J], and the largest "
+        "stretch beyond slack in stance and in swing [L].",
+        "",
+        "| mass [kg] | design | string | stance: stored / returned [J] | swing: stored / "
+        "returned [J] | largest stretch, stance / swing [L] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for (mass, variant, string), group in sorted(groups.items()):
+        if variant == BASELINE:
+            continue
+
+        def mean(phase: str, key: str, group: Sequence[Mapping[str, Any]] = group) -> float:
+            return _nanmean(float(r[key]) for r in group if r["phase"] == phase)
+
+        lines.append(
+            f"| {mass:g} | {variant} | {string} "
+            f"| {mean('stance', 'stored_j_per_cycle'):.2f} / "
+            f"{mean('stance', 'returned_j_per_cycle'):.2f} "
+            f"| {mean('swing', 'stored_j_per_cycle'):.2f} / "
+            f"{mean('swing', 'returned_j_per_cycle'):.2f} "
+            f"| {mean('stance', 'max_stretch_l'):.4f} / {mean('swing', 'max_stretch_l'):.4f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 STEADY_METRICS = ("fell", "cost_of_transport", "recovery_ratio", "recovery_ratio_cavagna")
 """What the nominal controller's steady walks report per design, mass and speed."""
 
