@@ -20,6 +20,10 @@ TendonWalker-v0:
       env_kwargs: {achilles_stiffness_mg_per_l: 180.0}
     hip_x6:                  # six times the hip string, which today stretches 0.02 L at most
       env_kwargs: {hip_spring_stiffness_mg_per_l: 60.0}
+    hip_x6_no_achilles:      # the hip string of hip_x6 without the Achilles string, whose
+      env_kwargs:            # stance energy this gait returns after the foot leaves the ground
+        hip_spring_stiffness_mg_per_l: 60.0
+        achilles_stiffness_mg_per_l: 0.0
     all_x3:                  # every string three times as stiff
       env_kwargs:
         achilles_stiffness_mg_per_l: 180.0
