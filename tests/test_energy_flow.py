@@ -1,6 +1,6 @@
-"""Where the energy goes: the actuators' positive work per leg joint and each kind of
-string's stored and returned energy, in every step result, in the env's info (episode sums)
-and in the episode metrics; both backends give the same bits."""
+"""Where the energy goes: the actuators' positive and negative work per leg joint and each
+kind of string's stored and returned energy, in every step result, in the env's info
+(episode sums) and in the episode metrics; both backends give the same bits."""
 
 from __future__ import annotations
 
@@ -21,10 +21,11 @@ from tendon_walker_env.sim.simulation import Simulation, StepResult
 from tendon_walker_env.tasks.metrics import EpisodeMetrics
 
 JOINT_WORKS = tuple(f"{joint}_positive_work_j" for joint in walker_model.LEG_JOINTS)
+JOINT_NEGATIVE_WORKS = tuple(f"{joint}_negative_work_j" for joint in walker_model.LEG_JOINTS)
 STRING_FLOWS = tuple(
     f"{string.name}_{flow}_j" for string in walker_model.STRINGS for flow in ("stored", "returned")
 )
-FLOW_FIELDS = JOINT_WORKS + STRING_FLOWS
+FLOW_FIELDS = JOINT_WORKS + JOINT_NEGATIVE_WORKS + STRING_FLOWS
 TICKS_PER_STEP = 10
 """Control ticks per step of the simulations here: the env's policy period at the defaults."""
 
@@ -83,6 +84,28 @@ def test_the_joint_works_add_up_to_the_positive_work(mass_kg):
 
 
 @pytest.mark.parametrize("backend", ["native", "python"])
+@pytest.mark.parametrize("mass_kg", [30.0, 0.5])
+def test_positive_minus_negative_joint_work_is_the_net_work(backend, mass_kg):
+    """On a nominal walk, every step: the joints' positive minus negative work, summed over
+    the joints, is ``net_work_j`` and their sum is ``absolute_work_j`` (to rounding); each
+    joint's negative work is >= 0, and every joint absorbs work over the walk."""
+    sim = _simulation(backend, mass_kg=mass_kg)
+    totals = np.zeros(3)
+    for _ in range(150):
+        result = sim.step(np.zeros(sim.action_size))
+        assert sim.healthy(result)
+        positive = np.array([getattr(result, name) for name in JOINT_WORKS])
+        negative = np.array([getattr(result, name) for name in JOINT_NEGATIVE_WORKS])
+        assert np.all(negative >= 0.0)
+        net_j = float(np.sum(positive - negative))
+        assert net_j == pytest.approx(result.net_work_j, rel=1e-9, abs=0.0)
+        absolute_j = float(np.sum(positive + negative))
+        assert absolute_j == pytest.approx(result.absolute_work_j, rel=1e-12, abs=0.0)
+        totals += negative
+    assert np.all(totals > 0.0)
+
+
+@pytest.mark.parametrize("backend", ["native", "python"])
 def test_stored_minus_returned_is_the_change_of_each_strings_energy(backend):
     """Over an episode of random residuals, each kind's stored minus returned energy is the
     change of its strings' energy (relative to the energy that flowed), and the kinds' energy
@@ -121,6 +144,8 @@ def test_the_envs_episode_sums_are_conserved_and_add_up():
         assert not terminated
         joints = sum(info[f"{joint}_positive_work"] for joint in walker_model.LEG_JOINTS)
         assert joints == pytest.approx(info["actuator_positive_work"], rel=1e-12)
+        absorbed = sum(info[f"{joint}_negative_work"] for joint in walker_model.LEG_JOINTS)
+        assert joints + absorbed == pytest.approx(info["actuator_absolute_work"], rel=1e-12)
     change_j = _kind_energies_j(sim) - start_j
     for k, string in enumerate(walker_model.STRINGS):
         stored, returned = info[f"{string.name}_stored_work"], info[f"{string.name}_returned_work"]
@@ -158,15 +183,18 @@ def test_both_backends_give_the_same_bits_for_every_flow(walker):
     """200 steps of nonzero random residuals: every flow field's bytes are the same."""
     sims = [_simulation(backend, **walker) for backend in ("python", "native")]
     rng = np.random.default_rng(4)
+    absorbed = np.zeros(len(JOINT_NEGATIVE_WORKS))
     for step in range(200):
         action = rng.uniform(-1.0, 1.0, sims[0].action_size)
         reference, compiled = (sim.step(action) for sim in sims)
         for name in FLOW_FIELDS:
             a, b = getattr(reference, name), getattr(compiled, name)
             assert np.float64(a).tobytes() == np.float64(b).tobytes(), (step, name, a, b)
+        absorbed += [getattr(reference, name) for name in JOINT_NEGATIVE_WORKS]
         if not sims[0].healthy(reference):
             break
     assert step > 50
+    assert np.all(absorbed > 0.0)  # the negative works compared are not all zeros
 
 
 @pytest.mark.skipif(not native.available(), reason="the compiled controller is not built")

@@ -43,7 +43,11 @@ DEFAULT_PHYSICS_STEPS_PER_ENV_STEP = 10
 LEG_JOINT_NAMES = tuple(f"{j}_{s}" for s in walker_model.SIDES for j in walker_model.LEG_JOINTS)
 """The six leg joints, left then right."""
 ENERGY_FLOW_INFO = {
-    **{f"{joint}_positive_work": f"{joint}_positive_work_j" for joint in walker_model.LEG_JOINTS},
+    **{
+        f"{joint}_{sign}_work": f"{joint}_{sign}_work_j"
+        for sign in ("positive", "negative")
+        for joint in walker_model.LEG_JOINTS
+    },
     **{
         f"{string.name}_{flow}_work": f"{string.name}_{flow}_j"
         for string in walker_model.STRINGS
@@ -224,9 +228,12 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
     ``actuator_absolute_work`` [J] (episode), ``hip_positive_work``, ``knee_positive_work``
     and ``ankle_positive_work`` [J] (episode: ``actuator_positive_work`` of the actuators
     that move that joint, both sides together; the three add up to it),
-    ``achilles_stored_work``, ``achilles_returned_work``, ``knee_spring_stored_work``,
-    ``knee_spring_returned_work``, ``hip_spring_stored_work`` and ``hip_spring_returned_work``
-    [J] (episode: the increments and the decreases of those strings' elastic energy, both
+    ``hip_negative_work``, ``knee_negative_work`` and ``ankle_negative_work`` [J] (episode:
+    the work those actuators absorbed, the sum of max(-force x velocity, 0) x timestep over
+    every physics step, >= 0; positive minus negative work over the three joints is the
+    actuators' net work), ``achilles_stored_work``, ``achilles_returned_work``,
+    ``knee_spring_stored_work``, ``knee_spring_returned_work``, ``hip_spring_stored_work``
+    and ``hip_spring_returned_work`` [J] (episode: the increments and the decreases of those strings' elastic energy, both
     sides together, each string sampled after every physics step; stored minus returned is
     the change of their energy over the episode's steps), ``cycle_count``, ``step_count`` (walking
     steps), ``speed_error_windowed`` [m/s] (e above), ``efficiency_gate`` [-] (g above),

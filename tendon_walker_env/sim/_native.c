@@ -276,10 +276,13 @@
  * holds the same names in the same order; the Python side checks it at load).  Sums run
  * over every physics step of the env step and every actuator; positions are of the floating
  * base's root coordinates; COM values are the trunk subtree's (the whole walker) after
- * mj_subtreeVel.  com_z_m to x_velocity_mps are 0 when the step diverged.  A string's
- * energy is sampled after every physics step (and once before the first); its increments
- * between samples add to <string>_stored_j, its decreases to <string>_returned_j (both
- * sides of the walker together; a non-finite change is skipped). */
+ * mj_subtreeVel.  com_z_m to x_velocity_mps are 0 when the step diverged.  An actuator's
+ * positive power adds to its joint's <joint>_positive_work_j, its negative power (negated)
+ * to <joint>_negative_work_j (both sides together; a non-finite power is skipped).  A
+ * string's energy is sampled after every physics step (and once before the first); its
+ * increments between samples add to <string>_stored_j, its decreases to
+ * <string>_returned_j (both sides of the walker together; a non-finite change is
+ * skipped). */
 #define TW_RESULT(X)                                                                       \
     X(positive_work_j)   /* sum of max(force x velocity, 0) x timestep [J] */              \
     X(absolute_work_j)   /* sum of |force x velocity| x timestep [J] */                    \
@@ -299,6 +302,9 @@
     X(hip_positive_work_j)    /* positive_work_j of the hip actuators alone [J] */         \
     X(knee_positive_work_j)   /* of the knee actuators [J] */                              \
     X(ankle_positive_work_j)  /* of the ankle actuators [J] */                             \
+    X(hip_negative_work_j)    /* sum of max(-force x velocity, 0) x timestep, hip [J] */   \
+    X(knee_negative_work_j)   /* of the knee actuators: absorbed work, >= 0 [J] */         \
+    X(ankle_negative_work_j)  /* of the ankle actuators [J] */                             \
     X(achilles_stored_j)      /* the achilles strings' energy increments [J] */            \
     X(achilles_returned_j)    /* their decreases, a positive number [J] */                 \
     X(knee_spring_stored_j)   /* the knee springs' increments [J] */                       \
@@ -983,6 +989,8 @@ static double string_energy(const tw_context *c, int i) {
 
 static const int joint_results[TW_JOINT_KINDS] = {
     R_hip_positive_work_j, R_knee_positive_work_j, R_ankle_positive_work_j};
+static const int joint_negative_results[TW_JOINT_KINDS] = {
+    R_hip_negative_work_j, R_knee_negative_work_j, R_ankle_negative_work_j};
 static const int stored_results[TW_STRING_KINDS] = {
     R_achilles_stored_j, R_knee_spring_stored_j, R_hip_spring_stored_j};
 static const int returned_results[TW_STRING_KINDS] = {
@@ -1006,9 +1014,11 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
     double warnings_before = instability_count(c);
     out[R_x_before_m] = qpos[root_x];
     int cycle_done = 0;
-    /* The energy flow: positive work per joint kind, string energy per string kind. */
+    /* The energy flow: positive and negative work per joint kind, string energy per
+     * string kind. */
     int joint[TW_MAX_NU], kind[TW_MAX_STRINGS], strings = (int)p[P_string_count];
-    double joint_positive[TW_JOINT_KINDS] = {0.0}, string_before[TW_MAX_STRINGS];
+    double joint_positive[TW_JOINT_KINDS] = {0.0}, joint_negative[TW_JOINT_KINDS] = {0.0};
+    double string_before[TW_MAX_STRINGS];
     double stored[TW_STRING_KINDS] = {0.0}, returned[TW_STRING_KINDS] = {0.0};
     for (int a = 0; a < nu; a++) joint[a] = (int)p[P_actuator_joint + a];
     for (int i = 0; i < strings; i++) {
@@ -1031,6 +1041,8 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
                 if (power > 0.0) {
                     positive += power;
                     joint_positive[joint[a]] += power;
+                } else if (power < 0.0) {
+                    joint_negative[joint[a]] -= power;
                 }
                 absolute += fabs(power);
                 net += power;
@@ -1059,8 +1071,10 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
     out[R_diverged] = diverged;
     out[R_x_after_m] = qpos[root_x], out[R_root_z_m] = qpos[root_z];
     out[R_root_pitch_rad] = qpos[root_pitch];
-    for (int j = 0; j < TW_JOINT_KINDS; j++)
+    for (int j = 0; j < TW_JOINT_KINDS; j++) {
         out[joint_results[j]] = joint_positive[j] * timestep;
+        out[joint_negative_results[j]] = joint_negative[j] * timestep;
+    }
     for (int k = 0; k < TW_STRING_KINDS; k++) {
         out[stored_results[k]] = stored[k];
         out[returned_results[k]] = returned[k];

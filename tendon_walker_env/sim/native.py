@@ -13,8 +13,8 @@ results) is read from the compiled core's ``tw_layout()``; a reference whose exp
 match it is refused with an error naming the fields.
 
 ``step_env`` runs one step of ``simulation.Simulation`` (residual, control ticks, physics
-steps, actuator work in all and per joint, the strings' stored and returned energy,
-divergence check, COM velocity, string energy) in one call.
+steps, actuator work in all and per joint, positive and negative, the strings' stored and
+returned energy, divergence check, COM velocity, string energy) in one call.
 
 The compiled core calls six MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac``,
 ``mj_subtreeVel``, and (for the pre-emptive push-off only) ``mj_kinematics`` and

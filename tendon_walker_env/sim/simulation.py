@@ -22,7 +22,10 @@ pairwise sums), so they agree to about 1e-15 relative, not bit for bit.  A diver
 work counts only its finite powers (both backends).
 
 The step's energy flow: the positive work of each leg joint's actuators
-(``model.actuator_joints``; the three add up to ``positive_work_j`` to rounding) and, for
+(``model.actuator_joints``; the three add up to ``positive_work_j`` to rounding), their
+negative work (the sum of ``max(-force x velocity, 0) x timestep``, a positive number: the
+energy they absorbed; positive minus negative work over the three joints is
+``net_work_j`` to rounding) and, for
 each kind of string (``model.STRINGS``, both sides together), the increments of each
 string's elastic energy (stored) and its decreases (returned, a positive number), the
 energy (``model.string_energy_j`` of that string alone) sampled before the first physics
@@ -134,6 +137,12 @@ class StepResult(NamedTuple):
     """Positive work of the knee actuators (both sides) [J]."""
     ankle_positive_work_j: float
     """Positive work of the ankle actuators (both sides) [J]."""
+    hip_negative_work_j: float
+    """Negative work of the hip actuators (both sides): the energy they absorbed, >= 0 [J]."""
+    knee_negative_work_j: float
+    """Negative work of the knee actuators (both sides), >= 0 [J]."""
+    ankle_negative_work_j: float
+    """Negative work of the ankle actuators (both sides), >= 0 [J]."""
     achilles_stored_j: float
     """Energy stored in the Achilles strings (both sides): their energy's increments [J]."""
     achilles_returned_j: float
@@ -484,8 +493,9 @@ class Simulation:
         [W] (one row per physics step) and its strings' lengths [m] (a row before the first
         physics step, then one after each): ``StepResult``'s fields from
         ``hip_positive_work_j`` on, added as the compiled core adds them."""
-        positive = np.maximum(power, 0.0)
+        positive, negative = np.maximum(power, 0.0), np.maximum(-power, 0.0)
         flow = [_sum_in_order(positive[:, a]) * self.timestep_s for a in self._joint_actuators]
+        flow += [_sum_in_order(negative[:, a]) * self.timestep_s for a in self._joint_actuators]
         m, ids = self.model, self.string_ids
         stretch = lengths - m.tendon_lengthspring[ids, 1]
         with np.errstate(invalid="ignore", over="ignore"):  # a diverged step's lengths
