@@ -4,6 +4,7 @@ kind of string's stored and returned energy, in every step result, in the env's 
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -253,3 +254,63 @@ def test_an_evaluation_without_a_metric_ranks_below_every_one_with_it():
     assert old.score("cost_of_transport_hip") == -math.inf
     new = Evaluation(2, (0,), {"cost_of_transport_hip": 0.3}, {}, (), ())
     assert new.score("cost_of_transport_hip") == -0.3
+
+
+def test_the_elastic_bound_without_its_sums_or_a_complete_cycle_is_nan():
+    """Without the joints' episode sums (an older info) or with one cycle boundary only:
+    NaN; with no positive work over the complete cycles: 0."""
+    sums = {key: 1.0 for key in ENERGY_FLOW_INFO}
+    works = {**sums, "actuator_positive_work": 3.0}
+    m = _fed_metrics([{**works, "cycle_count": 1}, {**works, "cycle_count": 1}])
+    assert math.isnan(m["elastic_bound_share"])
+    older = [{"actuator_positive_work": 3.0 * c, "cycle_count": c} for c in range(1, 4)]
+    assert math.isnan(_fed_metrics(older)["elastic_bound_share"])
+    still = {**dict.fromkeys(ENERGY_FLOW_INFO, 0.0), "actuator_positive_work": 0.0}
+    m = _fed_metrics([{**still, "cycle_count": c} for c in range(1, 4)])
+    assert m["elastic_bound_share"] == 0.0
+
+
+def _elastic_bound_share(infos: list[dict]) -> float:
+    """``elastic_bound_share`` recomputed from an episode's infos, reset's first."""
+    ends = [
+        info
+        for before, info in itertools.pairwise(infos)
+        if info["cycle_count"] > before["cycle_count"]
+    ]
+    bound_j = work_j = 0.0
+    for start, end in itertools.pairwise(ends):
+        work_j += end["actuator_positive_work"] - start["actuator_positive_work"]
+        for joint in walker_model.LEG_JOINTS:
+            positive, negative = (
+                end[f"{joint}_{sign}_work"] - start[f"{joint}_{sign}_work"]
+                for sign in ("positive", "negative")
+            )
+            bound_j += min(positive, negative)
+    return bound_j / work_j
+
+
+@pytest.mark.parametrize("mass_kg", [30.0, 0.5])
+def test_the_elastic_bound_share_of_a_nominal_walk(mass_kg):
+    """On a nominal episode it is in [0, 1] (it never exceeds the positive work it bounds)
+    and equals its recomputation from the episode's infos; an episode that ends before its
+    second cycle boundary has no complete cycle and gives NaN."""
+    env = make_env(ENV_ID, {"mass_kg": mass_kg}, max_episode_steps=300)
+    _, info = env.reset(seed=5)
+    infos = [info]
+    for _ in range(300):
+        *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        assert not terminated
+        infos.append(info)
+    assert truncated
+    assert infos[-1]["cycle_count"] >= 3
+    share = info["episode_metrics"]["elastic_bound_share"]
+    assert 0.0 < share < 1.0
+    assert share == pytest.approx(_elastic_bound_share(infos), rel=1e-12)
+    env = make_env(ENV_ID, {"mass_kg": mass_kg}, max_episode_steps=20)
+    env.reset(seed=5)
+    truncated = False
+    while not truncated:
+        *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        assert not terminated
+    assert info["cycle_count"] <= 1
+    assert math.isnan(info["episode_metrics"]["elastic_bound_share"])

@@ -34,6 +34,7 @@ METRIC_GOALS: dict[str, str | None] = {
     "knee_spring_returned_j_per_cycle": None,
     "hip_spring_stored_j_per_cycle": None,
     "hip_spring_returned_j_per_cycle": None,
+    "elastic_bound_share": None,
 }
 """Every metric of an episode (besides one ``reward_*`` sum per reward term) and whether
 smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
@@ -74,6 +75,16 @@ smaller (``"min"``) or larger (``"max"``) is better; ``None``: neither.
   ``knee_spring`` and ``hip_spring``: the env's ``<string>_stored_work`` and
   ``<string>_returned_work`` at the end over the episode's completed cycles [J] (NaN
   without a cycle).
+- ``elastic_bound_share``: an upper bound on the share of the actuators' positive work that
+  ideal springs in parallel with the leg joints could save [-]: over each complete cycle
+  (from one increment of ``cycle_count`` to the next; the partial cycles at the episode's
+  ends are left out) and each joint, the smaller of the joint's positive and negative work
+  (the env's ``hip_positive_work`` and ``hip_negative_work`` at the cycle's ends, and so
+  on), summed over joints and cycles, over ``actuator_positive_work`` over the same cycles
+  (0 when that is 0; NaN without a complete cycle).  A passive elastic element can return
+  within a cycle at most the energy the joint absorbs in it, and it replaces only positive
+  work, so per cycle and joint it saves at most min(W+, W-); the bound ignores timing (a
+  real string must store energy before it returns it), so it is an upper bound.
 
 A metric whose ``info`` value is missing is NaN.
 """

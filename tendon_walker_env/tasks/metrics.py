@@ -51,6 +51,16 @@ _RR, _RR_CAVAGNA, _COT, _TRACKING, _CONTACT = (
 )
 _POSITIVE_WORK = "actuator_positive_work"
 _STRINGS = tuple(string.name for string in walker_model.STRINGS)
+_JOINT_WORKS = (
+    _POSITIVE_WORK,
+    *(
+        f"{joint}_{sign}_work"
+        for sign in ("positive", "negative")
+        for joint in walker_model.LEG_JOINTS
+    ),
+)
+"""The episode sums of the elastic bound (:meth:`EpisodeMetrics._elastic_bound_share`): the
+actuators' positive work, then each joint's positive work, then each joint's negative work."""
 
 
 class EpisodeMetrics:
@@ -79,6 +89,8 @@ class EpisodeMetrics:
         self._x_start = float(info[_X])
         self._cycle_count = int(info[_CYCLE])
         self._boundaries: list[int] = []  # the steps at which cycles end
+        # _JOINT_WORKS at each of those steps (NaN where the info lacks one).
+        self._boundary_works: list[tuple[float, ...]] = []
         # Per-step tracks from the reset on: x_position, the target speed's travel, target_accel.
         self._x_track = [self._x_start]
         self._target_track = [self._x_start]
@@ -129,6 +141,7 @@ class EpisodeMetrics:
 
     def _close_cycle(self, info: dict[str, Any]) -> None:
         self._boundaries.append(self._steps)
+        self._boundary_works.append(tuple(_value(info.get(key)) for key in _JOINT_WORKS))
         recovery = (info[_RR], info[_RR_CAVAGNA])
         # The env reports the last valid cycle's ratio; a repeated value is not a new cycle's.
         if recovery[0] is not None and (not self._recovery or self._recovery[-1] != recovery):
@@ -169,6 +182,7 @@ class EpisodeMetrics:
             "residual_ratio": self._residual_ratio(),
             "flight_fraction": self._flight_steps / steps,
             **self._energy_flow(),
+            "elastic_bound_share": self._elastic_bound_share(),
         }
         result.update(self._rewards)
         return result
@@ -198,6 +212,21 @@ class EpisodeMetrics:
                 energy_j = _value(info.get(f"{string}_{kind}_work"))
                 flow[f"{string}_{kind}_j_per_cycle"] = energy_j / cycles if cycles else math.nan
         return flow
+
+    def _elastic_bound_share(self) -> float:
+        """The share of the actuators' positive work over the episode's complete cycles that
+        ideal springs at the leg joints could at most save (``elastic_bound_share`` of
+        :data:`METRIC_GOALS`): the sum over cycles and joints of min(positive, negative
+        work) over that positive work; NaN without a complete cycle or an episode sum."""
+        at_boundaries = np.array(self._boundary_works).reshape(-1, len(_JOINT_WORKS))
+        if len(at_boundaries) < 2 or np.isnan(at_boundaries).any():
+            return math.nan
+        per_cycle = np.diff(at_boundaries, axis=0)
+        joints = len(walker_model.LEG_JOINTS)
+        positive, negative = per_cycle[:, 1 : 1 + joints], per_cycle[:, 1 + joints :]
+        bound_j = float(np.minimum(positive, negative).sum())
+        work_j = float(at_boundaries[-1, 0] - at_boundaries[0, 0])
+        return bound_j / work_j if work_j > 0.0 else 0.0
 
     def _residual_ratio(self) -> float:
         if not self._actions:
