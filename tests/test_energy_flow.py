@@ -1,9 +1,10 @@
-"""Where the energy goes: the actuators' positive work per leg joint and each kind of
-string's stored and returned energy, in every step result, in the env's info (episode sums)
-and in the episode metrics; both backends give the same bits."""
+"""Where the energy goes: the actuators' positive and negative work per leg joint and each
+kind of string's stored and returned energy, in every step result, in the env's info
+(episode sums) and in the episode metrics; both backends give the same bits."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -21,10 +22,11 @@ from tendon_walker_env.sim.simulation import Simulation, StepResult
 from tendon_walker_env.tasks.metrics import EpisodeMetrics
 
 JOINT_WORKS = tuple(f"{joint}_positive_work_j" for joint in walker_model.LEG_JOINTS)
+JOINT_NEGATIVE_WORKS = tuple(f"{joint}_negative_work_j" for joint in walker_model.LEG_JOINTS)
 STRING_FLOWS = tuple(
     f"{string.name}_{flow}_j" for string in walker_model.STRINGS for flow in ("stored", "returned")
 )
-FLOW_FIELDS = JOINT_WORKS + STRING_FLOWS
+FLOW_FIELDS = JOINT_WORKS + JOINT_NEGATIVE_WORKS + STRING_FLOWS
 TICKS_PER_STEP = 10
 """Control ticks per step of the simulations here: the env's policy period at the defaults."""
 
@@ -83,6 +85,28 @@ def test_the_joint_works_add_up_to_the_positive_work(mass_kg):
 
 
 @pytest.mark.parametrize("backend", ["native", "python"])
+@pytest.mark.parametrize("mass_kg", [30.0, 0.5])
+def test_positive_minus_negative_joint_work_is_the_net_work(backend, mass_kg):
+    """On a nominal walk, every step: the joints' positive minus negative work, summed over
+    the joints, is ``net_work_j`` and their sum is ``absolute_work_j`` (to rounding); each
+    joint's negative work is >= 0, and every joint absorbs work over the walk."""
+    sim = _simulation(backend, mass_kg=mass_kg)
+    totals = np.zeros(3)
+    for _ in range(150):
+        result = sim.step(np.zeros(sim.action_size))
+        assert sim.healthy(result)
+        positive = np.array([getattr(result, name) for name in JOINT_WORKS])
+        negative = np.array([getattr(result, name) for name in JOINT_NEGATIVE_WORKS])
+        assert np.all(negative >= 0.0)
+        net_j = float(np.sum(positive - negative))
+        assert net_j == pytest.approx(result.net_work_j, rel=1e-9, abs=0.0)
+        absolute_j = float(np.sum(positive + negative))
+        assert absolute_j == pytest.approx(result.absolute_work_j, rel=1e-12, abs=0.0)
+        totals += negative
+    assert np.all(totals > 0.0)
+
+
+@pytest.mark.parametrize("backend", ["native", "python"])
 def test_stored_minus_returned_is_the_change_of_each_strings_energy(backend):
     """Over an episode of random residuals, each kind's stored minus returned energy is the
     change of its strings' energy (relative to the energy that flowed), and the kinds' energy
@@ -121,6 +145,8 @@ def test_the_envs_episode_sums_are_conserved_and_add_up():
         assert not terminated
         joints = sum(info[f"{joint}_positive_work"] for joint in walker_model.LEG_JOINTS)
         assert joints == pytest.approx(info["actuator_positive_work"], rel=1e-12)
+        absorbed = sum(info[f"{joint}_negative_work"] for joint in walker_model.LEG_JOINTS)
+        assert joints + absorbed == pytest.approx(info["actuator_absolute_work"], rel=1e-12)
     change_j = _kind_energies_j(sim) - start_j
     for k, string in enumerate(walker_model.STRINGS):
         stored, returned = info[f"{string.name}_stored_work"], info[f"{string.name}_returned_work"]
@@ -158,15 +184,18 @@ def test_both_backends_give_the_same_bits_for_every_flow(walker):
     """200 steps of nonzero random residuals: every flow field's bytes are the same."""
     sims = [_simulation(backend, **walker) for backend in ("python", "native")]
     rng = np.random.default_rng(4)
+    absorbed = np.zeros(len(JOINT_NEGATIVE_WORKS))
     for step in range(200):
         action = rng.uniform(-1.0, 1.0, sims[0].action_size)
         reference, compiled = (sim.step(action) for sim in sims)
         for name in FLOW_FIELDS:
             a, b = getattr(reference, name), getattr(compiled, name)
             assert np.float64(a).tobytes() == np.float64(b).tobytes(), (step, name, a, b)
+        absorbed += [getattr(reference, name) for name in JOINT_NEGATIVE_WORKS]
         if not sims[0].healthy(reference):
             break
     assert step > 50
+    assert np.all(absorbed > 0.0)  # the negative works compared are not all zeros
 
 
 @pytest.mark.skipif(not native.available(), reason="the compiled controller is not built")
@@ -225,3 +254,63 @@ def test_an_evaluation_without_a_metric_ranks_below_every_one_with_it():
     assert old.score("cost_of_transport_hip") == -math.inf
     new = Evaluation(2, (0,), {"cost_of_transport_hip": 0.3}, {}, (), ())
     assert new.score("cost_of_transport_hip") == -0.3
+
+
+def test_the_elastic_bound_without_its_sums_or_a_complete_cycle_is_nan():
+    """Without the joints' episode sums (an older info) or with one cycle boundary only:
+    NaN; with no positive work over the complete cycles: 0."""
+    sums = {key: 1.0 for key in ENERGY_FLOW_INFO}
+    works = {**sums, "actuator_positive_work": 3.0}
+    m = _fed_metrics([{**works, "cycle_count": 1}, {**works, "cycle_count": 1}])
+    assert math.isnan(m["elastic_bound_share"])
+    older = [{"actuator_positive_work": 3.0 * c, "cycle_count": c} for c in range(1, 4)]
+    assert math.isnan(_fed_metrics(older)["elastic_bound_share"])
+    still = {**dict.fromkeys(ENERGY_FLOW_INFO, 0.0), "actuator_positive_work": 0.0}
+    m = _fed_metrics([{**still, "cycle_count": c} for c in range(1, 4)])
+    assert m["elastic_bound_share"] == 0.0
+
+
+def _elastic_bound_share(infos: list[dict]) -> float:
+    """``elastic_bound_share`` recomputed from an episode's infos, reset's first."""
+    ends = [
+        info
+        for before, info in itertools.pairwise(infos)
+        if info["cycle_count"] > before["cycle_count"]
+    ]
+    bound_j = work_j = 0.0
+    for start, end in itertools.pairwise(ends):
+        work_j += end["actuator_positive_work"] - start["actuator_positive_work"]
+        for joint in walker_model.LEG_JOINTS:
+            positive, negative = (
+                end[f"{joint}_{sign}_work"] - start[f"{joint}_{sign}_work"]
+                for sign in ("positive", "negative")
+            )
+            bound_j += min(positive, negative)
+    return bound_j / work_j
+
+
+@pytest.mark.parametrize("mass_kg", [30.0, 0.5])
+def test_the_elastic_bound_share_of_a_nominal_walk(mass_kg):
+    """On a nominal episode it is in [0, 1] (it never exceeds the positive work it bounds)
+    and equals its recomputation from the episode's infos; an episode that ends before its
+    second cycle boundary has no complete cycle and gives NaN."""
+    env = make_env(ENV_ID, {"mass_kg": mass_kg}, max_episode_steps=300)
+    _, info = env.reset(seed=5)
+    infos = [info]
+    for _ in range(300):
+        *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        assert not terminated
+        infos.append(info)
+    assert truncated
+    assert infos[-1]["cycle_count"] >= 3
+    share = info["episode_metrics"]["elastic_bound_share"]
+    assert 0.0 < share < 1.0
+    assert share == pytest.approx(_elastic_bound_share(infos), rel=1e-12)
+    env = make_env(ENV_ID, {"mass_kg": mass_kg}, max_episode_steps=20)
+    env.reset(seed=5)
+    truncated = False
+    while not truncated:
+        *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        assert not terminated
+    assert info["cycle_count"] <= 1
+    assert math.isnan(info["episode_metrics"]["elastic_bound_share"])
