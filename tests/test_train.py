@@ -233,7 +233,7 @@ def test_a_file_is_written_over_its_base_and_a_cycle_of_bases_is_an_error(tmp_pa
         resolve_train_config(tmp_path / "b.yml")
     (tmp_path / "d.yml").write_text("TendonWalker-v0:\n  base: nope\n")
     with pytest.raises(
-        ValueError, match=r"'nope': not a shipped file \(shipped: fig5, ppo, robust\)"
+        ValueError, match=r"'nope': not a shipped file \(shipped: fig5, ppo, robust, strings\)"
     ):
         resolve_train_config(tmp_path / "d.yml")
 
@@ -741,7 +741,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--mass", "0.5", "--speed", "1.0"], "outside"),
         (["--hyperparams", "{bad_key}"], "unknown key(s) 'n_env'"),
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
-        (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo, robust)"),
+        (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo, robust, strings)"),
         (["--hyperparams", "{missing}"], "cannot be read"),
         (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),
         (["--resume", "{not_a_run}"], "not a run directory"),
