@@ -741,7 +741,10 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--mass", "0.5", "--speed", "1.0"], "outside"),
         (["--hyperparams", "{bad_key}"], "unknown key(s) 'n_env'"),
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
-        (["--hyperparams", "fig6"], "'fig6': not a shipped file (shipped: fig5, ppo, robust, strings)"),
+        (
+            ["--hyperparams", "fig6"],
+            "'fig6': not a shipped file (shipped: fig5, ppo, robust, strings)",
+        ),
         (["--hyperparams", "{missing}"], "cannot be read"),
         (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),
         (["--resume", "{not_a_run}"], "not a run directory"),

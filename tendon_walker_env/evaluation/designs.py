@@ -40,6 +40,7 @@ DESIGN_METRICS = (
     "recovery_ratio_cavagna",
     "speed_error_rms_mps",
     *(f"cost_of_transport_{joint}" for joint in JOINTS),
+    "elastic_bound_share",
     *(f"{string}_{way}_j_per_cycle" for string in STRING_NAMES for way in ("stored", "returned")),
 )
 """The episode metrics judged (``tasks.metrics.EpisodeMetrics``); a metric an older run's
@@ -500,16 +501,20 @@ def markdown(
             )
         lines += [
             "",
-            "Where the positive work goes (the policy's cost of transport by joint) and what "
-            "each string stores and returns per walking cycle [J]:",
+            "Where the positive work goes (the policy's cost of transport by joint), the "
+            "share of it that ideal springs at the joints could at most supply (per cycle and "
+            "joint the smaller of the joint's positive and negative work, "
+            "`elastic_bound_share`) and what each string stores and returns per walking "
+            "cycle [J]:",
             "",
-            "| design | hip | knee | ankle | "
+            "| design | hip | knee | ankle | ideal-spring bound | "
             + " | ".join(f"{s} stored / returned" for s in STRING_NAMES)
             + " |",
-            "|---|---|---|---|" + "---|" * len(STRING_NAMES),
+            "|---|---|---|---|---|" + "---|" * len(STRING_NAMES),
         ]
         for row in policy:
             cells = [_spread(row, f"cost_of_transport_{j}") for j in JOINTS]
+            cells.append(_spread(row, "elastic_bound_share", 2))
             energy = [
                 f"{_cell(row[f'{s}_stored_j_per_cycle'], 2)} / "
                 f"{_cell(row[f'{s}_returned_j_per_cycle'], 2)}"
