@@ -18,13 +18,12 @@ seeds; the cost of transport by joint and the energy each string stores and retu
 cycle; the goal against the walker without strings, seed by seed),
 ``DIR/string_designs.csv`` (the summary), ``DIR/string_designs_episodes.csv`` (every
 episode), ``DIR/string_stiffness.png`` (the metrics against each string's stiffness) and
-``DIR/string_work.png`` (the positive work by joint for no strings, the default strings
-and the best design), the strings' energy split by the phase of their own foot
-(``DIR/string_designs_phases.csv`` and a table: what a string returns before its foot
-leaves the ground can drive the push-off); with ``--speeds``, the nominal controller's
-steady walks on every design (``DIR/string_designs_steady.csv`` and a table). A directory
-that is not a sweep's, or one without a finished trial, exits 2 before anything is
-written.
+``DIR/string_work.png`` (the positive work by joint of every design), the strings' energy
+split by the phase of their own foot (``DIR/string_designs_phases.csv`` and a table: what
+a string returns before its foot leaves the ground can drive the push-off); with
+``--speeds``, the nominal controller's steady walks on every design
+(``DIR/string_designs_steady.csv`` and a table). A directory that is not a sweep's, or one
+without a finished trial, exits 2 before anything is written.
 """
 
 from __future__ import annotations
@@ -133,8 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         text += "\n" + designs.steady_markdown(steady, args.seeds)
     (args.out / "string_designs.md").write_text(text)
     designs.plot_stiffness(summary, args.out / "string_stiffness.png")
-    shown = [v for v in (designs.BASELINE, "today", best) if v]
-    designs.plot_work(summary, list(dict.fromkeys(shown)), args.out / "string_work.png")
+    shown = [designs.BASELINE, "today", *sorted({row["variant"] for row in summary})]
+    shown = [v for v in dict.fromkeys(shown) if any(r["variant"] == v for r in summary)]
+    designs.plot_work(summary, shown, args.out / "string_work.png")
     met = [v for v in verdicts if v["meets_goal"]]
     print(
         f"{len(trials)} trials judged in {time.monotonic() - started:.0f} s; best design: "

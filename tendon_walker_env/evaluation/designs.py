@@ -624,13 +624,14 @@ def plot_stiffness(summary: Sequence[Mapping[str, Any]], path: Path) -> None:
                         and r["variant"] == BASELINE
                     ]
                     for r in base:
+                        policy = controller == "policy"
                         ax.plot(
                             [0.0],
                             [r[metric]],
                             "D",
                             color=colors[mass],
-                            mfc="none",
-                            alpha=1.0 if controller == "policy" else 0.5,
+                            mfc=colors[mass] if policy else "none",
+                            alpha=1.0 if policy else 0.5,
                         )
             ax.axvline(defaults[string], color="0.8", lw=0.8, zorder=0)
             ax.set_xlabel(f"{string} stiffness k L/(m g)")
@@ -638,8 +639,9 @@ def plot_stiffness(summary: Sequence[Mapping[str, Any]], path: Path) -> None:
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(
-        "String designs under trained policies (range: training seeds) and the nominal "
-        "controller; diamond at 0: no strings at all; grey line: the default walker",
+        "String designs under trained policies (filled; bars: range over training seeds) and "
+        "the nominal controller (open); diamonds at 0: no strings at all; grey line: the "
+        "default walker's stiffness",
         fontsize=9,
     )
     fig.tight_layout()
@@ -656,9 +658,10 @@ def plot_work(summary: Sequence[Mapping[str, Any]], variants: Sequence[str], pat
     import matplotlib.pyplot as plt
 
     masses = sorted({row["mass_kg"] for row in summary})
-    fig, axes = plt.subplots(1, len(masses), figsize=(5.5 * len(masses), 4.2), squeeze=False)
+    width = max(5.5, 1.1 * len(variants) * len(CONTROLLERS))
+    fig, axes = plt.subplots(len(masses), 1, figsize=(width, 3.6 * len(masses)), squeeze=False)
     colors = {"hip": "tab:blue", "knee": "tab:orange", "ankle": "tab:green"}
-    for ax, mass in zip(axes[0], masses, strict=True):
+    for ax, mass in zip(axes[:, 0], masses, strict=True):
         labels: list[tuple[float, str]] = []
         x = 0.0
         for variant in variants:
@@ -685,12 +688,14 @@ def plot_work(summary: Sequence[Mapping[str, Any]], variants: Sequence[str], pat
                         label=joint if not labels else None,
                     )
                     bottom += value
-                labels.append((x, f"{variant}\n{controller}"))
+                labels.append((x, f"{variant}, {controller}"))
                 x += 1.0
             x += 0.5
-        ax.set_xticks([p for p, _ in labels], [t for _, t in labels], fontsize=7)
+        ax.set_xticks(
+            [p for p, _ in labels], [t for _, t in labels], fontsize=7, rotation=25, ha="right"
+        )
         ax.set_ylabel("cost of transport (positive work) by joint")
-        ax.set_title(f"{mass:g} kg")
+        ax.set_title(f"{mass:g} kg: trained policy (dark) and nominal controller (light)")
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
