@@ -2,11 +2,13 @@
 variants, :mod:`tendon_walker_env.training.sweep_spec`) on held-out seeds, per design and
 mass over the training seeds (``eval/string_designs.py`` is the command line).
 
-Each finished trial's checkpoint walks its own task on the held-out seeds, and the nominal
-controller of the same walker walks the same seeds (``evaluator.evaluate_run``): so every
-design is judged by the best the training found on it, and beside what the paper's
-controller does with it.  A design's value of a metric is the mean over its training seeds
-of each trial's mean over the held-out seeds; the spread is the range over training seeds.
+Each finished trial's checkpoint (the caller's choice; ``eval/string_designs.py`` takes
+``final/``, every design after the same training budget) walks its own task on the
+held-out seeds, and the nominal controller of the same walker walks the same seeds
+(``evaluator.evaluate_run``): every design is judged by what training made of it, beside
+what the paper's controller does with it.  A design's value of a metric is the mean over
+its training seeds of each trial's mean over the held-out seeds; the spread is the range
+over training seeds.
 
 The goal (:func:`verdicts`): a design's trained cost of transport at most
 ``1 - reduction`` times the baseline design's (``none``: no strings) on every training
@@ -137,7 +139,8 @@ after the env step) or in the air."""
 def string_phases(trial: Trial, which: str | int, seeds: Sequence[int]) -> list[dict[str, Any]]:
     """Where each string's energy goes under the trial's policy, one row per string kind
     (both sides together) and phase of its own foot: the energy it stored and returned
-    per complete walking cycle [J] and its largest stretch beyond its slack [L], on the
+    over the episodes, per complete walking cycle in them [J], and its largest stretch
+    beyond its slack [L], on the
     held-out ``seeds``.  Sampled once per env step (the step result's flow is sampled
     after every physics step, so these sums are a little smaller): what a string returns
     in ``stance`` can drive the push-off, what it returns in ``swing`` moves a foot in
