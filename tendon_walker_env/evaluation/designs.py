@@ -21,7 +21,6 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from tendon_walker_env.config.walk import STRING_NAMES
+from tendon_walker_env.evaluation.envelope import nominal_steady_episodes, speed_at_mass_mps
+from tendon_walker_env.evaluation.pool import run_jobs
 from tendon_walker_env.runs import config_file
 
 JOINTS = ("hip", "knee", "ankle")
@@ -90,12 +91,6 @@ def string_design(env_kwargs: Mapping[str, Any]) -> dict[str, float]:
     return design
 
 
-def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)
-
-
 def judge_trial(trial: Trial, which: str | int, seeds: Sequence[int]) -> list[dict[str, Any]]:
     """One row per controller and held-out seed: the trial, its walker's string design and
     the episode's :data:`DESIGN_METRICS`."""
@@ -123,12 +118,8 @@ def judge(
     trials: Sequence[Trial], which: str | int, seeds: Sequence[int], workers: int = 2
 ) -> list[dict[str, Any]]:
     """:func:`judge_trial` of every trial, in trial order, on ``workers`` processes."""
-    if workers == 1 or len(trials) <= 1:
-        _init_worker()
-        return [row for trial in trials for row in judge_trial(trial, which, seeds)]
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
-        futures = [pool.submit(judge_trial, trial, which, tuple(seeds)) for trial in trials]
-        return [row for future in futures for row in future.result()]
+    jobs = [(trial, which, tuple(seeds)) for trial in trials]
+    return [row for rows in run_jobs(judge_trial, jobs, workers) for row in rows]
 
 
 PHASES = ("stance", "swing")
@@ -213,12 +204,8 @@ def judge_phases(
     trials: Sequence[Trial], which: str | int, seeds: Sequence[int], workers: int = 2
 ) -> list[dict[str, Any]]:
     """:func:`string_phases` of every trial, in trial order, on ``workers`` processes."""
-    if workers == 1 or len(trials) <= 1:
-        _init_worker()
-        return [row for trial in trials for row in string_phases(trial, which, seeds)]
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
-        futures = [pool.submit(string_phases, trial, which, tuple(seeds)) for trial in trials]
-        return [row for future in futures for row in future.result()]
+    jobs = [(trial, which, tuple(seeds)) for trial in trials]
+    return [row for rows in run_jobs(string_phases, jobs, workers) for row in rows]
 
 
 def phases_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
@@ -266,28 +253,15 @@ def steady_walk(
     env_kwargs: Mapping[str, Any], speed_mps: float, seeds: Sequence[int]
 ) -> dict[str, float]:
     """The nominal controller of the walker ``env_kwargs`` builds walking steadily at
-    ``speed_mps`` on ``seeds``: the means of :data:`STEADY_METRICS` (``fell``: the share of
-    episodes that fell).  The target speed holds (``accel_mps2=0``) with its bounds at it."""
-    from tendon_walker_env.evaluation.evaluator import Evaluator
-
-    walk = {
-        **env_kwargs,
-        "speed_mps": speed_mps,
-        "speed_min_mps": speed_mps,
-        "speed_max_mps": speed_mps,
-        "accel_mps2": 0.0,
-        "speed_profile": "single",
-    }
-    evaluator = Evaluator("TendonWalker-v0", walk, seeds)
-    try:
-        episodes = evaluator.nominal()
-    finally:
-        evaluator.close()
+    ``speed_mps`` on ``seeds`` (``envelope.nominal_steady_episodes``): the means of
+    :data:`STEADY_METRICS` (``fell``: the share of episodes that fell)."""
+    episodes = nominal_steady_episodes(env_kwargs, speed_mps, seeds)
     return {m: _nanmean(float(e[m]) for e in episodes) for m in STEADY_METRICS}
 
 
-def _steady_job(job: tuple[str, float, dict[str, Any], float, tuple[int, ...]]) -> dict:
-    variant, mass, env_kwargs, speed, seeds = job
+def _steady_job(
+    variant: str, mass: float, env_kwargs: dict[str, Any], speed: float, seeds: tuple[int, ...]
+) -> dict[str, Any]:
     return {
         "variant": variant,
         "mass_kg": mass,
@@ -304,9 +278,8 @@ def steady_rows(
 ) -> list[dict[str, Any]]:
     """:func:`steady_walk` for every design and mass of ``trials`` (their first training
     seed's walker: the walker does not depend on the seed) at each speed of
-    ``speeds_30kg_mps`` moved to the walker's mass at the same Froude number."""
-    from tendon_walker_env.analysis import scaling
-
+    ``speeds_30kg_mps`` moved to the walker's mass at the same Froude number
+    (``envelope.speed_at_mass_mps``)."""
     jobs, seen = [], set()
     for trial in trials:
         if (trial.variant, trial.mass_kg) in seen:
@@ -314,14 +287,9 @@ def steady_rows(
         seen.add((trial.variant, trial.mass_kg))
         env_kwargs = dict(config_file.load_config(trial.run_dir).env_kwargs)
         for speed in speeds_30kg_mps:
-            moved = scaling.speed_at_same_froude_mps(
-                speed, scaling.leg_length_m(30.0), scaling.leg_length_m(trial.mass_kg)
-            )
+            moved = speed_at_mass_mps(speed, trial.mass_kg)
             jobs.append((trial.variant, trial.mass_kg, env_kwargs, moved, tuple(seeds)))
-    if workers == 1 or len(jobs) <= 1:
-        return [_steady_job(job) for job in jobs]
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
-        return list(pool.map(_steady_job, jobs))
+    return run_jobs(_steady_job, jobs, workers)
 
 
 def steady_markdown(rows: Sequence[Mapping[str, Any]], seeds: int) -> str:

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
+
+from tendon_walker_env.evaluation.pool import run_jobs
 
 MIN_DISTANCE_RATIO = 0.9
 """A held speed's walk covers at least this share of the target's travel."""
@@ -29,28 +30,46 @@ REFERENCE_MASS_KG = 30.0
 """The walker whose speeds the grid gives; other masses walk them at the same Froude number."""
 
 
-def steady_episodes(
-    mass_kg: float, walk: str, speed_mps: float, seeds: Sequence[int]
-) -> dict[str, Any]:
-    """The nominal controller of the ``walk`` walker of ``mass_kg`` at ``speed_mps`` on
-    ``seeds``: falls, the distance ratio's range and the mean cost of transport, and whether
-    the speed is held (the module docstring)."""
+def nominal_steady_episodes(
+    env_kwargs: Mapping[str, Any], speed_mps: float, seeds: Sequence[int]
+) -> tuple[dict[str, float], ...]:
+    """The episode metrics of the nominal controller (zero residual) of the walker
+    ``env_kwargs`` builds walking steadily at ``speed_mps`` on ``seeds``: the target holds
+    (``accel_mps2=0``, the ``single`` profile) with both speed bounds at it."""
     from tendon_walker_env.evaluation.evaluator import Evaluator
 
-    env_kwargs = {
-        **WALKS[walk],
-        "mass_kg": mass_kg,
+    walk = {
+        **env_kwargs,
         "speed_mps": speed_mps,
         "speed_min_mps": speed_mps,
         "speed_max_mps": speed_mps,
         "accel_mps2": 0.0,
         "speed_profile": "single",
     }
-    evaluator = Evaluator("TendonWalker-v0", env_kwargs, seeds)
+    evaluator = Evaluator("TendonWalker-v0", walk, seeds)
     try:
-        episodes = evaluator.nominal()
+        return evaluator.nominal()
     finally:
         evaluator.close()
+
+
+def speed_at_mass_mps(speed_mps: float, mass_kg: float) -> float:
+    """``speed_mps`` of the :data:`REFERENCE_MASS_KG` walker moved to the walker of
+    ``mass_kg`` at the same Froude number [m/s]."""
+    from tendon_walker_env.analysis import scaling
+
+    return scaling.speed_at_same_froude_mps(
+        speed_mps, scaling.leg_length_m(REFERENCE_MASS_KG), scaling.leg_length_m(mass_kg)
+    )
+
+
+def steady_episodes(
+    mass_kg: float, walk: str, speed_mps: float, seeds: Sequence[int]
+) -> dict[str, Any]:
+    """The nominal controller of the ``walk`` walker of ``mass_kg`` at ``speed_mps`` on
+    ``seeds``: falls, the distance ratio's range and the mean cost of transport, and whether
+    the speed is held (the module docstring)."""
+    episodes = nominal_steady_episodes({**WALKS[walk], "mass_kg": mass_kg}, speed_mps, seeds)
     ratios = np.array([float(e["distance_ratio"]) for e in episodes])
     falls = int(sum(float(e["fell"]) > 0.0 for e in episodes))
     cost = [float(e["cost_of_transport"]) for e in episodes]
@@ -69,10 +88,6 @@ def steady_episodes(
     }
 
 
-def _job(job: tuple[float, str, float, tuple[int, ...]]) -> dict[str, Any]:
-    return steady_episodes(*job)
-
-
 def envelope_rows(
     masses_kg: Sequence[float],
     walks: Sequence[str],
@@ -81,28 +96,17 @@ def envelope_rows(
     workers: int = 2,
 ) -> list[dict[str, Any]]:
     """:func:`steady_episodes` for every mass, walk and speed (moved to the mass at the same
-    Froude number), in that order, on ``workers`` processes."""
-    from tendon_walker_env.analysis import scaling
-
+    Froude number, :func:`speed_at_mass_mps`), in that order, on ``workers`` processes."""
     for walk in walks:
         if walk not in WALKS:
             raise ValueError(f"walk {walk!r} is not allowed; expected one of {', '.join(WALKS)}")
-    reference_leg_m = scaling.leg_length_m(REFERENCE_MASS_KG)
     jobs = [
-        (
-            float(mass),
-            walk,
-            scaling.speed_at_same_froude_mps(speed, reference_leg_m, scaling.leg_length_m(mass)),
-            tuple(int(s) for s in seeds),
-        )
+        (float(mass), walk, speed_at_mass_mps(speed, mass), tuple(int(s) for s in seeds))
         for mass in masses_kg
         for walk in walks
         for speed in speeds_30kg_mps
     ]
-    if workers == 1 or len(jobs) <= 1:
-        return [_job(job) for job in jobs]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(_job, jobs))
+    return run_jobs(steady_episodes, jobs, workers)
 
 
 def envelopes(
