@@ -1,7 +1,8 @@
 """The controller-side loop of an exported policy, run against the simulated robot.
 
     python policies/runtime.py [--policy DIR] [--backend onnx|c] [--seconds S] [--seed N]
-                               [--reading-delay-s D]
+                               [--reading-delay-s D] [--profile P] [--speed V]
+                               [--speed-range SLOW FAST] [--accel A]
 
 ``tendon_walker_env.export.ControllerRuntime`` is the loop a hardware controller runs: every
 control tick, sensor readings (the MJCF sensors' ``sensordata``, order in the manifest's
@@ -12,7 +13,11 @@ robot (``run_closed_loop``), started as the env's ``reset(seed=N)``, and prints 
 the time per control tick.  With ``--reading-delay-s D`` the robot's readings reach the
 runtime D late, as on hardware: the runtime then models no latency of its own
 (``sensor_latency_s=0``) and a delay-compensated export predicts over D
-(``compensated_latency_s``).  A missing or corrupt export, or a manifest whose entries this
+(``compensated_latency_s``).  The command flags set the target-speed profile the
+controller walks (``ControllerRuntime.set_speed_profile``; inside the speeds and
+accelerations the export was trained on): alternating ramps, levels, random ramps or one
+speed held; the script prints the distance against the target's travel and the cost of
+transport.  A missing or corrupt export, or a manifest whose entries this
 package does not build (its ``env_kwargs``, layout or settings), exits 2 in one line naming
 the file and the entry, before the walk.
 """
@@ -25,6 +30,7 @@ import time
 from pathlib import Path
 
 from tendon_walker_env import cli
+from tendon_walker_env.config.env import COMMAND_PROFILES
 from tendon_walker_env.export import (
     BACKENDS,
     MANIFEST_FILE,
@@ -66,7 +72,51 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"the robot's readings arrive this late [s], {DELAY.allowed}, rounded to ticks "
         "(default: none; the runtime models the manifest's latency)",
     )
+    command = parser.add_argument_group(
+        "command", "the target-speed profile to walk (default: the manifest's own)"
+    )
+    command.add_argument(
+        "--profile",
+        choices=COMMAND_PROFILES,
+        default=None,
+        help="ramps back and forth, between drawn levels, at drawn magnitudes, or one speed held",
+    )
+    command.add_argument(
+        "--speed", type=cli.SPEED_MPS, default=None, help="initial (steady: held) speed [m/s]"
+    )
+    command.add_argument(
+        "--speed-range",
+        type=cli.SPEED_MPS,
+        nargs=2,
+        metavar=("SLOW", "FAST"),
+        default=None,
+        help="the ramps' bounds [m/s], inside the speeds the export was trained on",
+    )
+    command.add_argument(
+        "--accel",
+        type=cli.ACCEL_MPS2,
+        default=None,
+        help="the ramps' acceleration [m/s^2] (random, levels: the largest)",
+    )
     return parser
+
+
+def profile_fields(args: argparse.Namespace) -> dict[str, object]:
+    """The ``ControllerRuntime.set_speed_profile`` fields the command flags give."""
+    fields: dict[str, object] = {}
+    if args.profile is not None:
+        fields["speed_profile"] = "single" if args.profile == "steady" else args.profile
+        if args.profile == "steady":
+            fields["accel_mps2"] = 0.0
+    if args.speed is not None:
+        fields["speed_mps"] = args.speed
+    if args.speed_range is not None:
+        fields["speed_min_mps"], fields["speed_max_mps"] = args.speed_range
+    if args.accel is not None:
+        if args.profile == "steady":
+            raise ValueError("--accel does not go with --profile steady")
+        fields["accel_mps2"] = args.accel
+    return fields
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,6 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         runtime = ControllerRuntime(args.policy, backend=args.backend, **overrides)
     except ExportError as err:
+        parser.error(str(err))
+    try:
+        fields = profile_fields(args)
+        if fields:
+            runtime.set_speed_profile(**fields)
+    except ValueError as err:
+        runtime.close()
         parser.error(str(err))
     tick_s = runtime.export.manifest["timing"]["tick_period_s"]
     ticks = max(1, round(args.seconds / tick_s))
@@ -91,10 +148,14 @@ def main(argv: list[str] | None = None) -> int:
     wall_s = time.perf_counter() - start
     runtime.close()
     outcome = "fell" if walk.fell else "no fall"
+    gait = runtime.controller.gait_cfg
     print(
         f"{args.policy.name} ({args.backend}): {walk.ticks} ticks of {tick_s * 1e3:g} ms, "
-        f"{outcome}, {walk.distance_m:.2f} m; {wall_s / walk.ticks * 1e6:.1f} us per tick "
-        "with the simulated robot"
+        f"{outcome}, {walk.distance_m:.2f} m of the target's {walk.target_distance_m:.2f} m "
+        f"({gait.speed_profile} from {gait.speed_mps:.2f} m/s, {gait.speed_min_mps:.2f}-"
+        f"{gait.speed_max_mps:.2f} m/s at {abs(gait.accel_mps2):g} m/s^2), cost of transport "
+        f"{walk.cost_of_transport:.3f}; {wall_s / walk.ticks * 1e6:.1f} us per tick with the "
+        "simulated robot"
     )
     return 1 if walk.fell else 0
 

@@ -264,7 +264,7 @@ def _text(value) -> str:
     if isinstance(value, tuple) and value and isinstance(value[0], tuple):
         return ",".join(f"{name}={magnitude!r}" for name, magnitude in value)
     if isinstance(value, tuple):
-        return ",".join(repr(v) for v in value)
+        return ",".join(v if isinstance(v, str) else repr(v) for v in value)
     return str(value)
 
 
@@ -310,6 +310,7 @@ NON_DEFAULT_ENV = ENV(
     height=32,
     controller_backend="python",
     perturbations=(("payload", 1.2), ("slope", 2.0)),
+    command_profiles=("levels", "steady"),
     achilles_stiffness_mg_per_l=40.0,
     knee_spring_stiffness_mg_per_l=30.0,
     hip_spring_stiffness_mg_per_l=5.0,

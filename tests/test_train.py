@@ -233,7 +233,8 @@ def test_a_file_is_written_over_its_base_and_a_cycle_of_bases_is_an_error(tmp_pa
         resolve_train_config(tmp_path / "b.yml")
     (tmp_path / "d.yml").write_text("TendonWalker-v0:\n  base: nope\n")
     with pytest.raises(
-        ValueError, match=r"'nope': not a shipped file \(shipped: fig5, ppo, robust, strings\)"
+        ValueError,
+        match=r"'nope': not a shipped file \(shipped: fig5, general, ppo, robust, strings\)",
     ):
         resolve_train_config(tmp_path / "d.yml")
 
@@ -743,7 +744,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
         (
             ["--hyperparams", "fig6"],
-            "'fig6': not a shipped file (shipped: fig5, ppo, robust, strings)",
+            "'fig6': not a shipped file (shipped: fig5, general, ppo, robust, strings)",
         ),
         (["--hyperparams", "{missing}"], "cannot be read"),
         (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),
@@ -885,6 +886,36 @@ def test_heldout_judges_a_run_from_its_directory_alone(smoke_run, tmp_path, caps
         assert exit_info.value.code == 2
         assert message in capsys.readouterr().err
         assert not (tmp_path / "never").exists()
+
+
+def test_heldout_grid_judges_every_cell_and_refuses_what_does_not_go_with_it(
+    smoke_run, tmp_path, capsys
+):
+    """train/heldout.py --grid: nine cells over the given envelope, each on the held-out
+    seeds, as grid.md and grid.csv; flags that do not go with it exit 2 writing nothing."""
+    import heldout
+
+    run, _ = smoke_run
+    out = tmp_path / "grid"
+    argv = [str(run), "--checkpoint", "final", "--seeds", "1", "--workers", "1"]
+    grid_argv = [*argv, "--grid", "--grid-speeds", "0.4", "0.9", "--grid-accel", "0.7"]
+    assert heldout.main([*grid_argv, "--out", str(out)]) == 0
+    text = (out / "grid.md").read_text()
+    assert "Task grid over 0.40-0.90 m/s (up to 0.7 m/s^2): 1 held-out seeds" in text
+    assert "| steady 0.65 m/s (middle) |" in text and "cells pass every criterion" in text
+    rows = (out / "grid.csv").read_text().splitlines()
+    assert len(rows) == 1 + 9 * 2 and rows[1].startswith("alternating 0.3 m/s^2,alternating,0.4")
+    for extra, message in (
+        (["--grid-speeds", "0.9", "0.4"], "slowest < fastest"),
+        (["--env-kwargs", "hold_cycles=3"], "does not go with --grid"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            heldout.main([*argv, "--grid", *extra, "--out", str(tmp_path / "never")])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        heldout.main([*argv, "--grid-accel", "0.7", "--out", str(tmp_path / "never")])
+    assert exit_info.value.code == 2 and "go with --grid" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
 
 
 def test_the_runs_table_gives_each_runs_nominal_when_their_tasks_differ():

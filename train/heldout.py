@@ -32,10 +32,14 @@ from pathlib import Path
 
 from tendon_walker_env import cli
 from tendon_walker_env.config.train import env_kwargs_from_strings
+from tendon_walker_env.evaluation import grid
 from tendon_walker_env.evaluation.evaluator import HELD_OUT_FIRST_SEED, evaluate_run, held_out_seeds
 from tendon_walker_env.runs import checkpoints, layout
 
 SEEDS = cli.bounded_int(1, 100)
+WORKERS = cli.bounded_int(1, 16)
+SPEED = cli.SPEED_MPS
+ACCEL = cli.finite_float(0.0, 1.2, low_inclusive=False)
 ROWS = (
     ("fell", "falls (fraction of episodes)"),
     ("return", "episode return"),
@@ -83,6 +87,36 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="a variant of the run's task: these env keywords over the run's, typed by the "
         "env's config (e.g. hold_cycles=3); default: the run's task",
+    )
+    grid = parser.add_argument_group(
+        "task grid", "judge the policy cell by cell over the walker's command envelope"
+    )
+    grid.add_argument(
+        "--grid",
+        action="store_true",
+        help="the task grid (tendon_walker_env.evaluation.grid) instead of the run's task: "
+        "alternating ramps, levels, random and steady cells, each on the held-out seeds; "
+        "writes grid.md and grid.csv to --out",
+    )
+    grid.add_argument(
+        "--grid-speeds",
+        type=SPEED,
+        nargs=2,
+        metavar=("SLOW", "FAST"),
+        default=None,
+        help="the grid's slowest and fastest speeds [m/s] (default: the run's task's bounds)",
+    )
+    grid.add_argument(
+        "--grid-accel",
+        type=ACCEL,
+        default=None,
+        help="the levels and random cells' acceleration [m/s^2] (default: the run's task's)",
+    )
+    grid.add_argument(
+        "--workers",
+        type=WORKERS,
+        default=2,
+        help=f"processes the grid's cells are spread over, {WORKERS.allowed} (default 2)",
     )
     return parser
 
@@ -164,6 +198,10 @@ def main(argv: list[str] | None = None) -> int:
         except layout.RunDirError as error:
             parser.error(str(error))
     seeds = held_out_seeds(args.seeds)
+    if args.grid:
+        return _grid(parser, args, seeds)
+    if args.grid_speeds is not None or args.grid_accel is not None:
+        parser.error("--grid-speeds and --grid-accel go with --grid")
     evaluations = []
     try:
         overrides = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
@@ -196,6 +234,39 @@ def main(argv: list[str] | None = None) -> int:
                     ):
                         for seed, episode in zip(evaluation.seeds, episodes, strict=True):
                             writer.writerow([*run, name, seed, *(episode[k] for k in keys)])
+    return 0
+
+
+def _grid(parser: argparse.ArgumentParser, args: argparse.Namespace, seeds) -> int:
+    """``--grid``: every run's task grid, printed, and written to ``--out`` (to
+    ``--out/<run name>`` for several runs)."""
+    if args.env_kwargs:
+        parser.error("--env-kwargs does not go with --grid: the grid's cells set the task")
+    results = []
+    try:
+        for run_dir in args.run_dirs:
+            if args.grid_speeds is None and args.grid_accel is None:
+                envelope = grid.run_envelope(run_dir)
+            else:
+                own = grid.run_envelope(run_dir)
+                low, high = args.grid_speeds or (own.speed_min_mps, own.speed_max_mps)
+                accel = own.accel_max_mps2 if args.grid_accel is None else args.grid_accel
+                envelope = grid.Envelope(low, high, accel)
+            cells, evaluations = grid.evaluate_grid(
+                run_dir, args.checkpoint, seeds, envelope, args.workers
+            )
+            results.append((run_dir, envelope, cells, evaluations))
+    except (layout.RunDirError, ValueError) as error:
+        parser.error(str(error))
+    several = len(results) > 1
+    for run_dir, envelope, cells, evaluations in results:
+        text = grid.grid_table(cells, evaluations, envelope)
+        print(f"{run_dir}: {text}" if several else text, end="")
+        if args.out is not None:
+            with cli.output_directory(
+                Path(args.out) / Path(run_dir).name if several else args.out
+            ) as out:
+                grid.write_grid(out, cells, evaluations, envelope)
     return 0
 
 

@@ -65,6 +65,10 @@ from tendon_walker_env.config.walk import (
     WalkerConfig,
 )
 
+COMMAND_PROFILES = ("alternating", "levels", "random", "steady")
+"""Allowed ``TaskConfig.command_profiles`` entries: the profiles a command drawn per episode
+takes ('steady': one speed held, the 'single' profile at zero acceleration)."""
+
 WALK_FLAGS: dict[str, str] = {
     "mass_kg": "--mass",
     "speed_mps": "--speed",
@@ -158,6 +162,13 @@ class TaskConfig:
         "walking cycles held at a bound (or level) between ramps ('alternating', 'random', "
         "'levels'), an integer in [1, 1000]",
     )
+    command_profiles: tuple[str, ...] = _field(
+        (),
+        "the command envelope: each reset draws the episode's command, its profile uniform "
+        "among these (of 'alternating', 'levels', 'random', 'steady'), its initial speed in "
+        "[speed_min_mps, speed_max_mps] and its ramps' accelerations up to abs(accel_mps2) "
+        "(tasks.command.Command.draw); (): every episode walks the profile above",
+    )
 
     def gait(self, pre_push_off: bool = False) -> GaitConfig:
         """The target-speed profile as a ``GaitConfig`` (speeds left None), with
@@ -177,6 +188,17 @@ class TaskConfig:
 
     def __post_init__(self) -> None:
         self.gait()  # GaitConfig checks every field, naming it
+        profiles = self.command_profiles
+        if isinstance(profiles, str) or not isinstance(profiles, Sequence):
+            raise ValueError(
+                f"command_profiles={profiles!r} is not allowed; expected a list of "
+                f"{', '.join(repr(p) for p in COMMAND_PROFILES)}, or () for none"
+            )
+        for name in profiles:
+            check_choice("command_profiles", name, COMMAND_PROFILES)
+        if len(set(profiles)) != len(profiles):
+            raise ValueError(f"command_profiles={list(profiles)!r} names a profile twice")
+        object.__setattr__(self, "command_profiles", tuple(profiles))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -817,6 +839,12 @@ def _parse_named_values(text: str) -> tuple[tuple[str, float], ...]:
     return tuple(pairs)
 
 
+def _parse_names(text: str) -> tuple[str, ...]:
+    if text.lower() in ("", "none"):
+        return ()
+    return tuple(part.strip() for part in text.split(","))
+
+
 _STRING_PARSERS: dict[object, tuple[Callable[[str], object], str]] = {
     float: (_parse_float, "a real number (e.g. 0.7 or 1e-3)"),
     float | None: (_parse_optional_float, "a real number or none"),
@@ -828,6 +856,7 @@ _STRING_PARSERS: dict[object, tuple[Callable[[str], object], str]] = {
         _parse_named_values,
         "name=magnitude pairs separated by commas (e.g. payload=1.3,slope=4) or none",
     ),
+    tuple[str, ...]: (_parse_names, "names separated by commas (e.g. levels,steady) or none"),
 }
 """Text-to-value conversion and its description, by keyword type."""
 

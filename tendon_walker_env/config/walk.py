@@ -32,6 +32,20 @@ ACTUATIONS = ("proximal", "direct")
 SPEED_PROFILES = ("single", "alternating", "random", "levels")
 """Allowed ``GaitConfig.speed_profile`` values (``gait.PROFILE_MODES``)."""
 
+PROFILE_FIELDS = (
+    "speed_mps",
+    "accel_mps2",
+    "speed_min_mps",
+    "speed_max_mps",
+    "steady_cycles",
+    "speed_profile",
+    "speed_levels",
+    "hold_cycles",
+)
+"""The ``GaitConfig`` fields of the target-speed profile (the command), as against the
+step's shape: the ones a command drawn per episode may change
+(``NominalController.set_speed_profile``)."""
+
 CONTROLLER_BACKENDS = ("auto", "native", "python")
 """Allowed ``ControllerConfig.backend`` values."""
 

@@ -355,7 +355,9 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self.model, self.data = sim.model, sim.data
         self.controller: Controller = sim.controller
         self.gait_config = sim.gait_cfg  # every speed resolved
-        """The profile the nominal controller is commanded, every speed resolved."""
+        """The profile the nominal controller is commanded, every speed resolved (with
+        ``command_profiles``, the episode's)."""
+        self._settings_gait = sim.gait_cfg  # the configured one, which the settings record
         self.ticks_per_step, self.physics_substeps = sim.ticks_per_step, sim.physics_substeps
         self.dt = sim.dt_s
         """Simulated time per ``env.step`` [s]: the policy period actually used."""
@@ -484,7 +486,7 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         correction of.  Run directories and exports record them; evaluation, export and the
         hardware runtime refuse a checkpoint whose recorded settings differ."""
         return settings_record(
-            self.walker_config, self.controller.gait_cfg, self.sensor_config, self.controller_config
+            self.walker_config, self._settings_gait, self.sensor_config, self.controller_config
         )
 
     def observation(self) -> np.ndarray:
@@ -513,6 +515,11 @@ class TendonWalkerEnv(gymnasium.Env, utils.EzPickle):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        commanded = self.command.draw(self.np_random)
+        if commanded is not None:  # the command envelope: this episode's profile
+            self._simulation.set_speed_profile(commanded)
+            self.task_gait_config = self.command.task_gait
+            self.gait_config = self._simulation.gait_cfg
         self._restore_model()
         self._perturbation_target.episode_steps = self.episode_steps
         for active in self.perturbations:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import dataclasses
 import json
 import tempfile
 from dataclasses import dataclass
@@ -34,7 +35,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tendon_walker_env.config import settings_differences
+from tendon_walker_env.config import PROFILE_FIELDS, settings_differences
 from tendon_walker_env.export.c_source import compile_c
 from tendon_walker_env.export.manifest import (
     ACTION_OUTPUT,
@@ -421,6 +422,37 @@ class ControllerRuntime:
         self.observation = self.env.observation()
         self.residual = np.array(self._residual_fn(self.observation))
 
+    def set_speed_profile(self, **profile: Any) -> None:
+        """Command the walks from the next :meth:`reset` with another target-speed profile:
+        ``profile`` holds fields of ``config.PROFILE_FIELDS`` (``speed_profile``,
+        ``speed_mps``, ``accel_mps2``, ``speed_min_mps``, ``speed_max_mps``, ...) over the
+        manifest's.  Every speed must lie in the speeds the export was trained on (the
+        manifest's ``speed_min_mps`` to ``speed_max_mps``) and the acceleration's magnitude
+        within its ``accel_mps2``: the policy observes the target and never saw others.
+        ``ValueError`` names a field that is not the profile's or a value out of range."""
+        trained = self.env.gait_config
+        unknown = sorted(set(profile) - set(PROFILE_FIELDS))
+        if unknown:
+            raise ValueError(
+                f"set_speed_profile: {', '.join(unknown)} not allowed; the profile's fields "
+                f"are {', '.join(PROFILE_FIELDS)}"
+            )
+        gait = dataclasses.replace(trained, **profile)
+        low, high = trained.speed_min_mps, trained.speed_max_mps
+        for name in ("speed_mps", "speed_min_mps", "speed_max_mps"):
+            value = getattr(gait, name)
+            if not low - 1e-12 <= value <= high + 1e-12:
+                raise ValueError(
+                    f"{name}={value!r} is not allowed: the export was trained on target "
+                    f"speeds in [{low:.4g}, {high:.4g}] m/s"
+                )
+        if abs(gait.accel_mps2) > abs(trained.accel_mps2) + 1e-12:
+            raise ValueError(
+                f"accel_mps2={gait.accel_mps2!r} is not allowed: the export was trained on "
+                f"accelerations up to {abs(trained.accel_mps2):g} m/s^2"
+            )
+        self.controller.set_speed_profile(gait)
+
     def reset(
         self, sensordata: np.ndarray, launch_qvel: np.ndarray, rng: np.random.Generator
     ) -> None:
@@ -475,6 +507,20 @@ class ClosedLoop:
     fell: bool
     distance_m: float
     """Root x travelled [m]."""
+    target_distance_m: float
+    """The controller's target speed integrated over the ticks run [m]."""
+    positive_work_j: float
+    """Positive actuator work over the run (every physics step's max(force x velocity, 0)
+    summed over the actuators) [J]."""
+    weight_n: float
+    """The robot's weight [N]."""
+
+    @property
+    def cost_of_transport(self) -> float:
+        """Positive actuator work over weight x distance (eq. 5) [-]; NaN without travel."""
+        if self.distance_m <= 0.0:
+            return float("nan")
+        return self.positive_work_j / (self.weight_n * self.distance_m)
 
 
 def run_closed_loop(
@@ -510,9 +556,8 @@ def run_closed_loop(
     model = walker_model.build_model(env.walker_config)
     data = mujoco.MjData(model)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))  # gymnasium's
-    initial_state(
-        model, data, env.walker_config, env.gait_config, rng, config.randomization.reset_noise_scale
-    )
+    gait = runtime.controller.gait_cfg  # the commanded profile (``set_speed_profile``)
+    initial_state(model, data, env.walker_config, gait, rng, config.randomization.reset_noise_scale)
     root = {name: int(model.joint(name).qposadr[0]) for name in walker_model.ROOT_JOINTS}
     hip_offset_m = float(model.body_pos[model.body("trunk").id, 2])
     low_m = config.termination.healthy_height_fraction * env.walker_config.leg_length_m
@@ -525,6 +570,8 @@ def run_closed_loop(
     )
     observations, residuals = [runtime.observation], [runtime.residual]
     substeps, fell, done = env.physics_substeps, False, 0
+    timestep_s, tick_s = float(model.opt.timestep), substeps * float(model.opt.timestep)
+    positive_work_j, target_distance_m = 0.0, 0.0
     while done < ticks and not fell:
         if reading_delay_ticks:
             reading = late[0]
@@ -532,8 +579,11 @@ def run_closed_loop(
         else:
             reading = data.sensordata
         data.ctrl[:] = runtime.tick(reading)
+        target_distance_m += float(runtime.controller.target_speed_mps) * tick_s
         for _ in range(substeps):
             mujoco.mj_step(model, data)
+            power = data.actuator_force * data.actuator_velocity
+            positive_work_j += float(np.maximum(power, 0.0).sum()) * timestep_s
         done += 1
         if runtime.tick_count % runtime.ticks_per_policy_step == 0:
             observations.append(runtime.observation)
@@ -550,4 +600,7 @@ def run_closed_loop(
         done,
         fell,
         float(data.qpos[root["root_x"]]) - x_start,
+        target_distance_m,
+        positive_work_j,
+        float(mujoco.mj_getTotalmass(model)) * -float(model.opt.gravity[2]),
     )

@@ -91,13 +91,20 @@ of the swing thigh's touchdown angle, an offset of the trunk's target lean; 0 at
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from tendon_walker_env.config import ControllerConfig, GaitConfig, SensorConfig, WalkerConfig
+from tendon_walker_env.config import (
+    PROFILE_FIELDS,
+    ControllerConfig,
+    GaitConfig,
+    SensorConfig,
+    WalkerConfig,
+)
 from tendon_walker_env.sim import gait as nominal_gait
 from tendon_walker_env.sim import model as walker_model
 from tendon_walker_env.sim.gait import NominalGait, SpeedProfile
@@ -916,6 +923,31 @@ class NominalController:
             t = f + b
             tau.append(-limit if t < -limit else limit if t > limit else t)
         self._command_buffer[:] = tau + self.actuator_command(tau)
+
+    def set_speed_profile(self, gait_cfg: GaitConfig) -> None:
+        """Command the walks that start from the next ``reset`` with ``gait_cfg``'s target-
+        speed profile (a command drawn per episode, ``tasks.command``).
+
+        Only the profile's fields (``PROFILE_FIELDS``: the speeds, the acceleration, the
+        profile and its cycle counts) may differ from the gait the controller was built
+        with; the step's shape, the gains and the speed governor stay.  ``ValueError``
+        names a field outside the profile that differs.
+        """
+        resolved = gait_cfg.resolved(self.leg_length_m, self.gravity_mps2)
+        changed = [
+            f.name
+            for f in dataclasses.fields(resolved)
+            if f.name not in PROFILE_FIELDS
+            and getattr(resolved, f.name) != getattr(self.gait_cfg, f.name)
+        ]
+        if changed:
+            raise ValueError(
+                f"set_speed_profile: {', '.join(changed)} differ from the controller's gait; "
+                f"only the profile's fields ({', '.join(PROFILE_FIELDS)}) may change"
+            )
+        self.gait_cfg = resolved
+        self.gait = dataclasses.replace(self.gait, gait=resolved)
+        self.profile = SpeedProfile(resolved)
 
     def set_gait_command(
         self, duration_fraction: float, placement_rad: float, lean_rad: float

@@ -74,6 +74,17 @@ _SETUP_ATTRIBUTES = (
 )
 """What the reference controller computes at construction and the compiled one shares."""
 
+_PROFILE_PARAMETERS = (
+    "steady_cycles",
+    "profile_mode",
+    "hold_cycles",
+    "accel_mps2",
+    "speed_max_mps",
+    "speed_min_mps",
+)
+"""The compiled core's parameters that the target-speed profile sets (the rest of the
+profile, its initial speed and draws, is state, copied at each reset)."""
+
 _SENSOR_HISTORIES = ("pos_history", "gyro_history", "contact_history", "command_history")
 """The measurement system's ring buffers (the last, its delay predictor's): context buffers
 of the compiled core."""
@@ -463,6 +474,10 @@ class NativeController:
         fields = self._layout["params"]
         if set(values) != set(fields):
             raise _mismatch("the parameters", set(fields), set(values))
+        self._pack_some_params(values)
+
+    def _pack_some_params(self, values: dict[str, object]) -> None:
+        fields = self._layout["params"]
         for name, value in values.items():
             offset, size = fields[name]
             array = np.asarray(value, dtype=float).ravel()
@@ -531,6 +546,15 @@ class NativeController:
         """Actuator units per unit of action, for ``step_env`` (one value per actuator)."""
         offset, _ = self._layout["params"]["residual_per_action"]
         self._params[offset : offset + self.model.nu] = per_action
+
+    def set_speed_profile(self, gait_cfg: GaitConfig) -> None:
+        """As ``NominalController.set_speed_profile``: the reference takes the profile, and
+        the compiled core's profile parameters are copied from it."""
+        ref = self._reference
+        ref.set_speed_profile(gait_cfg)
+        self.gait_cfg, self.gait = ref.gait_cfg, ref.gait
+        parameters = ref.export_parameters()
+        self._pack_some_params({name: parameters[name] for name in _PROFILE_PARAMETERS})
 
     def set_gait_command(
         self, duration_fraction: float, placement_rad: float, lean_rad: float

@@ -20,7 +20,13 @@ from typing import Protocol, runtime_checkable
 import mujoco
 import numpy as np
 
-from tendon_walker_env.config import ControllerConfig, ResolvedGait, SensorConfig, WalkerConfig
+from tendon_walker_env.config import (
+    ControllerConfig,
+    GaitConfig,
+    ResolvedGait,
+    SensorConfig,
+    WalkerConfig,
+)
 from tendon_walker_env.sim.gait import NominalGait
 
 
@@ -93,6 +99,7 @@ class Controller(Protocol):
     def set_gait_command(
         self, duration_fraction: float, placement_rad: float, lean_rad: float
     ) -> None: ...
+    def set_speed_profile(self, gait_cfg: GaitConfig) -> None: ...
     def export_state(self) -> dict[str, np.ndarray]: ...
     @property
     def command_feedforward(self) -> np.ndarray: ...

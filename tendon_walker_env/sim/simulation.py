@@ -359,6 +359,12 @@ class Simulation:
         )
 
     # ----------------------------------------------------------------- episode
+    def set_speed_profile(self, gait_cfg: GaitConfig) -> None:
+        """Command the walks from the next :meth:`reset` with ``gait_cfg``'s target-speed
+        profile (``NominalController.set_speed_profile``); ``gait_cfg`` follows it."""
+        self.controller.set_speed_profile(gait_cfg)
+        self.gait_cfg = self.controller.gait_cfg
+
     def reset(self, rng: np.random.Generator, noise_scale: float) -> None:
         """Starting pose (``initial_state``) with ``noise_scale``, the controller reset, and
         ``mj_subtreeVel`` (so the COM samples are current); all noise drawn from ``rng``."""
