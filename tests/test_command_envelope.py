@@ -127,3 +127,21 @@ def test_the_controller_takes_only_a_profile_between_walks():
 def test_a_bad_envelope_is_refused_naming_it(kwargs, message):
     with pytest.raises(ValueError, match=message):
         _env(**kwargs)
+
+
+def test_a_generalist_walks_the_nominal_fig5_walks_as_given():
+    """``--policy-tasks nominal`` on a command-envelope run: each walk is its one command,
+    not a draw, and the run's own bounds give way to the walk's."""
+    from pathlib import Path
+
+    from tendon_walker_env.evaluation.suite import policy_curve_jobs
+
+    run = Path(__file__).resolve().parents[1] / "docs" / "runs" / "general_30kg"
+    jobs = policy_curve_jobs([run], [2_000_000], "final", tasks="nominal", speeds_mps=(0.7,))
+    assert len(jobs) == 1 + 4  # one steady walk, four ramp walks
+    for job in jobs:
+        assert job.env_kwargs["command_profiles"] == ()
+        assert job.env_kwargs["pre_push_off"] is True  # the run's nominal walk stays
+    ramps = [j.env_kwargs for j in jobs if j.env_kwargs["accel_mps2"] != 0.0]
+    assert [k["accel_mps2"] for k in ramps] == [0.3, 0.6, 0.9, 1.2]
+    assert all(k["speed_max_mps"] == 1.4 for k in ramps)

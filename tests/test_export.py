@@ -538,3 +538,34 @@ def test_a_bad_reading_delay_is_refused(exported, delay):
     with pytest.raises(ValueError, match="reading_delay_ticks"):
         ex.run_closed_loop(runtime, SEEDS[0], 10, reading_delay_ticks=delay)
     runtime.close()
+
+
+GENERAL = ROOT / "policies" / "general_30kg"
+
+
+def test_the_general_policy_walks_a_commanded_profile_from_its_c_file():
+    """The command-envelope export on the C backend: a commanded levels profile inside the
+    trained envelope walks without a fall, its target's travel the integrated command; a
+    speed outside the envelope or a field that is not the profile's is refused by name."""
+    runtime = ex.ControllerRuntime(GENERAL, backend="c")
+    trained = runtime.env.gait_config
+    runtime.set_speed_profile(speed_profile="levels", speed_min_mps=0.4, speed_max_mps=1.2)
+    assert runtime.controller.gait_cfg.speed_profile == "levels"
+    walk = ex.run_closed_loop(runtime, SEEDS[0], 7500)  # 15 s
+    assert not walk.fell and walk.distance_m > 5.0
+    assert abs(walk.distance_m / walk.target_distance_m - 1.0) < 0.1
+    assert walk.cost_of_transport == pytest.approx(
+        walk.positive_work_j / (walk.weight_n * walk.distance_m)
+    )
+    assert 0.05 < walk.cost_of_transport < 1.0
+    runtime.set_speed_profile(speed_profile="single", speed_mps=0.6, accel_mps2=0.0)
+    steady = ex.run_closed_loop(runtime, SEEDS[1], 2500)  # 5 s at 0.6 m/s
+    assert not steady.fell and steady.target_distance_m == pytest.approx(0.6 * 5.0, rel=1e-6)
+    with pytest.raises(ValueError, match=r"speed_max_mps=1\.6 is not allowed: the export"):
+        runtime.set_speed_profile(speed_max_mps=1.6)
+    with pytest.raises(ValueError, match=r"accel_mps2=-1\.2 is not allowed"):
+        ex.ControllerRuntime(SHIPPED, backend="onnx").set_speed_profile(accel_mps2=-1.2)
+    with pytest.raises(ValueError, match="trunk_lean_rad not allowed"):
+        runtime.set_speed_profile(trunk_lean_rad=0.2)
+    runtime.close()
+    assert trained.speed_min_mps == 0.2 and trained.speed_max_mps == 1.4

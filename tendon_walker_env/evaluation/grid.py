@@ -80,7 +80,7 @@ def run_envelope(run_dir: Path | str) -> Envelope:
     """The envelope of ``run_dir``'s task: its slowest and fastest target speeds and its
     largest acceleration, resolved for its walker (a run without ``command_profiles`` has
     its profile's bounds)."""
-    config = load_config(run_dir)
+    config = load_config(Path(run_dir))
     env = gymnasium.make(config.env_id, **config.env_kwargs)
     try:
         gait = env.unwrapped.command.envelope  # type: ignore[attr-defined]
@@ -226,10 +226,9 @@ def write_grid(
     out: Path, cells: Sequence[Cell], evaluations: Sequence[Evaluation], envelope: Envelope
 ) -> None:
     """``out/grid.md`` (:func:`grid_table`) and ``out/grid.csv``: one row per cell,
-    controller and seed, with the cell's env keywords."""
+    controller and seed, with the cell's profile, initial speed and acceleration."""
     (out / "grid.md").write_text(grid_table(cells, evaluations, envelope))
-    keys = [key for key, _ in COLUMNS] + ["recovery_ratio", "tracking_rms_rad"]
-    keys = list(dict.fromkeys(keys))
+    keys = [*(key for key, _ in COLUMNS), "tracking_rms_rad"]
     with open(out / "grid.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(

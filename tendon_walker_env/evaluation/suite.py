@@ -430,9 +430,14 @@ def nominal_task_jobs(
     for mass in masses_kg:
         config = resolve_train_config(hyperparameters, env_kwargs={**extra, "mass_kg": mass})
         kwargs = dict(config.env_kwargs)
+        speed = kwargs.get("speed_mps")  # None: the task's own (a drawn command's)
         jobs.append(
             Job(
-                Case(float(mass), float(kwargs["speed_mps"]), float(kwargs["accel_mps2"])),
+                Case(
+                    float(mass),
+                    None if speed is None else float(speed),
+                    float(kwargs.get("accel_mps2", 0.0)),
+                ),
                 kwargs,
                 tuple(seeds),
                 ("nominal",),
@@ -448,6 +453,16 @@ POLICY_TASKS = ("own", "nominal")
 controller's Fig. 5 walks at its run's mass (:func:`nominal_curve_jobs`)."""
 
 
+NOMINAL_WALK_RESETS: dict[str, Any] = {
+    "speed_min_mps": None,
+    "speed_max_mps": None,
+    "command_profiles": (),
+}
+"""The run's env keywords a policy on the nominal's walks drops (``tasks="nominal"``):
+its speed bounds (each walk sets its own, or takes the mass's) and a command envelope
+(each walk is one command, not a draw)."""
+
+
 def policy_curve_jobs(
     run_dirs: Sequence[Path],
     seeds: Sequence[int],
@@ -461,7 +476,8 @@ def policy_curve_jobs(
     ``"own"``, its ``config.yaml``'s task (mass, profile, acceleration: one policy per
     acceleration from a sweep, or one trained on random accelerations); ``"nominal"``, the
     nominal controller's walks at ``speeds_mps`` and ``ramp_accels_mps2`` at its mass, its
-    other env keywords kept (a policy outside the accelerations it was trained on).
+    other env keywords but :data:`NOMINAL_WALK_RESETS` kept (a policy outside the
+    accelerations it was trained on, or a command-envelope policy on chosen commands).
     ``layout.RunDirError`` naming the file of a bad run (checked here, before any walk)."""
     if tasks not in POLICY_TASKS:
         raise ValueError(f"tasks={tasks!r}; expected one of {POLICY_TASKS}")
@@ -474,7 +490,7 @@ def policy_curve_jobs(
             walks = [(Case(mass, base["speed_mps"], float(base["accel_mps2"])), base)]
         else:
             walks = [
-                (job.case, {**base, "speed_min_mps": None, "speed_max_mps": None, **job.env_kwargs})
+                (job.case, {**base, **NOMINAL_WALK_RESETS, **job.env_kwargs})
                 for job in nominal_curve_jobs([mass], speeds_mps, seeds, ramp_accels_mps2)
             ]
         for case, kwargs in walks:
