@@ -127,12 +127,25 @@ NEW_SPELLINGS = {
     "policy_period_s",
     "push_impulse_msqrtgl",
     "perturbations",
+    "command_profiles",
     "alive_reward_weight",
     *(f"{t}_reward_scale" for t in ("tracking", "speed", "cost_of_transport", "recovery", "alive")),
     *(f"{s}_{p}" for s in STRING_NAMES for p in ("stiffness_mg_per_l", "slack_l")),
 }
 """Keywords a run directory written before they had their current spelling (or existed)
 lacks; its config reads the old spellings as them."""
+
+
+@pytest.mark.parametrize("mass", ["0.5", "30", "80"])
+def test_general_file_resolves_to_the_shipped_generalists(mass):
+    """``--hyperparams general --mass M`` is docs/runs/general_<M>kg's configuration: the
+    command envelope of that mass, on the push-off walk."""
+    config = resolve_train_config("general", env_kwargs={"mass_kg": float(mass)}).to_dict()
+    shipped = config_file.load_config(ROOT / "docs" / "runs" / f"general_{mass}kg").to_dict()
+    assert config == shipped
+    kwargs = config["env_kwargs"]
+    assert kwargs["pre_push_off"] is True and kwargs["accel_mps2"] == 1.2
+    assert set(kwargs["command_profiles"]) == {"alternating", "levels", "random", "steady"}
 
 
 def test_robust_file_resolves_to_the_shipped_robust_run():

@@ -26,7 +26,14 @@ def _protocol_members() -> set[str]:
 
 def test_the_protocol_state_is_the_controllers_state_outputs():
     setup = set(native._SETUP_ATTRIBUTES) | {"sensors"}
-    interface = {"reset", "update", "set_gait_command", "export_state", "command_feedforward"}
+    interface = {
+        "reset",
+        "update",
+        "set_gait_command",
+        "set_speed_profile",
+        "export_state",
+        "command_feedforward",
+    }
     assert _protocol_members() == set(STATE_OUTPUTS) | setup | interface
 
 
