@@ -908,6 +908,8 @@ def test_heldout_grid_judges_every_cell_and_refuses_what_does_not_go_with_it(
     seeds, as grid.md and grid.csv; flags that do not go with it exit 2 writing nothing."""
     import heldout
 
+    from tendon_walker_env.evaluation.grid import run_task_bounds
+
     run, _ = smoke_run
     out = tmp_path / "grid"
     argv = [str(run), "--checkpoint", "final", "--seeds", "1", "--workers", "1"]
@@ -928,6 +930,16 @@ def test_heldout_grid_judges_every_cell_and_refuses_what_does_not_go_with_it(
     with pytest.raises(SystemExit) as exit_info:
         heldout.main([*argv, "--grid-accel", "0.7", "--out", str(tmp_path / "never")])
     assert exit_info.value.code == 2 and "go with --grid" in capsys.readouterr().err
+    # A run of a steady task: the grid's ramps need an acceleration from the flag.
+    steady = tmp_path / "steady_run"
+    shutil.copytree(run, steady)
+    data = yaml.safe_load((steady / layout.CONFIG_FILE).read_text())
+    data["env_kwargs"][ACCEL] = 0.0
+    (steady / layout.CONFIG_FILE).write_text(yaml.safe_dump(data, sort_keys=False))
+    assert run_task_bounds(steady)[2] == 0.0
+    with pytest.raises(SystemExit) as exit_info:
+        heldout.main([str(steady), "--grid", "--seeds", "1", "--out", str(tmp_path / "never")])
+    assert exit_info.value.code == 2 and "--grid-accel A" in capsys.readouterr().err
     assert not (tmp_path / "never").exists()
 
 

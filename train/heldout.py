@@ -245,13 +245,13 @@ def _grid(parser: argparse.ArgumentParser, args: argparse.Namespace, seeds) -> i
     results = []
     try:
         for run_dir in args.run_dirs:
-            if args.grid_speeds is None and args.grid_accel is None:
-                envelope = grid.run_envelope(run_dir)
-            else:
-                own = grid.run_envelope(run_dir)
-                low, high = args.grid_speeds or (own.speed_min_mps, own.speed_max_mps)
-                accel = own.accel_max_mps2 if args.grid_accel is None else args.grid_accel
-                envelope = grid.Envelope(low, high, accel)
+            low, high, accel = grid.run_task_bounds(run_dir)
+            low, high = args.grid_speeds or (low, high)
+            if args.grid_accel is not None:
+                accel = args.grid_accel
+            elif accel == 0.0:
+                parser.error(f"{run_dir}: its task has no acceleration; give --grid-accel A")
+            envelope = grid.Envelope(low, high, accel)
             cells, evaluations = grid.evaluate_grid(
                 run_dir, args.checkpoint, seeds, envelope, args.workers
             )

@@ -76,17 +76,22 @@ class Cell:
     env_kwargs: Mapping[str, Any]
 
 
-def run_envelope(run_dir: Path | str) -> Envelope:
-    """The envelope of ``run_dir``'s task: its slowest and fastest target speeds and its
-    largest acceleration, resolved for its walker (a run without ``command_profiles`` has
-    its profile's bounds)."""
+def run_task_bounds(run_dir: Path | str) -> tuple[float, float, float]:
+    """``run_dir``'s task's slowest and fastest target speeds [m/s] and its largest
+    acceleration [m/s^2], resolved for its walker (a run without ``command_profiles`` has
+    its profile's bounds and acceleration)."""
     config = load_config(Path(run_dir))
     env = gymnasium.make(config.env_id, **config.env_kwargs)
     try:
         gait = env.unwrapped.command.envelope  # type: ignore[attr-defined]
-        return Envelope(gait.speed_min_mps, gait.speed_max_mps, abs(gait.accel_mps2))
+        return gait.speed_min_mps, gait.speed_max_mps, abs(gait.accel_mps2)
     finally:
         env.close()
+
+
+def run_envelope(run_dir: Path | str) -> Envelope:
+    """The envelope of ``run_dir``'s task (:func:`run_task_bounds`)."""
+    return Envelope(*run_task_bounds(run_dir))
 
 
 def grid_cells(envelope: Envelope) -> tuple[Cell, ...]:
@@ -131,11 +136,6 @@ def evaluate_grid(
     cells = grid_cells(run_envelope(run_dir) if envelope is None else envelope)
     jobs = [(run_dir, checkpoint, tuple(seeds), dict(cell.env_kwargs)) for cell in cells]
     return cells, run_jobs(evaluate_run, jobs, workers)
-
-
-def _mean(values: Sequence[float]) -> float:
-    finite = [v for v in values if math.isfinite(v)]
-    return sum(finite) / len(finite) if finite else math.nan
 
 
 def judge(evaluation: Evaluation) -> list[str]:
