@@ -170,6 +170,21 @@ def test_pushes_deliver_the_requested_impulse_at_seeded_times():
     env.close()
 
 
+def test_directed_pushes_come_at_the_same_times_all_one_way():
+    plans = {}
+    for name in ("pushes", "pushes_forward", "pushes_backward"):
+        env = _perturbed(name, 0.3)
+        env.unwrapped.episode_steps = 400
+        env.reset(seed=SEED)
+        (pushes,) = env.unwrapped.perturbations
+        plans[name] = list(pushes.plan)
+        env.close()
+    times = [first for first, _ in plans["pushes"]]
+    assert {sign for _, sign in plans["pushes"]} == {-1.0, 1.0}  # the mixed family: both ways
+    assert plans["pushes_forward"] == [(t, 1.0) for t in times]
+    assert plans["pushes_backward"] == [(t, -1.0) for t in times]
+
+
 PERTURBED = {
     "payload": 1.6,
     "string_stiffness": 0.5,
@@ -179,6 +194,8 @@ PERTURBED = {
     "latency": 0.004,
     "sensor_noise": 3.0,
     "pushes": 0.1,
+    "pushes_forward": 0.1,
+    "pushes_backward": 0.1,
     "slope": 2.0,
 }
 

@@ -27,7 +27,8 @@ Robustness (each swept over its magnitudes, the unperturbed one included):
 - ``pushes``: :data:`PUSHES_PER_EPISODE` horizontal pushes on the trunk per episode, each an
   impulse of the magnitude [m sqrt(g L)] forward or backward; start times and signs drawn
   from the reset seed mixed with :data:`PUSH_STREAM`, one push in each third of
-  [1 s, end - 1 s] of the episode.
+  [1 s, end - 1 s] of the episode; ``pushes_forward`` and ``pushes_backward``: the same
+  pushes at the same times, every one forward or every one backward.
 """
 
 from __future__ import annotations
@@ -125,6 +126,22 @@ class ScheduledPushes(TrunkPushes):
             if first == self.step:
                 return sign, self.impulse_ns
         return None
+
+
+class ForwardPushes(ScheduledPushes):
+    """:class:`ScheduledPushes` at the same times, every one forward (+x)."""
+
+    direction = 1.0
+
+    def start(self, np_random: np.random.Generator, seed: int | None) -> None:
+        super().start(np_random, seed)
+        self.plan = [(first, self.direction) for first, _ in self.plan]
+
+
+class BackwardPushes(ForwardPushes):
+    """:class:`ScheduledPushes` at the same times, every one backward (-x)."""
+
+    direction = -1.0
 
 
 class Payload(ModelScaling):
@@ -257,6 +274,24 @@ for _family in (
         0.0,
         (0.0, 10.0),
         bind=ScheduledPushes,
+    ),
+    Perturbation(
+        "pushes_forward",
+        f"forward trunk pushes ({PUSHES_PER_EPISODE} per episode)",
+        "impulse [m sqrt(g L)]",
+        (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4),
+        0.0,
+        (0.0, 10.0),
+        bind=ForwardPushes,
+    ),
+    Perturbation(
+        "pushes_backward",
+        f"backward trunk pushes ({PUSHES_PER_EPISODE} per episode)",
+        "impulse [m sqrt(g L)]",
+        (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4),
+        0.0,
+        (0.0, 10.0),
+        bind=BackwardPushes,
     ),
     Perturbation(
         "slope",
