@@ -2,7 +2,7 @@
 
     python policies/runtime.py [--policy DIR] [--backend onnx|c] [--seconds S] [--seed N]
                                [--reading-delay-s D] [--profile P] [--speed V]
-                               [--speed-range SLOW FAST] [--accel A]
+                               [--speed-range SLOW FAST] [--accel A] [--pushes T:J ...]
 
 ``tendon_walker_env.export.ControllerRuntime`` is the loop a hardware controller runs: every
 control tick, sensor readings (the MJCF sensors' ``sensordata``, order in the manifest's
@@ -17,14 +17,16 @@ runtime D late, as on hardware: the runtime then models no latency of its own
 controller walks (``ControllerRuntime.set_speed_profile``; inside the speeds and
 accelerations the export was trained on): alternating ramps, levels, random ramps or one
 speed held; the script prints the distance against the target's travel and the cost of
-transport.  A missing or corrupt export, or a manifest whose entries this
-package does not build (its ``env_kwargs``, layout or settings), exits 2 in one line naming
-the file and the entry, before the walk.
+transport.  ``--pushes T:J ...`` pushes the simulated robot's trunk (an impulse of J N s at
+T s, + forward), which the runtime does not know of.  A missing or corrupt export, or a
+manifest whose entries this package does not build (its ``env_kwargs``, layout or
+settings), exits 2 in one line naming the file and the entry, before the walk.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -38,6 +40,7 @@ from tendon_walker_env.export import (
     ExportError,
     run_closed_loop,
 )
+from tendon_walker_env.export.runtime import PUSH_IMPULSE_MAX_NS
 
 DEFAULT_POLICY = Path(__file__).resolve().parent / "accel0.7_30kg"
 SECONDS = cli.FiniteFloat(0.1, 600.0)
@@ -72,6 +75,15 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"the robot's readings arrive this late [s], {DELAY.allowed}, rounded to ticks "
         "(default: none; the runtime models the manifest's latency)",
     )
+    parser.add_argument(
+        "--pushes",
+        type=push_pair,
+        nargs="+",
+        default=[],
+        metavar="T:J",
+        help="pushes on the simulated robot's trunk: at T s an impulse of J N s (+ forward, "
+        f"|J| <= {PUSH_IMPULSE_MAX_NS:g}), held 20 ms; e.g. --pushes 5:30 10:-30",
+    )
     command = parser.add_argument_group(
         "command", "the target-speed profile to walk (default: the manifest's own)"
     )
@@ -99,6 +111,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="the ramps' acceleration [m/s^2] (random, levels: the largest)",
     )
     return parser
+
+
+def push_pair(text: str) -> tuple[float, float]:
+    """argparse type of one push, ``T:J`` (start [s], impulse [N s])."""
+    start, sep, impulse = text.partition(":")
+    try:
+        push = (float(start), float(impulse))
+    except ValueError:
+        push = None
+    if not sep or push is None or not all(math.isfinite(x) for x in push) or push[0] < 0.0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a push; expected T:J, a start T >= 0 [s] and an impulse J [N s]"
+        )
+    if abs(push[1]) > PUSH_IMPULSE_MAX_NS:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: the impulse must be within +-{PUSH_IMPULSE_MAX_NS:g} N s"
+        )
+    return push
 
 
 def profile_fields(args: argparse.Namespace) -> dict[str, object]:
@@ -141,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     delay_ticks = round((args.reading_delay_s or 0.0) / tick_s)
     start = time.perf_counter()
     try:
-        walk = run_closed_loop(runtime, args.seed, ticks, reading_delay_ticks=delay_ticks)
+        walk = run_closed_loop(
+            runtime, args.seed, ticks, reading_delay_ticks=delay_ticks, pushes=args.pushes
+        )
     except ValueError as err:  # e.g. env_kwargs with domain_randomization: not the nominal robot
         runtime.close()
         parser.error(f"{args.policy / MANIFEST_FILE}: {err}")
@@ -149,13 +181,16 @@ def main(argv: list[str] | None = None) -> int:
     runtime.close()
     outcome = "fell" if walk.fell else "no fall"
     gait = runtime.controller.gait_cfg
+    pushed = ""
+    if args.pushes:
+        pushed = f", {len(args.pushes)} pushes ({walk.push_impulse_ns:+.1f} N s delivered)"
     print(
         f"{args.policy.name} ({args.backend}): {walk.ticks} ticks of {tick_s * 1e3:g} ms, "
         f"{outcome}, {walk.distance_m:.2f} m of the target's {walk.target_distance_m:.2f} m "
         f"({gait.speed_profile} from {gait.speed_mps:.2f} m/s, {gait.speed_min_mps:.2f}-"
         f"{gait.speed_max_mps:.2f} m/s at {abs(gait.accel_mps2):g} m/s^2), cost of transport "
-        f"{walk.cost_of_transport:.3f}; {wall_s / walk.ticks * 1e6:.1f} us per tick with the "
-        "simulated robot"
+        f"{walk.cost_of_transport:.3f}{pushed}; {wall_s / walk.ticks * 1e6:.1f} us per tick "
+        "with the simulated robot"
     )
     return 1 if walk.fell else 0
 

@@ -569,3 +569,43 @@ def test_the_general_policy_walks_a_commanded_profile_from_its_c_file():
         runtime.set_speed_profile(trunk_lean_rad=0.2)
     runtime.close()
     assert trained.speed_min_mps == 0.2 and trained.speed_max_mps == 1.4
+
+
+def test_the_closed_loop_pushes_the_robot_as_scheduled():
+    """Pushes on the simulated robot deliver their impulses, change the walk, and a push
+    after the run's end changes nothing; a malformed push is refused by name."""
+    runtime = ex.ControllerRuntime(SHIPPED, backend="onnx")
+    calm = ex.run_closed_loop(runtime, SEEDS[0], 2500)  # 5 s
+    late = ex.run_closed_loop(runtime, SEEDS[0], 2500, pushes=[(100.0, 10.0)])
+    pushed = ex.run_closed_loop(runtime, SEEDS[0], 2500, pushes=[(1.0, 20.0), (3.0, -15.0)])
+    assert calm.push_impulse_ns == 0.0 and late.push_impulse_ns == 0.0
+    assert late.distance_m == calm.distance_m and late.positive_work_j == calm.positive_work_j
+    assert pushed.push_impulse_ns == pytest.approx(5.0)
+    assert pushed.distance_m != calm.distance_m
+    for bad, message in (
+        ([(1.0,)], "not a"),
+        ([(-1.0, 5.0)], "finite time >= 0"),
+        ([(1.0, float("nan"))], "must be finite"),
+        ([(1.0, 2000.0)], "within"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            ex.run_closed_loop(runtime, SEEDS[0], 10, pushes=bad)
+    runtime.close()
+
+
+def test_the_runtime_script_walks_pushes_and_a_command_and_refuses_bad_ones(capsys):
+    runtime_script = _load_script("runtime")
+    argv = ["--policy", str(GENERAL), "--backend", "onnx", "--seconds", "4"]
+    code = runtime_script.main([*argv, "--profile", "steady", "--speed", "0.9", "--pushes", "2:10"])
+    out = capsys.readouterr().out
+    assert code == 0 and "no fall" in out and "(single from 0.90 m/s" in out
+    assert "1 pushes (+10.0 N s delivered)" in out and "cost of transport" in out
+    for extra, message in (
+        (["--pushes", "2"], "is not a push"),
+        (["--pushes", "2:5000"], "within +-1000"),
+        (["--profile", "steady", "--accel", "0.5"], "does not go with --profile steady"),
+        (["--speed", "1.6"], "speed_mps=1.6"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            runtime_script.main([*argv, *extra])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err, extra

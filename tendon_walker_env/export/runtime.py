@@ -49,6 +49,7 @@ from tendon_walker_env.export.manifest import (
     layout_facts,
     load_export,
 )
+from tendon_walker_env.tasks.perturbations import PUSH_DURATION_S
 
 
 # --------------------------------------------------------------------------- the observation check
@@ -514,6 +515,8 @@ class ClosedLoop:
     summed over the actuators) [J]."""
     weight_n: float
     """The robot's weight [N]."""
+    push_impulse_ns: float = 0.0
+    """The pushes' impulse delivered before the run ended, signed (+ forward) [N s]."""
 
     @property
     def cost_of_transport(self) -> float:
@@ -523,8 +526,33 @@ class ClosedLoop:
         return self.positive_work_j / (self.weight_n * self.distance_m)
 
 
+PUSH_IMPULSE_MAX_NS = 1000.0
+"""Largest |impulse| of one push of :func:`run_closed_loop` [N s]."""
+
+
+def _check_pushes(pushes: Any) -> list[tuple[float, float]]:
+    checked = []
+    for push in pushes:
+        if not isinstance(push, tuple | list) or len(push) != 2:
+            raise ValueError(f"pushes: {push!r} is not a (start [s], impulse [N s]) pair")
+        start_s, impulse_ns = float(push[0]), float(push[1])
+        if not (np.isfinite(start_s) and start_s >= 0.0):
+            raise ValueError(f"pushes: start {push[0]!r} s must be a finite time >= 0")
+        if not (np.isfinite(impulse_ns) and abs(impulse_ns) <= PUSH_IMPULSE_MAX_NS):
+            raise ValueError(
+                f"pushes: impulse {push[1]!r} N s must be finite, within "
+                f"+-{PUSH_IMPULSE_MAX_NS:g} (+ forward)"
+            )
+        checked.append((start_s, impulse_ns))
+    return checked
+
+
 def run_closed_loop(
-    runtime: ControllerRuntime, seed: int, ticks: int, reading_delay_ticks: int = 0
+    runtime: ControllerRuntime,
+    seed: int,
+    ticks: int,
+    reading_delay_ticks: int = 0,
+    pushes: Any = (),
 ) -> ClosedLoop:
     """``runtime`` driving the simulated robot for ``ticks`` control ticks or until it falls.
 
@@ -536,8 +564,11 @@ def run_closed_loop(
     policy step.  With ``reading_delay_ticks = n > 0`` the robot's readings reach the
     runtime ``n`` ticks late, as a real sensing delay would (until ``n`` ticks have passed,
     the reading at the start); build the runtime with ``sensor_latency_s=0`` then, and for a
-    delay-compensated export ``compensated_latency_s`` = ``n`` ticks.  Raises ``ValueError``
-    with ``domain_randomization`` (the robot here is the nominal one) or a negative delay.
+    delay-compensated export ``compensated_latency_s`` = ``n`` ticks.  ``pushes``: (start
+    [s], impulse [N s], + forward) pairs, each a horizontal force on the robot's trunk held
+    for ``tasks.perturbations.PUSH_DURATION_S`` (as the env's pushes), which the runtime
+    does not know of.  Raises ``ValueError`` with ``domain_randomization`` (the robot here
+    is the nominal one), a negative delay or a malformed push.
     """
     from tendon_walker_env.sim import model as walker_model
     from tendon_walker_env.sim.simulation import initial_state
@@ -553,6 +584,7 @@ def run_closed_loop(
         raise ValueError(f"reading_delay_ticks={reading_delay_ticks!r} is not an integer")
     if reading_delay_ticks < 0:
         raise ValueError(f"reading_delay_ticks={reading_delay_ticks} must be >= 0")
+    schedule = _check_pushes(pushes)
     model = walker_model.build_model(env.walker_config)
     data = mujoco.MjData(model)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))  # gymnasium's
@@ -571,7 +603,11 @@ def run_closed_loop(
     observations, residuals = [runtime.observation], [runtime.residual]
     substeps, fell, done = env.physics_substeps, False, 0
     timestep_s, tick_s = float(model.opt.timestep), substeps * float(model.opt.timestep)
-    positive_work_j, target_distance_m = 0.0, 0.0
+    positive_work_j, target_distance_m, delivered_ns = 0.0, 0.0, 0.0
+    trunk_force = data.xfrc_applied[model.body("trunk").id]  # a view: force xyz, torque xyz
+    push_steps = max(1, round(PUSH_DURATION_S / timestep_s))
+    starts = {round(start_s / timestep_s): impulse_ns for start_s, impulse_ns in schedule}
+    physics_step, push_left, push_force_n = 0, 0, 0.0
     while done < ticks and not fell:
         if reading_delay_ticks:
             reading = late[0]
@@ -581,7 +617,15 @@ def run_closed_loop(
         data.ctrl[:] = runtime.tick(reading)
         target_distance_m += float(runtime.controller.target_speed_mps) * tick_s
         for _ in range(substeps):
+            if physics_step in starts:
+                push_left = push_steps
+                push_force_n = starts[physics_step] / (push_steps * timestep_s)
+            trunk_force[0] = push_force_n if push_left > 0 else 0.0
             mujoco.mj_step(model, data)
+            if push_left > 0:
+                delivered_ns += push_force_n * timestep_s
+                push_left -= 1
+            physics_step += 1
             power = data.actuator_force * data.actuator_velocity
             positive_work_j += float(np.maximum(power, 0.0).sum()) * timestep_s
         done += 1
@@ -603,4 +647,5 @@ def run_closed_loop(
         target_distance_m,
         positive_work_j,
         float(mujoco.mj_getTotalmass(model)) * -float(model.opt.gravity[2]),
+        delivered_ns,
     )
