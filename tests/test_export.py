@@ -563,8 +563,10 @@ def test_the_general_policy_walks_a_commanded_profile_from_its_c_file():
     assert not steady.fell and steady.target_distance_m == pytest.approx(0.6 * 5.0, rel=1e-6)
     with pytest.raises(ValueError, match=r"speed_max_mps=1\.6 is not allowed: the export"):
         runtime.set_speed_profile(speed_max_mps=1.6)
+    bench = ex.ControllerRuntime(SHIPPED, backend="onnx")  # trained up to 0.7 m/s^2
     with pytest.raises(ValueError, match=r"accel_mps2=-1\.2 is not allowed"):
-        ex.ControllerRuntime(SHIPPED, backend="onnx").set_speed_profile(accel_mps2=-1.2)
+        bench.set_speed_profile(accel_mps2=-1.2)
+    bench.close()
     with pytest.raises(ValueError, match="trunk_lean_rad not allowed"):
         runtime.set_speed_profile(trunk_lean_rad=0.2)
     runtime.close()

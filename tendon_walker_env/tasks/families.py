@@ -55,6 +55,8 @@ PUSH_MARGIN_S = 1.0
 """No scheduled push in the first or last second of an episode."""
 PUSH_STREAM = 24_601
 """Mixed into the reset seed for the scheduled push times (the env's streams stay untouched)."""
+PUSH_IMPULSES = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4)
+"""The robustness sweep of the three push families [m sqrt(g L)]."""
 
 
 # --------------------------------------------------------------------------- training
@@ -270,7 +272,7 @@ for _family in (
         "pushes",
         f"trunk pushes ({PUSHES_PER_EPISODE} per episode)",
         "impulse [m sqrt(g L)]",
-        (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4),
+        PUSH_IMPULSES,
         0.0,
         (0.0, 10.0),
         bind=ScheduledPushes,
@@ -279,7 +281,7 @@ for _family in (
         "pushes_forward",
         f"forward trunk pushes ({PUSHES_PER_EPISODE} per episode)",
         "impulse [m sqrt(g L)]",
-        (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4),
+        PUSH_IMPULSES,
         0.0,
         (0.0, 10.0),
         bind=ForwardPushes,
@@ -288,7 +290,7 @@ for _family in (
         "pushes_backward",
         f"backward trunk pushes ({PUSHES_PER_EPISODE} per episode)",
         "impulse [m sqrt(g L)]",
-        (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4),
+        PUSH_IMPULSES,
         0.0,
         (0.0, 10.0),
         bind=BackwardPushes,
