@@ -16,8 +16,10 @@ family, then survival, cost of transport and speed error per magnitude),
 ``DIR/robustness.csv`` (those per magnitude and controller), ``DIR/robustness_episodes.csv``
 (every episode) and ``DIR/robustness.png`` (one panel per family: survival and cost of
 transport against magnitude, policy vs nominal).  ``--magnitudes`` replaces the sweep of a
-single family.  A bad flag or run directory exits 2
-naming it, before anything runs.
+single family.  ``--nominal-only`` walks the nominal controller alone on the run's task,
+with ``--env-kwargs KEY=VALUE ...`` over the run's env keywords (the nominal with another
+setting, e.g. ``capture_step=false``; the checkpoint is not loaded).  A bad flag or run
+directory exits 2 naming it, before anything runs.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import time
 import gymnasium
 
 from tendon_walker_env import cli
+from tendon_walker_env.config.train import env_kwargs_from_strings
 from tendon_walker_env.evaluation import evaluator as evaluation
 from tendon_walker_env.evaluation import robustness
 from tendon_walker_env.runs import layout
@@ -82,6 +85,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=2,
         help=f"processes, {WORKERS.allowed} (default %(default)s)",
     )
+    parser.add_argument(
+        "--nominal-only",
+        action="store_true",
+        help="the nominal controller alone on the run's task (no policy)",
+    )
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --nominal-only: these env keywords over the run's, typed by the env's "
+        "config (e.g. capture_step=false)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -97,14 +113,17 @@ def parse_args(argv: list[str] | None = None):
             parser.error("argument --magnitudes: give exactly one family with --families")
         cli.check_list(parser, "--magnitudes", args.magnitudes, MAX_MAGNITUDES)
         magnitudes = {args.families[0]: sorted(args.magnitudes)}
+    if args.env_kwargs and not args.nominal_only:
+        parser.error("argument --env-kwargs: only with --nominal-only (a policy walks its run's)")
     try:
         layout.check_run_dir(args.run_dir)
         config, checkpoint = evaluation.load_run(args.run_dir, args.checkpoint)
+        overrides = env_kwargs_from_strings(cli.key_value_pairs(args.env_kwargs))
     except (layout.RunDirError, ValueError) as error:
         parser.error(str(error))
     jobs = robustness.make_jobs(
         args.families,
-        config.env_kwargs,
+        {**config.env_kwargs, **overrides},
         evaluation.held_out_seeds(args.seeds),
         config.env_id,
         args.max_episode_steps,
@@ -125,29 +144,39 @@ def parse_args(argv: list[str] | None = None):
 
 def main(argv: list[str] | None = None) -> int:
     args, jobs = parse_args(argv)
+    controllers = ("nominal",) if args.nominal_only else robustness.CONTROLLERS
     print(
         f"[robustness] {args.run_dir} ({args.checkpoint}, {args.steps:,} steps): "
-        f"{len(args.families)} families, {len(jobs)} walks x {args.seeds} seeds x policy, "
-        f"nominal; {args.workers} worker(s)",
+        f"{len(args.families)} families, {len(jobs)} walks x {args.seeds} seeds x "
+        f"{', '.join(controllers)}; {args.workers} worker(s)",
         flush=True,
     )
     start = time.perf_counter()
+    policy_run = None if args.nominal_only else str(args.run_dir)
     episodes = robustness.walk(
-        jobs, str(args.run_dir), args.checkpoint, args.workers, progress=not args.no_progress
+        jobs, policy_run, args.checkpoint, args.workers, progress=not args.no_progress
     )
     walked = time.perf_counter() - start
-    episodes = robustness.expand(episodes, args.families)
+    episodes = robustness.expand(episodes, args.families, controllers)
     summary = robustness.summarise(episodes)
+    who = (
+        f"The nominal controller of `{args.run_dir}` alone"
+        + (f" with {' '.join(args.env_kwargs)}" if args.env_kwargs else "")
+        if args.nominal_only
+        else f"Robustness of `{args.run_dir}` ({args.checkpoint} checkpoint, {args.steps:,} "
+        "steps) against the nominal controller"
+    )
     header = (
-        f"Robustness of `{args.run_dir}` ({args.checkpoint} checkpoint, {args.steps:,} steps) "
-        f"against the nominal controller, one perturbation at a time, on {args.seeds} held-out "
+        f"{who}, one perturbation at a time, on {args.seeds} held-out "
         f"seeds ({evaluation.HELD_OUT_FIRST_SEED}...), episodes of {args.episode_steps} env "
         f"steps; walks {walked:.0f} s on {args.workers} worker(s). Command: "
         f"`python eval/robustness.py {' '.join(sys.argv[1:] if argv is None else argv)}`."
     )
-    text = robustness.markdown(summary, args.families, header)
+    text = robustness.markdown(summary, args.families, header, controllers)
     title = (
-        f"{args.run_dir.name} ({args.checkpoint}) vs the nominal controller, "
+        f"the nominal controller of {args.run_dir.name}, {args.seeds} held-out seeds"
+        if args.nominal_only
+        else f"{args.run_dir.name} ({args.checkpoint}) vs the nominal controller, "
         f"{args.seeds} held-out seeds"
     )
     with cli.output_directory(args.out) as out:
@@ -155,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         columns = ("family", "magnitude", "controller", "seed", *robustness.EPISODE_COLUMNS)
         robustness.write_csv(episodes, columns, out / "robustness_episodes.csv")
         (out / "robustness.md").write_text(text)
-        robustness.plot(summary, args.families, out / "robustness.png", title)
+        robustness.plot(summary, args.families, out / "robustness.png", title, controllers)
     print(text, end="")
     print(
         f"[robustness] walks {walked:.1f} s, total {time.perf_counter() - start:.1f} s; wrote "

@@ -27,6 +27,7 @@ SCRIPTS = {
     "speed_tracking": "eval/speed_tracking.py",
     "video": "eval/video.py",
     "robustness": "eval/robustness.py",
+    "capture_step": "eval/capture_step.py",
     "energy_cycle": "eval/energy_cycle.py",
     "recovery_curves": "eval/recovery_curves.py",
     "bench_analytic": "bench/bench_analytic.py",

@@ -241,8 +241,15 @@ def test_a_shipped_hyperparameter_file_repeats_no_default(name):
     assert duplicated_in_file(text, name, base_entry_of(text)) == []
 
 
-def test_the_shipped_files_are_the_benchmark_fig5_the_robot_strings_and_the_envelope():
-    assert set(shipped_hyperparameters()) == {"ppo", "fig5", "robust", "strings", "general"}
+def test_the_shipped_files_are_the_benchmark_fig5_the_robots_strings_and_the_envelope():
+    assert set(shipped_hyperparameters()) == {
+        "ppo",
+        "fig5",
+        "robust",
+        "strings",
+        "general",
+        "robot",
+    }
     assert config_hyperparams.DEFAULT_HYPERPARAMETERS in shipped_hyperparameters()
 
 

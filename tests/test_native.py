@@ -215,6 +215,18 @@ CASES = {
         SensorConfig(),
         PRE_PUSH_OFF_GAINS,
     ),
+    "30kg-delay-compensated-10ms-jitter": (
+        WalkerConfig(mass_kg=30),
+        GaitConfig(speed_mps=0.8, speed_profile="single"),
+        SensorConfig(latency_s=0.01, latency_jitter_ticks=1),
+        {"delay_compensation": True},
+    ),
+    "80kg-pre-push-off-capture-step-jitter": (
+        WalkerConfig(mass_kg=80),
+        GaitConfig(**PRE_PUSH_OFF_GAIT, speed_mps=1.0, speed_profile="single"),
+        SensorConfig(latency_s=0.004, latency_jitter_ticks=2),
+        {**PRE_PUSH_OFF_GAINS, "capture_step": True},
+    ),
     "30kg-pre-push-off-delay-compensated-10ms": (
         WalkerConfig(mass_kg=30),
         GaitConfig(speed_mps=1.0, accel_mps2=0.7, speed_max_mps=1.4, speed_profile="single"),
@@ -224,12 +236,14 @@ CASES = {
 }
 
 
-def _walk_both(walker, gait, sensors, cfg, before_tick=None, after_tick=None):
+def _walk_both(walker, gait, sensors, cfg, before_tick=None, after_tick=None, shove=None):
     """Both backends on one MjData for 3 s, every state variable compared at every tick;
     ``before_tick(tick, controllers)`` may change their inputs, ``after_tick(reference)``
-    sees the reference after each tick.  Returns the reference controller."""
+    sees the reference after each tick; ``shove`` (first tick, ticks, force [N]): a
+    horizontal force on the trunk over those ticks.  Returns the reference controller."""
     model = build_model(walker)
     data = mujoco.MjData(model)
+    trunk = model.body("trunk").id
     reference = NominalController(model, walker, gait, sensors, cfg)
     compiled = native.NativeController(model, walker, gait, sensors, cfg)
     initial_state(model, data, walker, gait, np.random.default_rng(1), noise_scale=1.0)
@@ -238,6 +252,9 @@ def _walk_both(walker, gait, sensors, cfg, before_tick=None, after_tick=None):
     for tick in range(round(3.0 / reference.control_period_s)):
         if before_tick is not None:
             before_tick(tick, (reference, compiled))
+        if shove is not None:
+            first, ticks, force_n = shove
+            data.xfrc_applied[trunk, 0] = force_n if first <= tick < first + ticks else 0.0
         command = reference.update(data).copy()
         np.testing.assert_array_equal(compiled.update(data), command, err_msg=f"tick {tick}")
         expected, got = reference.export_state(), compiled.export_state()
@@ -268,6 +285,27 @@ def test_native_controller_matches_the_reference_bit_for_bit(case):
         assert reference.profile.segment >= 3
     if "governed" in case:  # the speed governor's cap bound
         assert reference.target_speed_mps == reference.governor_speed_mps > 0.0
+
+
+def test_both_backends_agree_bit_for_bit_through_a_capture_step():
+    """A backward shove of 0.5 m sqrt(g L) (40 N s at 30 kg) at 1.2 s: the capture window
+    moves the foot and the walker steps backward, on both backends alike."""
+    walker = WalkerConfig(mass_kg=30)
+    gait = GaitConfig(speed_mps=0.75, speed_profile="single")
+    cfg = ControllerConfig(capture_step=True)
+    impulse_ns = 0.5 * 30.0 * np.sqrt(9.81 * walker.leg_length_m)
+    active, backward = [], []
+
+    def record(reference):
+        active.append(reference.capture_active)
+        if reference.step_completed:  # the new stance foot behind the old one
+            new = reference.stance_side
+            backward.append(reference._reach_m[new] > reference._reach_m[1 - new])
+
+    _walk_both(
+        walker, gait, SensorConfig(), cfg, after_tick=record, shove=(600, 10, -impulse_ns / 0.02)
+    )
+    assert sum(active) > 0 and any(backward)
 
 
 def test_both_backends_agree_bit_for_bit_under_a_changing_gait_command():

@@ -36,6 +36,7 @@ def _script(name: str):
 
 
 robustness_cli = _script("robustness")
+compare_cli = _script("robustness_compare")
 
 
 def _model_snapshot(model: mujoco.MjModel) -> dict[str, np.ndarray]:
@@ -192,6 +193,7 @@ PERTURBED = {
     "joint_damping": 0.02,
     "floor_friction": 0.3,
     "latency": 0.004,
+    "latency_jitter": 1,
     "sensor_noise": 3.0,
     "pushes": 0.1,
     "pushes_forward": 0.1,
@@ -274,6 +276,20 @@ def test_a_tiny_run_writes_the_table_csv_and_figure(tmp_path):
     assert (out / "robustness.png").stat().st_size > 10_000
 
 
+def test_the_nominal_alone_walks_with_other_settings(tmp_path):
+    out = tmp_path / "nominal"
+    argv = [
+        "--run-dir", str(RUN), "--out", str(out), "--families", "payload",
+        "--magnitudes", "1.6", "--seeds", "1", "--max-episode-steps", "100",
+        "--workers", "1", "--no-progress", "--nominal-only", "--env-kwargs", "capture_step=true",
+    ]  # fmt: skip
+    assert robustness_cli.main(argv) == 0
+    with (out / "robustness.csv").open(newline="") as handle:
+        assert {r["controller"] for r in csv.DictReader(handle)} == {"nominal"}
+    text = (out / "robustness.md").read_text()
+    assert "alone with capture_step=true" in text and "| family | magnitude | nominal |" in text
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
@@ -281,6 +297,8 @@ def test_a_tiny_run_writes_the_table_csv_and_figure(tmp_path):
         (["--families", "latency", "--magnitudes", "0.2"], "outside"),
         (["--families", "wind"], "invalid choice"),
         (["--seeds", "0"], "--seeds"),
+        (["--env-kwargs", "capture_step=true"], "only with --nominal-only"),
+        (["--nominal-only", "--env-kwargs", "capture_step=maybe"], "capture_step"),
     ],
 )
 def test_bad_flags_exit_2_before_anything_runs(tmp_path, capsys, extra, message):
@@ -332,3 +350,74 @@ def test_a_model_perturbation_scales_the_envs_own_randomisation():
         assert env.unwrapped.model.body_mass[trunk] == pytest.approx(1.3 * randomised)
     plain.close()
     env.close()
+
+
+def _episodes(folder, controllers, seeds=(SEED, SEED + 1), fell=0.0):
+    """A robustness evaluation's episode file: payload at 1.0 and 1.6, each controller."""
+    folder.mkdir()
+    columns = ("family", "magnitude", "controller", "seed", *rb.EPISODE_COLUMNS)
+    rows = [
+        {
+            "family": "payload",
+            "magnitude": magnitude,
+            "controller": controller,
+            "seed": seed,
+            "fell": fell if magnitude > 1.0 else 0.0,
+            "length_steps": 1000.0,
+            "cost_of_transport": 0.3 + k,
+            "speed_error_rms_mps": 0.1,
+            "distance_m": 15.0,
+            "return": 1.0,
+        }
+        for magnitude in (1.0, 1.6)
+        for k, controller in enumerate(controllers)
+        for seed in seeds
+    ]
+    rb.write_csv(rows, columns, folder / "robustness_episodes.csv")
+    return folder
+
+
+def test_the_comparison_puts_several_runs_controllers_in_one_table(tmp_path):
+    robot = _episodes(tmp_path / "robot", ("policy", "nominal"))
+    bench = _episodes(tmp_path / "bench", ("policy", "nominal"), fell=1.0)
+    out = tmp_path / "both"
+    argv = [
+        "--source", f"robot={robot}", "--source", f"benchmark={bench}",
+        "--source", f"its nominal={robot}:nominal", "--out", str(out),
+    ]  # fmt: skip
+    assert compare_cli.main(argv) == 0
+    text = (out / "robustness.md").read_text()
+    assert "| family | magnitude | robot | benchmark | its nominal |" in text
+    # The robot survives x1.6 on every seed, the benchmark on none; costs per source.
+    assert "| trunk payload | x trunk mass | 1.6+ | 1 only | 1.6+ |" in text
+    assert "| trunk payload | 1.6 | 100% / 0% / 100% | 0.3 / n/a / 1.3 |" in text
+    with (out / "robustness.csv").open(newline="") as handle:
+        labels = [r["controller"] for r in csv.DictReader(handle)]
+    assert set(labels) == {"robot", "benchmark", "its nominal"}
+    assert (out / "robustness.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "sources, message",
+    [
+        (["a={robot}"], "2 to 6"),
+        (["a={robot}", "a={bench}"], "given twice"),
+        (["a={robot}", "b={robot}:teacher"], "not one of"),
+        (["a={robot}", "b={other}"], "other magnitudes or seeds"),
+        (["a={robot}", "b={tmp}/missing"], "cannot be read"),
+        (["a={robot}", "nolabel"], "not LABEL=DIR"),
+    ],
+)
+def test_a_bad_comparison_exits_2_and_writes_nothing(tmp_path, capsys, sources, message):
+    robot = _episodes(tmp_path / "robot", ("policy", "nominal"))
+    bench = _episodes(tmp_path / "bench", ("policy", "nominal"))
+    other = _episodes(tmp_path / "other", ("policy",), seeds=(SEED, SEED + 2))
+    out = tmp_path / "never"
+    argv = ["--out", str(out)]
+    for source in sources:
+        argv += ["--source", source.format(robot=robot, bench=bench, other=other, tmp=tmp_path)]
+    with pytest.raises(SystemExit) as exit_info:
+        compare_cli.parse_args(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()

@@ -85,3 +85,44 @@ def test_ideal_sensors_see_the_true_state(model):
     sensors.measure(data)
     assert sensors.latency_ticks == 0
     assert sensors.q[POSITION_JOINTS.index("knee_left")] == pytest.approx(0.1234567, abs=1e-12)
+
+
+def test_latency_jitter_delivers_each_reading_within_a_tick_of_the_latency(model):
+    """With +-1 tick of jitter at 3 ticks of latency, each tick delivers the reading taken 2,
+    3 or 4 ticks ago, about a third of the ticks each (the draw binned at the normal's
+    thirds), and the next reading's age is independent of the last one's."""
+    cfg = SensorConfig(latency_s=0.006, latency_jitter_ticks=1, angle_noise_std_rad=0.0)
+    sensors = MeasurementSystem(model, cfg, PERIOD_S)
+    assert (sensors.latency_ticks, sensors.jitter_ticks) == (3, 1)
+    assert sensors.jitter_thresholds == pytest.approx([-0.4307273, 0.4307273])
+    knee = POSITION_JOINTS.index("knee_left")
+    step = 64 * sensors.step[knee]  # a knee that moves 64 encoder counts a tick
+    sensors.reset(_data(model, 0.0), np.random.default_rng(5))
+    ages = []
+    for tick in range(1, 3001):
+        sensors.measure(_data(model, tick * step))
+        if tick > 4:  # the history is full of real readings
+            ages.append(round(tick - sensors.q[knee] / step))
+    counts = np.bincount(ages, minlength=5)
+    assert set(ages) == {2, 3, 4}
+    assert np.all(np.abs(counts[2:] / len(ages) - 1 / 3) < 0.03)
+    pairs = np.array(ages)
+    same = np.mean(pairs[1:] == pairs[:-1])
+    assert same == pytest.approx(1 / 3, abs=0.03)
+
+
+def test_no_jitter_is_the_fixed_latency_and_draws_nothing_more(model):
+    cfg = SensorConfig(latency_s=0.006)
+    fixed = MeasurementSystem(model, cfg, PERIOD_S)
+    assert fixed.jitter_ticks == 0 and fixed.export_parameters()["noise_per_tick"] == 10
+    jittered = MeasurementSystem(
+        model, SensorConfig(latency_s=0.006, latency_jitter_ticks=2), PERIOD_S
+    )
+    assert jittered.export_parameters()["noise_per_tick"] == 11
+    assert len(jittered.jitter_thresholds) == 4
+
+
+@pytest.mark.parametrize("ticks", [-1, 4, 1.5])
+def test_a_bad_jitter_is_refused_by_name(ticks):
+    with pytest.raises(ValueError, match="latency_jitter_ticks"):
+        SensorConfig(latency_jitter_ticks=ticks)

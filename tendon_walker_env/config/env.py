@@ -287,6 +287,12 @@ class EnvSensorConfig:
         "sensor_latency_s. On hardware (readings late already): sensor_latency_s=0 and the "
         "robot's measured latency here",
     )
+    latency_jitter_ticks: int = _field(
+        SensorConfig.latency_jitter_ticks,
+        "how many control ticks each reading's latency varies by, drawn per reading uniform "
+        "in [-n, n] around sensor_latency_s [ticks], in [0, 3]; 0: a fixed latency",
+        keyword="sensor_latency_jitter_ticks",
+    )
     noise_scale: float = _field(
         1.0, "multiplier on every sensor noise [-], in [0, 10]", keyword="sensor_noise_scale"
     )
@@ -297,6 +303,12 @@ class EnvSensorConfig:
             check_range("sensor_latency_s", self.latency_s, 0.0, 0.05)
         if self.compensated_latency_s is not None:
             check_range("compensated_latency_s", self.compensated_latency_s, 0.0, 0.05)
+        check_int_range("sensor_latency_jitter_ticks", self.latency_jitter_ticks, 0, 3)
+        if self.ideal and self.latency_jitter_ticks:
+            raise ValueError(
+                f"sensor_latency_jitter_ticks={self.latency_jitter_ticks} is not allowed with "
+                "ideal_sensors=True: ideal sensors have no latency to vary; give 0"
+            )
         check_range("sensor_noise_scale", self.noise_scale, 0.0, 10.0)
 
     def sensor_config(self) -> SensorConfig:
@@ -306,6 +318,7 @@ class EnvSensorConfig:
             ideal=self.ideal,
             latency_s=self.latency_s,
             compensated_latency_s=self.compensated_latency_s,
+            latency_jitter_ticks=self.latency_jitter_ticks,
             angle_noise_std_rad=base.angle_noise_std_rad * self.noise_scale,
             position_noise_std_m=base.position_noise_std_m * self.noise_scale,
             gyro_noise_std_radps=base.gyro_noise_std_radps * self.noise_scale,
@@ -335,6 +348,12 @@ class EnvControllerConfig:
         "config.PRE_PUSH_OFF_GAINS and PRE_PUSH_OFF_GAIT; a faster top speed, 1.31 against "
         "0.99 m/s at 30 kg, and +-1.2 m/s^2 ramps tracked) or not",
     )
+    capture_step: bool = _field(
+        ControllerConfig.capture_step,
+        "the nominal controller keeps the swing foot near the capture point of the measured "
+        "motion (a longer step after a shove forward, a shorter or backward one after a shove "
+        "backward; ControllerConfig.capture_step) (True) or walks the gait's own steps",
+    )
     nominal_speed_factor: float = _field(
         1.0,
         "the nominal controller is commanded this multiple of the task's target-speed "
@@ -360,6 +379,7 @@ class EnvControllerConfig:
         check_choice("controller_backend", self.backend, CONTROLLER_BACKENDS)
         _check_bool("delay_compensation", self.delay_compensation)
         _check_bool("pre_push_off", self.pre_push_off)
+        _check_bool("capture_step", self.capture_step)
         check_range("nominal_speed_factor", self.nominal_speed_factor, 0.25, 1.5)
         check_range("residual_scale", self.residual_scale, 0.0, 2.0)
         _check_bool("gait_actions", self.gait_actions)
@@ -369,10 +389,13 @@ class EnvControllerConfig:
     def controller_config(self) -> ControllerConfig:
         """The nominal controller: default gains (with ``PRE_PUSH_OFF_GAINS`` when
         ``pre_push_off``; its gait part is in :meth:`TaskConfig.gait`),
-        ``delay_compensation``, ``backend``."""
+        ``delay_compensation``, ``capture_step``, ``backend``."""
         gains: Mapping[str, Any] = PRE_PUSH_OFF_GAINS if self.pre_push_off else {}
         return ControllerConfig(
-            **gains, delay_compensation=self.delay_compensation, backend=self.backend
+            **gains,
+            delay_compensation=self.delay_compensation,
+            capture_step=self.capture_step,
+            backend=self.backend,
         )
 
 

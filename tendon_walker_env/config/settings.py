@@ -54,6 +54,10 @@ SETTINGS_ADDED = {
     ("controller", "pre_push_cop"): 1.0,
     ("controller", "brake_guard"): False,
     ("controller", "speed_max_froude"): None,
+    ("sensors", "latency_jitter_ticks"): 0,
+    ("controller", "capture_step"): False,
+    ("controller", "capture_behind_l"): 0.25,
+    ("controller", "capture_ahead_l"): 0.25,
 }
 """(group, field) -> the value a record without the field stands for (a record written by a
 version that did not record it walks with this value): such a record agrees with a current

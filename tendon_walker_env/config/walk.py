@@ -392,6 +392,13 @@ class SensorConfig:
             control periods); ``None`` (default): ``latency_s``, the modelled one.  On
             hardware the readings arrive late already: model no latency (``latency_s=0``)
             and give the robot's measured latency here.
+        latency_jitter_ticks: How many control ticks the latency varies by, in [0, 3]:
+            each reading arrives ``latency_s`` plus a whole number of ticks late, drawn
+            uniform in [-latency_jitter_ticks, latency_jitter_ticks] per reading (a bus
+            that delivers a sample a tick early or late; never earlier than no latency),
+            from the sensor noise's generator (one more standard normal draw per tick,
+            binned at its quantiles); default 0 (a fixed latency).  The delay compensation
+            predicts over the fixed latency: the jitter is not known to it.
         velocity_filter_hz: Cut-off of the velocity estimators' low-pass filter [Hz];
             ``None`` (default) gives 0.2 x the control rate (100 Hz at 30 kg).
         contact_threshold_n_per_kg: Force per kg of walker that closes a foot switch
@@ -406,6 +413,7 @@ class SensorConfig:
     gyro_noise_std_radps: float = 0.01
     latency_s: float | None = None
     compensated_latency_s: float | None = None
+    latency_jitter_ticks: int = 0
     velocity_filter_hz: float | None = None
     contact_threshold_n_per_kg: float = 0.5
 
@@ -421,6 +429,7 @@ class SensorConfig:
             check_range("latency_s", self.latency_s, 0.0, 0.05)
         if self.compensated_latency_s is not None:
             check_range("compensated_latency_s", self.compensated_latency_s, 0.0, 0.05)
+        check_int_range("latency_jitter_ticks", self.latency_jitter_ticks, 0, 3)
         if self.velocity_filter_hz is not None:
             check_range("velocity_filter_hz", self.velocity_filter_hz, 1.0, 5000.0)
         check_non_negative("contact_threshold_n_per_kg", self.contact_threshold_n_per_kg)
@@ -581,6 +590,22 @@ class ControllerConfig:
             (``simulation.initial_state``); default None (no cap).  The push-off preset's 0.35 binds
             only on a walker told to walk beyond its walking range: 0.80 m/s at 0.5 kg
             (1.57 m/s at 30 kg, 1.85 m/s at 80 kg, above their top speeds).
+        capture_step: Whether the swing foot is kept near the capture point of the
+            measured motion (``controller.NominalController``, "capture step"): the
+            foot's touchdown point ahead of the hip, ``0.95 L tan(placement)``, is held in
+            the window ``[x_c - capture_behind_l L, x_c + capture_ahead_l L]`` around the
+            instantaneous capture point ``x_c = v sqrt(0.95 L / g)`` (v: the measured
+            forward speed) and within ``controller.CAPTURE_REACH_L`` L of the hip; and a
+            touchdown behind the stance foot ends the step when the capture point is behind
+            the stance foot too (a backward step), where without it only a foot ahead of
+            the stance foot does.  Inside the window the gait's own step is unchanged, so a
+            walk that never leaves it is the walk without the capture step.  Default False.
+        capture_behind_l: How far behind the capture point the foot may land [L], in
+            [0, 1]: a step that would fall shorter is lengthened to it (the body then
+            passes over the foot with that much of its momentum left); default 0.25.
+        capture_ahead_l: How far ahead of the capture point the foot may land [L], in
+            [0, 1]: a step that would land further is shortened (or turned backward) to it
+            (the body then stops short of the foot and falls back); default 0.25.
         delay_compensation: Whether the measurement system carries its delayed estimate
             forward to the present (``predictor.DelayPredictor``, a Smith predictor): from
             the delayed reading it steps the controller's own model of the robot, with
@@ -630,6 +655,9 @@ class ControllerConfig:
     pre_push_cop: float = 1.0
     brake_guard: bool = False
     speed_max_froude: float | None = None
+    capture_step: bool = False
+    capture_behind_l: float = 0.25
+    capture_ahead_l: float = 0.25
     delay_compensation: bool = False
     backend: str = "auto"
 
@@ -672,6 +700,12 @@ class ControllerConfig:
             )
         if self.speed_max_froude is not None:
             check_range("speed_max_froude", self.speed_max_froude, 0.0, 2.0, low_inclusive=False)
+        if not isinstance(self.capture_step, bool):
+            raise ValueError(
+                f"capture_step={self.capture_step!r} is not allowed; expected True or False"
+            )
+        check_range("capture_behind_l", self.capture_behind_l, 0.0, 1.0)
+        check_range("capture_ahead_l", self.capture_ahead_l, 0.0, 1.0)
         if not isinstance(self.delay_compensation, bool):
             raise ValueError(
                 f"delay_compensation={self.delay_compensation!r} is not allowed; expected True "

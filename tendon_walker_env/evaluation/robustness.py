@@ -85,6 +85,7 @@ NOMINAL_PLANT = {
     "push_impulse_msqrtgl": 0.0,
     "perturbations": (),
     "sensor_latency_s": None,
+    "sensor_latency_jitter_ticks": 0,
     "sensor_noise_scale": 1.0,
 }
 """The env keywords of the unperturbed robot, over the run's: no randomisation, no random
@@ -226,9 +227,14 @@ def walk(
 
 
 # --------------------------------------------------------------------------- summary
-def expand(rows: Iterable[Mapping[str, Any]], families: Sequence[str]) -> list[dict[str, Any]]:
+def expand(
+    rows: Iterable[Mapping[str, Any]],
+    families: Sequence[str],
+    controllers: Sequence[str] = CONTROLLERS,
+) -> list[dict[str, Any]]:
     """Episode rows with the unperturbed walk's copied into every family at its
-    unperturbed magnitude, ordered by family (``families``' order) and magnitude."""
+    unperturbed magnitude, ordered by family (``families``' order), magnitude and
+    controller (``controllers``' order)."""
     rows = list(rows)
     out = []
     for name in families:
@@ -237,7 +243,7 @@ def expand(rows: Iterable[Mapping[str, Any]], families: Sequence[str]) -> list[d
         mine += [
             {**r, "family": name, "magnitude": unperturbed} for r in rows if r["family"] == "none"
         ]
-        mine.sort(key=lambda r: (r["magnitude"], CONTROLLERS.index(r["controller"]), r["seed"]))
+        mine.sort(key=lambda r: (r["magnitude"], controllers.index(r["controller"]), r["seed"]))
         out.extend(mine)
     return out
 
@@ -340,27 +346,33 @@ FORMATS = (
 )
 
 
-def markdown(summary: Sequence[Mapping[str, Any]], families: Sequence[str], header: str) -> str:
-    """The headline table (the survived magnitudes per family), then each family's rows."""
+def markdown(
+    summary: Sequence[Mapping[str, Any]],
+    families: Sequence[str],
+    header: str,
+    controllers: Sequence[str] = CONTROLLERS,
+) -> str:
+    """The headline table (the survived magnitudes per family and controller), then each
+    family's rows (one value per controller, in ``controllers``' order)."""
     lines = [
         header,
         "",
         "Largest magnitude survived on every seed (from the unperturbed value outward; "
         "`+`: the sweep's end, survived):",
         "",
-        "| family | magnitude | policy | nominal |",
-        "|---|---|---|---|",
+        "| family | magnitude | " + " | ".join(controllers) + " |",
+        "|---|---|" + "---|" * len(controllers),
     ]
     for name in families:
         family = perturbation(name)
         swept = sorted({r["magnitude"] for r in summary if r["family"] == name})
-        cells = [range_text(name, survived_range(summary, name, c), swept) for c in CONTROLLERS]
-        lines.append(f"| {family.label} | {family.unit} | {cells[0]} | {cells[1]} |")
+        cells = [range_text(name, survived_range(summary, name, c), swept) for c in controllers]
+        lines.append(f"| {family.label} | {family.unit} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "Per magnitude: survival (episodes that did not fall), then cost of transport, speed "
         "error RMS [m/s] and distance walked [m] over the episodes that did not fall (cost of "
-        "transport n/a: no forward progress); policy / nominal:",
+        f"transport n/a: no forward progress); {' / '.join(controllers)}:",
         "",
         "| family | magnitude | survival | cost of transport | speed error RMS [m/s] "
         "| distance [m] |",
@@ -370,7 +382,7 @@ def markdown(summary: Sequence[Mapping[str, Any]], families: Sequence[str], head
     for name in families:
         swept = sorted({r["magnitude"] for r in summary if r["family"] == name})
         for magnitude in swept:
-            rows = [by_key.get((name, magnitude, c)) for c in CONTROLLERS]
+            rows = [by_key.get((name, magnitude, c)) for c in controllers]
             cells = []
             for key, fmt in FORMATS:
                 cells.append(" / ".join("n/a" if r is None else _cell(r[key], fmt) for r in rows))
@@ -387,14 +399,51 @@ def write_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], path: P
         writer.writerows(rows)
 
 
+def read_episodes(path: Path) -> list[dict[str, Any]]:
+    """The episode rows a robustness evaluation wrote (``robustness_episodes.csv``), numbers
+    as floats and the seed as an int; ``ValueError`` naming the file and what is missing."""
+    columns = ("family", "magnitude", "controller", "seed", *EPISODE_COLUMNS)
+    try:
+        with open(path, newline="") as handle:
+            reader = csv.DictReader(handle)
+            missing = [c for c in columns if c not in (reader.fieldnames or ())]
+            if missing:
+                raise ValueError(f"{path}: no column {', '.join(missing)}")
+            rows = []
+            for row in reader:
+                out: dict[str, Any] = {"family": row["family"], "controller": row["controller"]}
+                out["magnitude"] = float(row["magnitude"])
+                out["seed"] = int(row["seed"])
+                out.update({k: float(row[k]) for k in EPISODE_COLUMNS})
+                rows.append(out)
+    except (OSError, csv.Error) as error:
+        raise ValueError(f"{path}: cannot be read as robustness episodes ({error})") from None
+    return rows
+
+
 STYLES = {"policy": ("tab:blue", "o"), "nominal": ("tab:orange", "s")}
+OTHER_STYLES = (("tab:green", "^"), ("tab:purple", "D"), ("tab:brown", "v"), ("tab:gray", "P"))
+"""The styles of controllers beyond ``STYLES``' two, in order."""
+
+
+def _styles(controllers: Sequence[str]) -> dict[str, tuple[str, str]]:
+    others = iter(OTHER_STYLES)
+    return {c: STYLES[c] if c in STYLES else next(others) for c in controllers}
 
 
 def plot(
-    summary: Sequence[Mapping[str, Any]], families: Sequence[str], path: Path, title: str
+    summary: Sequence[Mapping[str, Any]],
+    families: Sequence[str],
+    path: Path,
+    title: str,
+    controllers: Sequence[str] = CONTROLLERS,
 ) -> None:
     """One panel per family: survival (solid, left axis) and cost of transport over the
-    surviving episodes (dashed, right axis) against magnitude, policy vs nominal."""
+    surviving episodes (dashed, right axis) against magnitude, one curve per controller
+    (at most six)."""
+    if len(controllers) > len(STYLES) + len(OTHER_STYLES):
+        raise ValueError(f"plot: {len(controllers)} controllers; at most 6 are drawn")
+    styles = _styles(controllers)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -407,16 +456,16 @@ def plot(
     for ax, name in zip(axes.flat, families, strict=False):
         family = perturbation(name)
         right = ax.twinx()
-        for controller in CONTROLLERS:
+        for k, controller in enumerate(controllers):
             mine = sorted(
                 (r for r in summary if r["family"] == name and r["controller"] == controller),
                 key=lambda r: r["magnitude"],
             )
             if not mine:
                 continue
-            colour, marker = STYLES[controller]
+            colour, marker = styles[controller]
             x = [r["magnitude"] for r in mine]
-            dodge = 1.5 if controller == "policy" else -1.5  # both visible where equal
+            dodge = 1.5 * (len(controllers) - 1 - 2 * k) / max(len(controllers) - 1, 1)
             ax.plot(
                 x,
                 [100 * r["survival"] + dodge for r in mine],
@@ -454,21 +503,27 @@ def plot(
     for ax in list(axes.flat)[len(families) :]:
         ax.set_visible(False)
     handles = [
-        plt.Line2D([], [], color=STYLES[c][0], marker=STYLES[c][1], lw=2, label=f"{c}: survival")
-        for c in CONTROLLERS
+        plt.Line2D([], [], color=styles[c][0], marker=styles[c][1], lw=2, label=f"{c}: survival")
+        for c in controllers
     ] + [
         plt.Line2D(
             [],
             [],
-            color=STYLES[c][0],
-            marker=STYLES[c][1],
+            color=styles[c][0],
+            marker=styles[c][1],
             ls="--",
             mfc="none",
             label=f"{c}: cost of transport",
         )
-        for c in CONTROLLERS
+        for c in controllers
     ]
-    fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=10, bbox_to_anchor=(0.5, 1.0))
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        ncol=2 * len(controllers),
+        fontsize=10,
+        bbox_to_anchor=(0.5, 1.0),
+    )
     fig.suptitle(title, fontsize=12, y=1.035)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(path, dpi=110, bbox_inches="tight")

@@ -11,10 +11,10 @@
  * coefficients and divide-by-zero guards.
  *
  * No MuJoCo header is included: the caller passes opaque mjModel / mjData pointers, the
- * addresses of the MjData arrays read or written here, and the addresses of the six
+ * addresses of the MjData arrays read or written here, and the addresses of the seven
  * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel, mj_kinematics,
- * mj_comPos) and of its global timer callback mjcb_time, from the libmujoco the Python
- * bindings loaded.  So this file does not depend on the layout of MuJoCo's structs and
+ * mj_comPos, mj_jacSubtreeCom) and of its global timer callback mjcb_time, from the
+ * libmujoco the Python bindings loaded.  So this file does not depend on the layout of MuJoCo's structs and
  * builds without MuJoCo.
  *
  * Memory layout: the caller owns every buffer.  Parameters (set once) and state (set at
@@ -36,6 +36,8 @@
 #define TW_MEAS 9   /* measured coordinates: root x, z, pitch, then the leg joints */
 #define TW_SWITCH 4 /* foot switches: heel, toe of the left, then the right foot */
 #define TW_NOISE 10 /* noise draws per tick: the encoders', then the gyro's */
+#define TW_MAX_NOISE 11 /* with latency jitter, one more: the latency's */
+#define TW_MAX_JITTER 3 /* SensorConfig.latency_jitter_ticks at most */
 #define TW_MAX_NU 16
 #define TW_MAX_NV 64
 #define TW_MAX_STRINGS 16
@@ -54,6 +56,10 @@
 #define TW_PARAMS(X)                                                                       \
     X(ideal, 1)                                                                            \
     X(depth, 1)                                                                            \
+    X(latency_ticks, 1)                                                                    \
+    X(jitter_ticks, 1)                                                                     \
+    X(jitter_thresholds, 2 * TW_MAX_JITTER)                                                \
+    X(noise_per_tick, 1)                                                                   \
     X(pos_adr, TW_MEAS)                                                                    \
     X(dof_adr, TW_MEAS)                                                                    \
     X(touch_adr, TW_SWITCH)                                                                \
@@ -118,6 +124,14 @@
     X(pre_push_cop, 1)                                                                     \
     X(pre_push_min_tau, 1)                                                                 \
     X(brake_guard, 1)                                                                      \
+    X(capture_step, 1)                                                                     \
+    X(capture_hip_m, 1)                                                                    \
+    X(capture_time_s, 1)                                                                   \
+    X(capture_behind_m, 1)                                                                 \
+    X(capture_ahead_m, 1)                                                                  \
+    X(capture_reach_m, 1)                                                                  \
+    X(capture_backward_m, 1)                                                               \
+    X(capture_backward_mps, 1)                                                             \
     X(governor_speed_mps, 1)                                                               \
     X(heel_x_m, 1)                                                                         \
     X(inverse_dynamics, 1)                                                                 \
@@ -197,11 +211,15 @@
     X(step_start_x_m, 1, P)                                                                \
     X(cop_offset_m, 1, F)                                                                  \
     X(pre_push, 1, B)                                                                      \
+    X(capture_point_m, 1, F)                                                               \
+    X(capture_foot_m, 1, F)                                                                \
+    X(capture_active, 1, B)                                                                \
     X(trunk_pitch_rad, 1, F)                                                               \
     X(trunk_pitch_rate_radps, 1, F)                                                        \
     X(forward_speed_mps, 1, F)                                                             \
     X(mean_speed_mps, 1, F)                                                                \
     X(reach_m, 2, P)                                                                       \
+    X(com_speed_mps, 1, P)                                                                 \
     X(touchdown_speed_mps, 1, P)                                                           \
     X(touchdown_thigh_rad, 1, P)                                                           \
     X(trunk_lean_ref_rad, 1, F)                                                            \
@@ -232,7 +250,7 @@
     X(gyro_history)    /* depth */                                                         \
     X(contact_history) /* depth x TW_SWITCH */                                             \
     X(command_history) /* predict_depth x nu: the predictor's applied commands */          \
-    X(noise)           /* ticks x TW_NOISE standard normal draws */                        \
+    X(noise)           /* ticks x noise_per_tick standard normal draws */                        \
     X(model)                                                                               \
     X(data)                                                                                \
     X(sensordata)                                                                          \
@@ -270,6 +288,7 @@
     X(mj_subtreeVel)                                                                       \
     X(mj_kinematics)                                                                       \
     X(mj_comPos)                                                                           \
+    X(mj_jacSubtreeCom)                                                                    \
     X(mjcb_time) /* &mjcb_time, MuJoCo's global timer callback (see timers_off) */
 
 /* Result of tw_env_step: X(name), one double each, in this order (simulation.StepResult
@@ -340,6 +359,8 @@ typedef struct {
 typedef void (*mj_step_fn)(const void *m, void *d);
 typedef void (*mj_jac_fn)(const void *m, const void *d, double *jacp, double *jacr,
                           const double point[3], int body);
+
+typedef void (*mj_jac_subtree_fn)(const void *m, void *d, double *jacp, int body);
 
 #define STR_(x) #x
 #define STR(x) STR_(x)
@@ -491,8 +512,17 @@ static void measure(const tw_context *c, const double *noise) {
     double *gyro = c->gyro_history;
     gyro[head] =
         sensordata[(int)p[P_gyro_pitch_adr]] + p[P_gyro_noise_std_radps] * noise[TW_NOISE - 1];
-    int oldest = head + 1; /* the reading taken latency_ticks ticks ago */
-    if (oldest == depth) oldest = 0;
+    int age = (int)p[P_latency_ticks];
+    int jitter = (int)p[P_jitter_ticks];
+    if (jitter != 0) { /* this tick's latency: its last draw, binned */
+        double draw = noise[(int)p[P_noise_per_tick] - 1];
+        age -= jitter;
+        for (int k = 0; k < 2 * jitter; k++)
+            if (draw > p[P_jitter_thresholds + k]) age += 1;
+        if (age < 0) age = 0;
+    }
+    int oldest = head - age; /* the reading taken age ticks ago */
+    if (oldest < 0) oldest += depth;
     const double *delayed = (const double *)c->pos_history + oldest * TW_MEAS;
     double period = p[P_control_period_s], alpha = p[P_filter_alpha];
     double *q_est = s + S_sensor_q_estimate, *qd_est = s + S_sensor_qd_estimate;
@@ -617,6 +647,40 @@ static double step_duration(const tw_context *c, double speed_mps) {
                                       p[P_cadence_factor_range + 1]);
 }
 
+/* NominalController._measure_capture_point, on the internal model at the measured state. */
+static void measure_capture_point(const tw_context *c) {
+    const double *p = c->params;
+    double *s = c->state;
+    double *qpos = c->id_qpos, *qvel = c->id_qvel;
+    for (int i = 0; i < TW_MEAS; i++) {
+        qpos[(int)p[P_measured_qpos + i]] = s[S_sensor_q + i];
+        qvel[(int)p[P_measured_dofs + i]] = s[S_sensor_qd + i];
+    }
+    ((mj_step_fn)c->mj_kinematics)(c->id_model, c->id_data);
+    ((mj_step_fn)c->mj_comPos)(c->id_model, c->id_data);
+    int nv = (int)p[P_nv], trunk = (int)p[P_trunk_body];
+    double jacp[3 * TW_MAX_NV];
+    ((mj_jac_subtree_fn)c->mj_jacSubtreeCom)(c->id_model, c->id_data, jacp, trunk);
+    double speed_mps = 0.0;
+    for (int i = 0; i < nv; i++) speed_mps += jacp[i] * qvel[i];
+    s[S_com_speed_mps] = speed_mps;
+    double offset_m = ((const double *)c->id_subtree_com)[3 * trunk] - s[S_sensor_q + 0];
+    s[S_capture_point_m] = offset_m + speed_mps * p[P_capture_time_s];
+}
+
+/* NominalController._steps_back */
+static int steps_back(const tw_context *c, const double reach[2]) {
+    const double *p = c->params;
+    const double *s = c->state;
+    int stance = (int)s[S_stance_side];
+    double capture_m = s[S_capture_point_m];
+    if (s[S_com_speed_mps] >= -p[P_capture_backward_mps] ||
+        reach[stance] + capture_m >= -p[P_capture_backward_m])
+        return 0;
+    double foot_m = -reach[1 - stance]; /* the swing foot ahead of the hip */
+    return capture_m - p[P_capture_behind_m] <= foot_m && foot_m <= capture_m + p[P_capture_ahead_m];
+}
+
 /* NominalController._advance_phase */
 static void advance_phase(const tw_context *c) {
     const double *p = c->params;
@@ -634,6 +698,11 @@ static void advance_phase(const tw_context *c) {
     double *reach = s + S_reach_m;
     leg_reach(c, s + S_q_meas, reach);
     int ahead = -reach[swing] + reach[stance] > 0.0;
+    if (p[P_capture_step] != 0.0) {
+        measure_capture_point(c);
+        if (!ahead) /* a step backward, when the body falls back past the stance foot */
+            ahead = steps_back(c, reach);
+    }
     double pitch = s[S_trunk_pitch_rad];
     if (touching && s[S_swing_lifted] != 0.0 && ahead &&
         s[S_step_time_s] >= p[P_touchdown_min_tau] * s[S_step_duration_s]) {
@@ -686,6 +755,23 @@ static void speed_target(const tw_context *c) {
     }
 }
 
+/* NominalController._capture_placement */
+static double capture_placement(const tw_context *c, double placement) {
+    const double *p = c->params;
+    double *s = c->state;
+    double hip_m = p[P_capture_hip_m];
+    double capture_m = s[S_capture_point_m];
+    double foot_m = hip_m * tan(placement);
+    double window_m = py_min(py_max(foot_m, capture_m - p[P_capture_behind_m]),
+                             capture_m + p[P_capture_ahead_m]);
+    double reach_m = p[P_capture_reach_m];
+    window_m = py_min(py_max(window_m, -reach_m), reach_m);
+    s[S_capture_foot_m] = window_m;
+    s[S_capture_active] = window_m != foot_m;
+    if (window_m != foot_m) return atan2(window_m, hip_m);
+    return placement;
+}
+
 /* NominalController._references (with gait.NominalGait's segments). */
 static void references(const tw_context *c) {
     const double *p = c->params;
@@ -711,6 +797,7 @@ static void references(const tw_context *c) {
         s[S_touchdown_thigh_rad] + p[P_placement_cd_per_m] * s[S_reach_m + stance] +
         p[P_placement_cv_per_mps] * (s[S_forward_speed_mps] - s[S_target_speed_mps]) -
         p[P_placement_ca_per_mps2] * s[S_target_accel_mps2] + s[S_gait_placement_rad];
+    if (p[P_capture_step] != 0.0) placement = capture_placement(c, placement);
     double thigh_tau = p[P_swing_thigh_tau];
     blend(s[S_swing_start_rad], placement, swing_tau / thigh_tau, thigh_tau * swing_time, out);
     q_ref[sw + HIP] = out[0] + pitch;
@@ -916,7 +1003,7 @@ const char *tw_layout(void) { return LAYOUT; }
 
 int tw_sizes(int *out) {
     out[0] = P_COUNT, out[1] = S_COUNT, out[2] = (int)(sizeof(tw_context) / sizeof(void *));
-    out[3] = TW_MAX_NU, out[4] = TW_MAX_NV, out[5] = TW_NOISE, out[6] = TW_WARNINGS;
+    out[3] = TW_MAX_NU, out[4] = TW_MAX_NV, out[5] = TW_MAX_NOISE, out[6] = TW_WARNINGS;
     out[7] = R_COUNT;
     return 0;
 }
@@ -950,7 +1037,8 @@ static void timers_on(const tw_context *c) {
     pthread_mutex_unlock(&timers_lock);
 }
 
-/* One control tick; the noise of this tick is the first TW_NOISE entries of context.noise. */
+/* One control tick; the noise of this tick is the first noise_per_tick entries of
+ * context.noise. */
 void tw_tick(const tw_context *c) {
     timers_off(c);
     tick(c, (const double *)c->noise);
@@ -1027,7 +1115,7 @@ static void env_step(const tw_context *c, int ticks, int substeps, double *out) 
     }
     mj_step_fn step = (mj_step_fn)c->mj_step;
     for (int k = 0; k < ticks; k++) {
-        tick(c, (const double *)c->noise + k * TW_NOISE);
+        tick(c, (const double *)c->noise + k * (int)p[P_noise_per_tick]);
         for (int a = 0; a < nu; a++) {
             double u = s[S_command + a] + residual[a];
             u = u < p[P_ctrl_low + a] ? p[P_ctrl_low + a] : u;

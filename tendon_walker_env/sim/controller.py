@@ -14,13 +14,26 @@ steps; the command is held in between) and returns the actuator command:
    timed by it.  A
    swing that is over (``SWING_RESTART_TAU``) with its foot still behind the stance foot
    or on the ground starts again from the measured pose, so the walk cannot stall in
-   double support with the swing foot dragging behind.
+   double support with the swing foot dragging behind.  With the capture step
+   (``ControllerConfig.capture_step``) a foot behind the stance foot is a step too while the
+   centre of mass moves backward, the capture point (below) is more than
+   ``CAPTURE_BACKWARD_L`` behind the stance foot and the foot is inside the capture window
+   (below): the walker steps backward.
 3. **References** (block a, ``gait.NominalGait``): swing thigh (world angle), swing knee,
    swing foot pitch (world), stance knee, stance-ankle push-off.  The swing thigh's final
    angle is the nominal angle for the planned step speed ``v* + dv_step`` plus SIMBICON
    foot placement ``c_d d / L + c_v (v - v*) / sqrt(g L)`` (d: hip ahead of the stance
    ankle; v: measured forward speed), which is how the walker balances, minus
-   ``c_a a* / g`` (a*: the target acceleration; ``placement_ca``, default 0).
+   ``c_a a* / g`` (a*: the target acceleration; ``placement_ca``, default 0).  With the
+   capture step, the touchdown point this angle aims at, ``x_f = h tan(angle)`` ahead of the
+   hip (h = 0.95 L, the step geometry's hip height), is held in the window
+   ``[x_c - capture_behind_l L, x_c + capture_ahead_l L]`` around the instantaneous capture
+   point of the measured motion, ``x_c = x_com + v_com sqrt(h / g)`` ahead of the hip (the
+   whole walker's centre of mass and its forward velocity, from the internal model at the
+   measured state: where a linear inverted pendulum of that height would come to rest over
+   its foot), and within
+   ``CAPTURE_REACH_L`` of the hip: a shove forward lengthens the step, a shove backward
+   shortens it or puts the foot behind.  Inside the window the angle is the gait's own.
 4. **Speed**: the target acceleration plus a proportional term on the speed error (v_mean:
    the boom's x rate averaged over about a swing) plus a once-per-step integral of the
    step-speed error (the boom's x travel over the step) is the acceleration demanded of
@@ -79,13 +92,17 @@ limits), ``command_feedforward`` (property: the feedforward alone mapped to actu
 ``stance_side``, ``target_speed_mps``,
 ``target_accel_mps2``, ``accel_demand_mps2`` (asked of the centre of pressure),
 ``cop_offset_m`` (its shift ahead of the ankle along the sole), ``pre_push`` (whether the
-last feedforward update had the pre-emptive push-off on), ``speed_integral_mps2``,
-``step_speed_mps`` (boom x travel / duration of the last step), ``step_speed_offset_mps``,
-``swing_restarts``, ``step_count``, ``cycle_count``, ``step_completed`` and
-``cycle_completed`` (True on the tick of the touchdown that ends a step / a cycle), and the
-gait command ``gait_duration_fraction``, ``gait_placement_rad``, ``gait_lean_rad``
-(``set_gait_command``: a step-duration factor ``1 + fraction`` at each touchdown, an offset
-of the swing thigh's touchdown angle, an offset of the trunk's target lean; 0 at reset).
+last feedforward update had the pre-emptive push-off on), ``capture_point_m`` (the
+instantaneous capture point ahead of the hip [m]), ``capture_foot_m`` (the touchdown point
+the swing aims at, ahead of the hip, after the window [m]; both 0 without the capture step)
+and ``capture_active`` (whether the capture window moved this tick's foot placement),
+``speed_integral_mps2``, ``step_speed_mps`` (boom x travel / duration of the last step),
+``step_speed_offset_mps``, ``swing_restarts``, ``step_count``, ``cycle_count``,
+``step_completed`` and ``cycle_completed`` (True on the tick of the touchdown that ends a
+step / a cycle), and the gait command ``gait_duration_fraction``, ``gait_placement_rad``,
+``gait_lean_rad`` (``set_gait_command``: a step-duration factor ``1 + fraction`` at each
+touchdown, an offset of the swing thigh's touchdown angle, an offset of the trunk's target
+lean; 0 at reset).
 """
 
 from __future__ import annotations
@@ -124,6 +141,16 @@ stance foot starts again from the measured pose (lift, swing forward) [-]."""
 PRE_PUSH_MIN_TAU = 0.5
 """Fraction of the step's duration the swing clock must pass before the pre-emptive
 push-off may start (``ControllerConfig.pre_push_accel_g``) [-]."""
+CAPTURE_REACH_L = 0.6
+"""Furthest the capture step puts the swing foot from the hip, ahead or behind [L]."""
+CAPTURE_BACKWARD_SPEED = 0.1
+"""How fast the centre of mass must move backward for a touchdown behind the stance foot to
+end the step [sqrt(g L)] (0.27 m/s at 30 kg): a walker that a long step has stopped rocks
+back more slowly and walks on from its stance foot."""
+CAPTURE_BACKWARD_L = 0.1
+"""How far behind the stance foot the capture point must be for a touchdown behind the
+stance foot to end the step (a step backward) [L]: in an unperturbed walk it is never
+more than 0.04 L behind (the default walk at 30 kg, 6 seeds of 16 s)."""
 PHASE_FRACTION_MAX = 0.999
 """Largest fraction of a step the gait phase may show before the touchdown ends it [-]
 (a late step holds its phase just short of the next step's instead of overrunning it)."""
@@ -149,6 +176,9 @@ STATE_OUTPUTS = (
     "step_speed_mps",
     "cop_offset_m",
     "pre_push",
+    "capture_point_m",
+    "capture_foot_m",
+    "capture_active",
     "trunk_pitch_rad",
     "trunk_pitch_rate_radps",
     "forward_speed_mps",
@@ -175,6 +205,7 @@ STATE_INTERNAL = (
     "ticks_since_feedforward",
     "step_start_x_m",
     "reach_m",
+    "com_speed_mps",
     "touchdown_speed_mps",
     "touchdown_thigh_rad",
     "swing_start_rad",
@@ -417,6 +448,13 @@ class NominalController:
         self.speed_ki_per_s = c.speed_ki / self.time_scale_s
         self.speed_integral_max_mps2 = c.speed_integral_max_g * self.gravity_mps2
         self.placement_ca_per_mps2 = c.placement_ca / self.gravity_mps2
+        self.capture_hip_m = nominal_gait.TOUCHDOWN_LEG_FRACTION * self.leg_length_m
+        self.capture_time_s = math.sqrt(self.capture_hip_m / self.gravity_mps2)
+        self.capture_behind_m = c.capture_behind_l * self.leg_length_m
+        self.capture_ahead_m = c.capture_ahead_l * self.leg_length_m
+        self.capture_reach_m = CAPTURE_REACH_L * self.leg_length_m
+        self.capture_backward_m = CAPTURE_BACKWARD_L * self.leg_length_m
+        self.capture_backward_mps = CAPTURE_BACKWARD_SPEED * speed_unit
         self.placement_cv_per_mps = c.placement_cv / math.sqrt(
             self.gravity_mps2 * self.leg_length_m
         )
@@ -485,6 +523,14 @@ class NominalController:
             "pre_push_lead_s": self.pre_push_lead_s,
             "pre_push_cop": cfg.pre_push_cop,
             "brake_guard": cfg.brake_guard,
+            "capture_step": cfg.capture_step,
+            "capture_hip_m": self.capture_hip_m,
+            "capture_time_s": self.capture_time_s,
+            "capture_behind_m": self.capture_behind_m,
+            "capture_ahead_m": self.capture_ahead_m,
+            "capture_reach_m": self.capture_reach_m,
+            "capture_backward_m": self.capture_backward_m,
+            "capture_backward_mps": self.capture_backward_mps,
             "governor_speed_mps": self.governor_speed_mps,
             "pre_push_min_tau": PRE_PUSH_MIN_TAU,
             "heel_x_m": self.heel_x_m,
@@ -583,10 +629,14 @@ class NominalController:
         self._step_start_x_m = 0.0
         self.cop_offset_m = 0.0
         self.pre_push = False
+        self.capture_point_m = 0.0
+        self.capture_foot_m = 0.0
+        self.capture_active = False
         self.trunk_pitch_rad = 0.0
         self.trunk_pitch_rate_radps = 0.0
         self.forward_speed_mps = 0.0
         self._reach_m = (0.0, 0.0)
+        self._com_speed_mps = 0.0
         self._touchdown_speed_mps = math.nan  # the nominal touchdown angle's cache
         self._touchdown_thigh_rad = math.nan
         self.mean_speed_mps = start_mps
@@ -670,6 +720,10 @@ class NominalController:
         self._swing_lifted = self._swing_lifted or not touching
         reach = self._reach_m = self._leg_reach_m(self.q_meas.tolist())
         ahead = -reach[swing] + reach[self.stance_side] > 0.0
+        if self.cfg.capture_step:
+            self._measure_capture_point()
+            if not ahead:  # a step backward, when the body falls back past the stance foot
+                ahead = self._steps_back(reach)
         if (
             touching
             and self._swing_lifted
@@ -706,6 +760,40 @@ class NominalController:
             self.swing_restarts += 1
         half = min(self.step_time_s / self.step_duration_s, PHASE_FRACTION_MAX)
         self.phase = 0.5 * ((self.step_count % 2) + half)
+
+    def _steps_back(self, reach: tuple[float, float]) -> bool:
+        """Whether a swing foot behind the stance foot ends the step (a step backward): the
+        centre of mass moves backward, the capture point is more than ``CAPTURE_BACKWARD_L``
+        behind the stance foot and the swing foot is inside the capture window (``reach``:
+        the hip ahead of each ankle [m])."""
+        capture_m = self.capture_point_m
+        if (
+            self._com_speed_mps >= -self.capture_backward_mps
+            or reach[self.stance_side] + capture_m >= -self.capture_backward_m
+        ):
+            return False
+        foot_m = -reach[1 - self.stance_side]  # the swing foot ahead of the hip
+        return capture_m - self.capture_behind_m <= foot_m <= capture_m + self.capture_ahead_m
+
+    def _measure_capture_point(self) -> None:
+        """Set ``capture_point_m``: the instantaneous capture point of the measured state,
+        ``x_com - x_hip + v_com sqrt(h / g)`` [m] ahead of the hip, with the whole walker's
+        centre of mass and its forward velocity (its Jacobian times the measured velocities,
+        summed in a fixed order) from the internal model at the measured state."""
+        m, d = self.id_model, self.id_data
+        s = self.sensors
+        d.qpos[self.measured_qpos] = s.q
+        d.qvel[self.measured_dofs] = s.qd
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        jacp = self._jacp
+        mujoco.mj_jacSubtreeCom(m, d, jacp, self.trunk_body)
+        speed_mps = 0.0
+        for j, v in zip(jacp[0].tolist(), d.qvel.tolist(), strict=True):
+            speed_mps += j * v
+        self._com_speed_mps = speed_mps
+        offset_m = float(d.subtree_com[self.trunk_body, 0]) - float(s.q[0])
+        self.capture_point_m = offset_m + speed_mps * self.capture_time_s
 
     def _integrate_step_speed(self) -> None:
         """Outer speed loop, once per step: integrate the step's mean-speed error."""
@@ -749,6 +837,8 @@ class NominalController:
             - self.placement_ca_per_mps2 * self.target_accel_mps2
             + self.gait_placement_rad
         )
+        if self.cfg.capture_step:
+            placement = self._capture_placement(placement)
         thigh, thigh_rate, thigh_acc = gait.swing_thigh(
             swing_tau, self._swing_start_rad, placement, duration
         )
@@ -791,6 +881,23 @@ class NominalController:
         qdd_ref[st + ANKLE] = -push_acc
         self._references_buffer[:] = q_ref + qd_ref + qdd_ref
         return q_ref, qd_ref
+
+    def _capture_placement(self, placement: float) -> float:
+        """The capture step: the swing thigh's touchdown angle [rad] for the gait's
+        ``placement``, its foot held in the window around the capture point (module
+        docstring, 3) from this tick's ``capture_point_m``; sets ``capture_active``."""
+        hip_m = self.capture_hip_m
+        capture_m = self.capture_point_m
+        foot_m = hip_m * math.tan(placement)
+        window_m = min(
+            max(foot_m, capture_m - self.capture_behind_m), capture_m + self.capture_ahead_m
+        )
+        reach_m = self.capture_reach_m
+        window_m = self.capture_foot_m = min(max(window_m, -reach_m), reach_m)
+        self.capture_active = window_m != foot_m
+        if self.capture_active:
+            return math.atan2(window_m, hip_m)
+        return placement
 
     def _feedforward(self) -> None:
         ff = self.tau_feedforward_nm

@@ -16,19 +16,19 @@ match it is refused with an error naming the fields.
 steps, actuator work in all and per joint, positive and negative, the strings' stored and
 returned energy, divergence check, COM velocity, string energy) in one call.
 
-The compiled core calls six MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac``,
-``mj_subtreeVel``, and (for the pre-emptive push-off only) ``mj_kinematics`` and
-``mj_comPos``, of the libmujoco that the ``mujoco`` Python bindings loaded, through
-function pointers, and reads MjData arrays through their addresses; it includes no MuJoCo
-header, so it does not depend on the layout of MuJoCo's structs.  Its calls run with
-MuJoCo's profiling timers off (the global ``mjcb_time`` unset for their duration and put
-back after), so the ``timer`` durations of an ``MjData`` stepped here stay 0 (their counts
-still advance).  It refuses an ``MjData``
-of another model (``ValueError``).  A MuJoCo *error* (not a warning; the walker's model
-raises none in normal use) inside a compiled call cannot become a Python exception and may
-abort the process; the Python backend raises it.  Not thread-safe: one controller (and the
-``MjData`` it steps) must not be used from two threads at once; MuJoCo itself crashes on
-that with either backend.
+The compiled core calls seven MuJoCo functions, ``mj_step``, ``mj_inverse``, ``mj_jac``,
+``mj_subtreeVel``, (for the pre-emptive push-off and the capture step only)
+``mj_kinematics`` and ``mj_comPos``, and (for the capture step only) ``mj_jacSubtreeCom``,
+of the libmujoco that the ``mujoco`` Python bindings loaded, through function pointers,
+and reads MjData arrays through their addresses; it includes no MuJoCo header, so it does
+not depend on the layout of MuJoCo's structs.  Its calls run with MuJoCo's profiling timers
+off (the global ``mjcb_time`` unset for their duration and put back after), so the
+``timer`` durations of an ``MjData`` stepped here stay 0 (their counts still advance).  It
+refuses an ``MjData`` of another model (``ValueError``).  A MuJoCo *error* (not a warning;
+the walker's model raises none in normal use) inside a compiled call cannot become a Python
+exception and may abort the process; the Python backend raises it.  Not thread-safe: one
+controller (and the ``MjData`` it steps) must not be used from two threads at once; MuJoCo
+itself crashes on that with either backend.
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
         "state_count": sizes[1],
         "max_nu": sizes[3],
         "max_nv": sizes[4],
-        "noise_per_tick": sizes[5],
+        "max_noise_per_tick": sizes[5],
         "warnings": sizes[6],
     }
     if sizes[2] != len(layout["context"]) or sizes[7] != len(layout["result"]):
@@ -155,8 +155,9 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
 
 @functools.cache
 def _mujoco_functions() -> dict[str, int]:
-    """Addresses of the six MuJoCo functions the compiled core calls, in the libmujoco the
-    bindings loaded: mj_step, mj_inverse, mj_jac, mj_subtreeVel, mj_kinematics, mj_comPos;
+    """Addresses of the seven MuJoCo functions the compiled core calls, in the libmujoco the
+    bindings loaded: mj_step, mj_inverse, mj_jac, mj_subtreeVel, mj_kinematics, mj_comPos,
+    mj_jacSubtreeCom;
     and of the global timer callback ``mjcb_time``, which the core's calls run without
     (``_native.c``, ``timers_off``)."""
     folder = os.path.dirname(mujoco.__file__)
@@ -169,7 +170,15 @@ def _mujoco_functions() -> dict[str, int]:
         raise NativeUnavailableError(f"no MuJoCo shared library found in {folder}")
     lib = ctypes.CDLL(candidates[0])
     addresses = {}
-    for name in ("mj_step", "mj_inverse", "mj_jac", "mj_subtreeVel", "mj_kinematics", "mj_comPos"):
+    for name in (
+        "mj_step",
+        "mj_inverse",
+        "mj_jac",
+        "mj_subtreeVel",
+        "mj_kinematics",
+        "mj_comPos",
+        "mj_jacSubtreeCom",
+    ):
         address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
         if address is None:  # a null void pointer reads as None
             raise NativeUnavailableError(f"{name} has no address in {candidates[0]}")
@@ -318,6 +327,15 @@ class NativeController:
         def pre_push(self) -> bool: ...
 
         @property
+        def capture_point_m(self) -> float: ...
+
+        @property
+        def capture_foot_m(self) -> float: ...
+
+        @property
+        def capture_active(self) -> bool: ...
+
+        @property
         def trunk_pitch_rad(self) -> float: ...
 
         @property
@@ -406,7 +424,7 @@ class NativeController:
         )
         histories = ref.sensors.export_state()
         self._histories = {name: np.zeros_like(histories[name]) for name in _SENSOR_HISTORIES}
-        self._noise = np.zeros((1, layout["noise_per_tick"]))
+        self._noise = np.zeros((1, ref.sensors.noise_per_tick))
         self._ideal = ref.sensor_cfg.ideal
         self.action = np.zeros(model.nu)
         """The action ``step_env`` reads (in [-1, 1] after clipping); write it in place."""

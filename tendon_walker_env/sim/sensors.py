@@ -8,7 +8,10 @@ control tick.  Non-ideal pipeline (``SensorConfig.ideal = False``), per tick:
    angles and 1 / counts for the boom's x and z; the gyro adds white noise; a foot switch
    closes when its touch force exceeds ``contact_threshold_n_per_kg * mass``;
 2. latency: the controller gets the reading taken ``latency_ticks`` ticks earlier
-   (``latency_s`` rounded to whole control periods; default one period);
+   (``latency_s`` rounded to whole control periods; default one period); with
+   ``latency_jitter_ticks`` J > 0, ``latency_ticks + j`` ticks earlier (at least 0), j
+   drawn per tick uniform in [-J, J] from one more standard normal draw binned at its
+   ``j / (2 J + 1)`` quantiles (``jitter_thresholds``);
 3. velocities: backward difference of successive delayed encoder readings, through a
    first-order low-pass filter with cut-off ``velocity_filter_hz`` (default 0.2 x the
    control rate); the trunk pitch rate
@@ -34,6 +37,7 @@ at the true initial velocities (the launch state is known, as on a boom-mounted 
 from __future__ import annotations
 
 import math
+from statistics import NormalDist
 
 import mujoco
 import numpy as np
@@ -99,6 +103,9 @@ class MeasurementSystem:
         self.control_period_s = float(control_period_s)
         latency_s = cfg.resolved_latency_s(self.control_period_s)
         self.latency_ticks = 0 if cfg.ideal else round(latency_s / self.control_period_s)
+        self.jitter_ticks = 0 if cfg.ideal else cfg.latency_jitter_ticks
+        bins = 2 * self.jitter_ticks + 1  # the standard normal's quantiles between the bins
+        self.jitter_thresholds = [NormalDist().inv_cdf(k / bins) for k in range(1, bins)]
         self.dof_adr = contiguous_index([model.joint(j).dofadr[0] for j in POSITION_JOINTS])
         self._qpos_adr = np.array([model.joint(j).qposadr[0] for j in POSITION_JOINTS])
         self.pos_adr = contiguous_index([_sensor_adr(model, f"{j}_pos") for j in POSITION_JOINTS])
@@ -115,14 +122,16 @@ class MeasurementSystem:
         cutoff_hz = cfg.resolved_velocity_filter_hz(self.control_period_s)
         tau_filter_s = 1.0 / (2.0 * math.pi * cutoff_hz)
         self.filter_alpha = self.control_period_s / (self.control_period_s + tau_filter_s)
-        depth = self.latency_ticks + 1
+        depth = self.latency_ticks + self.jitter_ticks + 1
         self._pos_history = np.zeros((depth, n))
         self._gyro_history = [0.0] * depth
         self._contact_history = np.zeros((depth, len(CONTACT_SWITCHES)), dtype=bool)
         # Row views of the ring buffers and scratch space, so that a tick allocates nothing.
         self._pos_rows = list(self._pos_history)
         self._contact_rows = list(self._contact_history)
-        self._noise = np.zeros(n + 1)  # one tick's draws: the encoders', then the gyro's
+        # One tick's draws: the encoders', the gyro's, then (with jitter) the latency's.
+        self.noise_per_tick = n + 1 + (1 if self.jitter_ticks else 0)
+        self._noise = np.zeros(self.noise_per_tick)
         self._encoder_noise = self._noise[:n]
         self._rate = np.zeros(n)
         self._head = 0
@@ -158,6 +167,10 @@ class MeasurementSystem:
         return {
             "ideal": self.cfg.ideal,
             "depth": len(self._gyro_history),
+            "latency_ticks": self.latency_ticks,
+            "jitter_ticks": self.jitter_ticks,
+            "jitter_thresholds": self.jitter_thresholds,
+            "noise_per_tick": self.noise_per_tick,
             "pos_adr": _indices(self.pos_adr),
             "dof_adr": _indices(self.dof_adr),
             "qpos_adr": self._qpos_adr,
@@ -218,7 +231,8 @@ class MeasurementSystem:
     def _sample(self, data: mujoco.MjData, row: int) -> float:
         """Non-ideal readings of ``data`` into history row ``row``; returns the gyro's.
 
-        Draws the encoders' noise, then the gyro's, from the rng (in that order).
+        Draws the encoders' noise, then the gyro's (then, with jitter, the latency's), from
+        the rng (in that order).
         """
         sensordata = data.sensordata
         noise = self._rng.standard_normal(out=self._noise)
@@ -233,7 +247,7 @@ class MeasurementSystem:
             sensordata[self.touch_adr], self.contact_threshold_n, out=self._contact_rows[row]
         )
         return float(sensordata[self.gyro_pitch_adr]) + self.cfg.gyro_noise_std_radps * float(
-            noise[-1]
+            noise[len(self.step)]
         )
 
     def measure(self, data: mujoco.MjData) -> None:
@@ -250,9 +264,18 @@ class MeasurementSystem:
             head = 0
         self._head = head
         self._gyro_history[head] = self._sample(data, head)
-        oldest = head + 1  # the reading taken latency_ticks ticks ago
-        if oldest == depth:
-            oldest = 0
+        age = self.latency_ticks
+        if self.jitter_ticks:  # this tick's latency: its last draw, binned
+            draw = float(self._noise[-1])
+            age -= self.jitter_ticks
+            for threshold in self.jitter_thresholds:
+                if draw > threshold:
+                    age += 1
+            if age < 0:
+                age = 0
+        oldest = head - age  # the reading taken age ticks ago
+        if oldest < 0:
+            oldest += depth
         delayed, rate = self._pos_rows[oldest], self._rate
         q, qd = self._q_estimate, self._qd_estimate
         # Backward difference of the delayed readings (q still holds the previous one),

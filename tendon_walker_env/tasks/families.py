@@ -23,7 +23,9 @@ Robustness (each swept over its magnitudes, the unperturbed one included):
   by rotating ``opt.gravity`` about the lateral axis [deg]; positive is uphill);
 - env-setting families: ``latency`` (``sensor_latency_s`` [s]; the sensors round it to
   whole 2 ms ticks at 30 kg, so the sweep uses multiples of 2 ms; the unperturbed value is
-  the default, one tick) and ``sensor_noise`` (``sensor_noise_scale``);
+  the default, one tick), ``latency_jitter`` (:data:`JITTER_LATENCY_S` of latency, each
+  reading that many ticks earlier or later, ``sensor_latency_jitter_ticks``; the unperturbed
+  walk is the default latency without jitter) and ``sensor_noise`` (``sensor_noise_scale``);
 - ``pushes``: :data:`PUSHES_PER_EPISODE` horizontal pushes on the trunk per episode, each an
   impulse of the magnitude [m sqrt(g L)] forward or backward; start times and signs drawn
   from the reset seed mixed with :data:`PUSH_STREAM`, one push in each third of
@@ -55,8 +57,10 @@ PUSH_MARGIN_S = 1.0
 """No scheduled push in the first or last second of an episode."""
 PUSH_STREAM = 24_601
 """Mixed into the reset seed for the scheduled push times (the env's streams stay untouched)."""
-PUSH_IMPULSES = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4)
+PUSH_IMPULSES = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6)
 """The robustness sweep of the three push families [m sqrt(g L)]."""
+JITTER_LATENCY_S = 0.01
+"""The latency the ``latency_jitter`` family varies around [s] (the robot policy's)."""
 
 
 # --------------------------------------------------------------------------- training
@@ -186,6 +190,13 @@ class Slope(ModelScaling):
         model.opt.gravity[:] = (-g * math.sin(angle), 0.0, -g * math.cos(angle))
 
 
+def _jitter_keywords(ticks: float) -> dict[str, Any]:
+    """The ``latency_jitter`` family's env keywords at ``ticks`` (a whole number)."""
+    if ticks != round(ticks):
+        raise ValueError(f"latency_jitter={ticks!r} is not allowed; expected whole ticks, 0 to 3")
+    return {"sensor_latency_s": JITTER_LATENCY_S, "sensor_latency_jitter_ticks": round(ticks)}
+
+
 for _family in (
     Perturbation(
         "domain_randomization",
@@ -258,6 +269,15 @@ for _family in (
         0.002,
         (0.0, 0.05),
         keywords=lambda x: {"sensor_latency_s": float(x)},
+    ),
+    Perturbation(
+        "latency_jitter",
+        f"latency jitter at {JITTER_LATENCY_S * 1000:g} ms",
+        "+- ticks per reading",
+        (0, 1, 2),
+        0,
+        (0, 3),
+        keywords=lambda x: _jitter_keywords(x),
     ),
     Perturbation(
         "sensor_noise",
