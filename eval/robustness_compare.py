@@ -26,7 +26,7 @@ from pathlib import Path
 from tendon_walker_env import cli
 from tendon_walker_env.evaluation import robustness
 
-SOURCE = re.compile(r"^(?P<label>[A-Za-z0-9_. -]+)=(?P<dir>[^:]+)(?::(?P<controller>\w+))?$")
+SOURCE = re.compile(r"^(?P<label>[^=:]+)=(?P<dir>[^:]+)(?::(?P<controller>\w+))?$")
 MAX_SOURCES = 6
 
 

@@ -299,6 +299,7 @@ NON_DEFAULT_ENV = ENV(
     sensor_latency_s=0.003,
     compensated_latency_s=0.004,
     pre_push_off=True,
+    capture_step=True,
     sensor_noise_scale=0.5,
     domain_randomization=0.1,
     reset_noise_scale=0.5,
@@ -319,9 +320,11 @@ NON_DEFAULT_ENV = ENV(
     hip_spring_slack_l=-0.01,
 )
 DELAY_COMPENSATED_ENV = apply_overrides(
-    NON_DEFAULT_ENV, {"ideal_sensors": False, "delay_compensation": True}
+    NON_DEFAULT_ENV,
+    {"ideal_sensors": False, "delay_compensation": True, "sensor_latency_jitter_ticks": 1},
 )
-"""The field NON_DEFAULT_ENV cannot set: delay compensation needs non-ideal sensors."""
+"""The fields NON_DEFAULT_ENV cannot set: delay compensation and latency jitter need
+non-ideal sensors."""
 
 
 @pytest.mark.parametrize(
@@ -335,6 +338,7 @@ def test_from_strings_round_trips_every_field(cfg):
     if cfg is NON_DEFAULT_ENV:  # the two cover every keyword with a value of its own
         assert set(keywords) == set(defaults)
         assert [k for k, v in defaults.items() if keywords[k] == v] == [
+            "sensor_latency_jitter_ticks",
             "delay_compensation",
             "recovery_reward_scale",  # unused: these terms have no scale
             "alive_reward_scale",

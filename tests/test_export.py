@@ -611,3 +611,23 @@ def test_the_runtime_script_walks_pushes_and_a_command_and_refuses_bad_ones(caps
         with pytest.raises(SystemExit) as exit_info:
             runtime_script.main([*argv, *extra])
         assert exit_info.value.code == 2 and message in capsys.readouterr().err, extra
+
+
+ROBOT = ROOT / "policies" / "robot_30kg"
+
+
+@pytest.mark.slow
+def test_the_robot_policy_takes_late_readings_shoves_and_a_changing_command_from_c():
+    """The robot export on the C backend, as on hardware: no latency of the runtime's own,
+    the readings 10 ms late and the prediction told so; speed levels that change during
+    the walk and a 30 N s shove each way; its manifest runs the capture step."""
+    runtime = ex.ControllerRuntime(
+        ROBOT, backend="c", sensor_latency_s=0.0, compensated_latency_s=0.01
+    )
+    assert runtime.env.controller_config.capture_step
+    runtime.set_speed_profile(speed_profile="levels", speed_min_mps=0.3, speed_max_mps=1.0)
+    delay_ticks = round(0.01 / runtime.export.manifest["timing"]["tick_period_s"])
+    walk = ex.run_closed_loop(runtime, 0, 7500, delay_ticks, pushes=[(4.0, 30.0), (9.0, -30.0)])
+    assert not walk.fell and walk.distance_m > 5.0
+    assert walk.push_impulse_ns == pytest.approx(0.0, abs=1e-6)  # +30 then -30 N s
+    assert 0.05 < walk.cost_of_transport < 2.0

@@ -128,6 +128,8 @@ NEW_SPELLINGS = {
     "push_impulse_msqrtgl",
     "perturbations",
     "command_profiles",
+    "capture_step",
+    "sensor_latency_jitter_ticks",
     "alive_reward_weight",
     *(f"{t}_reward_scale" for t in ("tracking", "speed", "cost_of_transport", "recovery", "alive")),
     *(f"{s}_{p}" for s in STRING_NAMES for p in ("stiffness_mg_per_l", "slack_l")),
@@ -145,6 +147,18 @@ def test_general_file_resolves_to_the_shipped_generalists(mass):
     assert config == shipped
     kwargs = config["env_kwargs"]
     assert kwargs["pre_push_off"] is True and kwargs["accel_mps2"] == 1.2
+    assert set(kwargs["command_profiles"]) == {"alternating", "levels", "random", "steady"}
+
+
+def test_robot_file_resolves_to_the_shipped_robot_run():
+    """``--hyperparams robot`` is docs/runs/robot_30kg's configuration: the robust file's
+    plant on the default walk's command envelope, with random pushes and the capture step."""
+    config = resolve_train_config("robot").to_dict()
+    shipped = config_file.load_config(ROOT / "docs" / "runs" / "robot_30kg").to_dict()
+    assert {**config, "seed": shipped["seed"]} == shipped
+    kwargs = config["env_kwargs"]
+    assert kwargs["capture_step"] is True and kwargs["delay_compensation"] is True
+    assert kwargs["push_impulse_msqrtgl"] == 0.5 and kwargs["pre_push_off"] is False
     assert set(kwargs["command_profiles"]) == {"alternating", "levels", "random", "steady"}
 
 
@@ -247,7 +261,7 @@ def test_a_file_is_written_over_its_base_and_a_cycle_of_bases_is_an_error(tmp_pa
     (tmp_path / "d.yml").write_text("TendonWalker-v0:\n  base: nope\n")
     with pytest.raises(
         ValueError,
-        match=r"'nope': not a shipped file \(shipped: fig5, general, ppo, robust, strings\)",
+        match=r"'nope': not a shipped file \(shipped: fig5, general, ppo, robot, robust, strings\)",
     ):
         resolve_train_config(tmp_path / "d.yml")
 
@@ -757,7 +771,7 @@ def _cli_in_process(capsys, *argv: str) -> tuple[int, str]:
         (["--hyperparams", "{bad_type}"], "ppo.n_steps='many' has type str"),
         (
             ["--hyperparams", "fig6"],
-            "'fig6': not a shipped file (shipped: fig5, general, ppo, robust, strings)",
+            "'fig6': not a shipped file (shipped: fig5, general, ppo, robot, robust, strings)",
         ),
         (["--hyperparams", "{missing}"], "cannot be read"),
         (["--hyperparams", "train/hyperparams/fig5.yml"], "read by its name, 'fig5'"),

@@ -9,6 +9,10 @@ the policy and by the nominal controller alone (``evaluator.evaluate_run``):
 - the ``levels`` and the ``random`` profiles at the envelope's largest acceleration;
 - steady walking at the envelope's slowest, middle and fastest speeds.
 
+Every cell walks the unperturbed robot (``robustness.NOMINAL_PLANT``: no randomisation,
+pushes or other perturbations, the default latency and noise), whatever the run trained on:
+the grid judges the command, the robustness curves the plant.
+
 :func:`judge` holds each cell to :data:`CRITERIA`: no fall; a cost of transport at most
 :data:`COST_RATIO_MAX` of the nominal's; both recovery ratios and the speed error no worse
 than the nominal's (means over the seeds); every seed's distance within
@@ -28,6 +32,7 @@ import gymnasium
 
 from tendon_walker_env.evaluation.evaluator import Evaluation, evaluate_run
 from tendon_walker_env.evaluation.pool import run_jobs
+from tendon_walker_env.evaluation.robustness import NOMINAL_PLANT
 from tendon_walker_env.runs.config_file import load_config
 
 ALTERNATING_ACCELS_MPS2 = (0.3, 0.5, 0.7, 1.0)
@@ -97,7 +102,12 @@ def run_envelope(run_dir: Path | str) -> Envelope:
 def grid_cells(envelope: Envelope) -> tuple[Cell, ...]:
     """The grid's cells over ``envelope``, in table order."""
     low, high = envelope.speed_min_mps, envelope.speed_max_mps
-    bounds = {"speed_min_mps": low, "speed_max_mps": high, "command_profiles": ()}
+    bounds = {
+        **NOMINAL_PLANT,
+        "speed_min_mps": low,
+        "speed_max_mps": high,
+        "command_profiles": (),
+    }
     cells = [
         Cell(
             f"alternating {a:g} m/s^2",

@@ -18,7 +18,7 @@
 TendonWalker-v0:
   base: robust
   # The delay compensation steps the controller's model six times a tick: a step costs
-  # about four of ppo.yml's, and 1,000,000 steps take 14 min with two trainings at once.
+  # about four of ppo.yml's, and 1,000,000 steps take 17 min with two trainings at once.
   total_timesteps: 1000000
   env_kwargs:
     command_profiles: [alternating, levels, random, steady]
