@@ -594,12 +594,16 @@ class ControllerConfig:
             measured motion (``controller.NominalController``, "capture step"): the
             foot's touchdown point ahead of the hip, ``0.95 L tan(placement)``, is held in
             the window ``[x_c - capture_behind_l L, x_c + capture_ahead_l L]`` around the
-            instantaneous capture point ``x_c = v sqrt(0.95 L / g)`` (v: the measured
-            forward speed) and within ``controller.CAPTURE_REACH_L`` L of the hip; and a
-            touchdown behind the stance foot ends the step when the capture point is behind
-            the stance foot too (a backward step), where without it only a foot ahead of
-            the stance foot does.  Inside the window the gait's own step is unchanged, so a
-            walk that never leaves it is the walk without the capture step.  Default False.
+            instantaneous capture point ``x_c = x_com + v_com sqrt(0.95 L / g)`` ahead of
+            the hip (the whole walker's centre of mass and its forward velocity, from the
+            controller's internal model at the measured state) and within
+            ``controller.CAPTURE_REACH_L`` L of the hip; and a touchdown behind the stance
+            foot, inside the window, ends the step when the centre of mass moves backward
+            faster than ``controller.CAPTURE_BACKWARD_SPEED`` and the capture point is more
+            than ``controller.CAPTURE_BACKWARD_L`` behind the stance foot (a backward step),
+            where without it only a foot ahead of the stance foot does.  Inside the window
+            the gait's own step is unchanged, so a walk that never leaves it is the walk
+            without the capture step.  Default False.
         capture_behind_l: How far behind the capture point the foot may land [L], in
             [0, 1]: a step that would fall shorter is lengthened to it (the body then
             passes over the foot with that much of its momentum left); default 0.25.

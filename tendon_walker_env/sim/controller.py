@@ -16,9 +16,9 @@ steps; the command is held in between) and returns the actuator command:
    or on the ground starts again from the measured pose, so the walk cannot stall in
    double support with the swing foot dragging behind.  With the capture step
    (``ControllerConfig.capture_step``) a foot behind the stance foot is a step too while the
-   centre of mass moves backward, the capture point (below) is more than
-   ``CAPTURE_BACKWARD_L`` behind the stance foot and the foot is inside the capture window
-   (below): the walker steps backward.
+   centre of mass moves backward faster than ``CAPTURE_BACKWARD_SPEED``, the capture point
+   (below) is more than ``CAPTURE_BACKWARD_L`` behind the stance foot and the foot is inside
+   the capture window (below): the walker steps backward.
 3. **References** (block a, ``gait.NominalGait``): swing thigh (world angle), swing knee,
    swing foot pitch (world), stance knee, stance-ankle push-off.  The swing thigh's final
    angle is the nominal angle for the planned step speed ``v* + dv_step`` plus SIMBICON
@@ -31,9 +31,9 @@ steps; the command is held in between) and returns the actuator command:
    point of the measured motion, ``x_c = x_com + v_com sqrt(h / g)`` ahead of the hip (the
    whole walker's centre of mass and its forward velocity, from the internal model at the
    measured state: where a linear inverted pendulum of that height would come to rest over
-   its foot), and within
-   ``CAPTURE_REACH_L`` of the hip: a shove forward lengthens the step, a shove backward
-   shortens it or puts the foot behind.  Inside the window the angle is the gait's own.
+   its foot), and within ``CAPTURE_REACH_L`` of the hip: a shove forward lengthens the step,
+   a shove backward shortens it or puts the foot behind.  Inside the window the angle is the
+   gait's own.
 4. **Speed**: the target acceleration plus a proportional term on the speed error (v_mean:
    the boom's x rate averaged over about a swing) plus a once-per-step integral of the
    step-speed error (the boom's x travel over the step) is the acceleration demanded of
@@ -763,9 +763,9 @@ class NominalController:
 
     def _steps_back(self, reach: tuple[float, float]) -> bool:
         """Whether a swing foot behind the stance foot ends the step (a step backward): the
-        centre of mass moves backward, the capture point is more than ``CAPTURE_BACKWARD_L``
-        behind the stance foot and the swing foot is inside the capture window (``reach``:
-        the hip ahead of each ankle [m])."""
+        centre of mass moves backward faster than ``CAPTURE_BACKWARD_SPEED``, the capture
+        point is more than ``CAPTURE_BACKWARD_L`` behind the stance foot and the swing foot
+        is inside the capture window (``reach``: the hip ahead of each ankle [m])."""
         capture_m = self.capture_point_m
         if (
             self._com_speed_mps >= -self.capture_backward_mps
