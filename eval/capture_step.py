@@ -10,8 +10,9 @@ trunk backward at ``--at`` s with ``--impulse`` m sqrt(g L) over 20 ms.  Writes
 controller measures, the touchdown point its swing aims at and both feet, forward position
 on the floor; the shove a red band, each touchdown marked), ``DIR/capture_step.csv`` (every
 control tick of both walks) and ``DIR/capture_step.md`` (per walk: the steps taken, those
-that landed behind the stance foot, whether and when it fell).  A fall is the env's: the
-trunk below 0.6 of its start height or pitched beyond 0.8 rad.  Bad flags exit 2 before
+that landed behind the stance foot, whether and when it fell).  A fall is the env's default
+one (``Simulation.healthy``): the hip below ``HEALTHY_HEIGHT_FRACTION`` leg lengths or the
+trunk's pitch outside ``HEALTHY_PITCH_RANGE_RAD``.  Bad flags exit 2 before
 anything runs.
 """
 
@@ -28,6 +29,8 @@ import numpy as np
 
 from tendon_walker_env import cli
 from tendon_walker_env.config import (
+    HEALTHY_HEIGHT_FRACTION,
+    HEALTHY_PITCH_RANGE_RAD,
     PRE_PUSH_OFF_GAINS,
     PRE_PUSH_OFF_GAIT,
     ControllerConfig,
@@ -40,8 +43,6 @@ from tendon_walker_env.sim.simulation import initial_state, make_controller
 
 SHOVE_S = 0.02
 """The shove's duration [s], the robustness pushes' (``tasks.perturbations``)."""
-HEALTHY_HEIGHT_FRACTION = 0.6
-HEALTHY_PITCH_RAD = 0.8
 COLUMNS = (
     "capture_step",
     "time_s",
@@ -107,8 +108,9 @@ def walk(args: argparse.Namespace, capture_step: bool) -> tuple[list[dict], floa
     trunk, feet = model.body("trunk").id, [model.body(f"foot_{s}").id for s in ("left", "right")]
     gravity = -float(model.opt.gravity[2])
     force_n = -args.impulse * args.mass * math.sqrt(gravity * walker.leg_length_m) / SHOVE_S
-    start_z = float(data.qpos[1])
-    leg_m = walker.leg_length_m
+    hip_offset_m = float(model.body_pos[trunk, 2])  # the root's z is the hip's minus this
+    low_m = HEALTHY_HEIGHT_FRACTION * walker.leg_length_m
+    pitch_low, pitch_high = HEALTHY_PITCH_RANGE_RAD
     rows, fell_s = [], None
     for _ in range(round(args.seconds / controller.control_period_s)):
         shoving = args.at <= data.time < args.at + SHOVE_S
@@ -135,8 +137,8 @@ def walk(args: argparse.Namespace, capture_step: bool) -> tuple[list[dict], floa
                 "capture_active": controller.capture_active,
             }
         )
-        low = data.qpos[1] - start_z < -(1.0 - HEALTHY_HEIGHT_FRACTION) * leg_m
-        if low or abs(float(data.qpos[2])) > HEALTHY_PITCH_RAD:
+        low = float(data.qpos[1]) + hip_offset_m < low_m
+        if low or not pitch_low <= float(data.qpos[2]) <= pitch_high:
             fell_s = float(data.time)
             break
     return rows, fell_s

@@ -14,8 +14,8 @@
  * addresses of the MjData arrays read or written here, and the addresses of the seven
  * MuJoCo functions called here (mj_step, mj_inverse, mj_jac, mj_subtreeVel, mj_kinematics,
  * mj_comPos, mj_jacSubtreeCom) and of its global timer callback mjcb_time, from the
- * libmujoco the Python bindings loaded.  So this file does not depend on the layout of MuJoCo's structs and
- * builds without MuJoCo.
+ * libmujoco the Python bindings loaded.  So this file does not depend on the layout of
+ * MuJoCo's structs and builds without MuJoCo.
  *
  * Memory layout: the caller owns every buffer.  Parameters (set once) and state (set at
  * reset, advanced here) are flat double arrays whose fields are listed by the X-macros
@@ -35,8 +35,8 @@
 #define TW_LEG 6    /* leg joints: hip, knee, ankle of the left, then the right leg */
 #define TW_MEAS 9   /* measured coordinates: root x, z, pitch, then the leg joints */
 #define TW_SWITCH 4 /* foot switches: heel, toe of the left, then the right foot */
-#define TW_NOISE 10 /* noise draws per tick: the encoders', then the gyro's */
-#define TW_MAX_NOISE 11 /* with latency jitter, one more: the latency's */
+#define TW_NOISE 10 /* noise draws per tick: the encoders', then the gyro's (with latency
+                       * jitter one more after them, the latency's: noise_per_tick) */
 #define TW_MAX_JITTER 3 /* SensorConfig.latency_jitter_ticks at most */
 #define TW_MAX_NU 16
 #define TW_MAX_NV 64
@@ -250,7 +250,7 @@
     X(gyro_history)    /* depth */                                                         \
     X(contact_history) /* depth x TW_SWITCH */                                             \
     X(command_history) /* predict_depth x nu: the predictor's applied commands */          \
-    X(noise)           /* ticks x noise_per_tick standard normal draws */                        \
+    X(noise)           /* ticks x noise_per_tick standard normal draws */                  \
     X(model)                                                                               \
     X(data)                                                                                \
     X(sensordata)                                                                          \
@@ -678,7 +678,8 @@ static int steps_back(const tw_context *c, const double reach[2]) {
         reach[stance] + capture_m >= -p[P_capture_backward_m])
         return 0;
     double foot_m = -reach[1 - stance]; /* the swing foot ahead of the hip */
-    return capture_m - p[P_capture_behind_m] <= foot_m && foot_m <= capture_m + p[P_capture_ahead_m];
+    return capture_m - p[P_capture_behind_m] <= foot_m &&
+           foot_m <= capture_m + p[P_capture_ahead_m];
 }
 
 /* NominalController._advance_phase */
@@ -1003,7 +1004,7 @@ const char *tw_layout(void) { return LAYOUT; }
 
 int tw_sizes(int *out) {
     out[0] = P_COUNT, out[1] = S_COUNT, out[2] = (int)(sizeof(tw_context) / sizeof(void *));
-    out[3] = TW_MAX_NU, out[4] = TW_MAX_NV, out[5] = TW_MAX_NOISE, out[6] = TW_WARNINGS;
+    out[3] = TW_MAX_NU, out[4] = TW_MAX_NV, out[5] = TW_NOISE, out[6] = TW_WARNINGS;
     out[7] = R_COUNT;
     return 0;
 }

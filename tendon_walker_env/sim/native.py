@@ -139,7 +139,7 @@ def _library() -> tuple[ctypes.CDLL, dict[str, Any]]:
         "state_count": sizes[1],
         "max_nu": sizes[3],
         "max_nv": sizes[4],
-        "max_noise_per_tick": sizes[5],
+        "noise_per_tick": sizes[5],
         "warnings": sizes[6],
     }
     if sizes[2] != len(layout["context"]) or sizes[7] != len(layout["result"]):
@@ -424,6 +424,13 @@ class NativeController:
         )
         histories = ref.sensors.export_state()
         self._histories = {name: np.zeros_like(histories[name]) for name in _SENSOR_HISTORIES}
+        jitter_draws = 1 if ref.sensors.jitter_ticks else 0  # the latency's, after the rest
+        if ref.sensors.noise_per_tick - jitter_draws != layout["noise_per_tick"]:
+            raise NativeUnavailableError(
+                f"the measurement system draws {ref.sensors.noise_per_tick - jitter_draws} "
+                f"encoder and gyro numbers a tick; the compiled core reads "
+                f"{layout['noise_per_tick']}"
+            )
         self._noise = np.zeros((1, ref.sensors.noise_per_tick))
         self._ideal = ref.sensor_cfg.ideal
         self.action = np.zeros(model.nu)
